@@ -1,0 +1,50 @@
+"""The ``swdelay`` command line: one sub-module per command group.
+
+Each module in :data:`COMMAND_MODULES` defines ``register(subparsers)``, which adds its
+sub-commands and sets ``func`` on each parser; ``func(args)`` returns the exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+COMMAND_MODULES = ("fmu", "simulate", "batch", "reproduce")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level parser with every registered sub-command."""
+    parser = argparse.ArgumentParser(
+        prog="swdelay",
+        description="Switched linear systems with a long input delay: FMU co-simulation, "
+        "average (U1) and averaging (U2) predictor feedback, batch studies.",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"orchestrator.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"orchestrator.cli.{name}":
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``swdelay`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
