@@ -1,0 +1,321 @@
+"""Simulation results: the recorded closed loop as a DataFrame, its metadata and the cost J.
+
+Row k of :attr:`SimulationResult.df` belongs to the grid point t_k = k h, k = 0 .. K
+(K = T / h). ``x[i]``, ``u_delayed[i]`` are read from the FMU at t_k, before the step;
+``sigma`` is the mode on [t_k, t_{k+1}); ``u[i]`` is the control u_k the controller
+returned at t_k (held by the FMU on [t_k, t_{k+1})); ``tau`` and ``P[i]`` are the
+controller's tau(t_k) and its prediction of x(t_k + D_c) at that call. On the last row
+(t_K = T) the controller is called once more, so ``u``, ``tau`` and ``P`` hold the values it
+would apply from T on; that control never acts on [0, T] and no cost uses it.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.linalg import expm
+
+from controllers.errors import ConfigurationError
+
+STATUSES = ("ok", "diverged", "fmu_error", "timeout")
+_META_KEY = b"swdelay"
+
+
+def state_names(n: int) -> list[str]:
+    """``['x[1]', ..., 'x[n]']``."""
+    return [f"x[{i + 1}]" for i in range(n)]
+
+
+def input_names(m: int, prefix: str = "u") -> list[str]:
+    """``['u[1]', ..., 'u[m]']`` (or another prefix such as ``u_delayed``)."""
+    return [f"{prefix}[{i + 1}]" for i in range(m)]
+
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def to_jsonable(obj):
+    """Return ``obj`` with NumPy arrays and scalars turned into plain Python values."""
+    return json.loads(json.dumps(obj, default=_json_default))
+
+
+@dataclass
+class SimulationResult:
+    """The outcome of one closed-loop run.
+
+    Attributes
+    ----------
+    df : pandas.DataFrame
+        Columns ``time``, ``x[i]``, ``u[i]``, ``u_delayed[i]``, ``sigma``, ``tau``, ``P[i]``,
+        one row per grid point (see the module docstring for the exact meaning of each row).
+        A failed run keeps the rows recorded before the failure.
+    attrs : dict
+        JSON-serialisable metadata: ``h``, ``T``, ``D``, ``plant`` (``A``, ``B``, ``D``,
+        ``u_history`` when known), ``controller`` (its ``describe()``), ``scenario``,
+        ``fmu_sha256``, ``versions``, ``start_values``, ``wall_time_s``.
+    status : str
+        One of ``"ok"``, ``"diverged"``, ``"fmu_error"``, ``"timeout"``.
+    message : str
+        Why the run stopped early (empty when ``status == "ok"``).
+    """
+
+    df: pd.DataFrame
+    attrs: dict = field(default_factory=dict)
+    status: str = "ok"
+    message: str = ""
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise ConfigurationError(f"status: {self.status!r} is not one of {STATUSES}")
+
+    # -- construction -----------------------------------------------------------------
+
+    @classmethod
+    def from_arrays(cls, time, x, u, u_delayed, sigma, tau, P, *, attrs=None,
+                    status="ok", message="") -> SimulationResult:
+        """Build a result from recorded arrays (rows = grid points, ``x`` shape (K+1, n))."""
+        n, m = x.shape[1], u.shape[1]
+        data = {"time": time}
+        data.update(zip(state_names(n), x.T))
+        data.update(zip(input_names(m), u.T))
+        data.update(zip(input_names(m, "u_delayed"), u_delayed.T))
+        data["sigma"] = np.asarray(sigma, dtype=np.int16)
+        data["tau"] = tau
+        data.update(zip(input_names(n, "P"), P.T))
+        return cls(pd.DataFrame(data), dict(attrs or {}), status, message)
+
+    # -- views ------------------------------------------------------------------------
+
+    @property
+    def ok(self) -> bool:
+        """True when the run reached T without error."""
+        return self.status == "ok"
+
+    @property
+    def x(self) -> np.ndarray:
+        """States x(t_k), shape (rows, n)."""
+        return self.df[[c for c in self.df.columns if c.startswith("x[")]].to_numpy()
+
+    @property
+    def u(self) -> np.ndarray:
+        """Commanded controls u_k, shape (rows, m)."""
+        return self.df[[c for c in self.df.columns if c.startswith("u[")]].to_numpy()
+
+    @property
+    def time(self) -> np.ndarray:
+        """Grid points t_k."""
+        return self.df["time"].to_numpy()
+
+    def summary(self) -> str:
+        """One line: status, rows, final time, final |x| and J (when ok)."""
+        x_end = float(np.linalg.norm(self.x[-1])) if len(self.df) else math.nan
+        j = f", J = {self.cost():.6g}" if self.ok and "plant" in self.attrs else ""
+        t_end = self.time[-1] if len(self.df) else math.nan
+        text = f"{self.status}: {len(self.df)} rows to t = {t_end:g}, |x(end)| = {x_end:.3g}{j}"
+        return text + (f" ({self.message})" if self.message else "")
+
+    # -- cost J (141) -----------------------------------------------------------------
+
+    def cost(self, method: str = "exact", *, partial: bool = False) -> float:
+        """Return J = int_0^T |X(t)|^2 + |U(t)|^2 dt, the performance index (141).
+
+        Parameters
+        ----------
+        method : {"exact", "trapezoid"}
+            ``"exact"``: U(t) = u_k on [t_k, t_{k+1}), so int |U|^2 = h sum_k |u_k|^2, and
+            int |X|^2 is exact between grid points for the exact-ZOH plant: from x_k, with
+            mode sigma_k and the delayed input applied on the interval (the input
+            u_{k-N} on [t_k + delta, t_{k+1}) and u_{k-N-1} before, D = N h + delta), by the
+            Van Loan integral  int_0^s e^{M^T r} C^T C e^{M r} dr, M = [[A, B], [0, 0]].
+            It needs ``attrs["plant"]`` (A, B, D, u_history). ``"trapezoid"``: the published
+            rule, trapz over t_0..t_K of |x_k|^2 + |u_{k-1}|^2 with u_{-1} = 0.
+        partial : bool
+            Evaluate a failed run over its recorded rows instead of returning NaN.
+
+        Returns
+        -------
+        float
+            J; NaN for a run that did not finish unless ``partial``.
+        """
+        if not self.ok and not partial:
+            return math.nan
+        j_x, j_u = self.cost_terms(method)
+        return j_x + j_u
+
+    def cost_terms(self, method: str = "exact") -> tuple[float, float]:
+        """Return (int |X|^2, int |U|^2) as used by :meth:`cost`."""
+        if method == "trapezoid":
+            return _trapezoid_terms(self.time, self.x, self.u)
+        if method == "exact":
+            return _exact_terms(self.time, self.x, self.u, self.df["sigma"].to_numpy(),
+                                _plant_attrs(self.attrs), float(self.attrs["h"]))
+        raise ConfigurationError(f"method: {method!r} is not 'exact' or 'trapezoid'")
+
+    # -- files ------------------------------------------------------------------------
+
+    def to_parquet(self, path) -> Path:
+        """Write the DataFrame with attrs, status and message as JSON schema metadata."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.Table.from_pandas(self.df, preserve_index=False)
+        meta = dict(table.schema.metadata or {})
+        meta[_META_KEY] = json.dumps({"attrs": self.attrs, "status": self.status,
+                                      "message": self.message}, default=_json_default)
+        pq.write_table(table.replace_schema_metadata(meta), path)
+        return Path(path)
+
+    @classmethod
+    def read_parquet(cls, path) -> SimulationResult:
+        """Read a file written by :meth:`to_parquet`, restoring attrs, status and message."""
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path)
+        meta = json.loads((table.schema.metadata or {}).get(_META_KEY, b"{}"))
+        return cls(table.to_pandas(), meta.get("attrs", {}), meta.get("status", "ok"),
+                   meta.get("message", ""))
+
+    def to_csv(self, path=None) -> str | None:
+        """Write the FMI cross-check layout: ``time`` first, quoted header names, no index.
+
+        Returns the text when ``path`` is None.
+        """
+        buf = io.StringIO()
+        self.df.to_csv(buf, index=False, quoting=csv.QUOTE_NONNUMERIC, float_format="%.17g",
+                       lineterminator="\n")
+        if path is None:
+            return buf.getvalue()
+        Path(path).write_text(buf.getvalue())
+        return None
+
+    def plot(self, title: str | None = None):
+        """Plot states (with the prediction dashed), inputs, and sigma with tau.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            A figure not attached to pyplot; save it with ``fig.savefig("run.png")``.
+        """
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(8, 7), layout="constrained")
+        ax_x, ax_u, ax_s = fig.subplots(3, 1, sharex=True)
+        t = self.time
+        for col in (c for c in self.df.columns if c.startswith("x[")):
+            ax_x.plot(t, self.df[col], label=col)
+        ax_x.set_ylabel("state")
+        for col in (c for c in self.df.columns if c.startswith("u")):
+            ax_u.plot(t, self.df[col], label=col, ls="--" if "delayed" in col else "-")
+        ax_u.set_ylabel("input")
+        ax_s.step(t, self.df["sigma"], where="post", label="sigma")
+        ax_s.set_ylabel("sigma")
+        ax_tau = ax_s.twinx()
+        ax_tau.plot(t, self.df["tau"], color="tab:red", lw=0.8, label="tau")
+        ax_tau.set_ylabel("tau")
+        ax_s.set_xlabel("time")
+        for ax in (ax_x, ax_u):
+            ax.legend(loc="upper right", fontsize="small")
+            ax.grid(True, alpha=0.3)
+        fig.suptitle(title or f"{self.attrs.get('controller', {}).get('type', 'run')} "
+                     f"({self.status})")
+        return fig
+
+
+def _trapz(y, t) -> float:
+    """The trapezoid rule (MATLAB ``trapz``), written out to work with any NumPy."""
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def _trapezoid_terms(t, x, u) -> tuple[float, float]:
+    u_prev = np.vstack([np.zeros((1, u.shape[1])), u[:-1]])
+    return (float(_trapz(np.sum(x * x, axis=1), t)),
+            float(_trapz(np.sum(u_prev * u_prev, axis=1), t)))
+
+
+def _plant_attrs(attrs: dict):
+    plant = attrs.get("plant")
+    if not plant or "A" not in plant or "B" not in plant or "D" not in plant:
+        raise ConfigurationError("cost(method='exact') needs attrs['plant'] with A, B and D "
+                                 "(the mode matrices and delay); use method='trapezoid'")
+    A = np.asarray(plant["A"], dtype=float)
+    B = np.asarray(plant["B"], dtype=float)
+    u_hist = np.asarray(plant.get("u_history") or np.zeros(B.shape[2]), dtype=float)
+    return A, B, float(plant["D"]), u_hist
+
+
+@lru_cache(maxsize=256)
+def _gram_cached(a_bytes: bytes, b_bytes: bytes, n: int, m: int, s: float) -> np.ndarray:
+    A = np.frombuffer(a_bytes).reshape(n, n)
+    B = np.frombuffer(b_bytes).reshape(n, m)
+    return state_gramian(A, B, s)
+
+
+def state_gramian(A, B, s: float) -> np.ndarray:
+    """W(s) with int_0^s |x(r)|^2 dr = z^T W(s) z, z = [x(0); v], v held (Van Loan 1978).
+
+    x(r) = e^{A r} x(0) + int_0^r e^{A q} dq B v, i.e. z' = M z with M = [[A, B], [0, 0]];
+    with C = [I, 0], expm([[-M^T, C^T C], [0, M]] s) = [[., F12], [0, F22]] and
+    W(s) = F22^T F12.
+    """
+    n, m = B.shape
+    size = n + m
+    M = np.zeros((size, size))
+    M[:n, :n], M[:n, n:] = A, B
+    CtC = np.zeros((size, size))
+    CtC[:n, :n] = np.eye(n)
+    H = np.block([[-M.T, CtC], [np.zeros((size, size)), M]]) * s
+    E = expm(H)
+    W = E[size:, size:].T @ E[:size, size:]
+    return 0.5 * (W + W.T)
+
+
+def _zoh(A, B, s: float) -> tuple[np.ndarray, np.ndarray]:
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = expm(M * s)
+    return E[:n, :n], E[:n, n:]
+
+
+def _exact_terms(t, x, u, sigma, plant, h) -> tuple[float, float]:
+    A, B, D, u_hist = plant
+    K = len(t) - 1
+    j_u = h * float(np.sum(u[:K] ** 2))
+    N = math.floor(D / h + 1e-9)
+    delta = D - N * h
+    delta = 0.0 if delta < 1e-9 * h else delta
+    padded = np.vstack([np.tile(u_hist, (N + 1, 1)), u[:K]])   # padded[j + N + 1] = u_j
+    late = padded[np.arange(K) + 1]          # u_{k-N} acts on [t_k + delta, t_{k+1})
+    early = padded[np.arange(K)]             # u_{k-N-1} acts on [t_k, t_k + delta)
+    j_x = 0.0
+    for mode in np.unique(sigma[:K]):
+        rows = np.flatnonzero(sigma[:K] == mode)
+        Ai, Bi = np.ascontiguousarray(A[mode - 1]), np.ascontiguousarray(B[mode - 1])
+        xk = x[rows]
+        if delta > 0:
+            j_x += _segment_integral(Ai, Bi, xk, early[rows], delta)
+            Phi, Gam = _zoh(Ai, Bi, delta)
+            xk = xk @ Phi.T + early[rows] @ Gam.T
+        j_x += _segment_integral(Ai, Bi, xk, late[rows], h - delta)
+    return j_x, j_u
+
+
+def _segment_integral(A, B, x0, v, s) -> float:
+    W = _gram_cached(A.tobytes(), B.tobytes(), A.shape[0], B.shape[1], float(s))
+    z = np.hstack([x0, v])
+    return float(np.einsum("ki,ij,kj->", z, W, z))
