@@ -1,0 +1,584 @@
+"""The closed-loop co-simulation master: one FMI 2 Co-Simulation FMU, one controller.
+
+:class:`CoSimulation` drives the FMU through :class:`fmpy.fmi2.FMU2Slave` and follows the
+timing contract of ``docs/architecture.md``: on the grid t_k = t0 + k h (integer k) it
+(1) reads x(t_k), (2) sets sigma(t_k), (3) calls the controller, (4) sets u = u_k and
+(5) calls doStep(t_k, h). The FMU is extracted once and one instance is reused across runs
+(``fmi2Reset``); the FMU's log goes to the :mod:`logging` logger ``"swdelay.fmu"``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import importlib.metadata
+import logging
+import math
+import platform
+import re
+import shutil
+import time
+from collections import deque
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+
+from controllers.errors import ConfigurationError, DimensionError, FMUError
+from orchestrator.results import SimulationResult
+
+FMU_LOGGER = logging.getLogger("swdelay.fmu")
+_LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR,
+           4: logging.CRITICAL}
+_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+_INDEXED = re.compile(r"^(?P<base>[A-Za-z_]\w*)\[(?P<idx>[\d,\s]+)\]$")
+
+
+@dataclass(frozen=True)
+class PortMap:
+    """FMU variable names of the loop's ports.
+
+    Parameters
+    ----------
+    states : sequence of str, optional
+        Real outputs read as x (default: every ``x[i]`` of the FMU, in index order).
+    inputs : sequence of str, optional
+        Real inputs set to u (default: every ``u[i]``).
+    mode : str or None
+        Integer (or Real) input set to sigma; ``None`` for an FMU without one
+        (default ``"sigma"``).
+    delayed_inputs : sequence of str or None, optional
+        Outputs recorded as ``u_delayed`` (default: every ``u_delayed[i]``, if any).
+    """
+
+    states: Sequence[str] | None = None
+    inputs: Sequence[str] | None = None
+    mode: str | None = "sigma"
+    delayed_inputs: Sequence[str] | None = None
+
+
+def _indexed(names, base: str) -> list[str]:
+    found = []
+    for name in names:
+        match = _INDEXED.match(name)
+        if match and match["base"] == base and "," not in match["idx"]:
+            found.append((int(match["idx"]), name))
+    return [name for _, name in sorted(found)]
+
+
+def sha256_file(path) -> str:
+    """SHA-256 of a file, hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of swdelay and the libraries a result depends on."""
+    out = {"python": platform.python_version()}
+    for name in ("swdelay", "fmpy", "numpy", "scipy", "pandas"):
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = "unknown"
+    return out
+
+
+class _Buffers:
+    """ctypes value-reference and value arrays allocated once, with NumPy views."""
+
+    def __init__(self, vrs: Sequence[int], ctype=ctypes.c_double):
+        self.n = len(vrs)
+        self.vr = (ctypes.c_uint * max(self.n, 1))(*vrs)
+        self.values = (ctype * max(self.n, 1))()
+        self.view = np.ctypeslib.as_array(self.values)[: self.n]
+
+
+class CoSimulation:
+    """Closed-loop co-simulation of an FMI 2 Co-Simulation FMU with a controller.
+
+    Parameters
+    ----------
+    fmu_path : path-like
+        The ``.fmu`` file. It is extracted once (to a temporary folder removed by
+        :meth:`close`).
+    ports : PortMap, optional
+        Names of the state outputs, the control inputs, the mode input and the delayed
+        inputs; defaults to the swdelay plant's ``x[i]``, ``u[i]``, ``sigma``,
+        ``u_delayed[i]``.
+    timeout : float, optional
+        Default wall-clock limit of a run in seconds (status ``"timeout"``).
+    debug_logging : bool
+        Passed to ``fmi2Instantiate(loggingOn=...)``.
+    fmi_call_logger : callable, optional
+        fmpy's FMI call trace (e.g. ``print``).
+
+    Examples
+    --------
+    >>> with CoSimulation("plant.fmu") as sim:                       # doctest: +SKIP
+    ...     result = sim.run(controller, signal, h=1e-3, T=10.0, start_values={"D": 1.0})
+    """
+
+    def __init__(self, fmu_path, ports: PortMap | None = None, *, timeout: float | None = None,
+                 debug_logging: bool = False, fmi_call_logger=None):
+        self.fmu_path = Path(fmu_path)
+        if not self.fmu_path.is_file():
+            raise ConfigurationError(f"fmu_path: {str(self.fmu_path)!r} does not exist")
+        self.timeout = timeout
+        self.debug_logging = debug_logging
+        self.fmi_call_logger = fmi_call_logger
+        try:
+            self.model_description = read_model_description(str(self.fmu_path))
+        except Exception as exc:  # fmpy raises ValidationError, BadZipFile, KeyError, ...
+            raise ConfigurationError(f"{self.fmu_path.name}: cannot read the model "
+                                     f"description: {exc}") from exc
+        md = self.model_description
+        if md.coSimulation is None:
+            raise ConfigurationError(f"{self.fmu_path.name}: not a Co-Simulation FMU")
+        if not md.fmiVersion.startswith("2."):
+            raise ConfigurationError(f"{self.fmu_path.name}: FMI {md.fmiVersion}; "
+                                     "CoSimulation drives FMI 2.0 FMUs")
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.ports = self._resolve_ports(ports or PortMap())
+        self.sha256 = sha256_file(self.fmu_path)
+        self._unzipdir: str | None = None
+        self._fmu: FMU2Slave | None = None
+        self._state = "closed"        # closed | fresh | used | broken
+        self.log_tail: deque[str] = deque(maxlen=50)
+        self._callbacks = self._make_callbacks()
+
+    # -- setup ------------------------------------------------------------------------
+
+    def _resolve_ports(self, ports: PortMap) -> PortMap:
+        names = list(self.variables)
+        states = list(ports.states) if ports.states is not None else _indexed(names, "x")
+        inputs = list(ports.inputs) if ports.inputs is not None else _indexed(names, "u")
+        delayed = (list(ports.delayed_inputs) if ports.delayed_inputs is not None
+                   else _indexed(names, "u_delayed"))
+        mode = ports.mode
+        if mode == "sigma" and mode not in self.variables:
+            mode = None                # the default port is optional
+        problems = []
+        for role, group, causality in (("state", states, "output"), ("input", inputs, "input"),
+                                       ("delayed input", delayed, "output"),
+                                       ("mode", [mode] if mode else [], "input")):
+            for name in group:
+                var = self.variables.get(name)
+                if var is None:
+                    problems.append(f"{role} port {name!r}: no such variable in "
+                                    f"{self.fmu_path.name}")
+                elif var.causality != causality:
+                    problems.append(f"{role} port {name!r}: causality {var.causality!r}, "
+                                    f"expected {causality!r}")
+                elif role != "mode" and var.type != "Real":
+                    problems.append(f"{role} port {name!r}: type {var.type}, expected Real")
+        if not states:
+            problems.append(f"{self.fmu_path.name}: no state outputs (x[i]); pass "
+                            "ports=PortMap(states=[...])")
+        if problems:
+            raise ConfigurationError(problems)
+        return PortMap(tuple(states), tuple(inputs), mode, tuple(delayed))
+
+    def _make_callbacks(self) -> fmi2CallbackFunctions:
+        from fmpy import calloc, free
+
+        def log(env, instance, status, category, message):
+            text = message.decode("utf-8", "replace") if message else ""
+            cat = category.decode("utf-8", "replace") if category else ""
+            self.log_tail.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
+            FMU_LOGGER.log(_LEVELS.get(status, logging.ERROR), "%s [%s] %s",
+                           self.fmu_path.stem, cat, text)
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(callbacks))
+        except (ImportError, OSError, AttributeError):  # messages arrive unformatted
+            pass
+        return callbacks
+
+    def _instance(self) -> FMU2Slave:
+        """Return a ready instance: instantiate once, fmi2Reset between runs."""
+        if self._state == "used":
+            try:
+                self._fmu.reset()
+                self._state = "fresh"
+            except FMICallException:
+                self._state = "broken"
+        if self._state == "broken":
+            self._free()
+        if self._state == "closed":
+            if self._unzipdir is None:
+                self._unzipdir = extract(str(self.fmu_path))
+            md = self.model_description
+            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
+                                  modelIdentifier=md.coSimulation.modelIdentifier,
+                                  instanceName="swdelay", fmiCallLogger=self.fmi_call_logger)
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self.debug_logging)
+            self._state = "fresh"
+        return self._fmu
+
+    def _free(self) -> None:
+        if self._fmu is not None:
+            try:
+                self._fmu.freeInstance()
+            except (FMICallException, OSError):
+                pass
+        self._fmu, self._state = None, "closed"
+
+    def reset(self) -> None:
+        """Bring the instance back to the instantiated state (``fmi2Reset``)."""
+        if self._state in ("used", "broken"):
+            self._instance()
+
+    def close(self) -> None:
+        """Free the instance, unload the library and delete the extracted files."""
+        self._free()
+        if self._unzipdir is not None:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._unzipdir = None
+
+    def __enter__(self) -> CoSimulation:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    # -- start values -----------------------------------------------------------------
+
+    def check_start_values(self, start_values: Mapping[str, object]) -> None:
+        """Raise ConfigurationError listing every unknown or non-settable name."""
+        problems = []
+        for name, value in start_values.items():
+            var = self.variables.get(name)
+            if var is None:
+                close = [n for n in self.variables if n.split("[")[0] == name.split("[")[0]]
+                hint = f" (e.g. {close[0]!r})" if close else ""
+                problems.append(f"start value {name!r}: no such variable in "
+                                f"{self.fmu_path.name}{hint}")
+            elif not _settable(var):
+                problems.append(f"start value {name!r}: causality {var.causality!r}, "
+                                f"variability {var.variability!r} cannot be set")
+            elif var.type in ("Real",) and not _is_real(value):
+                problems.append(f"start value {name!r}: expected a real number, got {value!r}")
+            elif var.type in ("Integer", "Enumeration") and not _is_int(value):
+                problems.append(f"start value {name!r}: expected an integer, got {value!r}")
+        if problems:
+            raise ConfigurationError(problems)
+
+    def _apply_start_values(self, fmu: FMU2Slave, start_values: Mapping[str, object]) -> None:
+        groups: dict[str, tuple[list[int], list]] = {}
+        for name, value in start_values.items():
+            var = self.variables[name]
+            vrs, vals = groups.setdefault(var.type, ([], []))
+            vrs.append(var.valueReference)
+            vals.append(value)
+        setters = {"Real": fmu.setReal, "Integer": fmu.setInteger,
+                   "Enumeration": fmu.setInteger, "Boolean": fmu.setBoolean,
+                   "String": fmu.setString}
+        for kind, (vrs, vals) in groups.items():
+            if kind == "Real":
+                vals = [float(v) for v in vals]
+            elif kind in ("Integer", "Enumeration"):
+                vals = [int(v) for v in vals]
+            setters[kind](vrs, vals)
+
+    def default_start_values(self) -> dict[str, object]:
+        """Start values declared in the model description (parameters and inputs)."""
+        out = {}
+        for name, var in self.variables.items():
+            if var.start is not None and _settable(var):
+                out[name] = _parse_start(var)
+        return out
+
+    # -- running ----------------------------------------------------------------------
+
+    def run(self, controller, signal, h: float, T: float, *, start_values=None,
+            u_history=None, t0: float = 0.0, timeout: float | None = None,
+            attrs: Mapping | None = None) -> SimulationResult:
+        """Run one closed loop from t0 to t0 + T with step h.
+
+        Parameters
+        ----------
+        controller : controllers.base.Controller
+            Called as ``controller(t_k, x_k, sigma_k)`` at each grid point; ``reset`` is
+            called first with the FMU's x(t0) and ``u_history``.
+        signal : SwitchingSignal
+            sigma(t); its instants must lie on the grid (error naming them otherwise).
+        h, T : float
+            Communication step and horizon; T must be a multiple of h.
+        start_values : mapping, optional
+            FMI variable name -> value, checked against the model description first.
+        u_history : array_like, optional
+            The constant input on [-D, 0) given to the controller (default: the FMU's
+            ``u_history[i]`` start values, else zeros).
+        timeout : float, optional
+            Wall-clock limit in seconds (default: the constructor's).
+        attrs : mapping, optional
+            Extra metadata merged into the result's ``attrs`` (e.g. the scenario).
+
+        Returns
+        -------
+        SimulationResult
+            Status ``"ok"``, ``"diverged"`` (FMU divergence guard, non-finite state or
+            control), ``"fmu_error"`` or ``"timeout"``; a failed run keeps its rows.
+        """
+        start_values = dict(start_values or {})
+        self.check_start_values(start_values)
+        n_steps = _n_steps(h, T)
+        sigmas = self._check_loop(controller, signal, h, n_steps)
+        merged = {**self.default_start_values(), **start_values}
+        u_hist = self._u_history(u_history, merged)
+        rec = _Recording(n_steps, len(self.ports.states), len(self.ports.inputs))
+        limit = self.timeout if timeout is None else timeout
+        wall = time.perf_counter()
+        status, message = self._run_loop(controller, sigmas, h, t0, n_steps, start_values,
+                                         u_hist, limit, rec)
+        wall = time.perf_counter() - wall
+        meta = self._attrs(controller, h, T, t0, merged, start_values, u_hist, wall)
+        meta.update(attrs or {})
+        return rec.result(t0, h, sigmas, meta, status, message)
+
+    def _check_loop(self, controller, signal, h, n_steps) -> np.ndarray:
+        problems = []
+        n, m = len(self.ports.states), len(self.ports.inputs)
+        for attr, want, names in (("n_states", n, self.ports.states),
+                                  ("n_inputs", m, self.ports.inputs)):
+            got = getattr(controller, attr, want)
+            if got != want:
+                problems.append(f"controller.{attr} = {got} but the FMU has {want} "
+                                f"({', '.join(names)})")
+        p = getattr(controller, "n_modes", None)
+        if p is not None and int(np.max(signal.modes)) > p:
+            problems.append(f"signal uses mode {int(np.max(signal.modes))} but the controller "
+                            f"has {p} modes")
+        ch = getattr(controller, "h", h)
+        if not math.isclose(ch, h, rel_tol=1e-9):
+            problems.append(f"controller.h = {ch!r} differs from the step h = {h!r}")
+        if problems:
+            raise DimensionError(problems)
+        return signal.modes_on_grid(h, n_steps)
+
+    def _u_history(self, u_history, merged) -> np.ndarray:
+        m = len(self.ports.inputs)
+        if u_history is not None:
+            return np.asarray(u_history, dtype=float).reshape(m)
+        names = [f"u_history[{i + 1}]" for i in range(m)]
+        if all(name in merged for name in names):
+            return np.array([float(merged[name]) for name in names])
+        return np.zeros(m)
+
+    def _run_loop(self, controller, sigmas, h, t0, n_steps, start_values, u_hist, limit, rec):
+        fmu = self._instance()
+        initialized = False
+        try:
+            fmu.setupExperiment(startTime=t0, stopTime=t0 + n_steps * h)
+            self._apply_start_values(fmu, start_values)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            initialized = True
+            status, message = self._steps(fmu, controller, sigmas, h, t0, n_steps, u_hist,
+                                          limit, rec)
+        except FMICallException as exc:
+            self._state = "broken"
+            status, message = self._fmu_failure(exc, initialized, rec)
+        finally:
+            if self._state != "broken":
+                self._terminate(fmu)
+        return status, message
+
+    def _terminate(self, fmu: FMU2Slave) -> None:
+        try:
+            fmu.terminate()
+            self._state = "used"
+        except FMICallException:
+            self._state = "broken"
+
+    def _fmu_failure(self, exc: FMICallException, initialized: bool, rec) -> tuple[str, str]:
+        tail = " | ".join(list(self.log_tail)[-3:])
+        where = f"at t = {rec.t_fail:g}" if initialized else "before the first step"
+        text = f"{exc} {where}" + (f"; FMU log: {tail}" if tail else "")
+        if not initialized:
+            raise FMUError(f"{self.fmu_path.name}: initialization failed: {text}", exc.status)
+        diverged = any("diverged" in line for line in list(self.log_tail)[-5:])
+        return ("diverged" if diverged else "fmu_error"), text
+
+    def _steps(self, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, rec):
+        comp = fmu.component
+        get_real, set_real = fmu.fmi2GetReal, fmu.fmi2SetReal
+        set_int, do_step = fmu.fmi2SetInteger, fmu.fmi2DoStep
+        xs = _Buffers([self.variables[v].valueReference for v in self.ports.states])
+        us = _Buffers([self.variables[v].valueReference for v in self.ports.inputs])
+        uds = _Buffers([self.variables[v].valueReference for v in self.ports.delayed_inputs])
+        mode_var = self.variables.get(self.ports.mode) if self.ports.mode else None
+        ms = _Buffers([mode_var.valueReference] if mode_var else [],
+                      ctypes.c_int if mode_var is not None and mode_var.type != "Real"
+                      else ctypes.c_double)
+        set_mode = set_int if mode_var is not None and mode_var.type != "Real" else set_real
+        self.log_tail.clear()
+        get_real(comp, xs.vr, xs.n, xs.values)
+        controller.reset(t0, x0=xs.view.copy(), u_history=u_hist.copy())
+        deadline = math.inf if limit is None else time.perf_counter() + limit
+        X, U, UD, TAU, P = rec.x, rec.u, rec.ud, rec.tau, rec.p
+        for k in range(n_steps + 1):
+            t = t0 + k * h
+            rec.t_fail = t
+            get_real(comp, xs.vr, xs.n, xs.values)
+            X[k] = xs.view
+            if uds.n:
+                get_real(comp, uds.vr, uds.n, uds.values)
+                UD[k] = uds.view
+            rec.rows = k + 1
+            sigma = int(sigmas[k])
+            if ms.n:
+                ms.values[0] = sigma
+                set_mode(comp, ms.vr, 1, ms.values)
+            u = controller(t, X[k], sigma)
+            U[k] = u
+            TAU[k] = controller.tau
+            P[k] = controller.prediction
+            bad = _non_finite(X[k], U[k], k, t)
+            if bad:
+                return "diverged", bad
+            if k == n_steps:
+                break
+            us.view[:] = U[k]
+            set_real(comp, us.vr, us.n, us.values)
+            do_step(comp, t, h, 1)
+            if time.perf_counter() > deadline:
+                return "timeout", f"wall-clock limit {limit:g} s reached at t = {t + h:g}"
+        return "ok", ""
+
+    def _attrs(self, controller, h, T, t0, merged, start_values, u_hist, wall) -> dict:
+        describe = getattr(controller, "describe", None)
+        meta = {"h": h, "T": T, "t0": t0, "fmu": self.fmu_path.name, "fmu_sha256": self.sha256,
+                "versions": package_versions(), "start_values": _jsonable(start_values),
+                "controller": _jsonable(describe()) if callable(describe)
+                else {"type": type(controller).__name__},
+                "ports": {"states": list(self.ports.states), "inputs": list(self.ports.inputs),
+                          "mode": self.ports.mode,
+                          "delayed_inputs": list(self.ports.delayed_inputs)},
+                "wall_time_s": wall}
+        plant = _plant_from_values(merged, len(self.ports.states), len(self.ports.inputs))
+        if plant is not None:
+            plant["u_history"] = u_hist.tolist()
+            meta["plant"] = plant
+            meta["D"] = plant["D"]
+        return meta
+
+
+class _Recording:
+    """Preallocated arrays for one run; ``rows`` counts the grid points recorded."""
+
+    def __init__(self, n_steps: int, n: int, m: int):
+        rows = n_steps + 1
+        self.x = np.full((rows, n), np.nan)
+        self.u = np.full((rows, m), np.nan)
+        self.ud = np.full((rows, m), np.nan)
+        self.tau = np.full(rows, np.nan)
+        self.p = np.full((rows, n), np.nan)
+        self.rows = 0
+        self.t_fail = 0.0
+
+    def result(self, t0, h, sigmas, attrs, status, message) -> SimulationResult:
+        r = self.rows
+        time_grid = t0 + np.arange(r) * h
+        return SimulationResult.from_arrays(time_grid, self.x[:r], self.u[:r], self.ud[:r],
+                                            sigmas[:r], self.tau[:r], self.p[:r],
+                                            attrs=attrs, status=status, message=message)
+
+
+def _non_finite(x, u, k, t) -> str:
+    if not np.all(np.isfinite(x)):
+        return f"the FMU returned a non-finite state at t = {t:g} (step {k})"
+    if not np.all(np.isfinite(u)):
+        return f"the controller returned a non-finite control {u.tolist()} at t = {t:g}"
+    return ""
+
+
+def _n_steps(h: float, T: float) -> int:
+    if not (h > 0 and T > 0 and math.isfinite(h) and math.isfinite(T)):
+        raise ConfigurationError(f"h = {h!r} and T = {T!r} must be finite and > 0")
+    n = round(T / h)
+    if abs(n * h - T) > 1e-9 * max(T, h):
+        raise ConfigurationError(f"T = {T!r} is not a multiple of h = {h!r}")
+    return int(n)
+
+
+def _settable(var) -> bool:
+    if var.variability == "constant" or var.causality in ("independent", "calculatedParameter"):
+        return False
+    if var.causality in ("parameter", "input"):
+        return True
+    return var.initial in ("exact", "approx")
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, bool) and math.isfinite(float(value))
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool) or (
+        isinstance(value, float) and value.is_integer())
+
+
+def _parse_start(var):
+    if var.type == "Real":
+        return float(var.start)
+    if var.type in ("Integer", "Enumeration"):
+        return int(var.start)
+    if var.type == "Boolean":
+        return var.start in (True, "true", "1", 1)
+    return var.start
+
+
+def _jsonable(obj):
+    from orchestrator.results import to_jsonable
+
+    return to_jsonable(obj)
+
+
+def _plant_from_values(values: Mapping[str, object], n: int, m: int) -> dict | None:
+    """A, B, D of the swdelay plant from ``A[i,r,c]``, ``B[i,r,c]``, ``D`` values, if any."""
+    entries: dict[str, dict[tuple[int, ...], float]] = {"A": {}, "B": {}}
+    for name, value in values.items():
+        match = _INDEXED.match(name)
+        if match and match["base"] in entries:
+            idx = tuple(int(i) for i in match["idx"].split(","))
+            if len(idx) == 3:
+                entries[match["base"]][idx] = float(value)
+    if "D" not in values or not entries["A"] or not entries["B"]:
+        return None
+    p = max(i for i, _, _ in entries["A"])
+    A, B = np.zeros((p, n, n)), np.zeros((p, n, m))
+    try:
+        for (i, r, c), v in entries["A"].items():
+            A[i - 1, r - 1, c - 1] = v
+        for (i, r, c), v in entries["B"].items():
+            B[i - 1, r - 1, c - 1] = v
+    except IndexError:
+        return None
+    return {"A": A.tolist(), "B": B.tolist(), "D": float(values["D"])}
