@@ -1,1 +1,3 @@
 """controllers."""
+
+from controllers import design, theory  # noqa: F401
