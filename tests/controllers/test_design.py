@@ -325,7 +325,7 @@ def test_lyapunov_matrices(K):
     S = lyapunov_matrices(A, B, K, Q)
     for a, b, k, q, s in zip(A, B, K, Q, S):
         H = a + b @ k
-        assert np.linalg.norm(H.T @ s + s @ H + q) <= 1e-12 * np.linalg.norm(q) * 10
+        assert np.linalg.norm(H.T @ s + s @ H + q) <= 1e-12 * np.linalg.norm(q)
         np.testing.assert_array_equal(s, s.T)
         assert np.min(np.linalg.eigvalsh(s)) > 0
     np.testing.assert_allclose(S[0], S_PAPER[0], atol=5e-5)
