@@ -196,7 +196,8 @@ class SimulationResult:
         Returns the text when ``path`` is None.
         """
         buf = io.StringIO()
-        self.df.to_csv(buf, index=False, quoting=csv.QUOTE_NONNUMERIC, float_format="%.17g",
+        csv.writer(buf, quoting=csv.QUOTE_ALL, lineterminator="\n").writerow(self.df.columns)
+        self.df.to_csv(buf, index=False, header=False, float_format="%.17g",
                        lineterminator="\n")
         if path is None:
             return buf.getvalue()

@@ -1,0 +1,135 @@
+"""SimulationResult: the cost J (141) both ways, files, plot."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import simpson
+from scipy.linalg import expm
+
+from controllers.errors import ConfigurationError
+from orchestrator.results import SimulationResult, state_gramian
+
+A = np.array([[[0.0, 1.0], [-2.0, -0.3]], [[0.1, 1.0], [-1.0, 0.2]]])
+B = np.array([[[0.0], [1.0]], [[0.5], [1.0]]])
+
+
+def _zoh(a, b, s):
+    n, m = b.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = a, b
+    E = expm(M * s)
+    return E[:n, :n], E[:n, n:]
+
+
+def _held_run(D, h=0.05, K=60, seed=0):
+    """x_k of the exact plant with inputs u_k applied on [t_k + D, t_{k+1} + D)."""
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(K + 1, 1))
+    sigma = np.where(np.arange(K + 1) < K // 2, 1, 2)
+    u_hist = np.array([0.3])
+    N = math.floor(D / h + 1e-9)
+    delta = D - N * h
+
+    def applied(j):
+        return u_hist if j < 0 else u[j]
+
+    x = np.zeros((K + 1, 2))
+    x[0] = [1.0, -0.5]
+    dense_t, dense_y = [], []
+    for k in range(K):
+        a, b = A[sigma[k] - 1], B[sigma[k] - 1]
+        segments = [(delta, applied(k - N - 1)), (h - delta, applied(k - N))]
+        xs, t0 = x[k], k * h
+        for length, v in segments:
+            if length <= 1e-12:
+                continue
+            for s in np.linspace(0, length, 41):
+                Phi, Gam = _zoh(a, b, s)
+                dense_t.append(t0 + s)
+                dense_y.append(np.sum((Phi @ xs + Gam @ v) ** 2))
+            Phi, Gam = _zoh(a, b, length)
+            xs, t0 = Phi @ xs + Gam @ v, t0 + length
+        x[k + 1] = xs
+    t = np.arange(K + 1) * h
+    res = SimulationResult.from_arrays(
+        t, x, u, np.full_like(u, np.nan), sigma, np.zeros(K + 1), x.copy(),
+        attrs={"h": h, "T": K * h, "plant": {"A": A.tolist(), "B": B.tolist(), "D": D,
+                                            "u_history": u_hist.tolist()}})
+    return res, (np.array(dense_t), np.array(dense_y)), u
+
+
+def _dense_integral(t, y):
+    total = 0.0
+    for start in range(0, len(t), 41):
+        total += simpson(y[start:start + 41], x=t[start:start + 41])
+    return total
+
+
+@pytest.mark.parametrize("D", [0.5, 0.52])
+def test_exact_cost_matches_dense_quadrature(D):
+    res, (t, y), u = _held_run(D)
+    j_x, j_u = res.cost_terms("exact")
+    assert j_x == pytest.approx(_dense_integral(t, y), rel=1e-9)
+    assert j_u == pytest.approx(0.05 * np.sum(u[:-1] ** 2), rel=1e-12)
+    assert res.cost() == pytest.approx(j_x + j_u)
+
+
+def test_trapezoid_cost_is_the_published_rule():
+    t = np.array([0.0, 1.0, 2.0])
+    x = np.array([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
+    u = np.array([[3.0], [1.0], [99.0]])
+    res = SimulationResult.from_arrays(t, x, u, u, [1, 1, 1], np.zeros(3), x, attrs={"h": 1.0})
+    # |x|^2 = 1, 4, 2 ; |u_{k-1}|^2 = 0, 9, 1 ; trapz = (1+4)/2+(4+2)/2 + (0+9)/2+(9+1)/2
+    assert res.cost("trapezoid") == pytest.approx(5.5 + 9.5)
+
+
+def test_gramian_of_a_scalar_integrator():
+    # x' = v: x(r) = x0 + v r, int_0^s (x0 + v r)^2 dr
+    W = state_gramian(np.zeros((1, 1)), np.ones((1, 1)), 2.0)
+    z = np.array([1.5, -0.7])
+    assert z @ W @ z == pytest.approx(1.5**2 * 2 + 1.5 * -0.7 * 4 + 0.49 * 8 / 3)
+
+
+def test_cost_errors_and_failed_runs():
+    res, _, _ = _held_run(0.5)
+    with pytest.raises(ConfigurationError, match="method: 'simpson'"):
+        res.cost("simpson")
+    bare = SimulationResult(res.df, {"h": 0.05})
+    with pytest.raises(ConfigurationError, match=r"needs attrs\['plant'\]"):
+        bare.cost()
+    failed = SimulationResult(res.df, res.attrs, "diverged", "boom")
+    assert math.isnan(failed.cost())
+    assert failed.cost(partial=True) == pytest.approx(res.cost())
+    with pytest.raises(ConfigurationError, match="status"):
+        SimulationResult(res.df, {}, "crashed")
+
+
+def test_parquet_round_trip_keeps_attrs_status_and_message(tmp_path):
+    res, _, _ = _held_run(0.5)
+    res.status, res.message = "timeout", "late"
+    path = res.to_parquet(tmp_path / "run.parquet")
+    back = SimulationResult.read_parquet(path)
+    assert back.status == "timeout" and back.message == "late"
+    assert back.attrs == res.attrs
+    assert list(back.df.columns) == list(res.df.columns)
+    np.testing.assert_array_equal(back.df.to_numpy(), res.df.to_numpy())
+    assert back.df["sigma"].dtype == np.int16
+
+
+def test_csv_uses_the_cross_check_layout(tmp_path):
+    res, _, _ = _held_run(0.5)
+    text = res.to_csv()
+    header = text.splitlines()[0]
+    assert header.startswith('"time","x[1]","x[2]","u[1]","u_delayed[1]","sigma","tau"')
+    first = text.splitlines()[1].split(",")
+    assert first[0] == "0" and float(first[1]) == 1.0
+    res.to_csv(tmp_path / "run.csv")
+    assert (tmp_path / "run.csv").read_text() == text
+
+
+def test_plot_returns_a_figure_with_three_axes():
+    res, _, _ = _held_run(0.5)
+    fig = res.plot()
+    assert len(fig.axes) == 4          # states, inputs, sigma and its tau twin
+    assert "ok" in fig._suptitle.get_text()
