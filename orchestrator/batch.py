@@ -435,7 +435,9 @@ def run_serial(tasks: Sequence[Task], runner, *, timeout=None, **_) -> Iterator[
 
 
 def _worker_main(conn, runner) -> None:
-    """Loop of a ``processes`` worker: receive (task, attempt), send back the outcome."""
+    """Loop of a ``processes`` worker: say ready, then receive (task, attempt), send back
+    the outcome, until told to stop (None) or the pipe closes."""
+    conn.send("ready")
     while True:
         try:
             msg = conn.recv()
@@ -454,6 +456,7 @@ class _Slot:
     task: Task | None = None
     attempt: int = 0
     deadline: float = math.inf
+    ready: bool = False
 
 
 class ProcessPool:
@@ -512,7 +515,7 @@ class ProcessPool:
         slot.proc.join()
         slot.conn.close()
         fresh = self._spawn()
-        slot.proc, slot.conn, slot.task = fresh.proc, fresh.conn, None
+        slot.proc, slot.conn, slot.task, slot.ready = fresh.proc, fresh.conn, None, False
 
     def _on_death(self, slot: _Slot, queue: deque) -> Outcome | None:
         task, attempt, code = slot.task, slot.attempt, slot.proc.exitcode
@@ -549,25 +552,42 @@ class ProcessPool:
             return self._on_timeout(slot)
         return None
 
+    def _start_up(self, slot: _Slot, ready: set) -> None:
+        """Mark a new worker ready (its imports are done) or replace it if it died."""
+        if slot.conn in ready:
+            try:
+                slot.ready = slot.conn.recv() == "ready"
+            except (EOFError, OSError):
+                slot.ready = False
+        if not slot.ready and (slot.proc.sentinel in ready or not slot.proc.is_alive()):
+            self._replace(slot)
+
     def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
         """Yield one outcome per task, in completion order."""
         queue = deque((t, 1) for t in tasks)
         self.slots = [self._spawn() for _ in range(min(self.workers, len(queue)))]
         try:
             while queue or any(s.task for s in self.slots):
-                for slot in self.slots:
-                    if slot.task is None and queue:
-                        self._assign(slot, queue)
-                busy = [s for s in self.slots if s.task is not None]
-                wait_s = min([s.deadline for s in busy] + [time.monotonic() + 1.0])
-                ready = set(mp_wait([s.conn for s in busy] + [s.proc.sentinel for s in busy],
-                                    timeout=max(0.0, wait_s - time.monotonic())))
-                for slot in busy:
-                    out = self._poll(slot, ready, queue)
-                    if out is not None:
-                        yield out
+                yield from self._round(queue)
         finally:
             self.close()
+
+    def _round(self, queue: deque) -> Iterator[Outcome]:
+        for slot in self.slots:
+            if slot.ready and slot.task is None and queue:
+                self._assign(slot, queue)
+        busy = [s for s in self.slots if s.task is not None]
+        starting = [s for s in self.slots if not s.ready]
+        watched = busy + starting
+        wait_s = min([s.deadline for s in busy] + [time.monotonic() + 1.0])
+        ready = set(mp_wait([s.conn for s in watched] + [s.proc.sentinel for s in watched],
+                            timeout=max(0.0, wait_s - time.monotonic())))
+        for slot in starting:
+            self._start_up(slot, ready)
+        for slot in busy:
+            out = self._poll(slot, ready, queue)
+            if out is not None:
+                yield out
 
 
 def run_processes(tasks, runner, *, workers=None, timeout=None, retries=2, **_):
@@ -597,7 +617,7 @@ def dask_client(workers=None, scheduler=None):
                           "distributed.nanny.pre-spawn-environ": WORKER_ENV}):
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
                                threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
     with cluster, Client(cluster) as client:
         yield client
 
@@ -801,11 +821,126 @@ class ScenarioRunner:
         return simulate_task(task)
 
 
+def _invalid_task(spec: RunSpec, exc: ConfigurationError, scenario_sha256: str = "") -> Task:
+    payload = spec.payload(scenario_sha256=scenario_sha256, fmu_sha256="")
+    info = {"params": spec.override_dict, "pair_key": spec.pair_key(scenario_sha256),
+            "controller": spec.override_dict.get("controller.type"),
+            "use_dwell_time": spec.override_dict.get("controller.use_dwell_time")}
+    return Task(run_id_of(payload), spec, "", "", info, _error_text(exc))
+
+
+_FMU_CACHE: dict[tuple[int, int, int], tuple[str, str]] = {}
+
+
+def plant_fmu(dims: tuple[int, int, int]) -> tuple[str, str]:
+    """(path, sha256) of the plant FMU with dimensions (n, m, p), built once per process."""
+    if dims not in _FMU_CACHE:
+        from fmus.build import build_plant_fmu
+
+        path = build_plant_fmu(*dims)
+        _FMU_CACHE[dims] = (str(path), file_sha256(path))
+    return _FMU_CACHE[dims]
+
+
+def _signal_file_sha(scenario) -> str:
+    cfg = scenario.signal_config
+    if cfg.file is None:
+        return ""
+    path = Path(cfg.file)
+    if not path.is_absolute() and scenario.base_dir is not None:
+        path = Path(scenario.base_dir) / path
+    return file_sha256(path)
+
+
+def load_scenario(spec: RunSpec):
+    """The validated :class:`~orchestrator.scenario.Scenario` of a spec (overrides applied).
+
+    A Monte Carlo sample also needs the dwell bounds ``signal.tau_d`` and
+    ``signal.tau_bar_d`` (its signal is drawn with them).
+    """
+    from orchestrator.scenario import Scenario
+
+    scenario = Scenario.load(spec.scenario, spec.override_dict)
+    cfg = scenario.signal_config
+    if spec.sample is not None and (cfg.tau_d is None or cfg.tau_bar_d is None):
+        raise ConfigurationError("signal.tau_d, signal.tau_bar_d: a Monte Carlo sample "
+                                 "draws its signal with these dwell bounds; set both")
+    return scenario
+
+
 def prepare_spec(spec: RunSpec) -> Task:
-    """Driver side of :class:`ScenarioRunner`: resolve, locate the FMU, compute the id."""
-    raise NotImplementedError
+    """Driver side of :class:`ScenarioRunner`: resolve, locate the FMU, compute the id.
+
+    An invalid spec still gets a deterministic run id (with empty FMU and, if the file
+    cannot be found, scenario digests) and a Task with ``error`` set.
+    """
+    from orchestrator.scenario import resolve_source
+
+    try:
+        scenario_sha = file_sha256(resolve_source(spec.scenario))
+    except ConfigurationError as exc:
+        return _invalid_task(spec, exc)
+    try:
+        scenario = load_scenario(spec)
+        fmu_path, fmu_sha = plant_fmu(scenario.plant.dims)
+        signal_sha = "" if spec.sample is not None else _signal_file_sha(scenario)
+    except (ConfigurationError, FMUError, OSError) as exc:
+        return _invalid_task(spec, exc, scenario_sha)
+    payload = spec.payload(scenario_sha256=scenario_sha, fmu_sha256=fmu_sha)
+    if signal_sha:
+        payload["signal_sha256"] = signal_sha
+    c = scenario.controller_config
+    info = {"controller": c.type, "use_dwell_time": c.use_dwell_time,
+            "params": spec.override_dict, "pair_key": spec.pair_key(scenario_sha),
+            "dims": scenario.plant.dims, "cost_method": "exact"}
+    return Task(run_id_of(payload), spec, fmu_path, fmu_sha, info)
+
+
+def monte_carlo_signal(scenario, spec: RunSpec):
+    """The random switching signal of Monte Carlo sample ``spec.sample``.
+
+    Dwell times uniform (in whole steps) on [tau_d, tau_bar_d], drawn over [0, T + D_c]
+    so that the exact predictor's look-ahead also sees an admissible signal, from the
+    generator ``default_rng(SeedSequence(seed).spawn(N)[sample])``.
+    """
+    from orchestrator.signals import SwitchingSignal
+
+    cfg, sim = scenario.signal_config, scenario.simulation
+    rng = np.random.default_rng(spec.signal_seed())
+    return SwitchingSignal.random(scenario.n_modes, cfg.tau_d, cfg.tau_bar_d,
+                                  sim.T + scenario.controller_delay, rng, grid=sim.h)
+
+
+_COSIMS: dict[str, Any] = {}
+
+
+def cosimulation(task: Task):
+    """This process's :class:`~orchestrator.cosim.CoSimulation` for the task's FMU.
+
+    One FMU extraction and one instance per FMU sha256 and process, reused across runs
+    (``CoSimulation.run`` resets it). A worker that cannot see the driver's file (another
+    machine) builds the FMU itself; a different sha256 is an FMUError.
+    """
+    if task.fmu_sha256 not in _COSIMS:
+        from orchestrator.cosim import CoSimulation
+
+        path = task.fmu_path
+        if not Path(path).is_file() or file_sha256(path) != task.fmu_sha256:
+            path, sha = plant_fmu(tuple(task.info["dims"]))
+            if sha != task.fmu_sha256:
+                raise FMUError(f"plant FMU on {socket.gethostname()} has sha256 {sha}; the "
+                               f"batch expects {task.fmu_sha256} (different sources?)")
+        _COSIMS[task.fmu_sha256] = CoSimulation(path)
+    return _COSIMS[task.fmu_sha256]
 
 
 def simulate_task(task: Task):
-    """Worker side of :class:`ScenarioRunner`: simulate one task."""
-    raise NotImplementedError
+    """Worker side of :class:`ScenarioRunner`: simulate one task, return the result."""
+    scenario = load_scenario(task.spec)
+    signal = (monte_carlo_signal(scenario, task.spec) if task.spec.sample is not None
+              else scenario.signal())
+    controller = scenario.controller(signal=signal)
+    sim = scenario.simulation
+    return cosimulation(task).run(controller, signal, sim.h, sim.T,
+                                  start_values=scenario.start_values(),
+                                  timeout=sim.timeout, attrs={"run_id": task.run_id})
