@@ -153,7 +153,7 @@ def check_modes(A, B, name: str = "modes") -> tuple[np.ndarray, np.ndarray]:
         problems.add(f"{name}: {len(A_list)} A matrices but {len(B_list)} B matrices",
                      dimension=True)
     problems.raise_if_any()
-    A0 = problems.array(A_list[0], f"A[1]", 2)
+    A0 = problems.array(A_list[0], "A[1]", 2)
     problems.raise_if_any()
     n = A0.shape[0]
     if A0.shape != (n, n):
