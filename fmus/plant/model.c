@@ -1,0 +1,356 @@
+/* The model: parameters and their validation, the delay line, the two integrators. */
+#include <float.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "plant.h"
+
+static const double start_A[PLANT_P * PLANT_N * PLANT_N] = PLANT_START_A;
+static const double start_B[PLANT_P * PLANT_N * PLANT_M] = PLANT_START_B;
+static const double start_x0[PLANT_N] = PLANT_START_X0;
+static const double start_u_history[PLANT_M] = PLANT_START_U_HISTORY;
+
+static const char *category_name(unsigned category)
+{
+    switch (category) {
+    case LOG_EVENTS: return "logEvents";
+    case LOG_STATUS_WARNING: return "logStatusWarning";
+    case LOG_STATUS_DISCARD: return "logStatusDiscard";
+    case LOG_STATUS_FATAL: return "logStatusFatal";
+    default: return "logStatusError";
+    }
+}
+
+/* Error and fatal messages are always delivered, so every non-OK return carries its reason;
+ * other messages only when their category is enabled.  A '#' would start a value-reference
+ * escape in the FMI logger, so it is doubled. */
+void plant_log(PlantInstance *inst, fmi2Status status, unsigned category, const char *fmt, ...)
+{
+    char raw[512], msg[1024];
+    va_list ap;
+    size_t j = 0;
+    int always = status == fmi2Error || status == fmi2Fatal;
+
+    if (inst == NULL || inst->cb.logger == NULL) return;
+    if (!always && !(inst->log_mask & category)) return;
+    va_start(ap, fmt);
+    vsnprintf(raw, sizeof raw, fmt, ap);
+    va_end(ap);
+    for (size_t i = 0; raw[i] != '\0' && j + 2 < sizeof msg; ++i) {
+        if (raw[i] == '#') msg[j++] = '#';
+        msg[j++] = raw[i];
+    }
+    msg[j] = '\0';
+    inst->cb.logger(inst->cb.componentEnvironment, inst->instance_name, status,
+                    category_name(category), msg);
+}
+
+void *plant_alloc(PlantInstance *inst, size_t nobj, size_t size)
+{
+    if (nobj == 0 || size == 0) return NULL;
+    if (nobj > SIZE_MAX / size) return NULL;
+    return inst->cb.allocateMemory(nobj, size);
+}
+
+void plant_free(PlantInstance *inst, void *p)
+{
+    if (p != NULL) inst->cb.freeMemory(p);
+}
+
+void plant_default_params(PlantParams *par)
+{
+    memset(par, 0, sizeof *par);
+    par->D = PLANT_START_D;
+    par->max_state_norm = PLANT_START_MAX_STATE_NORM;
+    memcpy(par->A, start_A, sizeof par->A);
+    memcpy(par->B, start_B, sizeof par->B);
+    memcpy(par->x0, start_x0, sizeof par->x0);
+    memcpy(par->u_history, start_u_history, sizeof par->u_history);
+    par->integrator = PLANT_START_INTEGRATOR;
+    par->max_buffer_samples = PLANT_START_MAX_BUFFER_SAMPLES;
+}
+
+void plant_clear_cache(PlantInstance *inst)
+{
+    memset(inst->cache, 0, sizeof inst->cache);
+    inst->cache_clock = 0;
+}
+
+void plant_free_buffer(PlantInstance *inst)
+{
+    plant_free(inst, inst->buf.applied_from);
+    plant_free(inst, inst->buf.values);
+    memset(&inst->buf, 0, sizeof inst->buf);
+}
+
+/* The model part of a fresh instance: start values, no buffer, time 0. */
+void plant_reset_model(PlantInstance *inst)
+{
+    plant_free_buffer(inst);
+    plant_default_params(&inst->par);
+    plant_clear_cache(inst);
+    inst->start_time = 0.0;
+    inst->stop_time = 0.0;
+    inst->stop_time_defined = 0;
+    inst->time = 0.0;
+    inst->last_step = 0.0;
+    inst->steps = 0;
+    inst->sigma = 1;
+    memset(inst->u, 0, sizeof inst->u);
+    memcpy(inst->x, inst->par.x0, sizeof inst->x);
+    memcpy(inst->u_delayed, inst->par.u_history, sizeof inst->u_delayed);
+}
+
+static double norm2(const double *v, int len)
+{
+    double s = 0.0;
+    for (int i = 0; i < len; ++i) s += v[i] * v[i];
+    return sqrt(s);
+}
+
+#define REJECT(...) do { if (log) plant_log(inst, fmi2Error, LOG_STATUS_ERROR, __VA_ARGS__); \
+                         ok = 0; } while (0)
+
+static int check_finite(PlantInstance *inst, const double *v, int len, const char *name,
+                        int dims, int log)
+{
+    int ok = 1;
+    for (int e = 0; e < len && ok; ++e) {
+        if (isfinite(v[e])) continue;
+        if (dims == 1) {
+            REJECT("%s[%d] = %g must be a finite number", name, e + 1, v[e]);
+        } else {
+            int per = dims == 3 ? PLANT_N * PLANT_N : PLANT_N * PLANT_M;
+            int cols = dims == 3 ? PLANT_N : PLANT_M;
+            int mode = e / per, rem = e % per;
+            REJECT("%s[%d,%d,%d] = %g must be a finite number", name, mode + 1, rem / cols + 1,
+                   rem % cols + 1, v[e]);
+        }
+    }
+    return ok;
+}
+
+/* Validate the parameter set as a whole; returns 1 if valid.  Every problem is logged. */
+int plant_validate_params(PlantInstance *inst, const PlantParams *par, int log)
+{
+    int ok = 1;
+    if (!(par->D > 0.0) || !isfinite(par->D)) REJECT("D = %g must be a finite number > 0", par->D);
+    if (!(par->max_state_norm > 0.0) || !isfinite(par->max_state_norm))
+        REJECT("max_state_norm = %g must be a finite number > 0", par->max_state_norm);
+    if (par->integrator != INTEGRATOR_EXACT && par->integrator != INTEGRATOR_EULER)
+        REJECT("integrator = %d must be 1 (exact) or 2 (explicit Euler)", par->integrator);
+    if (par->max_buffer_samples < 2 || par->max_buffer_samples > PLANT_MAX_BUFFER_LIMIT)
+        REJECT("max_buffer_samples = %d must be in [2, %d]", par->max_buffer_samples,
+               PLANT_MAX_BUFFER_LIMIT);
+    ok &= check_finite(inst, &par->A[0][0][0], PLANT_P * PLANT_N * PLANT_N, "A", 3, log);
+    ok &= check_finite(inst, &par->B[0][0][0], PLANT_P * PLANT_N * PLANT_M, "B", 4, log);
+    ok &= check_finite(inst, par->x0, PLANT_N, "x0", 1, log);
+    ok &= check_finite(inst, par->u_history, PLANT_M, "u_history", 1, log);
+    if (ok && norm2(par->x0, PLANT_N) > par->max_state_norm)
+        REJECT("|x0| = %g exceeds max_state_norm = %g", norm2(par->x0, PLANT_N),
+               par->max_state_norm);
+    return ok;
+}
+
+#undef REJECT
+
+static int buffer_reserve(PlantInstance *inst, size_t need)
+{
+    DelayBuffer *b = &inst->buf;
+    size_t cap = b->capacity ? b->capacity : 16;
+    size_t limit = (size_t)inst->par.max_buffer_samples;
+    double *t, *v;
+
+    if (b->head > 0 && b->head + b->count >= b->capacity) {
+        memmove(b->applied_from, b->applied_from + b->head, b->count * sizeof(double));
+        memmove(b->values, b->values + b->head * PLANT_M, b->count * PLANT_M * sizeof(double));
+        b->head = 0;
+    }
+    if (need <= b->capacity) return 0;
+    if (need > limit) return -1;
+    while (cap < need) cap = cap > limit / 2 ? limit : 2 * cap;
+    t = (double *)plant_alloc(inst, cap, sizeof(double));
+    v = (double *)plant_alloc(inst, cap * PLANT_M, sizeof(double));
+    if (t == NULL || v == NULL) {
+        plant_free(inst, t);
+        plant_free(inst, v);
+        return -2;
+    }
+    if (b->count > 0) {
+        memcpy(t, b->applied_from + b->head, b->count * sizeof(double));
+        memcpy(v, b->values + b->head * PLANT_M, b->count * PLANT_M * sizeof(double));
+    }
+    plant_free(inst, b->applied_from);
+    plant_free(inst, b->values);
+    b->applied_from = t;
+    b->values = v;
+    b->head = 0;
+    b->capacity = cap;
+    return 0;
+}
+
+static void buffer_push(DelayBuffer *b, double applied_from, const double *u)
+{
+    size_t i = b->head + b->count;
+    b->applied_from[i] = applied_from;
+    memcpy(b->values + i * PLANT_M, u, PLANT_M * sizeof(double));
+    b->count++;
+}
+
+fmi2Status plant_initialize(PlantInstance *inst)
+{
+    if (!plant_validate_params(inst, &inst->par, 1)) return fmi2Error;
+    plant_free_buffer(inst);
+    plant_clear_cache(inst);
+    if (buffer_reserve(inst, 16 < (size_t)inst->par.max_buffer_samples
+                                 ? 16 : (size_t)inst->par.max_buffer_samples) != 0) {
+        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "out of memory allocating the delay buffer");
+        return fmi2Error;
+    }
+    buffer_push(&inst->buf, inst->start_time, inst->par.u_history);
+    inst->time = inst->start_time;
+    inst->last_step = 0.0;
+    inst->steps = 0;
+    memcpy(inst->x, inst->par.x0, sizeof inst->x);
+    memcpy(inst->u_delayed, inst->par.u_history, sizeof inst->u_delayed);
+    plant_log(inst, fmi2OK, LOG_EVENTS, "initialized at t = %.17g: n = %d, m = %d, p = %d, "
+              "D = %.17g, integrator = %d", inst->start_time, PLANT_N, PLANT_M, PLANT_P,
+              inst->par.D, inst->par.integrator);
+    return fmi2OK;
+}
+
+/* Phi = e^{A L}, Gamma = int_0^L e^{A r} dr B from one exponential of [[A, B], [0, 0]] L,
+ * cached per mode for the last PLANT_CACHE_SLOTS piece lengths. */
+static const ExpCacheEntry *transition(PlantInstance *inst, int mode, double L)
+{
+    ExpCacheEntry *slots = inst->cache[mode], *victim = &slots[0];
+    double M[PLANT_K * PLANT_K], E[PLANT_K * PLANT_K];
+    const int k = PLANT_K;
+
+    for (int s = 0; s < PLANT_CACHE_SLOTS; ++s) {
+        if (slots[s].used != 0 && slots[s].length == L) {
+            slots[s].used = ++inst->cache_clock;
+            return &slots[s];
+        }
+        if (slots[s].used < victim->used) victim = &slots[s];
+    }
+    memset(M, 0, sizeof M);
+    for (int r = 0; r < PLANT_N; ++r) {
+        for (int c = 0; c < PLANT_N; ++c) M[r * k + c] = inst->par.A[mode][r][c] * L;
+        for (int c = 0; c < PLANT_M; ++c) M[r * k + PLANT_N + c] = inst->par.B[mode][r][c] * L;
+    }
+    if (plant_expm(M, k, E, inst->work, inst->pivots) != 0) return NULL;
+    for (int r = 0; r < PLANT_N; ++r) {
+        for (int c = 0; c < PLANT_N; ++c) victim->Phi[r][c] = E[r * k + c];
+        for (int c = 0; c < PLANT_M; ++c) victim->Gamma[r][c] = E[r * k + PLANT_N + c];
+    }
+    victim->length = L;
+    victim->used = ++inst->cache_clock;
+    return victim;
+}
+
+/* Advance x over one piece of length L with the input v held and the mode fixed. */
+static int integrate_piece(PlantInstance *inst, int mode, double L, const double *v)
+{
+    double xn[PLANT_N];
+    if (inst->par.integrator == INTEGRATOR_EULER) {
+        for (int r = 0; r < PLANT_N; ++r) {
+            double dx = 0.0;
+            for (int c = 0; c < PLANT_N; ++c) dx += inst->par.A[mode][r][c] * inst->x[c];
+            for (int c = 0; c < PLANT_M; ++c) dx += inst->par.B[mode][r][c] * v[c];
+            xn[r] = inst->x[r] + L * dx;
+        }
+    } else {
+        const ExpCacheEntry *T = transition(inst, mode, L);
+        if (T == NULL) return -1;
+        for (int r = 0; r < PLANT_N; ++r) {
+            double s = 0.0;
+            for (int c = 0; c < PLANT_N; ++c) s += T->Phi[r][c] * inst->x[c];
+            for (int c = 0; c < PLANT_M; ++c) s += T->Gamma[r][c] * v[c];
+            xn[r] = s;
+        }
+    }
+    memcpy(inst->x, xn, sizeof xn);
+    return 0;
+}
+
+/* Tolerance for "the same instant": ulp-level jitter of time stamps, plus a tiny fraction of
+ * the step, so that D = N h applies u_k exactly at t_{k+N} whatever the rounding. */
+static double time_tolerance(double t_end, double D, double h)
+{
+    return 1e-9 * h + 16.0 * DBL_EPSILON * (fabs(t_end) + D);
+}
+
+static fmi2Status push_input(PlantInstance *inst, double t, double h)
+{
+    DelayBuffer *b = &inst->buf;
+    double a = t + inst->par.D;
+    int rc;
+
+    if (b->count > 0 && !(a > b->applied_from[b->head + b->count - 1])) {
+        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: time stamp t + D = %.17g "
+                  "does not follow the previous one %.17g", a,
+                  b->applied_from[b->head + b->count - 1]);
+        return fmi2Error;
+    }
+    rc = buffer_reserve(inst, b->count + 1);
+    if (rc == -1) {
+        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: the delay buffer needs more "
+                  "than max_buffer_samples = %d samples (D / h = %.6g); raise max_buffer_samples "
+                  "or use larger steps", inst->par.max_buffer_samples, inst->par.D / h);
+        return fmi2Error;
+    }
+    if (rc != 0) {
+        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: out of memory growing the "
+                  "delay buffer to %lu samples", (unsigned long)(b->count + 1));
+        return fmi2Error;
+    }
+    buffer_push(b, a, inst->u);
+    return fmi2OK;
+}
+
+/* One communication step [t, t + h] (t already checked against the expected time).  The
+ * applied input is piecewise constant with breakpoints a_j = t_j + D inside the step. */
+fmi2Status plant_do_step(PlantInstance *inst, double t, double h)
+{
+    DelayBuffer *b = &inst->buf;
+    const int mode = inst->sigma - 1;
+    const double e = t + h, tol = time_tolerance(e, inst->par.D, h);
+    const double *v;
+    double prev = 0.0, nx;
+
+    if (push_input(inst, t, h) != fmi2OK) return fmi2Error;
+    v = b->values + b->head * PLANT_M;
+    for (size_t j = b->head + 1; j < b->head + b->count; ++j) {
+        double a = b->applied_from[j];
+        if (a >= e - tol) break;
+        if (a - t - prev > tol) {
+            if (integrate_piece(inst, mode, (a - t) - prev, v) != 0) goto expm_failed;
+            prev = a - t;
+        }
+        v = b->values + j * PLANT_M;
+    }
+    if (integrate_piece(inst, mode, h - prev, v) != 0) goto expm_failed;
+    while (b->count > 1 && b->applied_from[b->head + 1] <= e + tol) {
+        b->head++;
+        b->count--;
+    }
+    memcpy(inst->u_delayed, b->values + b->head * PLANT_M, sizeof inst->u_delayed);
+    inst->time = e;
+    inst->last_step = h;
+    inst->steps++;
+    nx = norm2(inst->x, PLANT_N);
+    if (!isfinite(nx) || nx > inst->par.max_state_norm) {
+        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: state diverged at t = %.17g: "
+                  "|x| = %g exceeds max_state_norm = %g", e, nx, inst->par.max_state_norm);
+        return fmi2Error;
+    }
+    return fmi2OK;
+
+expm_failed:
+    plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: state diverged at t = %.17g: the "
+              "matrix exponential of mode %d over the step is not finite", e, inst->sigma);
+    return fmi2Error;
+}
