@@ -359,6 +359,7 @@ def base_record(task: Task, status: str, error: str = "", attempts: int = 1) -> 
             "use_dwell_time": info.get("use_dwell_time"), "seed": task.spec.seed,
             "sample": task.spec.sample, "status": status, "J": None,
             "final_state_norm": None, "max_state_norm": None, "initial_state_norm": None,
+            "decay_ratio": None, "stable": None if status == "ok" else False,
             "wall_s": None, "error": error, "attempts": attempts,
             "pair_key": info.get("pair_key"), "fmu_sha256": task.fmu_sha256,
             "host": socket.gethostname(), "pid": os.getpid(), "finished": _now(),
@@ -385,8 +386,26 @@ def result_record(task: Task, result, wall_s: float) -> dict:
                       max_state_norm=float(finite.max()) if finite.size else math.inf)
     if status == "ok":
         record["J"] = float(result.cost(task.info.get("cost_method", "exact")))
+        record["decay_ratio"] = decay_ratio(result.time, x)
+        record["stable"] = bool(record["decay_ratio"] < 1.0)
     record["wall_s"] = wall_s
     return record
+
+
+def decay_ratio(time: np.ndarray, x: np.ndarray) -> float:
+    """Growth of |x| over the second half of the run: the finite-horizon stability test.
+
+    ``max |x(t)|`` over [3T/4, T] divided by ``max |x(t)|`` over [T/4, T/2] (T the last
+    time): about e^{lambda T/2} once the transient is over, so < 1 for a decaying loop.
+    The same criterion as ``orchestrator.reproduce``; ``inf`` for a non-finite state.
+    """
+    T = float(time[-1])
+    norm = np.linalg.norm(x, axis=1)
+    early = norm[(time >= T / 4) & (time <= T / 2)].max()
+    late = norm[time >= 3 * T / 4].max()
+    if not np.isfinite(late):
+        return math.inf
+    return float(late / early) if early > 0 else 0.0
 
 
 def execute(task: Task, runner, timeout: float | None = None, attempt: int = 1) -> Outcome:

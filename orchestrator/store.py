@@ -40,7 +40,8 @@ SUMMARY_COLUMNS = {
     "run_id": "string", "controller": "string", "use_dwell_time": "boolean",
     "seed": "Int64", "sample": "Int64", "status": "string", "J": "float64",
     "final_state_norm": "float64", "max_state_norm": "float64",
-    "initial_state_norm": "float64", "wall_s": "float64", "error": "string",
+    "initial_state_norm": "float64", "decay_ratio": "float64", "stable": "boolean",
+    "wall_s": "float64", "error": "string",
     "attempts": "Int64", "pair_key": "string", "fmu_sha256": "string",
     "host": "string", "pid": "Int64", "finished": "string",
 }
@@ -237,9 +238,11 @@ def summary_frame(rows: list[dict]) -> pd.DataFrame:
     frame = pd.DataFrame(base).astype(SUMMARY_COLUMNS)
     keys = sorted({k for r in rows for k in (r.get("params") or {})} - set(SUMMARY_COLUMNS))
     for key in keys:
-        frame[key] = pd.Series([(r.get("params") or {}).get(key) for r in rows],
-                               dtype=_param_dtype([(r.get("params") or {}).get(key)
-                                                   for r in rows]))
+        values = [(r.get("params") or {}).get(key) for r in rows]
+        dtype = _param_dtype(values)
+        if dtype == "string":
+            values = [v if v is None or isinstance(v, str) else json.dumps(v) for v in values]
+        frame[key] = pd.Series(values, dtype=dtype)
     return frame.sort_values("run_id", kind="stable").reset_index(drop=True)
 
 
@@ -252,4 +255,4 @@ def _param_dtype(values: list) -> str:
     if present and all(isinstance(v, (int, float)) and not isinstance(v, bool)
                        for v in present):
         return "float64"
-    return "string" if all(isinstance(v, str) for v in present) else "object"
+    return "string"
