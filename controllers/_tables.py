@@ -1,0 +1,179 @@
+"""Precomputed coefficient tables and the input ring buffer shared by the predictors.
+
+Everything here is private to :mod:`controllers.predictors`. Powers of a matrix are built
+by doubling (``X[s:2s] = X[:s] @ E^s`` with ``E^s`` from repeated squaring), so a table of
+``q`` powers costs ``log2(q)`` NumPy calls and each entry is a product of at most
+``log2(q)`` factors, which keeps the rounding error far below that of a step-by-step
+recursion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+#: Largest table of full n x n matrix powers kept in memory (bytes); above it powers are
+#: applied to vectors through the binary decomposition of the exponent.
+TABLE_BYTES = 32 * 2**20
+
+
+def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``Phi(h) = e^{A h}`` and ``Gamma(h) = int_0^h e^{A r} dr B``.
+
+    Both come from one exponential of the augmented matrix ``[[A, B], [0, 0]] h``.
+    """
+    n, m = B.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = A
+    aug[:n, n:] = B
+    ex = expm(aug * h)
+    return ex[:n, :n].copy(), ex[:n, n:].copy()
+
+
+def row_powers(K: np.ndarray, E: np.ndarray, count: int) -> np.ndarray:
+    """Return ``R`` of shape (count, m, n) with ``R[q] = K E^q``."""
+    R = np.empty((count,) + K.shape)
+    R[0] = K
+    size, P = 1, E
+    while size < count:
+        take = min(size, count - size)
+        np.matmul(R[:take], P, out=R[size:size + take])
+        size += take
+        if size < count:
+            P = P @ P
+    return R
+
+
+def column_powers(G: np.ndarray, E: np.ndarray, count: int) -> np.ndarray:
+    """Return ``C`` of shape (count, n, m) with ``C[q] = E^q G``."""
+    C = np.empty((count,) + G.shape)
+    C[0] = G
+    size, P = 1, E
+    while size < count:
+        take = min(size, count - size)
+        np.matmul(P, C[:take], out=C[size:size + take])
+        size += take
+        if size < count:
+            P = P @ P
+    return C
+
+
+def flat_reversed(X: np.ndarray) -> np.ndarray:
+    """Lay out a stack ``X`` (Q, r, c) as an (r, Q*c) matrix whose column block b is X[Q-1-b].
+
+    A window of inputs stored oldest first then meets its coefficients, which fall with
+    the age index, as one contiguous slice: ``flat[:, b0*c:b1*c] @ u_slice.ravel()``.
+    """
+    Q, r, c = X.shape
+    return np.ascontiguousarray(X[::-1].transpose(1, 0, 2).reshape(r, Q * c))
+
+
+class MatrixPowers:
+    """Apply ``E^q`` to a vector for any ``0 <= q <= qmax`` without an exponential.
+
+    A table of all powers is kept when it takes at most :data:`TABLE_BYTES`; otherwise
+    the squares ``E^(2^b)`` are kept and ``E^q v`` costs ``popcount(q)`` products.
+
+    Memory: ``8 (qmax + 1) n^2`` bytes with the table, ``8 n^2 log2(qmax)`` without.
+    """
+
+    def __init__(self, E: np.ndarray, qmax: int):
+        n = E.shape[0]
+        self.qmax = int(qmax)
+        if 8 * (self.qmax + 1) * n * n <= TABLE_BYTES:
+            self.table = column_powers(np.eye(n), E, self.qmax + 1)
+            self.squares = None
+        else:
+            self.table = None
+            squares = [E]
+            while (1 << len(squares)) <= self.qmax:
+                squares.append(squares[-1] @ squares[-1])
+            self.squares = squares
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the table or the squares."""
+        if self.table is not None:
+            return self.table.nbytes
+        return sum(s.nbytes for s in self.squares)
+
+    def apply(self, q: int, v: np.ndarray) -> np.ndarray:
+        """Return ``E^q v`` (v of shape (n,) or (n, k))."""
+        if self.table is not None:
+            return self.table[q] @ v
+        out = v
+        bit = 0
+        while q:
+            if q & 1:
+                out = self.squares[bit] @ out
+            q >>= 1
+            bit += 1
+        return out.copy() if out is v else out
+
+
+class InputHistory:
+    """Ring buffer of the inputs seen by the predictor formulas, indexed by formula index.
+
+    The formulas of ``docs/architecture.md`` read ``u_j`` for ``k - N <= j <= k``. With
+    ``history="own"`` (``shift = 0``) that is the controller's own output ``u_j``; with
+    ``history="published"`` (``shift = N_true - N``) it is ``u_{j - shift}``. In both, a
+    value not yet computed at step k (output index >= k) is 0, and a formula index j < 0
+    reads the constant ``u_history`` (the published scripts skip those terms, which is
+    the same thing for their zero history).
+
+    Every value is written twice, at ``i`` and ``i + L`` with ``i = j mod L``, so any
+    window of at most L consecutive formula indices is one contiguous slice. The output
+    u_k is written lazily at the start of the next step, so that a prediction evaluated
+    after the call still sees the window as the formulas saw it.
+
+    Memory: ``16 L m`` bytes with ``L = N + max(shift, 0) + 2``.
+    """
+
+    def __init__(self, n_inputs: int, N: int, shift: int = 0):
+        self.N = int(N)
+        self.shift = int(shift)
+        self.L = self.N + max(self.shift, 0) + 2
+        self.buf = np.zeros((2 * self.L, n_inputs))
+        self.flat = self.buf.reshape(-1)
+        self.m = n_inputs
+        self.pending = None
+        self.pending_k = -1
+
+    def reset(self, u_history: np.ndarray) -> None:
+        """Fill every slot with ``u_history`` and forget pending writes."""
+        self.buf[:] = u_history
+        self.pending = None
+        self.pending_k = -1
+
+    def begin_step(self, k: int) -> None:
+        """Commit the output of step k - 1 and clear the slot of formula index k if needed."""
+        if self.pending is not None:
+            self._write(self.pending_k + self.shift, self.pending)
+            self.pending = None
+        if self.shift <= 0:
+            self._write(k, 0.0)
+
+    def end_step(self, k: int, u: np.ndarray) -> None:
+        """Remember u_k; it is committed by the next :meth:`begin_step`."""
+        if k + self.shift >= 0:
+            self.pending = u
+            self.pending_k = k
+
+    def _write(self, j: int, value) -> None:
+        i = j % self.L
+        self.buf[i] = value
+        self.buf[i + self.L] = value
+
+    def window(self, ja: int, jb: int) -> np.ndarray:
+        """Return formula indices ja..jb (oldest first) as a flat view of length (jb-ja+1) m."""
+        i = (ja % self.L) * self.m
+        return self.flat[i:i + (jb - ja + 1) * self.m]
+
+    def value(self, j: int) -> np.ndarray:
+        """Return the single value at formula index j, shape (m,)."""
+        return self.buf[j % self.L]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the buffer."""
+        return self.buf.nbytes

@@ -1,0 +1,213 @@
+"""The :class:`Controller` base class: grid bookkeeping, tau logic and recording fields.
+
+A controller is called once per communication point t_k = t0 + k h, k = 0, 1, 2, ...,
+with the measured state x(t_k) and the mode sigma(t_k) (see the timing contract in
+``docs/architecture.md``). It returns u_k, which the plant holds on [t_k, t_{k+1}) and
+applies D later; the controller keeps its own record of the u_k it issued.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controllers.errors import ConfigurationError, DimensionError
+
+#: Relative tolerance (in units of h) for recognising t as a grid point t0 + k h.
+GRID_RTOL = 1e-6
+
+
+class Controller:
+    """Abstract base of every controller in :mod:`controllers.predictors`.
+
+    Attributes
+    ----------
+    n_states, n_inputs, n_modes : int
+        n, m and p of the plant (1).
+    delay : float
+        D_c = N h, the delay the controller assumes (0 for :class:`StateFeedback`).
+    h : float
+        The sample time.
+    tau : float
+        tau(t_k) of (5) at the last call, in seconds (0 for controllers without it).
+    prediction : ndarray, shape (n,)
+        The controller's prediction of x(t_k + D_c) at the last call (x0, or zeros,
+        before the first call).
+    name : str
+        Short name used in results ("U1", "U2", "exact", ...).
+
+    Notes
+    -----
+    Dwell-time logic, eqs (5)-(6): tau_0 is the last switching instant seen in the sigma
+    values received (t0 counts as one) and ``tau(t_k) = min(max(0, tau_0 + tau_d - t_k),
+    D_c)``; the min is the paper's variant for D_c <= tau_d and is inactive otherwise.
+    Because tau_d = n_d h, ``tau(t_k) = n_tau h`` with ``n_tau = min(max(0, k_0 + n_d - k),
+    N)``.
+    """
+
+    name = "controller"
+
+    def _setup(self, *, n_states: int, n_inputs: int, n_modes: int, h: float,
+               N: int = 0, n_d: int | None = None, use_dwell_time: bool = False) -> None:
+        self.n_states = int(n_states)
+        self.n_inputs = int(n_inputs)
+        self.n_modes = int(n_modes)
+        self.h = float(h)
+        self._N = int(N)
+        self.delay = self._N * self.h
+        self._n_d = n_d
+        self._use_dwell = bool(use_dwell_time) and n_d is not None
+        self.reset()
+
+    # -- public API ---------------------------------------------------------------------
+
+    def reset(self, t0: float = 0.0, x0=None, u_history=None) -> None:
+        """Forget every past call and start again at ``t0``.
+
+        Parameters
+        ----------
+        t0 : float
+            The first grid point; the next call must be at ``t0``.
+        x0 : array_like, shape (n,), optional
+            Initial value of :attr:`prediction` (zeros if omitted).
+        u_history : float or array_like, shape (m,), optional
+            The constant input the plant saw before t0 (U_0 on [-D, 0) in (1)); default 0.
+        """
+        t0 = float(t0)
+        if not math.isfinite(t0):
+            raise ConfigurationError(f"t0: {t0} is not finite")
+        self._t0 = t0
+        self._k = 0
+        self._k0 = 0
+        self._s0 = None
+        self._sigma_prev = None
+        self._n_tau = 0
+        self._u_hist = self._input_vector(u_history, "u_history")
+        self.tau = 0.0
+        if x0 is None:
+            self._prediction = np.zeros(self.n_states)
+        else:
+            self._prediction = self._state_vector(x0, "x0")
+        self._reset_state()
+
+    def __call__(self, t: float, x, sigma: int) -> np.ndarray:
+        """Return u_k for the grid point ``t = t0 + k h``, state ``x`` and mode ``sigma``.
+
+        Raises
+        ------
+        ConfigurationError
+            If t is off the grid or not the next grid point, sigma is out of range, or x
+            has non-finite entries.
+        DimensionError
+            If x does not have n entries.
+        """
+        k = self._grid_index(t)
+        x = self._state_vector(x, f"x at t = {float(t)!r}")
+        sigma = self._mode(sigma, t)
+        self._track_switch(k, sigma)
+        u = self._step(k, x, sigma)
+        self._k = k + 1
+        return np.array(u, dtype=float).reshape(self.n_inputs)
+
+    @property
+    def prediction(self) -> np.ndarray:
+        """The prediction of x(t_k + D_c) made at the last call, shape (n,)."""
+        return self._prediction
+
+    def describe(self) -> dict:
+        """Return the controller's parameters as plain Python values (for result metadata).
+
+        Matrices are given as nested lists, so the dict is JSON-serialisable.
+        """
+        d = {"name": self.name, "class": type(self).__name__, "n_states": self.n_states,
+             "n_inputs": self.n_inputs, "n_modes": self.n_modes, "delay": self.delay,
+             "h": self.h}
+        for key, value in getattr(self, "_params", {}).items():
+            d[key] = value.tolist() if isinstance(value, np.ndarray) else value
+        return d
+
+    # -- for subclasses -----------------------------------------------------------------
+
+    def _reset_state(self) -> None:
+        """Clear subclass state (called by :meth:`reset`)."""
+
+    def _step(self, k: int, x: np.ndarray, sigma: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def _tau_steps(self, k: int) -> int:
+        """n_tau of (5) at step k, from the last switch k_0 seen."""
+        if not self._use_dwell:
+            return 0
+        return min(max(0, self._k0 + self._n_d - k), self._N)
+
+    # -- internals ----------------------------------------------------------------------
+
+    def _track_switch(self, k: int, sigma: int) -> None:
+        if self._sigma_prev is None or sigma != self._sigma_prev:
+            self._k0, self._s0 = k, sigma
+        self._sigma_prev = sigma
+        self._n_tau = self._tau_steps(k)
+        self.tau = self._n_tau * self.h
+
+    def _grid_index(self, t) -> int:
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"t: expected a number, got {t!r}") from None
+        if not math.isfinite(t):
+            raise ConfigurationError(f"t: {t} is not finite")
+        k = round((t - self._t0) / self.h)
+        if abs(t - (self._t0 + k * self.h)) > GRID_RTOL * self.h:
+            raise ConfigurationError(
+                f"t = {t!r} is not a grid point t0 + k h (t0 = {self._t0!r}, h = {self.h!r})")
+        if k != self._k:
+            want = self._t0 + self._k * self.h
+            raise ConfigurationError(
+                f"t = {t!r} is grid point k = {k} but the next call must be at k = {self._k} "
+                f"(t = {want!r}); calls must follow the grid in order without repeats or "
+                "gaps (reset() to start over)")
+        return k
+
+    def _state_vector(self, x, name: str) -> np.ndarray:
+        try:
+            arr = np.array(x, dtype=float).reshape(-1) if np.ndim(x) <= 1 else None
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"{name}: expected {self.n_states} real numbers, "
+                                     f"got {x!r}") from None
+        if arr is None or arr.shape != (self.n_states,):
+            raise DimensionError(f"{name}: shape {np.shape(x)}; expected ({self.n_states},)")
+        if not np.all(np.isfinite(arr)):
+            i = int(np.argwhere(~np.isfinite(arr))[0, 0])
+            raise ConfigurationError(f"{name}: entry [{i + 1}] is {arr[i]}; expected a finite "
+                                     "number")
+        return arr
+
+    def _input_vector(self, u, name: str) -> np.ndarray:
+        if u is None:
+            return np.zeros(self.n_inputs)
+        try:
+            arr = np.array(u, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"{name}: expected real numbers, got {u!r}") from None
+        if arr.size == 1:
+            arr = np.full(self.n_inputs, arr[0])
+        if arr.shape != (self.n_inputs,):
+            raise DimensionError(f"{name}: shape {np.shape(u)}; expected ({self.n_inputs},) "
+                                 "or a scalar")
+        if not np.all(np.isfinite(arr)):
+            raise ConfigurationError(f"{name}: {arr} has non-finite entries")
+        return arr
+
+    def _mode(self, sigma, t) -> int:
+        ok = isinstance(sigma, (int, np.integer)) and not isinstance(sigma, bool)
+        if not ok and isinstance(sigma, (float, np.floating)) and float(sigma).is_integer():
+            ok = True
+        if not ok:
+            raise ConfigurationError(f"sigma at t = {t!r}: expected an integer mode, "
+                                     f"got {sigma!r}")
+        s = int(sigma)
+        if not 1 <= s <= self.n_modes:
+            raise ConfigurationError(f"sigma = {s} at t = {t!r} is out of range; modes are "
+                                     f"1..{self.n_modes}")
+        return s

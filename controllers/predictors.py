@@ -1,0 +1,513 @@
+"""Predictor feedbacks: U1 (3)-(7), U2 (10)-(12), the exact predictor (18) and baselines.
+
+Every law here is linear in the measured state and in the stored inputs, with
+coefficients that depend only on (n_tau, mode) (U1, U2, single mode) or on the true mode
+pattern over the horizon (exact predictor). All coefficient sequences are built once at
+construction (one augmented-matrix exponential per mode, powers by doubling); a step is a
+few matrix-vector products on contiguous slices of a ring buffer. The formulas, both
+discretisations and both history alignments are those of ``docs/architecture.md``.
+
+Notation: D_c = N h (``delay``), tau_d = n_d h, tau(t_k) = n_tau h, s = sigma(tau_0) the
+mode at the last switch seen, E_i = e^{A_i h}, Gamma_i = int_0^h e^{A_i r} dr B_i,
+e = 1 for ``discretization="exact"`` and 0 for ``"compat"``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers import _checks
+from controllers._tables import (
+    InputHistory,
+    MatrixPowers,
+    column_powers,
+    flat_reversed,
+    row_powers,
+    zoh,
+)
+from controllers.base import Controller
+from controllers.errors import ConfigurationError
+from controllers.validation import Problems
+
+__all__ = ["AveragePredictor", "AveragingPredictor", "ExactPredictor", "StateFeedback",
+           "SingleModePredictor"]
+
+
+class _LinearPredictor(Controller):
+    """Common engine of U1, U2 and the single-mode predictor.
+
+    u_k = M(n_tau) X_t + sum_{j=k-N+n_tau}^{k-e} c(k - j) u_j, with
+    X_t = E_s^{n_tau} x_k + S_k the prediction (7) of x(t_k + tau) in the current mode s,
+    M(n_tau) = (1/q) sum_i K_i E_i^{N - n_tau} and c(l) = (1/q) sum_i K_i F_i(l) over the
+    q averaged triples (K_i, A_i, B_i) (q = 1 for U1), F_i(l) = E_i^{l-1} Gamma_i (exact)
+    or h E_i^l B_i (compat). The (7) part S_k = sum_{j=k-N}^{k-N+n_tau-e} C_s(k + n_tau -
+    N - e - j) u_j, C_s(r) = E_s^r Gamma_s (exact) or h E_s^r B_s (compat), is kept up to
+    date in O(n m) per step inside a dwell window (where k + n_tau is constant) and
+    recomputed in full when the window changes.
+    """
+
+    def _build(self, *, A, B, averaged, h, N, n_d, use_dwell_time, discretization, shift,
+               with_dwell_part=True):
+        p, n, m = B.shape
+        self._e = 1 if discretization == "exact" else 0
+        self._discretization = discretization
+        n_top = min(n_d, N) if (use_dwell_time and n_d is not None) else 0
+        self._n_top = n_top
+        self._with_seven = with_dwell_part
+        q = len(averaged)
+        M = np.zeros((n_top + 1, m, n))
+        c = np.zeros((N + 1, m, m))
+        T = np.zeros((N + 1, n, m))
+        self._avg_powers = []
+        cols_by_mode = {}
+        for K_i, A_i, B_i, mode in averaged:
+            E_i, Gam_i = zoh(A_i, B_i, h)
+            G_i = Gam_i if self._e else h * B_i
+            R = row_powers(K_i, E_i, N + 1)
+            M += R[N - n_top:][::-1] / q
+            cols = column_powers(G_i, E_i, N + 1)
+            if self._e:
+                c[1:] += (R[:N] @ G_i) / q
+                T[1:] += cols[:N] / q
+            else:
+                c += (R @ G_i) / q
+                T += cols / q
+            del R
+            if mode is not None:
+                cols_by_mode[mode] = cols[:n_top + 1].copy()
+            del cols
+            self._avg_powers.append(MatrixPowers(E_i, N))
+        self._M = np.ascontiguousarray(M)
+        self._c = flat_reversed(c)
+        self._T = flat_reversed(T)
+        self._seven_cols, self._seven_powers = [], []
+        if with_dwell_part:
+            for s in range(p):
+                E_s, Gam_s = zoh(A[s], B[s], h)
+                C_s = cols_by_mode.get(s)
+                if C_s is None:
+                    C_s = column_powers(Gam_s if self._e else h * B[s], E_s, n_top + 1)
+                self._seven_cols.append(flat_reversed(C_s))
+                self._seven_powers.append(MatrixPowers(E_s, n_top))
+        self._hist = InputHistory(m, N, shift)
+        self._shift = shift
+        self._q = q
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the precomputed tables and the ring buffer."""
+        total = self._M.nbytes + self._c.nbytes + self._T.nbytes + self._hist.nbytes
+        total += sum(pw.nbytes for pw in self._avg_powers + self._seven_powers)
+        return total + sum(C.nbytes for C in self._seven_cols)
+
+    def _reset_state(self) -> None:
+        self._hist.reset(self._u_hist)
+        self._S = np.zeros(self.n_states)
+        self._S_key = None
+        self._last = None
+
+    def _step(self, k, x, sigma):
+        hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
+        hist.begin_step(k)
+        nt = self._n_tau
+        if self._with_seven:
+            s = self._s0 - 1
+            Xt = self._seven_powers[s].apply(nt, x) + self._dwell_sum(k, nt, s)
+        else:
+            Xt = x
+        u = self._M[nt] @ Xt
+        ja, jb = k - N + nt, k - e
+        if jb >= ja:
+            u = u + self._c[:, nt * m:(N - e + 1) * m] @ hist.window(ja, jb)
+        self._last = (k, nt, Xt)
+        self._prediction = None
+        hist.end_step(k, u)
+        return u
+
+    def _dwell_sum(self, k, nt, s):
+        """S_k of (7): the input part of X(t_k + tau), maintained incrementally."""
+        N, e, m, hist = self._N, self._e, self.n_inputs, self._hist
+        ja, jb = k - N, k - N + nt - e
+        if jb < ja:
+            self._S_key = None
+            return 0.0
+        key = (k + nt, s)
+        C = self._seven_cols[s]
+        Q = C.shape[1] // m
+        if key == self._S_key and self._S_final and self._S_k == k - 1:
+            r = Q - 1 - (nt + 1 - e)
+            self._S = self._S - C[:, r * m:(r + 1) * m] @ hist.value(k - 1 - N)
+        else:
+            self._S = C[:, (Q - 1 - nt + e) * m:Q * m] @ hist.window(ja, jb)
+            self._S_key = key
+            self._S_final = jb <= k - 1 + min(self._shift, 0)
+        self._S_k = k
+        return self._S
+
+    def _predict(self):
+        k, nt, Xt = self._last
+        N, e, m = self._N, self._e, self.n_inputs
+        P = sum(pw.apply(N - nt, Xt) for pw in self._avg_powers) / self._q
+        ja, jb = k - N + nt, k - e
+        if jb >= ja:
+            P = P + self._T[:, nt * m:(N - e + 1) * m] @ self._hist.window(ja, jb)
+        return P
+
+    @property
+    def prediction(self) -> np.ndarray:
+        """The prediction of x(t_k + D_c) of the last call, shape (n,).
+
+        Computed on first access after a call (cost O(N n m + q n^2 log N)), because u_k
+        itself needs only its projection through the gains; not reading it keeps a step at
+        O(N m^2 + n^2 log N).
+        """
+        if self._prediction is None:
+            self._prediction = self._predict()
+        return self._prediction
+
+
+def _validate_common(problems, h, delay, tau_d, use_dwell_time, discretization, history,
+                     true_delay):
+    h = problems.positive(h, "h")
+    N = _checks.steps(problems, delay, h, "delay")
+    n_d = None
+    if tau_d is not None or use_dwell_time:
+        n_d = _checks.steps(problems, tau_d, h, "tau_d")
+    _checks.choice(problems, discretization, "discretization", _checks.DISCRETIZATIONS)
+    shift = _checks.history(problems, history, true_delay, h, N)
+    return h, N, n_d, shift
+
+
+class AveragePredictor(_LinearPredictor):
+    """U1, the average predictor feedback of eqs (3)-(7).
+
+    u(t) = K_bar ( e^{A_bar (D_c - tau)} X(t + tau) + int_{t+tau-D_c}^t e^{A_bar (t-theta)}
+    B_bar U(theta) dtheta ), with X(t + tau) the exact prediction (7) in the current mode
+    over [t, t + tau] and tau from the dwell-time logic (5)-(6).
+
+    Parameters
+    ----------
+    A, B : array_like, shapes (p, n, n) and (p, n, m)
+        The plant's modes (1).
+    A_bar, B_bar, K_bar : array_like, shapes (n, n), (n, m), (m, n)
+        Average matrices (8) and gain (9); A_bar + B_bar K_bar must be Hurwitz.
+    delay : float
+        D_c, the delay the controller assumes; a positive multiple of h.
+    h : float
+        The sample time.
+    tau_d : float
+        The minimum dwell time (2), a positive multiple of h; may be None when
+        ``use_dwell_time=False``.
+    use_dwell_time : bool
+        False gives tau = 0 always (the design without dwell-time knowledge).
+    discretization : {"exact", "compat"}
+        "exact": sums exact for inputs held over each step; "compat": the published left
+        Riemann sums (``docs/architecture.md``).
+    history : {"own", "published"}
+        "own": the controller's own outputs; "published": the alignment of the published
+        robustness scripts, which needs ``true_delay``.
+    true_delay : float, optional
+        The plant's delay D (a multiple of h), for ``history="published"``.
+
+    Notes
+    -----
+    Step cost: O(N m^2 + n m + n^2 log2 n_top) flops, plus O(n_tau n m) once per switch.
+    Reading :attr:`prediction` adds O(N n m + n^2 log2 N).
+
+    Memory (bytes): 8 [(n_top + 1) m n + (N + 1)(m^2 + n m) + p (n_top + 1) n m
+    + 2 L m] plus the power tables (``8 (q + 1) n^2`` each when below
+    ``controllers._tables.TABLE_BYTES``, else ``8 n^2 log2 q``), with n_top = min(n_d, N)
+    (0 without dwell time) and L = N + max(N_true - N, 0) + 2. For n = 50, m = 1,
+    N = 1e5, p = 2, n_d = 5e4: about 100 MB.
+    """
+
+    name = "U1"
+
+    def __init__(self, A, B, A_bar, B_bar, K_bar, *, delay, h, tau_d, use_dwell_time=True,
+                 discretization="exact", history="own", true_delay=None):
+        A, B = _checks.modes(A, B)
+        p, n, m = B.shape
+        problems = Problems()
+        A_bar = problems.array(A_bar, "A_bar", 2, (n, n))
+        B_bar = problems.array(B_bar, "B_bar", 2, (n, m))
+        K_bar = problems.array(K_bar, "K_bar", 2, (m, n))
+        h, N, n_d, shift = _validate_common(problems, h, delay, tau_d, use_dwell_time,
+                                            discretization, history, true_delay)
+        _checks.mode_gains(problems, A, B, None)
+        if A_bar is not None and B_bar is not None and K_bar is not None:
+            _checks.hurwitz(problems, A_bar + B_bar @ K_bar, "A_bar + B_bar K_bar")
+        problems.raise_if_any()
+        self._params = {"A": A, "B": B, "A_bar": A_bar, "B_bar": B_bar, "K_bar": K_bar,
+                        "tau_d": None if n_d is None else n_d * h,
+                        "use_dwell_time": bool(use_dwell_time),
+                        "discretization": discretization, "history": history,
+                        "true_delay": None if true_delay is None else float(true_delay)}
+        self._build(A=A, B=B, averaged=[(K_bar, A_bar, B_bar, None)], h=h, N=N, n_d=n_d,
+                    use_dwell_time=use_dwell_time, discretization=discretization,
+                    shift=shift)
+        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N, n_d=n_d,
+                    use_dwell_time=use_dwell_time)
+
+
+
+class AveragingPredictor(_LinearPredictor):
+    """U2, the averaging of predictor feedbacks of eqs (10)-(12).
+
+    u(t) = (1/p) sum_i K_i P_i(t), P_i(t) = e^{A_i (D_c - tau)} X(t + tau)
+    + int_{t+tau-D_c}^t e^{A_i (t-theta)} B_i U(theta) dtheta, with X(t + tau) from (7).
+    The recorded :attr:`prediction` is (1/p) sum_i P_i.
+
+    The mode average is folded at construction into one gain row per n_tau,
+    (1/p) sum_i K_i E_i^{N - n_tau}, and one input-coefficient sequence
+    (1/p) sum_i K_i E_i^{l-1} Gamma_i, so a step costs the same for any p.
+
+    Parameters
+    ----------
+    A, B : array_like, shapes (p, n, n) and (p, n, m)
+        The plant's modes (1).
+    K : array_like, shape (p, m, n)
+        Gains with A_i + B_i K_i Hurwitz.
+    delay, h, tau_d, use_dwell_time, discretization, history, true_delay
+        As in :class:`AveragePredictor`.
+
+    Notes
+    -----
+    Step cost: as U1, independent of p. Memory (bytes): as U1, with the construction
+    additionally holding 8 (N + 1) n m (2 rows/columns tables of one mode) transiently;
+    the power tables for the prediction are kept for each of the p modes.
+    """
+
+    name = "U2"
+
+    def __init__(self, A, B, K, *, delay, h, tau_d, use_dwell_time=True,
+                 discretization="exact", history="own", true_delay=None):
+        A, B = _checks.modes(A, B)
+        p, n, m = B.shape
+        problems = Problems()
+        K = _checks.gains(problems, K, p, m, n)
+        h, N, n_d, shift = _validate_common(problems, h, delay, tau_d, use_dwell_time,
+                                            discretization, history, true_delay)
+        _checks.mode_gains(problems, A, B, K)
+        problems.raise_if_any()
+        self._params = {"A": A, "B": B, "K": K,
+                        "tau_d": None if n_d is None else n_d * h,
+                        "use_dwell_time": bool(use_dwell_time),
+                        "discretization": discretization, "history": history,
+                        "true_delay": None if true_delay is None else float(true_delay)}
+        averaged = [(K[i], A[i], B[i], i) for i in range(p)]
+        self._build(A=A, B=B, averaged=averaged, h=h, N=N, n_d=n_d,
+                    use_dwell_time=use_dwell_time, discretization=discretization,
+                    shift=shift)
+        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N, n_d=n_d,
+                    use_dwell_time=use_dwell_time)
+
+
+
+class SingleModePredictor(_LinearPredictor):
+    """The exact predictor of one fixed mode j for all time, with gain K_j (a baseline).
+
+    u_k = K_j P_k with P_k = e^{A_j D_c} x_k + int_{t-D_c}^t e^{A_j (t-theta)} B_j
+    U(theta) dtheta, i.e. the classical predictor feedback for mode j, whatever the
+    actual mode. The paper notes such a law may fail to stabilize the switched plant.
+
+    Parameters
+    ----------
+    A, B : array_like, shapes (p, n, n) and (p, n, m)
+        The plant's modes (1).
+    K : array_like, shape (p, m, n)
+        Gains with A_i + B_i K_i Hurwitz (only K_j is used).
+    mode : int
+        The mode j (1-based).
+    delay, h, discretization
+        As in :class:`AveragePredictor`; "compat" is the published exact-predictor sum
+        over one constant-mode segment.
+    """
+
+    name = "single-mode"
+
+    def __init__(self, A, B, K, *, mode, delay, h, discretization="exact"):
+        A, B = _checks.modes(A, B)
+        p, n, m = B.shape
+        problems = Problems()
+        K = _checks.gains(problems, K, p, m, n)
+        h, N, _, _ = _validate_common(problems, h, delay, None, False, discretization,
+                                      "own", None)
+        j = None
+        if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) \
+                or not 1 <= int(mode) <= p:
+            problems.add(f"mode: {mode!r} is not a mode number in 1..{p}")
+        else:
+            j = int(mode) - 1
+        _checks.mode_gains(problems, A, B, K)
+        problems.raise_if_any()
+        self.mode = j + 1
+        self._params = {"A": A, "B": B, "K": K, "mode": self.mode,
+                        "discretization": discretization}
+        self._build(A=A, B=B, averaged=[(K[j], A[j], B[j], None)], h=h, N=N, n_d=None,
+                    use_dwell_time=False, discretization=discretization, shift=0,
+                    with_dwell_part=False)
+        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N)
+
+
+class ExactPredictor(Controller):
+    """The (inapplicable) exact predictor feedback U_exact = K_{sigma(t+D_c)} P(t), eq (18).
+
+    P(t) = x(t + D_c) of eq (P1(t)), computed by walking the true future modes given by
+    ``signal`` over [t, t + D_c]: one constant-mode segment at a time,
+    P <- E_m^L P + sum over the segment's inputs (a contiguous slice product).
+
+    Parameters
+    ----------
+    A, B : array_like, shapes (p, n, n) and (p, n, m)
+        The plant's modes (1).
+    K : array_like, shape (p, m, n)
+        Gains with A_i + B_i K_i Hurwitz.
+    delay, h, discretization, history, true_delay
+        As in :class:`AveragePredictor`. The gain is K_{sigma(t_k + D_c)} ("exact") or
+        K_{sigma(t_{k+N+1})} ("compat", one step later, as the published script does).
+    signal : object
+        Any object with ndarray attributes ``instants`` (ascending, on the grid, the
+        first one <= t0) and ``modes`` (1-based), e.g.
+        :class:`orchestrator.signals.SwitchingSignal`. The sigma passed to each call
+        must agree with it.
+
+    Notes
+    -----
+    :attr:`tau` is always 0 (this law needs no dwell-time logic). Step cost:
+    O(N n m + r n^2 log2 N) flops for r switches in the horizon. Memory (bytes):
+    8 p (N + 1) n m for the input-coefficient tables plus the power tables and the ring
+    buffer as in :class:`AveragePredictor`.
+    """
+
+    name = "exact"
+
+    def __init__(self, A, B, K, *, delay, h, signal, discretization="exact", history="own",
+                 true_delay=None):
+        A, B = _checks.modes(A, B)
+        p, n, m = B.shape
+        problems = Problems()
+        K = _checks.gains(problems, K, p, m, n)
+        h, N, _, shift = _validate_common(problems, h, delay, None, False, discretization,
+                                          history, true_delay)
+        instants, modes = self._check_signal(problems, signal, p)
+        _checks.mode_gains(problems, A, B, K)
+        problems.raise_if_any()
+        self._K = K
+        self._e = 1 if discretization == "exact" else 0
+        self._instants, self._modes = instants, modes
+        self._params = {"A": A, "B": B, "K": K, "discretization": discretization,
+                        "history": history,
+                        "true_delay": None if true_delay is None else float(true_delay)}
+        self._cols, self._powers = [], []
+        for i in range(p):
+            E_i, Gam_i = zoh(A[i], B[i], h)
+            G_i = Gam_i if self._e else h * B[i]
+            self._cols.append(flat_reversed(column_powers(G_i, E_i, N + 1)))
+            self._powers.append(MatrixPowers(E_i, N))
+        self._hist = InputHistory(m, N, shift)
+        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N)
+
+    @staticmethod
+    def _check_signal(problems, signal, p):
+        try:
+            instants = np.asarray(signal.instants, dtype=float).reshape(-1)
+            modes = np.asarray(signal.modes).reshape(-1)
+        except (AttributeError, TypeError, ValueError):
+            problems.add(f"signal: expected an object with arrays 'instants' and 'modes', "
+                         f"got {signal!r}")
+            return None, None
+        if instants.size == 0 or instants.size != modes.size:
+            problems.add(f"signal: {instants.size} instants and {modes.size} modes; expected "
+                         "the same positive number")
+            return None, None
+        if not np.all(np.isfinite(instants)) or np.any(np.diff(instants) <= 0):
+            problems.add("signal.instants: expected finite, strictly increasing times")
+        if not np.all(np.asarray(modes, dtype=float) % 1 == 0) \
+                or modes.min() < 1 or modes.max() > p:
+            problems.add(f"signal.modes: expected integers in 1..{p}, got values from "
+                         f"{modes.min()} to {modes.max()}")
+        return instants, modes.astype(np.int64)
+
+    def _reset_state(self) -> None:
+        h, t0 = self.h, self._t0
+        steps = np.rint((self._instants - t0) / h)
+        off = np.abs(self._instants - (t0 + steps * h)) > 1e-6 * h
+        if np.any(off):
+            raise ConfigurationError(f"signal: switching instant {self._instants[off][0]!r} "
+                                     f"is not on the grid t0 + k h (t0 = {t0!r}, h = {h!r})")
+        if steps[0] > 0:
+            raise ConfigurationError(f"signal: first instant {self._instants[0]!r} is after "
+                                     f"t0 = {t0!r}; the mode at t0 is undefined")
+        keep = np.concatenate([[True], np.diff(self._modes) != 0])
+        self._sw = steps[keep].astype(np.int64)
+        self._sw_modes = self._modes[keep]
+        self._hist.reset(self._u_hist)
+
+    def _mode_at(self, q: int) -> int:
+        return int(self._sw_modes[np.searchsorted(self._sw, q, side="right") - 1])
+
+    def _step(self, k, x, sigma):
+        if self._mode_at(k) != sigma:
+            raise ConfigurationError(
+                f"sigma = {sigma} at t = {self._t0 + k * self.h!r} but the signal given to "
+                f"ExactPredictor has mode {self._mode_at(k)} there")
+        hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
+        hist.begin_step(k)
+        end = k + N - e
+        lo, hi = np.searchsorted(self._sw, [k, end], side="right")
+        bounds = [k, *self._sw[lo:hi].tolist(), k + N]
+        P = x
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            i = self._mode_at(a) - 1
+            L = b - a
+            P = self._powers[i].apply(L, P)
+            first = N - L + e
+            if L - e >= 0:
+                P = P + self._cols[i][:, first * m:(N + 1) * m] @ hist.window(a - N, b - N - e)
+        self._prediction = P
+        u = self._K[self._mode_at(k + N + 1 - e) - 1] @ P
+        hist.end_step(k, u)
+        return u
+
+    def describe(self) -> dict:
+        """Parameters as plain Python values (matrices as nested lists)."""
+        d = super().describe()
+        d["signal"] = {"instants": self._instants.tolist(), "modes": self._modes.tolist()}
+        return d
+
+
+class StateFeedback(Controller):
+    """u_k = K_{sigma_k} x_k: mode-dependent state feedback, no delay compensation (baseline).
+
+    Parameters
+    ----------
+    A, B : array_like, shapes (p, n, n) and (p, n, m)
+        The plant's modes (1), used to validate the gains.
+    K : array_like, shape (p, m, n)
+        Gains with A_i + B_i K_i Hurwitz.
+    h : float
+        The sample time.
+
+    Notes
+    -----
+    ``delay`` is 0, :attr:`tau` is 0 and :attr:`prediction` is x_k itself. Step cost
+    O(m n), memory O(p m n).
+    """
+
+    name = "state-feedback"
+
+    def __init__(self, A, B, K, *, h):
+        A, B = _checks.modes(A, B)
+        p, n, m = B.shape
+        problems = Problems()
+        K = _checks.gains(problems, K, p, m, n)
+        h = problems.positive(h, "h")
+        _checks.mode_gains(problems, A, B, K)
+        problems.raise_if_any()
+        self._K = K
+        self._params = {"A": A, "B": B, "K": K}
+        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h)
+
+    def _step(self, k, x, sigma):
+        self._prediction = x
+        return self._K[sigma - 1] @ x
