@@ -425,23 +425,44 @@ class CoSimulation:
         diverged = any("diverged" in line for line in list(self.log_tail)[-5:])
         return ("diverged" if diverged else "fmu_error"), text
 
+    def _raw(self, fmu: FMU2Slave, name: str):
+        """The ctypes function fmpy configured, called without fmpy's per-call wrapper.
+
+        fmpy's ``_call`` costs a few microseconds per call; here the status is checked
+        inline instead (anything above Warning raises ``FMICallException`` as fmpy does).
+        With an ``fmi_call_logger`` the wrapped method is used so that every call is traced.
+        """
+        if self.fmi_call_logger is not None:
+            return getattr(fmu, name)
+        func = fmu._functions[name]
+
+        def call(*args, _func=func, _name=name):
+            status = _func(*args)
+            if status > 1:
+                raise FMICallException(function=_name, status=status)
+            return status
+
+        return call
+
     def _steps(self, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, rec):
+        """The loop of the timing contract; one preallocated ctypes array per port group."""
         comp = fmu.component
-        get_real, set_real = fmu.fmi2GetReal, fmu.fmi2SetReal
-        set_int, do_step = fmu.fmi2SetInteger, fmu.fmi2DoStep
+        get_real, set_real = self._raw(fmu, "fmi2GetReal"), self._raw(fmu, "fmi2SetReal")
+        do_step = self._raw(fmu, "fmi2DoStep")
         xs = _Buffers([self.variables[v].valueReference for v in self.ports.states])
         us = _Buffers([self.variables[v].valueReference for v in self.ports.inputs])
         uds = _Buffers([self.variables[v].valueReference for v in self.ports.delayed_inputs])
         mode_var = self.variables.get(self.ports.mode) if self.ports.mode else None
+        integer_mode = mode_var is not None and mode_var.type != "Real"
         ms = _Buffers([mode_var.valueReference] if mode_var else [],
-                      ctypes.c_int if mode_var is not None and mode_var.type != "Real"
-                      else ctypes.c_double)
-        set_mode = set_int if mode_var is not None and mode_var.type != "Real" else set_real
+                      ctypes.c_int if integer_mode else ctypes.c_double)
+        set_mode = self._raw(fmu, "fmi2SetInteger") if integer_mode else set_real
         self.log_tail.clear()
         get_real(comp, xs.vr, xs.n, xs.values)
         controller.reset(t0, x0=xs.view.copy(), u_history=u_hist.copy())
         deadline = math.inf if limit is None else time.perf_counter() + limit
         X, U, UD, TAU, P = rec.x, rec.u, rec.ud, rec.tau, rec.p
+        isfinite, clock = math.isfinite, time.perf_counter
         for k in range(n_steps + 1):
             t = t0 + k * h
             rec.t_fail = t
@@ -455,19 +476,17 @@ class CoSimulation:
             if ms.n:
                 ms.values[0] = sigma
                 set_mode(comp, ms.vr, 1, ms.values)
-            u = controller(t, X[k], sigma)
-            U[k] = u
+            U[k] = controller(t, X[k], sigma)
             TAU[k] = controller.tau
             P[k] = controller.prediction
-            bad = _non_finite(X[k], U[k], k, t)
-            if bad:
-                return "diverged", bad
+            us.view[:] = U[k]
+            if not (isfinite(sum(xs.values)) and isfinite(sum(us.values))):
+                return "diverged", _non_finite(X[k], U[k], k, t)
             if k == n_steps:
                 break
-            us.view[:] = U[k]
             set_real(comp, us.vr, us.n, us.values)
             do_step(comp, t, h, 1)
-            if time.perf_counter() > deadline:
+            if clock() > deadline:
                 return "timeout", f"wall-clock limit {limit:g} s reached at t = {t + h:g}"
         return "ok", ""
 

@@ -344,7 +344,8 @@ class Scenario:
 
     def start_values(self) -> dict[str, float | int]:
         """FMI start values of the plant FMU (``PlantSpec.start_values()``)."""
-        return self.plant_spec().start_values()
+        values = self.plant_spec().start_values
+        return dict(values() if callable(values) else values)
 
 
 # ----------------------------------------------------------------------------- sources
