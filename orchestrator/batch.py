@@ -3,8 +3,8 @@
 A :class:`RunSpec` is a scenario (a shipped name or a TOML path), a set of overrides
 (``key -> value``, the ``--set`` keys of the scenario) and, for a Monte Carlo sample, a
 root ``seed`` and a ``sample`` index. Its :func:`run_id` is the sha256 of a canonical JSON
-serialisation (sorted keys, exact float repr) of the spec, the scenario file's sha256, the
-FMU's sha256 and the package version, so the same run always has the same id and file.
+serialisation (sorted keys, exact float repr) of the spec, the scenario file's sha256 and
+the FMU's sha256, so the same run always has the same id and file.
 
 :func:`run_batch` runs the specs without a complete record in ``out_dir`` on one of three
 executors and commits each result atomically through :class:`orchestrator.store.RunStore`:
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import hashlib
 import importlib.metadata
 import json
@@ -102,6 +103,7 @@ def canonical_json(obj: Any) -> str:
                       ensure_ascii=True, allow_nan=False)
 
 
+@functools.lru_cache(maxsize=1)
 def package_version() -> str:
     """The installed ``swdelay`` version ("unknown" when run from a bare checkout)."""
     try:
@@ -171,17 +173,17 @@ class RunSpec:
         merged = self.override_dict | changes
         return replace(self, overrides=tuple(merged.items()))
 
-    def payload(self, *, scenario_sha256: str, fmu_sha256: str,
-                version: str | None = None) -> dict:
+    def payload(self, *, scenario_sha256: str, fmu_sha256: str) -> dict:
         """The dict whose canonical JSON defines the run id (see :func:`run_id_of`).
 
         The scenario enters by the sha256 of its file, not its path, so moving a TOML file
-        keeps the ids; editing it changes them.
+        keeps the ids; editing it changes them. The package version is deliberately not
+        part of it (an editable checkout and an installed wheel must agree); it is
+        recorded as provenance instead.
         """
         return {"format": SPEC_FORMAT, "scenario_sha256": scenario_sha256,
                 "overrides": self.override_dict, "seed": self.seed, "sample": self.sample,
-                "fmu_sha256": fmu_sha256,
-                "version": package_version() if version is None else version}
+                "fmu_sha256": fmu_sha256}
 
     def pair_key(self, scenario_sha256: str) -> str:
         """Digest shared by the runs that differ only in :data:`CONTROLLER_KEYS`."""
@@ -364,7 +366,7 @@ def base_record(task: Task, status: str, error: str = "", attempts: int = 1) -> 
             "pair_key": info.get("pair_key"), "fmu_sha256": task.fmu_sha256,
             "host": socket.gethostname(), "pid": os.getpid(), "finished": _now(),
             "params": info.get("params", {}), "spec": task.spec.override_dict,
-            "scenario": task.spec.scenario}
+            "scenario": task.spec.scenario, "version": package_version()}
 
 
 def _error_text(exc: BaseException) -> str:

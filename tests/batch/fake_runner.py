@@ -38,8 +38,7 @@ class FakeRunner:
 
     def prepare(self, spec: RunSpec) -> Task:
         over = spec.override_dict
-        run_id = run_id_of(spec.payload(scenario_sha256="fake", fmu_sha256=FAKE_SHA,
-                                        version="test"))
+        run_id = run_id_of(spec.payload(scenario_sha256="fake", fmu_sha256=FAKE_SHA))
         info = {"controller": over.get("controller.type", "U1"),
                 "use_dwell_time": over.get("controller.use_dwell_time", True),
                 "params": over, "pair_key": spec.pair_key("fake"),

@@ -1,0 +1,258 @@
+"""Summaries of a batch directory: statistics of J, paired comparisons, figures.
+
+:func:`summarize` reads the per-run records of a batch (see :mod:`orchestrator.store`),
+and writes into the directory
+
+- ``summary.md``: per controller variant the number of runs, the fraction that finished
+  (``ok``) and the fraction stable, and the median and quantiles of J (141) over the
+  finished runs; then the paired comparisons;
+- ``j_distributions.png``: J of each variant (box plots over the finished runs);
+- ``paired_scatter.png``: for each comparison, J of one variant against the other on the
+  same plant and signal, with the diagonal.
+
+A *variant* is a controller type plus, for U1 and U2, whether it uses the dwell time
+(``"U1"``, ``"U1 no dwell"``, ...). Runs are *paired* when they share ``pair_key``: the
+same scenario, overrides other than the controller keys, seed and Monte Carlo sample, i.e.
+the same plant and switching signal. "Stable" is the finite-horizon criterion recorded by
+the batch (``decay_ratio < 1``: |x| decays over the second half of the run).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from controllers.errors import ConfigurationError
+from orchestrator.store import RunStore, atomic_write, summary_frame
+
+#: Quantiles of J reported in the table.
+QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+
+#: Paired comparisons (A, B), reported when both variants are present.
+COMPARISONS = (("U1", "U1 no dwell"), ("U2", "U2 no dwell"), ("U1", "U2"),
+               ("U1 no dwell", "U2 no dwell"), ("U1", "exact"), ("U2", "exact"))
+
+_ORDER = ("U1", "U1 no dwell", "U2", "U2 no dwell", "exact")
+
+
+@dataclass
+class Summary:
+    """What :func:`summarize` computed and wrote.
+
+    Attributes
+    ----------
+    runs : pandas.DataFrame
+        The summary table (``runs.parquet``) with a ``variant`` column.
+    stats : pandas.DataFrame
+        One row per variant (and per value of the other swept parameters).
+    pairs : pandas.DataFrame
+        One row per paired comparison.
+    markdown : str
+        The text of ``summary.md``.
+    files : list of pathlib.Path
+        Files written.
+    """
+
+    runs: pd.DataFrame
+    stats: pd.DataFrame
+    pairs: pd.DataFrame
+    markdown: str
+    files: list = field(default_factory=list)
+
+
+def variant_of(controller, use_dwell_time) -> str:
+    """``"U1"``, ``"U1 no dwell"``, ``"exact"``, ... (dwell knowledge only for U1/U2)."""
+    if controller in ("U1", "U2") and not pd.isna(use_dwell_time) and not use_dwell_time:
+        return f"{controller} no dwell"
+    return str(controller)
+
+
+def load_runs(out_dir) -> pd.DataFrame:
+    """The batch's summary table rebuilt from its records, with a ``variant`` column.
+
+    ``runs.parquet`` is rewritten too when no batch holds the directory.
+    """
+    store = RunStore(out_dir)
+    records = list(store.records().values())
+    if not records:
+        raise ConfigurationError(f"{str(out_dir)!r}: no run records (records/*.json)")
+    try:
+        with store.lock():
+            runs = store.write_summary(records)
+    except ConfigurationError:
+        runs = summary_frame(records)
+    runs["variant"] = [variant_of(c, d) for c, d in zip(runs["controller"],
+                                                         runs["use_dwell_time"])]
+    return runs
+
+
+def _group_columns(runs: pd.DataFrame) -> list[str]:
+    """Swept parameters (other than the controller keys) that take several values."""
+    from orchestrator.batch import CONTROLLER_KEYS
+    from orchestrator.store import SUMMARY_COLUMNS
+
+    params = [c for c in runs.columns if c not in SUMMARY_COLUMNS and c != "variant"
+              and c not in CONTROLLER_KEYS]
+    return [c for c in params if runs[c].nunique(dropna=False) > 1]
+
+
+def _variant_rank(name: str) -> tuple:
+    return (_ORDER.index(name) if name in _ORDER else len(_ORDER), name)
+
+
+def variant_stats(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per variant (and swept-parameter value): counts, fraction stable, quantiles of J."""
+    keys = ["variant"] + _group_columns(runs)
+    rows = []
+    for key, grp in runs.groupby(keys, sort=False, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        J = grp.loc[grp["status"] == "ok", "J"].to_numpy(dtype=float)
+        row = dict(zip(keys, key))
+        row.update(runs=len(grp), ok=int((grp["status"] == "ok").sum()),
+                   stable=float(grp["stable"].fillna(False).astype(bool).mean()),
+                   mean=float(J.mean()) if J.size else np.nan)
+        qs = np.quantile(J, QUANTILES) if J.size else [np.nan] * len(QUANTILES)
+        row.update({_qname(q): float(v) for q, v in zip(QUANTILES, qs)})
+        rows.append(row)
+    stats = pd.DataFrame(rows)
+    order = sorted(range(len(stats)), key=lambda i: (_variant_rank(stats["variant"][i]),
+                                                      tuple(str(stats[k][i]) for k in keys[1:])))
+    return stats.iloc[order].reset_index(drop=True)
+
+
+def _qname(q: float) -> str:
+    return "median" if q == 0.5 else f"q{round(q * 100):02d}"
+
+
+def paired_table(runs: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(wide J table indexed by pair_key with one column per variant, comparisons)."""
+    ok = runs[runs["status"] == "ok"]
+    wide = ok.pivot_table(index="pair_key", columns="variant", values="J", aggfunc="first")
+    rows = []
+    for a, b in COMPARISONS:
+        if a not in wide or b not in wide:
+            continue
+        both = wide[[a, b]].dropna()
+        if both.empty:
+            continue
+        ratio = both[a] / both[b]
+        rows.append({"A": a, "B": b, "pairs": len(both),
+                     "median J_A/J_B": float(ratio.median()),
+                     "q05 J_A/J_B": float(ratio.quantile(0.05)),
+                     "q95 J_A/J_B": float(ratio.quantile(0.95)),
+                     "fraction J_A < J_B": float((both[a] < both[b]).mean()),
+                     "median J_A - J_B": float((both[a] - both[b]).median())})
+    return wide, pd.DataFrame(rows)
+
+
+def markdown_table(df: pd.DataFrame, digits: int = 4) -> str:
+    """A GitHub Markdown table (numbers with ``digits`` significant digits)."""
+    def cell(v):
+        if isinstance(v, (float, np.floating)):
+            return "" if np.isnan(v) else f"{v:.{digits}g}"
+        return "" if v is None or v is pd.NA else str(v)
+
+    head = "| " + " | ".join(map(str, df.columns)) + " |"
+    rule = "|" + "|".join("---:" if pd.api.types.is_numeric_dtype(df[c]) else "---"
+                          for c in df.columns) + "|"
+    body = ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join([head, rule, *body])
+
+
+def _describe(runs: pd.DataFrame) -> str:
+    counts = runs["status"].value_counts()
+    statuses = ", ".join(f"{k} {v}" for k, v in counts.items())
+    samples = runs["sample"].dropna().nunique()
+    seeds = ", ".join(str(s) for s in sorted(runs["seed"].dropna().unique()))
+    text = f"{len(runs)} runs ({statuses})"
+    if samples:
+        text += f"; {samples} random switching signals (seed {seeds})"
+    return text + "."
+
+
+def _markdown(runs, stats, pairs) -> str:
+    cols = [c for c in stats.columns if c not in ("mean",)] + ["mean"]
+    parts = ["# Batch summary", "", _describe(runs), "",
+             "J (141) over the runs that finished; *stable*: fraction of all runs whose "
+             "|x| decays over the second half of the horizon (decay ratio < 1).", "",
+             markdown_table(stats[cols])]
+    if not pairs.empty:
+        parts += ["", "## Paired comparisons (same plant and switching signal)", "",
+                  markdown_table(pairs)]
+    return "\n".join(parts) + "\n"
+
+
+def _figure_distributions(stats_runs: pd.DataFrame, path: Path) -> Path:
+    from matplotlib.figure import Figure
+
+    ok = stats_runs[stats_runs["status"] == "ok"]
+    names = sorted(ok["variant"].unique(), key=_variant_rank)
+    fig = Figure(figsize=(1.4 * max(len(names), 3) + 1.5, 3.8), layout="constrained")
+    ax = fig.subplots()
+    data = [ok.loc[ok["variant"] == n, "J"].to_numpy(dtype=float) for n in names]
+    ax.boxplot(data, tick_labels=names, whis=(5, 95), showfliers=True,
+               flierprops={"markersize": 2, "alpha": 0.4})
+    ax.set_yscale("log")
+    ax.set_ylabel("J (141)")
+    ax.set_title(f"J per controller ({len(ok)} finished runs; whiskers 5-95 %)")
+    ax.grid(True, which="both", axis="y", alpha=0.3)
+    return _save(fig, path)
+
+
+def _figure_scatter(wide: pd.DataFrame, pairs: pd.DataFrame, path: Path) -> Path | None:
+    from matplotlib.figure import Figure
+
+    if pairs.empty:
+        return None
+    n = len(pairs)
+    cols = min(n, 3)
+    rows = int(np.ceil(n / cols))
+    fig = Figure(figsize=(3.6 * cols, 3.4 * rows), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
+    for ax, (_, p) in zip(axes, pairs.iterrows()):
+        both = wide[[p["A"], p["B"]]].dropna()
+        ax.scatter(both[p["B"]], both[p["A"]], s=6, alpha=0.5)
+        lo, hi = float(both.min().min()), float(both.max().max())
+        ax.plot([lo, hi], [lo, hi], color="k", lw=0.8)
+        ax.set(xscale="log", yscale="log", xlabel=f"J {p['B']}", ylabel=f"J {p['A']}",
+               title=f"{p['A']} vs {p['B']}: {p['fraction J_A < J_B']:.0%} below")
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return _save(fig, path)
+
+
+def _save(fig, path: Path) -> Path:
+    atomic_write(path, lambda p: fig.savefig(p, dpi=130, format="png"))
+    return path
+
+
+def summarize(out_dir) -> Summary:
+    """Write ``summary.md``, ``j_distributions.png``, ``paired_scatter.png`` into a batch dir.
+
+    Parameters
+    ----------
+    out_dir : path
+        A directory written by :func:`orchestrator.batch.run_batch`.
+
+    Returns
+    -------
+    Summary
+    """
+    root = Path(out_dir)
+    runs = load_runs(root)
+    stats = variant_stats(runs)
+    wide, pairs = paired_table(runs)
+    text = _markdown(runs, stats, pairs)
+    files = [atomic_write(root / "summary.md", lambda p: Path(p).write_text(text))]
+    files.append(_figure_distributions(runs, root / "j_distributions.png"))
+    scatter = _figure_scatter(wide, pairs, root / "paired_scatter.png")
+    if scatter is None:
+        with contextlib.suppress(FileNotFoundError):
+            (root / "paired_scatter.png").unlink()
+    else:
+        files.append(scatter)
+    return Summary(runs, stats, pairs, text, files)
