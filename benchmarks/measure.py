@@ -16,11 +16,14 @@ class Results:
     """Per-step seconds measured in this run, keyed by (what, controller, case).
 
     ``what`` is ``"alone"`` (controller alone) or ``"cosim"`` (full co-simulation step);
-    the naive baseline of the same key is stored in :attr:`naive`.
+    the naive baseline of the same key is stored in :attr:`naive`. :attr:`extra` holds
+    the other measurements (doStep from C, batch throughput, memory probes) and
+    :attr:`notes` what could not be measured and why.
     """
 
     ours: dict = field(default_factory=dict)
     naive: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
     def get(self, what: str, controller: str, case: Case):

@@ -1,0 +1,119 @@
+"""Full co-simulation steps, batch throughput and the memory probe.
+
+A co-simulation step (FMU doStep + controller + recording) is timed as the difference of
+two complete :meth:`orchestrator.cosim.CoSimulation.run` calls of K1 and K2 steps (the
+median of several runs of each), divided by K2 - K1. Everything a run does once (reset,
+start values, building the result) cancels; everything it does per step, including
+filling the result arrays and the DataFrame, stays.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from benchmarks.measure import make_controller
+from benchmarks.systems import Case, random_signal, random_system
+from benchmarks.timing import Budget
+
+HERE = Path(__file__).resolve().parent
+#: Safety margin of the divergence guard: the benchmark times steps, not stability.
+MAX_STATE_NORM = 1e200
+
+
+def build_fmu(case: Case, system):
+    """The plant FMU of ``case`` (exact integrator, D = N h), from the builder's cache."""
+    from fmus.build import build_plant_fmu
+    from fmus.spec import PlantSpec
+
+    spec = PlantSpec(system.A, system.B, case.delay, x0=[1.0] * case.n,
+                     max_state_norm=MAX_STATE_NORM)
+    return build_plant_fmu(case.n, case.m, case.p, spec=spec)
+
+
+class CosimTimer:
+    """Runs of one case and controller, reusing one FMU instance and one controller."""
+
+    def __init__(self, case: Case, name: str, horizon_steps: int):
+        from orchestrator.cosim import CoSimulation
+
+        self.case = case
+        system = random_system(case)
+        self.signal = random_signal(case, (horizon_steps + case.N + 4) * case.h)
+        self.controller = make_controller(name, case, system, self.signal)
+        self.sim = CoSimulation(build_fmu(case, system))
+        self.statuses: set[str] = set()
+
+    def seconds(self, steps: int) -> float:
+        """Wall time of one complete run of ``steps`` steps."""
+        start = time.perf_counter_ns()
+        result = self.sim.run(self.controller, self.signal, self.case.h, steps * self.case.h)
+        elapsed = (time.perf_counter_ns() - start) * 1e-9
+        self.statuses.add(result.status)
+        return elapsed
+
+    def close(self) -> None:
+        """Free the FMU instance."""
+        self.sim.close()
+
+
+def time_cosim(name: str, case: Case, budget: Budget) -> tuple[float, set]:
+    """Seconds per full co-simulation step of controller ``name`` (and the run statuses).
+
+    K1 = N + 500 steps (every step after the first N sees a full delay window) and
+    K2 = K1 + S with S >= K1 + 1000 calibrated to ``budget.seconds``.
+    """
+    k1 = case.N + 500
+    probe = CosimTimer(case, name, 0)
+    first = probe.seconds(k1)
+    probe.close()
+    extra = max(k1 + 1000, int(budget.seconds / max(first / k1, 1e-7)))
+    timer = CosimTimer(case, name, k1 + extra)
+    repeats = max(3, budget.repeats // 2)
+    try:
+        short = statistics.median(timer.seconds(k1) for _ in range(repeats))
+        long = statistics.median(timer.seconds(k1 + extra) for _ in range(repeats))
+    finally:
+        timer.close()
+    return max(long - short, 0.0) / extra, timer.statuses | probe.statuses
+
+
+def batch_throughput(workers: int, samples: int, controllers, seed: int = 7) -> float:
+    """Runs per second of a Monte Carlo batch of the paper scenario (T = 10, h = 1e-3).
+
+    ``samples`` random dwell-admissible signals, each run with every controller in
+    ``controllers``, on ``workers`` long-lived worker processes, into a fresh directory;
+    the FMU is built before the clock starts.
+    """
+    from orchestrator.batch import montecarlo_specs, run_batch
+
+    specs = montecarlo_specs("paper", samples, controllers=tuple(controllers), seed=seed)
+    with tempfile.TemporaryDirectory(prefix="swdelay-bench-batch-") as tmp:
+        report = run_batch(specs, executor="processes", workers=workers, out_dir=tmp)
+    bad = {k: v for k, v in report.statuses.items() if k != "ok"}
+    if bad:
+        raise RuntimeError(f"batch runs failed: {bad}")
+    return report.throughput
+
+
+def memory_probe(case: Case, name: str, timeout: float) -> dict:
+    """Run :mod:`benchmarks.memory_probe` for one controller in a fresh process.
+
+    Returns its JSON report, or ``{"error": text}`` if it failed or timed out.
+    """
+    cmd = [sys.executable, str(HERE / "memory_probe.py"), str(case.n), str(case.m),
+           str(case.p), str(case.N), name]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                              check=False)
+    except subprocess.TimeoutExpired:
+        return {"error": f"timed out after {timeout:g} s"}
+    if proc.returncode != 0:
+        lines = proc.stderr.strip().splitlines()
+        return {"error": lines[-1] if lines else f"exit code {proc.returncode}"}
+    return json.loads(proc.stdout.strip().splitlines()[-1])

@@ -1,0 +1,159 @@
+"""Print one table: per-step costs of swdelay against the naive baseline of the same run.
+
+Usage::
+
+    python benchmarks/run.py            # the full subset (a few minutes on 2 cores)
+    python benchmarks/run.py --quick    # seconds: one small case of each measurement
+
+Every ratio is naive / ours for the same case measured in this process (the naive
+baseline is :mod:`benchmarks.naive`). Times are medians of repeated per-step averages
+(``time.perf_counter_ns``) after a warm-up. BLAS runs on one thread, as in the batch
+workers, so that the numbers do not depend on the other load of a shared machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks import targets  # noqa: E402
+from benchmarks.measure import CONTROLLERS, Results, measure_alone, time_naive  # noqa: E402
+from benchmarks.systems import Case  # noqa: E402
+from benchmarks.table import render  # noqa: E402
+from benchmarks.timing import Budget  # noqa: E402
+
+SECTIONS = ("alone", "cosim", "dostep", "batch", "memory")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one invocation measures, and how long it spends on each quantity."""
+
+    alone: tuple = ()
+    cosim: tuple = ()                 # (case, controllers) pairs
+    dostep_steps: int = 200_000
+    dostep_repeats: int = 7
+    batch_samples: int = 8
+    batch_controllers: tuple = CONTROLLERS
+    memory: tuple = ()                # (case, controllers) pairs
+    budget: Budget = field(default_factory=Budget)
+    naive_budget: Budget = field(default_factory=lambda: Budget(seconds=0.2, repeats=5))
+
+
+def c(n: int, p: int, N: int) -> Case:
+    """Case with n states, p modes, D/h = N and max(1, n // 10) inputs."""
+    return Case(n, max(1, n // 10), p, N)
+
+
+FULL = Plan(
+    alone=(c(2, 3, 100), c(2, 3, 1000), c(2, 3, 10000), c(2, 2, 1000), c(2, 10, 1000),
+           c(2, 30, 1000), c(10, 3, 1000), c(10, 30, 1000), c(10, 3, 10000), c(50, 3, 1000)),
+    cosim=((c(2, 3, 1000), CONTROLLERS), (c(2, 3, 100), CONTROLLERS),
+           (c(2, 3, 10000), CONTROLLERS), (c(2, 30, 1000), ("U2",)),
+           (c(10, 3, 1000), ("U2",)), (c(50, 3, 1000), ("U2",))),
+    memory=((c(50, 3, 100000), CONTROLLERS),),
+)
+
+QUICK = Plan(
+    alone=(c(2, 3, 100),),
+    cosim=((c(2, 3, 100), ("U1",)),),
+    dostep_steps=20_000, dostep_repeats=3,
+    batch_samples=1, batch_controllers=("U1",),
+    budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
+    naive_budget=Budget(seconds=0.02, repeats=3, max_steps=200),
+)
+
+
+def measure_cosim(results: Results, plan: Plan) -> None:
+    """Full co-simulation steps and their naive baselines (controller + Euler plant)."""
+    from benchmarks.loop import time_cosim
+
+    for case, names in plan.cosim:
+        for name in names:
+            key = ("cosim", name, case)
+            results.naive[key] = time_naive(name, case, plan.naive_budget, plant=True)
+            results.ours[key], statuses = time_cosim(name, case, plan.budget)
+            if statuses != {"ok"}:
+                results.notes.append(f"co-sim {name}, {case.label}: run statuses "
+                                     f"{sorted(statuses)} (timed steps only)")
+
+
+def measure_dostep(results: Results, plan: Plan) -> None:
+    """doStep from C, n = 2, h = 1e-3 repeated, D = 1000 h."""
+    from benchmarks.fmu_dostep import time_dostep
+
+    results.extra["dostep"] = time_dostep(steps=plan.dostep_steps,
+                                          repeats=plan.dostep_repeats)
+
+
+def measure_batch(results: Results, plan: Plan) -> None:
+    """Monte Carlo throughput of the paper scenario on 1 and 2 worker processes."""
+    from benchmarks.loop import batch_throughput
+
+    for workers in (1, 2):
+        results.extra[f"batch{workers}"] = batch_throughput(workers, plan.batch_samples,
+                                                           plan.batch_controllers)
+    results.extra["batch_runs"] = plan.batch_samples * len(plan.batch_controllers)
+    for name in plan.batch_controllers:
+        key = ("cosim", name, targets.PAPER)
+        if key not in results.naive:
+            results.naive[key] = time_naive(name, targets.PAPER, plan.naive_budget, plant=True)
+
+
+def measure_memory(results: Results, plan: Plan) -> None:
+    """Each controller of the large cases, built and stepped in a fresh process."""
+    from benchmarks.loop import memory_probe
+
+    for case, names in plan.memory:
+        for name in names:
+            results.extra[("memory", name, case)] = memory_probe(case, name, timeout=300)
+
+
+def run(plan: Plan, sections) -> Results:
+    """Measure the sections of ``plan`` in order; return everything measured."""
+    results = Results()
+    if "alone" in sections:
+        for case in plan.alone:
+            measure_alone(results, case, plan.budget, plan.naive_budget)
+    steps = {"cosim": measure_cosim, "dostep": measure_dostep, "batch": measure_batch,
+             "memory": measure_memory}
+    for name, fn in steps.items():
+        if name in sections:
+            try:
+                fn(results, plan)
+            except (ImportError, RuntimeError, OSError) as exc:
+                results.notes.append(f"{name}: not measured ({type(exc).__name__}: {exc})")
+    return results
+
+
+def parse_args(argv):
+    """Command-line options."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="one small case per measurement (seconds; for smoke tests)")
+    parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS),
+                        help="measure only these sections")
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    """Run the benchmarks and print the table (and notes) to stdout."""
+    args = parse_args(argv)
+    plan = QUICK if args.quick else FULL
+    results = run(plan, set(args.only))
+    print(render(targets.rows(results)))
+    for line in targets.header_notes() + results.notes:
+        print(f"- {line}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""Issue 7's targets, judged on the measurements of one run, as table rows."""
+
+from __future__ import annotations
+
+from benchmarks.measure import CONTROLLERS, Results
+from benchmarks.systems import Case
+from benchmarks.table import Row, status, times, us
+
+#: The paper's sizes: n = 2, m = 1, p = 3, D/h = 1000 (D = 1, h = 1e-3).
+PAPER = Case(2, 1, 3, 1000)
+PAPER_STEPS = 10_000
+STEP_TARGET_S = 10e-6
+SPEEDUP_TARGET = 20.0
+P_RATIO_TARGET = 1.5
+DOSTEP_TARGET_NS = 1000.0
+BATCH_TARGET = 15.0
+MEMORY_LIMIT = 12 * 2**30      # half of the 24 GiB machine
+
+
+def _ratio(a, b):
+    return a / b if a is not None and b else None
+
+
+def measured_rows(results: Results) -> list[Row]:
+    """One row per controller-alone and co-simulation measurement, naive alongside."""
+    rows = []
+    for (what, name, case), ours in results.ours.items():
+        naive = results.naive.get((what, name, case))
+        label = f"{name} alone" if what == "alone" else f"co-sim step {name}"
+        target, ok = "", None
+        if what == "cosim" and case == PAPER:
+            speed = _ratio(naive, ours)
+            target = f"<= {us(STEP_TARGET_S)}, >= {SPEEDUP_TARGET:g}x"
+            ok = ours <= STEP_TARGET_S and speed is not None and speed >= SPEEDUP_TARGET
+        rows.append(Row(label, case.label, us(ours), us(naive), times(_ratio(naive, ours)),
+                        target, status(ok)))
+    return rows
+
+
+def _scaling_row(results, what, name, small: Case, large: Case, target: float,
+                 label: str) -> Row | None:
+    ours = _ratio(results.ours.get((what, name, large)), results.ours.get((what, name, small)))
+    if ours is None:
+        return None
+    naive = _ratio(results.naive.get((what, name, large)),
+                   results.naive.get((what, name, small)))
+    return Row(label, f"{small.label} -> {large.label.split()[-1]}"
+               if small.N != large.N else f"{small.label} -> p={large.p}",
+               times(ours), times(naive), "", f"<= {target:g}x", status(ours <= target))
+
+
+def scaling_rows(results: Results) -> list[Row]:
+    """U2 cost p = 30 vs p = 3, and every cost D/h = 10^4 vs 10^3 (linear at most)."""
+    rows = []
+    for what in ("alone", "cosim"):
+        for n in (2, 10):
+            small = Case(n, 1, 3, 1000)
+            large = Case(n, 1, 30, 1000)
+            rows.append(_scaling_row(results, what, "U2", small, large, P_RATIO_TARGET,
+                                     f"U2 {what}: cost p=30 / p=3"))
+        for name in CONTROLLERS:
+            for n in (2, 10):
+                small, large = Case(n, 1, 3, 1000), Case(n, 1, 3, 10000)
+                rows.append(_scaling_row(results, what, name, small, large, 10.0,
+                                         f"{name} {what}: cost D/h x10"))
+    return [r for r in rows if r is not None]
+
+
+def dostep_rows(results: Results) -> list[Row]:
+    """doStep alone from C, and the FMI calls of one co-simulation step from C."""
+    timing = results.extra.get("dostep")
+    if timing is None:
+        return []
+    case = "n=2 m=1 p=3 D/h=1000, h=1e-3 repeated"
+    return [Row("FMU doStep alone, from C", case, f"{timing.dostep_ns:.0f} ns", "", "",
+                f"<= {DOSTEP_TARGET_NS:.0f} ns", status(timing.dostep_ns <= DOSTEP_TARGET_NS)),
+            Row("FMI calls of one step, from C", case, f"{timing.loop_ns:.0f} ns", "", "",
+                "", "")]
+
+
+def batch_rows(results: Results) -> list[Row]:
+    """Monte Carlo runs/s on 1 and 2 workers vs the naive loop's runs/s (1 process)."""
+    if "batch1" not in results.extra:
+        return []
+    naive_steps = [results.naive[k] for k in results.naive
+                   if k[0] == "cosim" and k[2] == PAPER]
+    naive_rate = len(naive_steps) / (sum(naive_steps) * PAPER_STEPS) if naive_steps else None
+    runs = results.extra["batch_runs"]
+    rows = []
+    for workers in (1, 2):
+        rate = results.extra[f"batch{workers}"]
+        ok = rate >= BATCH_TARGET if workers == 2 else None
+        rows.append(Row(f"Monte Carlo paper T=10 h=1e-3, {workers} worker(s)",
+                        f"{runs} runs", f"{rate:.3g} runs/s",
+                        f"{naive_rate:.3g} runs/s" if naive_rate else "",
+                        times(_ratio(rate, naive_rate)),
+                        f">= {BATCH_TARGET:g} runs/s" if workers == 2 else "", status(ok)))
+    return rows
+
+
+def memory_rows(results: Results) -> list[Row]:
+    """The large cases: per-step cost and peak RSS of a fresh process per controller."""
+    rows = []
+    for key, report in results.extra.items():
+        if not (isinstance(key, tuple) and key[0] == "memory"):
+            continue
+        _, name, case = key
+        if "error" in report:
+            rows.append(Row(f"{name} alone, in memory", case.label, report["error"], "", "",
+                            "runs within memory", status(False)))
+            continue
+        peak = report["peak_rss_bytes"]
+        rows.append(Row(f"{name} alone, in memory", case.label,
+                        f"{us(report['step_s'])}; peak RSS {peak / 2**30:.2f} GiB", "", "",
+                        f"peak RSS <= {MEMORY_LIMIT / 2**30:.0f} GiB",
+                        status(peak <= MEMORY_LIMIT)))
+    return rows
+
+
+def rows(results: Results) -> list[Row]:
+    """Every row of the table, measured ones first, then the target checks."""
+    return (measured_rows(results) + dostep_rows(results) + batch_rows(results)
+            + scaling_rows(results) + memory_rows(results))
+
+
+def header_notes() -> list[str]:
+    """Lines printed under the table: how to read it."""
+    return [
+        "naive = the published algorithm with every sum recomputed at every step "
+        "(benchmarks/naive.py); naive/ours = speed-up, same case, same run.",
+        "Times per step: median over repeats of the mean over many steps, after warm-up; "
+        "co-sim = (run of K2 steps - run of K1 steps) / (K2 - K1), FMU + controller + "
+        "recording.",
+        "Cases: random modes from a fixed seed (benchmarks/systems.py), LQR gains, "
+        "dwell 0.9-2.5 s, h = 1e-3; m = max(1, n // 10). BLAS on one thread.",
+    ]
