@@ -495,7 +495,7 @@ class CoSimulation:
         meta = {"h": h, "T": T, "t0": t0, "fmu": self.fmu_path.name, "fmu_sha256": self.sha256,
                 "versions": package_versions(), "start_values": _jsonable(start_values),
                 "controller": _jsonable(describe()) if callable(describe)
-                else {"type": type(controller).__name__},
+                else {"name": type(controller).__name__},
                 "ports": {"states": list(self.ports.states), "inputs": list(self.ports.inputs),
                           "mode": self.ports.mode,
                           "delayed_inputs": list(self.ports.delayed_inputs)},

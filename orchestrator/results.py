@@ -232,8 +232,8 @@ class SimulationResult:
         for ax in (ax_x, ax_u):
             ax.legend(loc="upper right", fontsize="small")
             ax.grid(True, alpha=0.3)
-        fig.suptitle(title or f"{self.attrs.get('controller', {}).get('type', 'run')} "
-                     f"({self.status})")
+        name = self.attrs.get("controller", {}).get("name", "run")
+        fig.suptitle(title or f"{name} ({self.status})")
         return fig
 
 

@@ -1,0 +1,150 @@
+"""CoSimulation with the swdelay plant FMU: the timing contract, reuse, every failure path."""
+
+import logging
+import os
+
+import numpy as np
+import pytest
+
+from controllers.errors import ConfigurationError, DimensionError, FMUError
+from orchestrator.cosim import CoSimulation, PortMap
+from orchestrator.signals import SwitchingSignal
+
+H = 1e-3
+
+
+def _values(paper, **changes):
+    values = paper.start_values()
+    values.update(changes)
+    return values
+
+
+def test_a_step_commanded_at_t_k_reaches_u_delayed_at_t_k_plus_D(paper, paper_sim, scripted):
+    controls = np.zeros((2001, 1))
+    controls[300:] = 1.0                       # step commanded at t = 0.3
+    res = paper_sim.run(scripted(controls), SwitchingSignal([0.0], [1]), H, 2.0,
+                        start_values=_values(paper))
+    assert res.status == "ok"
+    ud = res.df["u_delayed[1]"].to_numpy()
+    k_on = int(np.flatnonzero(ud > 0.5)[0])
+    assert res.time[k_on] == pytest.approx(1.3, abs=1e-12)
+    assert np.all(ud[:k_on] == 0.0)
+    assert len(res.df) == 2001 and res.time[-1] == pytest.approx(2.0)
+    np.testing.assert_array_equal(res.df["u[1]"].to_numpy()[:-1], controls[:-1, 0])
+
+
+def test_sigma_is_recorded_on_the_grid(paper, paper_sim, scripted):
+    sig = SwitchingSignal([0.0, 0.25, 0.5], [2, 3, 1])
+    res = paper_sim.run(scripted(np.zeros((1, 1))), sig, H, 1.0, start_values=_values(paper))
+    sigma = res.df["sigma"].to_numpy()
+    assert sigma[249] == 2 and sigma[250] == 3 and sigma[500] == 1
+
+
+def test_reuse_with_reset_gives_identical_runs(paper, paper_sim):
+    sig = paper.signal()
+    first = paper_sim.run(paper.controller(), sig, H, 2.0, start_values=_values(paper))
+    again = paper_sim.run(paper.controller(), sig, H, 2.0, start_values=_values(paper))
+    other = paper_sim.run(paper.controller(), sig, H, 2.0,
+                          start_values=_values(paper, **{"x0[1]": 2.0}))
+    assert first.df.equals(again.df)
+    assert other.df["x[1]"].iloc[0] == 2.0
+    assert first.attrs["fmu_sha256"] == again.attrs["fmu_sha256"]
+    assert first.attrs["plant"]["D"] == 1.0
+    assert first.attrs["controller"]["name"] == "U1"
+
+
+def test_unknown_and_non_settable_start_values_are_all_listed(paper, paper_sim, scripted):
+    bad = {"Dd": 1.0, "x[1]": 2.0, "A[4,1,1]": 0.0, "integrator": "fast"}
+    with pytest.raises(ConfigurationError) as info:
+        paper_sim.run(scripted(np.zeros((1, 1))), paper.signal(), H, 1.0, start_values=bad)
+    msgs = info.value.problems
+    assert len(msgs) == 4
+    assert any("'Dd': no such variable" in m for m in msgs)
+    assert any("'x[1]': causality 'output'" in m and "cannot be set" in m for m in msgs)
+    assert any("'A[4,1,1]': no such variable" in m for m in msgs)
+    assert any("'integrator': expected an integer" in m for m in msgs)
+
+
+def test_a_schedule_off_the_grid_is_an_error_naming_the_instant(paper, paper_sim, scripted):
+    sig = SwitchingSignal([0.0, 0.5004], [1, 2])
+    with pytest.raises(ConfigurationError, match=r"0.5004 not on the grid h = 0.001"):
+        paper_sim.run(scripted(np.zeros((1, 1))), sig, H, 1.0, start_values=_values(paper))
+
+
+def test_controller_and_fmu_dimensions_must_agree(paper, paper_sim, scripted):
+    with pytest.raises(DimensionError, match=r"controller.n_states = 3 but the FMU has 2"):
+        paper_sim.run(scripted(np.zeros((1, 1)), n_states=3), paper.signal(), H, 1.0)
+    with pytest.raises(DimensionError, match=r"controller.n_inputs = 2 but the FMU has 1"):
+        paper_sim.run(scripted(np.zeros((1, 2))), paper.signal(), H, 1.0)
+    with pytest.raises(DimensionError, match="signal uses mode 3 but the controller has 2"):
+        paper_sim.run(scripted(np.zeros((1, 1)), n_modes=2), paper.signal(), H, 1.0)
+    with pytest.raises(DimensionError, match="controller.h = 0.01 differs"):
+        paper_sim.run(scripted(np.zeros((1, 1)), h=0.01), paper.signal(), H, 1.0)
+    with pytest.raises(ConfigurationError, match="not a multiple of h"):
+        paper_sim.run(scripted(np.zeros((1, 1))), paper.signal(), H, 1.0005)
+
+
+def test_fmu_error_mid_run_keeps_the_partial_result(paper, paper_sim, scripted, caplog):
+    values = _values(paper, max_state_norm=50.0)
+    with caplog.at_level(logging.DEBUG, logger="swdelay.fmu"):
+        res = paper_sim.run(scripted(np.zeros((1, 1))), paper.signal(), H, 10.0,
+                            start_values=values)
+    assert res.status == "diverged"
+    assert "diverged" in res.message and "fmi2DoStep" in res.message
+    assert 1 < len(res.df) < 10_001
+    assert np.all(np.isfinite(res.x))
+    assert np.linalg.norm(res.x[-1]) <= 50.0
+    assert any(r.name == "swdelay.fmu" and "diverged" in r.getMessage() for r in caplog.records)
+    # the instance recovers: the next run on the same CoSimulation is fine
+    ok = paper_sim.run(paper.controller(), paper.signal(), H, 1.0, start_values=_values(paper))
+    assert ok.status == "ok" and len(ok.df) == 1001
+
+
+def test_a_rejected_parameter_raises_fmu_error_and_the_instance_recovers(paper, paper_sim,
+                                                                           scripted):
+    with pytest.raises(FMUError, match="initialization failed"):
+        paper_sim.run(scripted(np.zeros((1, 1))), paper.signal(), H, 1.0,
+                      start_values=_values(paper, D=-1.0))
+    ok = paper_sim.run(paper.controller(), paper.signal(), H, 0.5, start_values=_values(paper))
+    assert ok.status == "ok"
+
+
+def test_non_finite_controller_output_stops_the_run(paper, paper_sim, scripted):
+    controls = np.zeros((1001, 1))
+    controls[10] = np.nan
+    res = paper_sim.run(scripted(controls), paper.signal(), H, 1.0, start_values=_values(paper))
+    assert res.status == "diverged"
+    assert "controller returned a non-finite control" in res.message
+    assert len(res.df) == 11
+
+
+def test_wall_clock_limit(paper, paper_sim):
+    res = paper_sim.run(paper.controller(), paper.signal(), H, 10.0,
+                        start_values=_values(paper), timeout=1e-6)
+    assert res.status == "timeout" and "wall-clock limit" in res.message
+    assert len(res.df) < 10_001
+
+
+def test_bad_ports_and_files(paper_fmu, tmp_path):
+    with pytest.raises(ConfigurationError) as info:
+        CoSimulation(paper_fmu, PortMap(states=["x[1]", "q"], inputs=["x[2]"], mode="mode"))
+    msgs = "\n".join(info.value.problems)
+    assert "state port 'q': no such variable" in msgs
+    assert "input port 'x[2]': causality 'output', expected 'input'" in msgs
+    assert "mode port 'mode': no such variable" in msgs
+    with pytest.raises(ConfigurationError, match="does not exist"):
+        CoSimulation(tmp_path / "none.fmu")
+    broken = tmp_path / "broken.fmu"
+    broken.write_bytes(b"not a zip")
+    with pytest.raises(ConfigurationError, match="cannot read the model description"):
+        CoSimulation(broken)
+
+
+def test_close_removes_the_extracted_fmu(paper, paper_fmu):
+    sim = CoSimulation(paper_fmu)
+    sim.run(paper.controller(), paper.signal(), H, 0.1, start_values=_values(paper))
+    folder = sim._unzipdir
+    assert os.path.isdir(folder)
+    with sim:
+        pass
+    assert not os.path.exists(folder)
