@@ -1,0 +1,101 @@
+"""Smoke test of benchmarks/: the quick run prints one table with ratio columns.
+
+Nothing here asserts on wall-clock times: the machine is shared and the numbers move. The
+naive baseline is checked against the published-algorithm oracle, since every ratio in
+the table is measured against it.
+"""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.naive import power_chunks, power_sum, simulate_naive
+from orchestrator.published import simulate_published
+
+ROOT = Path(__file__).resolve().parents[1]
+RATIO = re.compile(r"^\d[\d,]*(\.\d+)?x$")
+
+
+@pytest.fixture(scope="module")
+def quick_output():
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick"],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
+def table_rows(text):
+    lines = [line for line in text.splitlines() if line.startswith("|")]
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    rows = [dict(zip(header, (c.strip() for c in line.strip("|").split("|"))))
+            for line in lines[2:]]
+    return header, rows
+
+
+def test_quick_run_prints_one_table_with_ratio_columns(quick_output):
+    header, rows = table_rows(quick_output)
+    assert header == ["measurement", "case", "ours", "naive", "naive/ours", "target", "status"]
+    assert sum(1 for line in quick_output.splitlines() if line.startswith("|--")) == 1
+    ratios = [r["naive/ours"] for r in rows if r["naive/ours"]]
+    assert ratios and all(RATIO.match(r) for r in ratios), ratios
+
+
+def test_quick_run_covers_every_measurement(quick_output):
+    _, rows = table_rows(quick_output)
+    names = " ".join(r["measurement"] for r in rows)
+    for what in ("U1 alone", "U2 alone", "exact alone", "co-sim step", "doStep",
+                 "Monte Carlo"):
+        assert what in names, (what, quick_output)
+    assert all(r["status"] in ("", "met", "MISSED") for r in rows)
+    assert "not measured" not in quick_output
+
+
+def paper_like(N=20, steps=150, seed=0):
+    A = np.array([[[1, 1], [1, 2]], [[0.97, 1.15], [1.06, 2.09]], [[1.08, 1.2], [1.14, 2.13]]])
+    B = np.array([[[0], [1]], [[0], [1.05]], [[0], [1.1]]])
+    K = np.array([[[-13.0, -8.0]], [[-10.77424431, -7.67619048]],
+                  [[-10.55636364, -7.46363636]]])
+    averages = dict(A_bar=A.mean(axis=0), B_bar=B.mean(axis=0), K_bar=K.mean(axis=0))
+    rng = np.random.default_rng(seed)
+    sigma = np.repeat(rng.integers(1, 4, size=steps // 10 + N), 11)
+    return A, B, K, sigma, averages
+
+
+@pytest.mark.parametrize("controller", ["U1", "U2", "exact"])
+def test_naive_baseline_reproduces_the_published_oracle(controller, monkeypatch):
+    """Same algorithm, no caching: trajectories agree to rounding, chunked stacks too."""
+    import benchmarks.naive as naive
+
+    monkeypatch.setattr(naive, "CHUNK_ENTRIES", 4 * 7)   # 7 powers of a 2x2 per chunk
+    A, B, K, sigma, avg = paper_like()
+    h, N, steps, dwell = 1e-2, 20, 150, 9
+    ref = simulate_published(A, B, K, sigma, controller=controller, D=N * h, h=h, T=steps * h,
+                             tau_d=dwell * h, x0=[1.0, -1.0], **avg)
+    got = simulate_naive(A, B, K, sigma, controller=controller, N=N, h=h, steps=steps,
+                         dwell_steps=dwell, x0=[1.0, -1.0], **avg)
+    np.testing.assert_allclose(got.u, ref.u, rtol=1e-10, atol=1e-12 * np.abs(ref.u).max())
+    np.testing.assert_allclose(got.x, ref.x, rtol=1e-10, atol=1e-12)
+
+
+def test_power_chunks_are_matrix_powers(monkeypatch):
+    import benchmarks.naive as naive
+
+    monkeypatch.setattr(naive, "CHUNK_ENTRIES", 9 * 4)
+    phi = np.array([[0.9, 0.2, 0.0], [-0.1, 1.0, 0.3], [0.0, 0.05, 0.95]])
+    got = np.concatenate([stack for _, stack in power_chunks(phi, 11)])
+    want = np.stack([np.linalg.matrix_power(phi, r) for r in range(11)])
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+
+
+def test_power_sum_weights_the_newest_input_by_the_identity():
+    phi = np.array([[1.0, 0.1], [0.0, 1.0]])
+    b = np.array([[0.0], [1.0]])
+    window = np.array([[1.0], [2.0], [3.0]])
+    power, total = power_sum(phi, b, window, exponent=5)
+    want = sum(np.linalg.matrix_power(phi, 2 - q) @ b @ window[q] for q in range(3))
+    np.testing.assert_allclose(total, want, rtol=1e-14)
+    np.testing.assert_allclose(power, np.linalg.matrix_power(phi, 5), rtol=1e-14)
