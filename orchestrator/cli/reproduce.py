@@ -1,0 +1,52 @@
+"""``swdelay reproduce --out DIR [--fast]``: the paper's Section 4 end to end."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    """Add the ``reproduce`` sub-command to ``subparsers``."""
+    parser = subparsers.add_parser(
+        "reproduce",
+        help="reproduce the paper's Section 4: Table 1, figures, theorem constants, "
+             "delay-mismatch margins and a report",
+        description="Run the paper's example (the shipped 'paper' scenario) in the published "
+                    "and the exact discretisation and write table1.csv, theory.json, "
+                    "mismatch.csv, mismatch_margin.csv, figures/*.png|svg and report.md "
+                    "into DIR.")
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help="output folder (created if missing)")
+    parser.add_argument("--fast", action="store_true",
+                        help="fewer steps h, three mismatch points and a coarse bisection "
+                             "(under a minute)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="worker processes (default 2)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the reproduction and print its summary; return the exit code."""
+    from dataclasses import replace
+
+    from controllers.errors import ConfigurationError
+    from orchestrator.reproduce import FAST, FULL, reproduce, summary_lines
+
+    plan = FAST if args.fast else FULL
+    if args.workers is not None:
+        if args.workers < 1:
+            print(f"swdelay reproduce: --workers {args.workers}: expected >= 1",
+                  file=sys.stderr)
+            return 2
+        plan = replace(plan, workers=args.workers)
+    try:
+        repro = reproduce(args.out, plan, progress=not args.no_progress)
+    except (ConfigurationError, OSError) as exc:
+        print(f"swdelay reproduce: {exc}", file=sys.stderr)
+        return 1
+    print("\n".join(summary_lines(repro)))
+    return 0

@@ -1,0 +1,354 @@
+"""Figures of the reproduction (`swdelay reproduce`): the paper's Figs 3-9 and the studies.
+
+Every function takes plain data (DataFrames in the :class:`~orchestrator.results.SimulationResult`
+layout: ``time``, ``x[i]``, ``u[i]``, ``sigma``, ``tau``, ...) and returns a
+:class:`matplotlib.figure.Figure` that is not attached to pyplot; :func:`save_figure`
+renders it with the Agg canvas to PNG and SVG. Nothing here runs a simulation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+#: File formats written by :func:`save_figure`.
+FORMATS = ("png", "svg")
+#: One colour per controller, used by every figure.
+COLORS = {"U1": "tab:blue", "U2": "tab:orange", "exact": "tab:green"}
+_WIDTH = 7.5
+
+
+def _columns(df: pd.DataFrame, prefix: str) -> list[str]:
+    return [c for c in df.columns if c.startswith(prefix + "[")]
+
+
+def _finish(ax, ylabel: str, legend: bool = True) -> None:
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    if legend and ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper right", fontsize="small")
+
+
+def save_figure(fig: Figure, directory, name: str) -> list[Path]:
+    """Write ``fig`` as ``directory/name.png`` and ``directory/name.svg``.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (rendered with the Agg canvas; pyplot is never used).
+    directory : path-like
+        Created if missing.
+    name : str
+        File stem.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, PNG first.
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    FigureCanvasAgg(fig)
+    paths = []
+    for fmt in FORMATS:
+        path = directory / f"{name}.{fmt}"
+        fig.savefig(path, dpi=130 if fmt == "png" else None)
+        paths.append(path)
+    return paths
+
+
+def sigma_figure(df: pd.DataFrame, t_max: float | None = None) -> Figure:
+    """The switching signal sigma(t) with its switching instants (the paper's Fig 4).
+
+    Parameters
+    ----------
+    df : DataFrame
+        Columns ``time`` and ``sigma``.
+    t_max : float, optional
+        Right end of the time axis (default: the last time).
+    """
+    fig = Figure(figsize=(_WIDTH, 2.8), layout="constrained")
+    ax = fig.subplots()
+    t, sigma = df["time"].to_numpy(), df["sigma"].to_numpy()
+    switches = t[1:][np.diff(sigma) != 0]
+    for ts in switches:
+        ax.axvline(ts, color="k", lw=0.7, alpha=0.6)
+    ax.step(t, sigma, where="post", color="tab:blue", lw=1.8, label=r"active mode $\sigma(t)$")
+    ax.plot([], [], color="k", lw=0.7, label="switching instants")
+    ax.set_yticks(sorted(set(int(s) for s in sigma)))
+    ax.set_xlim(t[0], t_max if t_max is not None else t[-1])
+    ax.set_xlabel("time t [s]")
+    ax.set_title(r"Switching signal $\sigma(t)$ (Fig. 4)")
+    _finish(ax, r"mode $\sigma$ [-]")
+    return fig
+
+
+def tau_figure(df: pd.DataFrame, tau_d: float) -> Figure:
+    """tau(t) of (5)-(6): the known part of the prediction horizon (the paper's Fig 3).
+
+    Parameters
+    ----------
+    df : DataFrame
+        Columns ``time``, ``tau`` and ``sigma`` of a run with dwell knowledge.
+    tau_d : float
+        Minimum dwell time, drawn as a reference line.
+    """
+    fig = Figure(figsize=(_WIDTH, 3.6), layout="constrained")
+    ax_tau, ax_sig = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
+    t = df["time"].to_numpy()
+    ax_tau.plot(t, df["tau"], color="tab:red", lw=1.5, label=r"$\tau(t)$")
+    ax_tau.axhline(tau_d, color="k", ls=":", lw=1, label=rf"$\tau_d$ = {tau_d:g} s")
+    ax_tau.set_title(r"$\tau(t) = \max(0, \tau_0(t) + \tau_d - t)$ (Fig. 3)")
+    _finish(ax_tau, r"$\tau$ [s]")
+    ax_sig.step(t, df["sigma"], where="post", color="tab:blue", lw=1.2, label=r"$\sigma(t)$")
+    ax_sig.set_xlabel("time t [s]")
+    _finish(ax_sig, "mode [-]")
+    return fig
+
+
+def response_figure(df: pd.DataFrame, title: str, t_max: float | None = None) -> Figure:
+    """State X(t) and control U(t) of one closed loop (the paper's Figs 5-9).
+
+    Parameters
+    ----------
+    df : DataFrame
+        Columns ``time``, ``x[i]``, ``u[i]``.
+    title : str
+        Figure title.
+    t_max : float, optional
+        Right end of the time axis.
+    """
+    fig = Figure(figsize=(_WIDTH, 4.6), layout="constrained")
+    ax_x, ax_u = fig.subplots(2, 1, sharex=True)
+    t = df["time"].to_numpy()
+    for col in _columns(df, "x"):
+        ax_x.plot(t, df[col], lw=1.4, label=f"$X_{{{col[2:-1]}}}(t)$")
+    _finish(ax_x, "state X [-]")
+    for col in _columns(df, "u"):
+        ax_u.plot(t, df[col], lw=1.4, color="tab:purple", label=f"$U_{{{col[2:-1]}}}(t)$")
+    _finish(ax_u, "control U [-]")
+    ax_u.set_xlabel("time t [s]")
+    ax_u.set_xlim(t[0], t_max if t_max is not None else t[-1])
+    fig.suptitle(title)
+    return fig
+
+
+def _panel_grid(keys, width_extra=1.5):
+    controllers = list(dict.fromkeys(c for c, _ in keys))
+    ratios = sorted(set(r for _, r in keys))
+    fig = Figure(figsize=(_WIDTH + width_extra, 2.3 * len(controllers) + 0.7),
+                 layout="constrained")
+    axes = fig.subplots(len(controllers), len(ratios), sharex=True, squeeze=False)
+    return fig, axes, controllers, ratios
+
+
+def mismatch_response_figure(runs: Mapping[tuple[str, float], pd.DataFrame], title: str,
+                             t_max: float | None = None) -> Figure:
+    """States under delay mismatch, one panel per (controller, D/D_c) (the paper's Fig 10).
+
+    Parameters
+    ----------
+    runs : mapping
+        ``(controller, ratio) -> DataFrame``; the rows of the panel grid are the
+        controllers, the columns the ratios D/D_c (e.g. 0.95 and 1.05).
+    title : str
+        Figure title.
+    t_max : float, optional
+        Right end of the time axes.
+    """
+    fig, axes, controllers, ratios = _panel_grid(runs)
+    for i, ctrl in enumerate(controllers):
+        for j, ratio in enumerate(ratios):
+            ax, df = axes[i, j], runs.get((ctrl, ratio))
+            if df is None:
+                ax.set_visible(False)
+                continue
+            t = df["time"].to_numpy()
+            for col in _columns(df, "x"):
+                ax.plot(t, df[col], lw=1.2, label=f"$X_{{{col[2:-1]}}}(t)$")
+            ax.set_title(f"{ctrl}: true D = {ratio:g} D_c", fontsize="medium")
+            ax.set_xlim(t[0], t_max if t_max is not None else t[-1])
+            _finish(ax, "state X [-]", legend=(i == 0 and j == 0))
+    for ax in axes[-1]:
+        ax.set_xlabel("time t [s]")
+    fig.suptitle(title)
+    return fig
+
+
+def mismatch_norm_figure(runs: Mapping[tuple[str, float], Mapping[str, pd.DataFrame]],
+                         title: str) -> Figure:
+    """|X(t)| on a log scale under delay mismatch, one curve per history alignment.
+
+    Parameters
+    ----------
+    runs : mapping
+        ``(controller, ratio) -> {history label -> DataFrame}``.
+    title : str
+        Figure title.
+    """
+    fig, axes, controllers, ratios = _panel_grid(runs)
+    styles = {"own": "-", "published": "--"}
+    for i, ctrl in enumerate(controllers):
+        for j, ratio in enumerate(ratios):
+            ax = axes[i, j]
+            for hist, df in runs.get((ctrl, ratio), {}).items():
+                t = df["time"].to_numpy()
+                norm = np.linalg.norm(df[_columns(df, "x")].to_numpy(), axis=1)
+                ax.semilogy(t, np.maximum(norm, 1e-300), lw=1.2, color=COLORS.get(ctrl),
+                            ls=styles.get(hist, ":"), label=f'history="{hist}"')
+            ax.set_title(f"{ctrl}: true D = {ratio:g} D_c", fontsize="medium")
+            _finish(ax, "|X(t)| [-]", legend=(j == 0))
+    for ax in axes[-1]:
+        ax.set_xlabel("time t [s]")
+    fig.suptitle(title)
+    return fig
+
+
+def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = None) -> Figure:
+    """J against the delay ratio D/D_c, one curve per controller and history alignment.
+
+    Parameters
+    ----------
+    points : DataFrame
+        Columns ``controller``, ``history``, ``ratio``, ``J``, ``stable`` (one row per run).
+    margins : DataFrame, optional
+        Columns ``controller``, ``history``, ``margin_low``, ``margin_high``; drawn as
+        shaded stability intervals under each curve.
+    """
+    histories = list(dict.fromkeys(points["history"]))
+    fig = Figure(figsize=(_WIDTH + 1.5, 3.8), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(histories), sharey=True, squeeze=False)[0])
+    for ax, hist in zip(axes, histories):
+        sub = points[points["history"] == hist].sort_values("ratio")
+        for ctrl, grp in sub.groupby("controller", sort=False):
+            color = COLORS.get(ctrl)
+            ok = grp[grp["stable"].astype(bool)]
+            bad = grp[~grp["stable"].astype(bool)]
+            finite = grp[np.isfinite(grp["J"]) & (grp["J"] > 0)]
+            ax.plot(finite["ratio"], finite["J"], color=color, lw=1.0, alpha=0.6)
+            ax.plot(ok["ratio"], ok["J"], "o", color=color, ms=4, label=f"{ctrl} stable")
+            top = 2.0 * finite["J"].max() if len(finite) else 1.0
+            ax.plot(bad["ratio"], bad["J"].where(np.isfinite(bad["J"]), top), "x",
+                    color=color, ms=7, mew=1.6, label=f"{ctrl} unstable")
+        _shade_margins(ax, margins, hist)
+        ax.axvline(1.0, color="k", ls=":", lw=0.8)
+        ax.set_yscale("log")
+        ax.set_xlabel(r"true delay / assumed delay $D / D_c$ [-]")
+        ax.set_title(f'history="{hist}"')
+        _finish(ax, r"J over [0, 10] s [-]" if ax is axes[0] else "")
+    fig.suptitle("Cost J against the delay mismatch (x: stability criterion fails)")
+    return fig
+
+
+def _shade_margins(ax, margins, hist) -> None:
+    """Dashed vertical lines at 1 - margin_low and 1 + margin_high, per controller."""
+    if margins is None or not len(margins):
+        return
+    for _, row in margins[margins["history"] == hist].iterrows():
+        for edge in (1.0 - row["margin_low"], 1.0 + row["margin_high"]):
+            if np.isfinite(edge):
+                ax.axvline(edge, color=COLORS.get(row["controller"], "grey"), ls="--",
+                           lw=1.0, alpha=0.8)
+    ax.plot([], [], color="grey", ls="--", lw=1.0, label="stability margin (bisection)")
+
+
+def comparison_figure(runs: Mapping[str, pd.DataFrame],
+                      costs: Mapping[str, Mapping[str, float]]) -> Figure:
+    """All controllers on one figure: |X(t)| on a log scale, U(t), and the costs J.
+
+    Parameters
+    ----------
+    runs : mapping
+        ``label -> DataFrame`` (``time``, ``x[i]``, ``u[i]``); labels like ``"U1"``,
+        ``"U2 no dwell"``, ``"exact"`` pick the colours.
+    costs : mapping
+        ``series -> {label -> J}`` (e.g. the paper, compat and exact values), drawn as
+        grouped horizontal bars.
+    """
+    fig = Figure(figsize=(_WIDTH + 3.5, 6.0), layout="constrained")
+    grid = fig.add_gridspec(2, 2, width_ratios=[3, 1.6])
+    ax_x = fig.add_subplot(grid[0, 0])
+    ax_u = fig.add_subplot(grid[1, 0], sharex=ax_x)
+    ax_j = fig.add_subplot(grid[:, 1])
+    for label, df in runs.items():
+        t = df["time"].to_numpy()
+        norm = np.linalg.norm(df[_columns(df, "x")].to_numpy(), axis=1)
+        style = _label_style(label)
+        ax_x.semilogy(t, norm, lw=1.3, label=label, **style)
+        ax_u.plot(t, df[_columns(df, "u")[0]], lw=1.1, label=label, **style)
+    _finish(ax_x, "|X(t)| [-]")
+    _finish(ax_u, "U(t) [-]", legend=False)
+    ax_u.set_xlabel("time t [s]")
+    _cost_bars(ax_j, costs)
+    fig.suptitle("All controllers on the paper's example")
+    return fig
+
+
+def _cost_bars(ax, costs: Mapping[str, Mapping[str, float]]) -> None:
+    series = list(costs)
+    labels = list(dict.fromkeys(k for s in series for k in costs[s]))
+    height = 0.8 / max(1, len(series))
+    hatches = ["", "//", ".."]
+    top = 1.0
+    for q, name in enumerate(series):
+        pos = np.arange(len(labels)) + (q - (len(series) - 1) / 2) * height
+        vals = [costs[name].get(k, np.nan) for k in labels]
+        bars = ax.barh(pos, vals, height=height, label=name, hatch=hatches[q % 3],
+                       color=[_label_style(k)["color"] for k in labels], edgecolor="k",
+                       alpha=1.0 - 0.25 * q)
+        ax.bar_label(bars, fmt="%.1f", fontsize="x-small", padding=2)
+        top = max(top, np.nanmax(vals))
+    ax.set_yticks(np.arange(len(labels)), labels)
+    ax.invert_yaxis()
+    ax.set_xlabel("J [-]")
+    ax.set_xlim(0, 1.3 * top)
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.legend(loc="lower right", fontsize="x-small")
+
+
+def _label_style(label: str) -> dict:
+    ctrl = label.split()[0]
+    dashed = "no dwell" in label
+    return {"color": COLORS.get(ctrl, "tab:gray"), "ls": "--" if dashed else "-"}
+
+
+def convergence_figure(table: pd.DataFrame) -> Figure:
+    """J against the step h for the exact discretisation, with the compat value marked.
+
+    Parameters
+    ----------
+    table : DataFrame
+        The Table 1 rows: ``controller``, ``dwell_knowledge``, ``discretization``, ``h``,
+        ``J``, ``paper_J``.
+    """
+    fig = Figure(figsize=(_WIDTH, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    for (ctrl, dwell), grp in table.groupby(["controller", "dwell_knowledge"], sort=False):
+        label = f"{ctrl}{'' if dwell else ' no dwell'}"
+        style = _label_style(label)
+        ex = grp[grp["discretization"] == "exact"].sort_values("h")
+        ax.plot(ex["h"] * 1e3, ex["J"], marker="o", label=f"{label} exact", **style)
+        comp = grp[grp["discretization"] == "compat"]
+        ax.plot(comp["h"] * 1e3, comp["J"], "s", mfc="none", ms=9, color=style["color"])
+    ax.plot([], [], "s", mfc="none", color="k", label="compat (published scheme)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("step h [ms]")
+    ax.set_title("Convergence of J in the step h")
+    _finish(ax, "J [-]")
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
+    return fig
+
+
+def downsample(df: pd.DataFrame, max_rows: int = 4000) -> pd.DataFrame:
+    """Every k-th row (and the last) so that at most about ``max_rows`` rows remain."""
+    step = max(1, int(np.ceil(len(df) / max_rows)))
+    if step == 1:
+        return df
+    idx = np.unique(np.append(np.arange(0, len(df), step), len(df) - 1))
+    return df.iloc[idx].reset_index(drop=True)
