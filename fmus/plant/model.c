@@ -289,11 +289,11 @@ static fmi2Status push_input(PlantInstance *inst, double t, double h)
     double a = t + inst->par.D;
     int rc;
 
-    if (b->count > 0 && !(a > b->applied_from[b->head + b->count - 1])) {
-        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: time stamp t + D = %.17g "
-                  "does not follow the previous one %.17g", a,
-                  b->applied_from[b->head + b->count - 1]);
-        return fmi2Error;
+    /* A step shorter than the resolution of t + D gives the previous input an empty
+     * interval [a_j, a_{j+1}); the new input replaces it. */
+    if (b->count > 1 && !(a > b->applied_from[b->head + b->count - 1])) {
+        memcpy(b->values + (b->head + b->count - 1) * PLANT_M, inst->u, sizeof inst->u);
+        return fmi2OK;
     }
     rc = buffer_reserve(inst, b->count + 1);
     if (rc == -1) {

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,6 +46,7 @@ class Plant:
         self.built = fmu
         self.vr = fmu.vr
         self.logs: list[tuple[int, str, str]] = []
+        self.log_names: list[str | None] = []
         self.callbacks = fmi2CallbackFunctions()
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks.logger = self._logger
@@ -60,11 +62,21 @@ class Plant:
 
     def _log(self, env, name, status, category, message):
         self.logs.append((status, category.decode(), message.decode()))
+        self.log_names.append(name.decode() if name else None)
 
     # ------------------------------------------------------------------ raw access
     def call(self, fname: str, *args) -> int:
-        """Call an FMI function on this instance and return its status (no exception)."""
-        return self.fmu._functions[fname](self.fmu.component, *args)
+        """Call an FMI function on this instance and return its status (no exception).
+
+        Functions fmpy does not load for a slave (Model Exchange ones) are taken from the
+        shared library directly; pass their arguments as ctypes values.
+        """
+        f = self.fmu._functions.get(fname)
+        if f is None:
+            f = getattr(self.fmu.dll, fname)
+            f.restype = ctypes.c_int
+            return f(ctypes.c_void_p(self.fmu.component), *args)
+        return f(self.fmu.component, *args)
 
     def expect_error(self, fname: str, *args, match: str) -> None:
         """Assert that a call returns fmi2Error and logged a message containing ``match``."""
