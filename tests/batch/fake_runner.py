@@ -5,7 +5,8 @@ Behaviour is chosen by the spec's overrides (keys under ``fake.``):
 - ``fake.die = "always"``: the worker process exits with ``os._exit(3)``;
   ``fake.die = "once"``: it exits on the first attempt only (marked by a file in
   ``marker_dir``);
-- ``fake.sleep = s``: sleep s seconds inside the run (timeouts);
+- ``fake.sleep = s``: sleep s seconds inside the run (a C call: only an outside kill ends
+  it early); ``fake.spin = s``: busy-loop s seconds in Python;
 - ``fake.fail = "config" | "fmu"``: raise ConfigurationError / FMUError;
 - ``fake.diverge = True``: return a ``diverged`` result;
 - ``fake.invalid = True``: the spec cannot be prepared (``config_invalid`` on the driver).
@@ -60,6 +61,10 @@ class FakeRunner:
         self._maybe_die(task, over.get("fake.die"))
         if over.get("fake.sleep"):
             time.sleep(float(over["fake.sleep"]))
+        if over.get("fake.spin"):
+            end = time.monotonic() + float(over["fake.spin"])
+            while time.monotonic() < end:
+                pass
         if over.get("fake.fail") == "config":
             raise ConfigurationError("plant.D: fake invalid value")
         if over.get("fake.fail") == "fmu":

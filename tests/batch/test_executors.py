@@ -1,0 +1,146 @@
+"""Executors, resume and failure handling, on a fast fake runner (no FMU)."""
+
+import json
+
+import pandas as pd
+import pytest
+from fake_runner import FakeRunner
+
+from controllers.errors import ConfigurationError
+from orchestrator.batch import RunSpec, montecarlo_specs, run_batch
+from orchestrator.store import RunStore
+
+FAULTS = {
+    "die_once": {"fake.die": "once"},
+    "die_always": {"fake.die": "always"},
+    "config": {"fake.fail": "config"},
+    "fmu": {"fake.fail": "fmu"},
+    "invalid": {"fake.invalid": True},
+    "hang": {"fake.sleep": 30.0},
+    "diverge": {"fake.diverge": True},
+}
+EXPECTED = {"die_once": ("ok", 2), "die_always": ("worker_died", 3),
+            "config": ("config_invalid", 1), "fmu": ("fmu_error", 1),
+            "invalid": ("config_invalid", 1), "hang": ("timeout", 1),
+            "diverge": ("diverged", 1)}
+
+
+def _specs(n=4):
+    return montecarlo_specs("fake", n, controllers=("U1", "U2"), seed=3)
+
+
+def _records(out):
+    return {r["run_id"]: r for r in RunStore(out).records().values()}
+
+
+def _by_fault(out, runner):
+    recs = _records(out)
+    return {name: recs[runner.prepare(RunSpec("fake", over)).run_id]
+            for name, over in FAULTS.items()}
+
+
+def test_serial_and_processes_agree_and_resume_runs_nothing(tmp_path):
+    runner = FakeRunner(tmp_path)
+    serial = run_batch(_specs(), out_dir=tmp_path / "s", runner=runner)
+    procs = run_batch(_specs(), executor="processes", workers=2, out_dir=tmp_path / "p",
+                      runner=runner)
+    assert serial.executed == procs.executed == 8
+    j_s = {k: r["J"] for k, r in _records(tmp_path / "s").items()}
+    j_p = {k: r["J"] for k, r in _records(tmp_path / "p").items()}
+    assert j_s == j_p and len(j_s) == 8
+    again = run_batch(_specs(), executor="processes", workers=2, out_dir=tmp_path / "p",
+                      runner=runner)
+    assert (again.executed, again.skipped, again.throughput) == (0, 8, 0.0)
+
+
+def test_changing_one_parameter_reruns_exactly_one_task(tmp_path):
+    runner = FakeRunner(tmp_path)
+    specs = _specs(3)
+    run_batch(specs, out_dir=tmp_path, runner=runner)
+    specs[4] = specs[4].with_overrides(**{"fake.gain": 0.5})
+    report = run_batch(specs, out_dir=tmp_path, runner=runner)
+    assert (report.executed, report.skipped) == (1, 5)
+    assert len(_records(tmp_path)) == 7          # the old record stays, keyed by its id
+    table = pd.read_parquet(tmp_path / "runs.parquet")
+    assert table["run_id"].is_unique and len(table) == 7
+
+
+def test_leftover_temp_files_are_ignored_and_cleaned(tmp_path):
+    runner = FakeRunner(tmp_path)
+    specs = _specs(2)
+    run_batch(specs[:2], out_dir=tmp_path, runner=runner)
+    store = RunStore(tmp_path)
+    victim = runner.prepare(specs[2]).run_id
+    (store.runs_dir / f"{victim}.parquet.tmp-dead").write_bytes(b"PAR1 torn footer")
+    (store.records_dir / f"{victim}.json.tmp-dead").write_text('{"run_id": "')
+    report = run_batch(specs, out_dir=tmp_path, runner=runner)
+    assert (report.executed, report.skipped) == (2, 2)
+    assert not [p for p in tmp_path.rglob("*") if ".tmp-" in p.name]
+    assert _records(tmp_path)[victim]["status"] == "ok"
+
+
+def test_injected_failures_processes(tmp_path):
+    runner = FakeRunner(tmp_path)
+    specs = _specs(3) + [RunSpec("fake", over) for over in FAULTS.values()]
+    report = run_batch(specs, executor="processes", workers=2, out_dir=tmp_path,
+                       runner=runner, timeout=3.0, retries=2)
+    assert report.total == report.executed == 13
+    found = _by_fault(tmp_path, runner)
+    assert {k: (r["status"], r["attempts"]) for k, r in found.items()} == EXPECTED
+    assert "killed after 3.0 s" in found["hang"]["error"]
+    assert "exit code 3" in found["die_always"]["error"]
+    assert "fake invalid value" in found["config"]["error"]
+    assert report.statuses["ok"] == 6 + 1
+    recs = _records(tmp_path)
+    assert len(recs) == 13
+    ts = [r for r in recs.values() if r["timeseries"]]
+    assert {r["status"] for r in ts} == {"ok", "diverged"}   # partial rows kept on failure
+
+
+def test_retries_zero_records_the_first_death(tmp_path):
+    runner = FakeRunner(tmp_path)
+    run_batch([RunSpec("fake", FAULTS["die_once"])], executor="processes", workers=1,
+              out_dir=tmp_path, runner=runner, retries=0)
+    (rec,) = _records(tmp_path).values()
+    assert (rec["status"], rec["attempts"]) == ("worker_died", 1)
+    report = run_batch([RunSpec("fake", FAULTS["die_once"])], executor="processes",
+                       workers=1, out_dir=tmp_path, runner=runner, rerun=("worker_died",))
+    assert report.executed == 1 and report.statuses == {"ok": 1}
+
+
+def test_serial_watchdog_times_out_python_code(tmp_path):
+    report = run_batch([RunSpec("fake", {"fake.spin": 5.0})], out_dir=tmp_path,
+                       runner=FakeRunner(tmp_path), timeout=0.5)
+    assert report.statuses == {"timeout": 1} and report.wall_s < 4
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"executor": "threads"}, "executor: 'threads'"),
+    ({"scheduler": "tcp://x:1"}, "only valid with executor='dask'"),
+    ({"retries": -1}, "retries: -1"),
+])
+def test_bad_arguments(tmp_path, kwargs, match):
+    with pytest.raises(ConfigurationError, match=match):
+        run_batch([], out_dir=tmp_path, runner=FakeRunner(), **kwargs)
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_failures_and_identity(tmp_path):
+    runner = FakeRunner(tmp_path)
+    specs = _specs(3) + [RunSpec("fake", FAULTS[k]) for k in ("die_once", "die_always",
+                                                              "config", "diverge")]
+    report = run_batch(specs, executor="dask", workers=2, out_dir=tmp_path / "d",
+                       runner=runner, retries=2)
+    assert report.executed == 10
+    recs = _records(tmp_path / "d")
+    found = {k: recs[runner.prepare(RunSpec("fake", FAULTS[k])).run_id]
+             for k in ("die_once", "die_always", "config", "diverge")}
+    assert found["die_once"]["status"] == "ok" and found["die_once"]["attempts"] >= 2
+    assert (found["die_always"]["status"], found["die_always"]["attempts"]) == \
+        ("worker_died", 3)
+    assert found["config"]["status"] == "config_invalid"
+    assert found["diverge"]["status"] == "diverged"
+    serial = run_batch(_specs(3), out_dir=tmp_path / "s", runner=runner)
+    assert serial.executed == 6
+    for rid, rec in _records(tmp_path / "s").items():
+        assert json.dumps(rec["J"]) == json.dumps(recs[rid]["J"])
