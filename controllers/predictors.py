@@ -407,6 +407,12 @@ class ExactPredictor(Controller):
         self._hist = InputHistory(m, N, shift)
         self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N)
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the precomputed tables and the ring buffer."""
+        return (sum(C.nbytes for C in self._cols) + sum(pw.nbytes for pw in self._powers)
+                + self._hist.nbytes)
+
     @staticmethod
     def _check_signal(problems, signal, p):
         try:
@@ -433,10 +439,10 @@ class ExactPredictor(Controller):
         steps = np.rint((self._instants - t0) / h)
         off = np.abs(self._instants - (t0 + steps * h)) > 1e-6 * h
         if np.any(off):
-            raise ConfigurationError(f"signal: switching instant {self._instants[off][0]!r} "
+            raise ConfigurationError(f"signal: switching instant {float(self._instants[off][0])!r} "
                                      f"is not on the grid t0 + k h (t0 = {t0!r}, h = {h!r})")
         if steps[0] > 0:
-            raise ConfigurationError(f"signal: first instant {self._instants[0]!r} is after "
+            raise ConfigurationError(f"signal: first instant {float(self._instants[0])!r} is after "
                                      f"t0 = {t0!r}; the mode at t0 is undefined")
         keep = np.concatenate([[True], np.diff(self._modes) != 0])
         self._sw = steps[keep].astype(np.int64)
@@ -507,6 +513,11 @@ class StateFeedback(Controller):
         self._K = K
         self._params = {"A": A, "B": B, "K": K}
         self._setup(n_states=n, n_inputs=m, n_modes=p, h=h)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the gains."""
+        return self._K.nbytes
 
     def _step(self, k, x, sigma):
         self._prediction = x
