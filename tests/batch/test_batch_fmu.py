@@ -1,0 +1,93 @@
+"""Batches of the real pipeline (scenario -> plant FMU -> CoSimulation) on short horizons."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from orchestrator.batch import (
+    RunSpec,
+    load_scenario,
+    monte_carlo_signal,
+    montecarlo_specs,
+    prepare_spec,
+    run_batch,
+)
+from orchestrator.store import RunStore
+
+SHORT = {"simulation.T": 1.0}
+
+
+def _j_by_id(out_dir):
+    return {rid: r["J"] for rid, r in RunStore(out_dir).records().items()}
+
+
+def test_prepare_is_deterministic_and_invalid_specs_get_ids():
+    a = prepare_spec(RunSpec("paper", {"plant.D": 1.0}))
+    b = prepare_spec(RunSpec("paper", {"plant.D": 1.0}))
+    assert a.run_id == b.run_id and len(a.run_id) == 64 and not a.error
+    assert len(a.fmu_sha256) == 64 and a.info["dims"] == (2, 1, 3)
+    assert prepare_spec(RunSpec("paper", {"plant.D": 1.001})).run_id != a.run_id
+    bad = prepare_spec(RunSpec("paper", {"plant.D": -1.0}))
+    assert "plant.D" in bad.error and bad.fmu_sha256 == ""
+    assert bad.run_id == prepare_spec(RunSpec("paper", {"plant.D": -1.0})).run_id
+    missing = prepare_spec(RunSpec("no-such-scenario"))
+    assert "no such file" in missing.error
+
+
+def test_monte_carlo_signal_respects_the_dwell_bounds_and_grid():
+    spec = RunSpec("paper", SHORT, seed=4, sample=2)
+    scenario = load_scenario(spec)
+    sig = monte_carlo_signal(scenario, spec)
+    assert sig == monte_carlo_signal(scenario, RunSpec("paper", seed=4, sample=2)
+                                     .with_overrides(**SHORT))
+    assert sig.problems(0.9, 3.0, 3, horizon=scenario.simulation.T + 1.0) == []
+    assert sig.on_grid(1e-3) and sig.instants[-1] < 2.0
+    other = monte_carlo_signal(scenario, RunSpec("paper", SHORT, seed=4, sample=3))
+    assert other != sig
+
+
+@pytest.mark.slow
+def test_processes_and_dask_give_bitwise_identical_j(tmp_path):
+    specs = montecarlo_specs("paper", 3, controllers=("U1", "U2", "exact"), seed=1,
+                             overrides={"simulation.T": 1.5})
+    procs = run_batch(specs, executor="processes", workers=2, out_dir=tmp_path / "p")
+    dask = run_batch(specs, executor="dask", workers=2, out_dir=tmp_path / "d")
+    assert procs.statuses == dask.statuses == {"ok": 9}
+    j_p, j_d = _j_by_id(tmp_path / "p"), _j_by_id(tmp_path / "d")
+    assert set(j_p) == set(j_d) and len(j_p) == 9
+    for rid, value in j_p.items():
+        assert value.hex() == j_d[rid].hex(), rid
+    # same signal for every controller of one sample: one pair_key per sample
+    table = pd.read_parquet(tmp_path / "p" / "runs.parquet")
+    assert table.groupby("sample")["pair_key"].nunique().eq(1).all()
+    assert table["pair_key"].nunique() == 3
+
+
+@pytest.mark.slow
+def test_injected_model_failures_are_recorded_and_the_rest_finishes(tmp_path):
+    good = montecarlo_specs("paper", 2, controllers=("U1", "U2"), seed=2, overrides=SHORT)
+    bad = {"invalid": RunSpec("paper", {**SHORT, "plant.D": -1.0}),
+           "unknown_key": RunSpec("paper", {**SHORT, "plant.nope": 1.0}),
+           "diverged": RunSpec("paper", {**SHORT, "plant.max_state_norm": 3.0}),
+           "mismatch": RunSpec("paper", {"simulation.T": 4.0, "controller.delay": 0.3,
+                                         "plant.max_state_norm": 50.0})}
+    report = run_batch(good + list(bad.values()), executor="processes", workers=2,
+                       out_dir=tmp_path)
+    records = RunStore(tmp_path).records()
+    assert len(records) == report.total == 8
+    status = {k: records[prepare_spec(s).run_id] for k, s in bad.items()}
+    assert status["invalid"]["status"] == "config_invalid"
+    assert "plant.D" in status["invalid"]["error"]
+    assert status["unknown_key"]["status"] == "config_invalid"
+    assert "unknown key 'plant.nope'" in status["unknown_key"]["error"]
+    for key in ("diverged", "mismatch"):
+        rec = status[key]
+        assert rec["status"] == "diverged", rec["error"]
+        assert rec["J"] is None and rec["attempts"] == 1 and rec["timeseries"]
+    assert report.statuses["ok"] == 4
+    oks = [r for r in records.values() if r["status"] == "ok"]
+    assert all(math.isfinite(r["J"]) and r["J"] > 0 for r in oks)
+    df = pd.read_parquet(tmp_path / oks[0]["timeseries"])
+    assert df["time"].iloc[-1] == pytest.approx(1.0) and np.isfinite(df["x[1]"]).all()
