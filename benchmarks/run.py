@@ -40,6 +40,7 @@ class Plan:
     alone: tuple = ()
     cosim: tuple = ()                 # (case, controllers) pairs
     dostep_steps: int = 200_000
+    dostep_delays: tuple = (1000, 16382)   # D/h; 16382 = 2^14 - 2, the buffer's capacity edge
     dostep_repeats: int = 7
     batch_samples: int = 8
     batch_controllers: tuple = CONTROLLERS
@@ -65,7 +66,7 @@ FULL = Plan(
 QUICK = Plan(
     alone=(c(2, 3, 100),),
     cosim=((c(2, 3, 100), ("U1",)),),
-    dostep_steps=20_000, dostep_repeats=3,
+    dostep_steps=20_000, dostep_repeats=3, dostep_delays=(1000,),
     batch_samples=1, batch_controllers=("U1",),
     budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
     naive_budget=Budget(seconds=0.02, repeats=3, max_steps=200),
@@ -87,11 +88,12 @@ def measure_cosim(results: Results, plan: Plan) -> None:
 
 
 def measure_dostep(results: Results, plan: Plan) -> None:
-    """doStep from C, n = 2, h = 1e-3 repeated, D = 1000 h."""
+    """doStep from C, n = 2, h = 1e-3 repeated, for each D/h of the plan."""
     from benchmarks.fmu_dostep import time_dostep
 
-    results.extra["dostep"] = time_dostep(steps=plan.dostep_steps,
-                                          repeats=plan.dostep_repeats)
+    results.extra["dostep"] = {N: time_dostep(D=N * 1e-3, steps=plan.dostep_steps,
+                                              repeats=plan.dostep_repeats)
+                               for N in plan.dostep_delays}
 
 
 def measure_batch(results: Results, plan: Plan) -> None:

@@ -67,15 +67,16 @@ def scaling_rows(results: Results) -> list[Row]:
 
 
 def dostep_rows(results: Results) -> list[Row]:
-    """doStep alone from C, and the FMI calls of one co-simulation step from C."""
-    timing = results.extra.get("dostep")
-    if timing is None:
-        return []
-    case = "n=2 m=1 p=3 D/h=1000, h=1e-3 repeated"
-    return [Row("FMU doStep alone, from C", case, f"{timing.dostep_ns:.0f} ns", "", "",
-                f"<= {DOSTEP_TARGET_NS:.0f} ns", status(timing.dostep_ns <= DOSTEP_TARGET_NS)),
-            Row("FMI calls of one step, from C", case, f"{timing.loop_ns:.0f} ns", "", "",
-                "", "")]
+    """doStep alone from C, and the FMI calls of one co-simulation step from C, per D/h."""
+    rows = []
+    for N, timing in results.extra.get("dostep", {}).items():
+        case = f"n=2 m=1 p=3 D/h={N}, h=1e-3 repeated"
+        rows.append(Row("FMU doStep alone, from C", case, f"{timing.dostep_ns:.0f} ns", "", "",
+                        f"<= {DOSTEP_TARGET_NS:.0f} ns",
+                        status(timing.dostep_ns <= DOSTEP_TARGET_NS)))
+        rows.append(Row("FMI calls of one step, from C", case, f"{timing.loop_ns:.0f} ns", "",
+                        "", "", ""))
+    return rows
 
 
 def batch_rows(results: Results) -> list[Row]:
