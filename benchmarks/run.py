@@ -146,13 +146,29 @@ def parse_args(argv):
     return parser.parse_args(argv)
 
 
+def machine_note(start_load: tuple, wall: float) -> str:
+    """Python, NumPy, cores, load averages at start and end, and the wall time."""
+    import platform
+
+    import numpy as np
+
+    end_load = os.getloadavg()
+    return (f"Python {platform.python_version()}, NumPy {np.__version__}, "
+            f"{os.cpu_count()} cores; 1-min load average {start_load[0]:.1f} at start, "
+            f"{end_load[0]:.1f} at end; wall time {wall:.0f} s.")
+
+
 def main(argv=None) -> int:
     """Run the benchmarks and print the table (and notes) to stdout."""
+    import time
+
     args = parse_args(argv)
     plan = QUICK if args.quick else FULL
+    start, load = time.perf_counter(), os.getloadavg()
     results = run(plan, set(args.only))
     print(render(targets.rows(results)))
-    for line in targets.header_notes() + results.notes:
+    notes = targets.header_notes() + [machine_note(load, time.perf_counter() - start)]
+    for line in notes + results.notes:
         print(f"- {line}")
     return 0
 
