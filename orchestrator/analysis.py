@@ -76,6 +76,9 @@ def load_runs(out_dir) -> pd.DataFrame:
 
     ``runs.parquet`` is rewritten too when no batch holds the directory.
     """
+    if not (Path(out_dir) / "records").is_dir():
+        raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no records/; "
+                                 "no run records)")
     store = RunStore(out_dir)
     records = list(store.records().values())
     if not records:

@@ -1,0 +1,80 @@
+"""kill -9 of a running batch (driver and workers), then the same command again."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from orchestrator.batch import montecarlo_specs, run_batch
+from orchestrator.store import RunStore
+
+ROOT = Path(__file__).resolve().parents[2]
+N, T, SEED = 8, 3.0, 9
+
+
+def _command(out):
+    return [sys.executable, "-m", "orchestrator", "montecarlo", "paper", "-n", str(N),
+            "--controllers", "U1,U2", "--seed", str(SEED), "--set", f"simulation.T={T}",
+            "--executor", "processes", "--workers", "2", "--no-progress", "--out", str(out)]
+
+
+def _env():
+    return {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _kill_when_some_done(out: Path, at_least: int, limit_s: float = 120.0) -> int:
+    proc = subprocess.Popen(_command(out), env=_env(), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + limit_s
+    records = out / "records"
+    while time.monotonic() < deadline and proc.poll() is None:
+        if records.is_dir() and len(list(records.glob("*.json"))) >= at_least:
+            break
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    for _ in range(100):
+        if not _group_alive(proc.pid):
+            break
+        time.sleep(0.05)
+    assert not _group_alive(proc.pid), "workers survived the kill"
+    return len(list(records.glob("*.json")))
+
+
+@pytest.mark.slow
+@pytest.mark.chaos
+def test_kill_9_then_rerun_gives_one_ok_record_per_run_and_the_same_j(tmp_path):
+    out = tmp_path / "killed"
+    done_at_kill = _kill_when_some_done(out, at_least=3)
+    total = 2 * N
+    assert 3 <= done_at_kill < total, "the batch finished before the kill; enlarge it"
+    rerun = subprocess.run(_command(out), env=_env(), capture_output=True, text=True,
+                           timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"{done_at_kill} already complete" in rerun.stdout
+    assert "runs/s" in rerun.stdout
+    records = RunStore(out).records()
+    assert len(records) == total and {r["status"] for r in records.values()} == {"ok"}
+    assert not [p for p in out.rglob("*") if ".tmp-" in p.name]
+    table = pd.read_parquet(out / "runs.parquet")
+    assert table["run_id"].is_unique and len(table) == total
+
+    reference = tmp_path / "reference"
+    specs = montecarlo_specs("paper", N, controllers=("U1", "U2"), seed=SEED,
+                             overrides={"simulation.T": T})
+    run_batch(specs, executor="processes", workers=2, out_dir=reference)
+    expected = {rid: r["J"].hex() for rid, r in RunStore(reference).records().items()}
+    assert {rid: r["J"].hex() for rid, r in records.items()} == expected

@@ -1,0 +1,76 @@
+"""``swdelay sweep``, ``montecarlo`` and ``summarize``: parsing, output, files."""
+
+import pandas as pd
+import pytest
+
+from controllers.errors import ConfigurationError
+from orchestrator.cli import build_parser, main
+from orchestrator.cli.batch import parse_grid, parse_overrides
+
+FAST = ["--set", "simulation.T=0.5", "--executor", "serial", "--no-progress"]
+
+
+def test_commands_are_registered():
+    parser = build_parser()
+    args = parser.parse_args(["montecarlo", "paper", "-n", "3", "--out", "d"])
+    assert (args.n, args.controllers, args.seed, args.executor, args.retries) == \
+        (3, "U1,U2,exact", 0, "processes", 2)
+    args = parser.parse_args(["sweep", "paper", "--grid", "plant.D=1:2:3", "--out", "d",
+                              "--executor", "dask", "--scheduler", "tcp://h:8786"])
+    assert args.grid == ["plant.D=1:2:3"] and args.scheduler == "tcp://h:8786"
+    assert parser.parse_args(["summarize", "d"]).dir == "d"
+
+
+def test_grid_and_overrides_are_typed_by_the_schema():
+    grid = parse_grid(["plant.D=0.9:1.1:3", "controller.type=U1,U2",
+                       "controller.use_dwell_time=true,false", "simulation.T=1,2"])
+    assert grid == {"plant.D": [0.9, 1.0, 1.1], "controller.type": ["U1", "U2"],
+                    "controller.use_dwell_time": [True, False], "simulation.T": [1.0, 2.0]}
+    assert all(isinstance(v, float) for v in grid["simulation.T"])
+    assert parse_overrides(["plant.D=1", "signal.tau_d=0.9"]) == {"plant.D": 1.0,
+                                                                  "signal.tau_d": 0.9}
+    with pytest.raises(ConfigurationError, match="unknown key 'plant.nope'"):
+        parse_grid(["plant.nope=1,2"])
+    with pytest.raises(ConfigurationError, match="given twice"):
+        parse_grid(["plant.D=1,2", "plant.D=3"])
+    with pytest.raises(ConfigurationError, match="expected KEY=VALUE"):
+        parse_overrides(["plant.D"])
+
+
+def test_bad_input_exits_2_with_a_message(tmp_path, capsys):
+    assert main(["sweep", "paper", "--grid", "plant.nope=1", "--out", str(tmp_path)]) == 2
+    assert "unknown key 'plant.nope'" in capsys.readouterr().err
+    assert main(["sweep", "paper", "--out", str(tmp_path)]) == 2
+    assert "at least one" in capsys.readouterr().err
+    assert main(["summarize", str(tmp_path / "empty")]) == 2
+    assert "no run records" in capsys.readouterr().err
+
+
+def test_montecarlo_then_summarize(tmp_path, capsys):
+    out = tmp_path / "mc"
+    assert main(["montecarlo", "paper", "-n", "2", "--controllers", "U1,U2",
+                 "--no-dwell-too", "--seed", "3", "--out", str(out), *FAST]) == 0
+    line = capsys.readouterr().out
+    assert "8 runs in" in line and "runs/s" in line and "ok 8" in line
+    assert main(["montecarlo", "paper", "-n", "2", "--controllers", "U1,U2",
+                 "--no-dwell-too", "--seed", "3", "--out", str(out), *FAST]) == 0
+    assert "0 runs in" in capsys.readouterr().out
+    assert main(["summarize", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| U1 no dwell |" in text and "| U2 | U2 no dwell | 2 |" in text
+    for name in ("summary.md", "j_distributions.png", "paired_scatter.png"):
+        assert (out / name).stat().st_size > 0
+
+
+def test_sweep_records_every_swept_parameter(tmp_path, capsys):
+    out = tmp_path / "sw"
+    assert main(["sweep", "paper", "--grid", "plant.D=0.99:1.01:3", "--grid",
+                 "controller.type=U1,U2", "--out", str(out), *FAST]) == 0
+    assert "6 runs in" in capsys.readouterr().out
+    table = pd.read_parquet(out / "runs.parquet")
+    assert sorted(table["plant.D"].unique()) == [0.99, 1.0, 1.01]
+    assert set(table["controller.type"]) == set(table["controller"]) == {"U1", "U2"}
+    assert (table["status"] == "ok").all()
+    for col in ("run_id", "controller", "use_dwell_time", "seed", "status", "J",
+                "final_state_norm", "max_state_norm", "wall_s", "error"):
+        assert col in table.columns
