@@ -1,0 +1,156 @@
+/* Leak and memory-error harness for the plant FMU, linked with its sources directly.
+ *
+ * Usage: leak_harness CYCLES
+ *
+ * Each cycle instantiates, initializes, steps (with mode switches and a growing delay
+ * buffer), takes, serializes, deserializes, restores and frees FMU states, leaves one
+ * state for FreeInstance to release, walks error paths (bad step, bad parameters,
+ * corrupted blob, wrong GUID), terminates and frees.  Memory comes from counting
+ * callbacks; the harness fails if any block is left or any call returns an unexpected
+ * status.  Run it under valgrind or build it with -fsanitize=address,undefined
+ * (tests/fmu/leak_check.py does both).
+ */
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "plant.h"
+
+static long n_alloc, n_free, n_messages, n_failures;
+
+static void *counting_calloc(size_t nobj, size_t size)
+{
+    void *p = calloc(nobj, size);
+    if (p != NULL) n_alloc++;
+    return p;
+}
+
+static void counting_free(void *p)
+{
+    if (p != NULL) n_free++;
+    free(p);
+}
+
+static void quiet_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                         fmi2String category, fmi2String message, ...)
+{
+    (void)env; (void)name; (void)status; (void)category; (void)message;
+    n_messages++;
+}
+
+#define EXPECT(call, want) do { fmi2Status s_ = (call); if (s_ != (want)) { \
+    fprintf(stderr, "line %d: %s returned %d, expected %d\n", __LINE__, #call, (int)s_, \
+            (int)(want)); n_failures++; } } while (0)
+
+static void set_real(fmi2Component c, fmi2ValueReference vr, double v)
+{
+    EXPECT(fmi2SetReal(c, &vr, 1, &v), fmi2OK);
+}
+
+static void initialize(fmi2Component c, double D)
+{
+    fmi2ValueReference vr = VR_A;
+    double a = -0.5;
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    set_real(c, VR_D, D);
+    EXPECT(fmi2SetReal(c, &vr, 1, &a), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+}
+
+static void run(fmi2Component c, int steps, double h, int offset)
+{
+    for (int k = offset; k < offset + steps; ++k) {
+        fmi2ValueReference vs = VR_SIGMA;
+        fmi2Integer sigma = 1 + (k / 7) % PLANT_P;
+        set_real(c, VR_U, (double)(k % 5) - 2.0);
+        EXPECT(fmi2SetInteger(c, &vs, 1, &sigma), fmi2OK);
+        EXPECT(fmi2DoStep(c, k * h, h, fmi2True), fmi2OK);
+    }
+}
+
+static void states(fmi2Component c, int cycle)
+{
+    fmi2FMUstate s = NULL, t = NULL, forgotten = NULL;
+    size_t size = 0;
+    fmi2Byte *blob;
+
+    EXPECT(fmi2GetFMUstate(c, &s), fmi2OK);
+    EXPECT(fmi2GetFMUstate(c, &s), fmi2OK);                 /* reuse */
+    EXPECT(fmi2SerializedFMUstateSize(c, s, &size), fmi2OK);
+    blob = (fmi2Byte *)malloc(size);
+    EXPECT(fmi2SerializeFMUstate(c, s, blob, size), fmi2OK);
+    EXPECT(fmi2DeSerializeFMUstate(c, blob, size, &t), fmi2OK);
+    EXPECT(fmi2SetFMUstate(c, t), fmi2OK);
+    EXPECT(fmi2DeSerializeFMUstate(c, blob, size, &t), fmi2OK);   /* reuse */
+    if (cycle % 3 == 0) EXPECT(fmi2GetFMUstate(c, &forgotten), fmi2OK);  /* FreeInstance frees */
+    blob[size / 2] ^= 0x11;
+    EXPECT(fmi2DeSerializeFMUstate(c, blob, size, &t), fmi2Error);
+    EXPECT(fmi2DeSerializeFMUstate(c, blob, size / 3, &t), fmi2Error);
+    EXPECT(fmi2SetFMUstate(c, s), fmi2OK);                  /* recovers from the error */
+    EXPECT(fmi2FreeFMUstate(c, &s), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(c, &t), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(c, &t), fmi2OK);                /* NULL: no-op */
+    free(blob);
+}
+
+static void error_paths(fmi2Component c)
+{
+    fmi2ValueReference vr = VR_D;
+    double bad = -1.0;
+    const fmi2String cats[] = {"logEvents", "noSuchCategory"};
+
+    EXPECT(fmi2DoStep(c, 123.0, 0.1, fmi2True), fmi2Error);
+    EXPECT(fmi2Reset(c), fmi2OK);
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2SetReal(c, &vr, 1, &bad), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2Error);
+    EXPECT(fmi2Reset(c), fmi2OK);
+    EXPECT(fmi2SetDebugLogging(c, fmi2True, 2, cats), fmi2Error);
+    EXPECT(fmi2Reset(c), fmi2OK);
+    initialize(c, 0.05);
+    {   /* buffer cap exceeded mid-run */
+        fmi2ValueReference vb = VR_MAX_BUFFER;
+        fmi2Integer cap = 8;
+        fmi2Status s = fmi2OK;
+        EXPECT(fmi2Reset(c), fmi2OK);
+        EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+        EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+        EXPECT(fmi2SetInteger(c, &vb, 1, &cap), fmi2OK);
+        EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+        for (int k = 0; k < 40 && s == fmi2OK; ++k) s = fmi2DoStep(c, k * 0.01, 0.01, fmi2True);
+        EXPECT(s, fmi2Error);
+    }
+    EXPECT(fmi2Reset(c), fmi2OK);
+}
+
+int main(int argc, char **argv)
+{
+    int cycles = argc > 1 ? atoi(argv[1]) : 1000;
+    fmi2CallbackFunctions cb = {quiet_logger, counting_calloc, counting_free, NULL, NULL};
+
+    for (int cycle = 0; cycle < cycles; ++cycle) {
+        fmi2Component c = fmi2Instantiate("leak", fmi2CoSimulation, PLANT_GUID, "", &cb,
+                                          fmi2False, cycle % 2 ? fmi2True : fmi2False);
+        if (fmi2Instantiate("bad", fmi2CoSimulation, "{wrong}", "", &cb, fmi2False,
+                            fmi2False) != NULL) n_failures++;
+        if (c == NULL) { n_failures++; continue; }
+        initialize(c, 0.05 + 0.013 * (cycle % 7));            /* D / h not an integer */
+        run(c, 60, 1e-3 * (1 + cycle % 3), 0);
+        states(c, cycle);
+        run(c, 10, 1e-3 * (1 + cycle % 3), 60);
+        if (cycle % 10 == 0) error_paths(c);
+        else EXPECT(fmi2Terminate(c), fmi2OK);
+        fmi2FreeInstance(c);
+    }
+    fmi2FreeInstance(NULL);
+    printf("cycles %d allocs %ld frees %ld messages %ld failures %ld\n", cycles, n_alloc, n_free,
+           n_messages, n_failures);
+    if (n_alloc != n_free) {
+        fprintf(stderr, "leak: %ld blocks not freed\n", n_alloc - n_free);
+        return 2;
+    }
+    return n_failures ? 1 : 0;
+}
