@@ -100,12 +100,12 @@ class MatrixPowers:
     def apply(self, q: int, v: np.ndarray) -> np.ndarray:
         """Return ``E^q v`` (v of shape (n,) or (n, k))."""
         if self.table is not None:
-            return self.table[q] @ v
+            return np.dot(self.table[q], v)
         out = v
         bit = 0
         while q:
             if q & 1:
-                out = self.squares[bit] @ out
+                out = np.dot(self.squares[bit], out)
             q >>= 1
             bit += 1
         return out.copy() if out is v else out

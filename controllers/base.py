@@ -58,6 +58,7 @@ class Controller:
         self.delay = self._N * self.h
         self._n_d = n_d
         self._use_dwell = bool(use_dwell_time) and n_d is not None
+        self._x_shape = (self.n_states,)
         self.reset()
 
     # -- public API ---------------------------------------------------------------------
@@ -102,13 +103,26 @@ class Controller:
         DimensionError
             If x does not have n entries.
         """
-        k = self._grid_index(t)
-        x = self._state_vector(x, f"x at t = {float(t)!r}")
-        sigma = self._mode(sigma, t)
-        self._track_switch(k, sigma)
+        k = self._k
+        # fast paths for the common, valid call; anything unusual takes the checked path
+        if not (isinstance(t, float) and abs(t - (self._t0 + k * self.h)) <= GRID_RTOL * self.h):
+            k = self._grid_index(t)
+        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == self._x_shape:
+            x = x.copy()
+            if not math.isfinite(x @ x):
+                x = self._state_vector(x, f"x at t = {float(t)!r}")
+        else:
+            x = self._state_vector(x, f"x at t = {float(t)!r}")
+        if not (type(sigma) is int and 1 <= sigma <= self.n_modes):
+            sigma = self._mode(sigma, t)
+        if sigma != self._sigma_prev:
+            self._k0, self._s0 = k, sigma
+            self._sigma_prev = sigma
+        self._n_tau = self._tau_steps(k)
+        self.tau = self._n_tau * self.h
         u = self._step(k, x, sigma)
         self._k = k + 1
-        return np.array(u, dtype=float).reshape(self.n_inputs)
+        return u.copy() if type(u) is np.ndarray else np.array(u, dtype=float)
 
     @property
     def prediction(self) -> np.ndarray:
@@ -142,13 +156,6 @@ class Controller:
         return min(max(0, self._k0 + self._n_d - k), self._N)
 
     # -- internals ----------------------------------------------------------------------
-
-    def _track_switch(self, k: int, sigma: int) -> None:
-        if self._sigma_prev is None or sigma != self._sigma_prev:
-            self._k0, self._s0 = k, sigma
-        self._sigma_prev = sigma
-        self._n_tau = self._tau_steps(k)
-        self.tau = self._n_tau * self.h
 
     def _grid_index(self, t) -> int:
         try:

@@ -14,6 +14,8 @@ e = 1 for ``discretization="exact"`` and 0 for ``"compat"``.
 
 from __future__ import annotations
 
+from bisect import bisect_right
+
 import numpy as np
 
 from controllers import _checks
@@ -115,10 +117,10 @@ class _LinearPredictor(Controller):
             Xt = self._seven_powers[s].apply(nt, x) + self._dwell_sum(k, nt, s)
         else:
             Xt = x
-        u = self._M[nt] @ Xt
+        u = np.dot(self._M[nt], Xt)
         ja, jb = k - N + nt, k - e
         if jb >= ja:
-            u = u + self._c[:, nt * m:(N - e + 1) * m] @ hist.window(ja, jb)
+            u += np.dot(self._c[:, nt * m:(N - e + 1) * m], hist.window(ja, jb))
         self._last = (k, nt, Xt)
         self._prediction = None
         hist.end_step(k, u)
@@ -136,9 +138,9 @@ class _LinearPredictor(Controller):
         Q = C.shape[1] // m
         if key == self._S_key and self._S_final and self._S_k == k - 1:
             r = Q - 1 - (nt + 1 - e)
-            self._S = self._S - C[:, r * m:(r + 1) * m] @ hist.value(k - 1 - N)
+            self._S = self._S - np.dot(C[:, r * m:(r + 1) * m], hist.value(k - 1 - N))
         else:
-            self._S = C[:, (Q - 1 - nt + e) * m:Q * m] @ hist.window(ja, jb)
+            self._S = np.dot(C[:, (Q - 1 - nt + e) * m:Q * m], hist.window(ja, jb))
             self._S_key = key
             self._S_final = jb <= k - 1 + min(self._shift, 0)
         self._S_k = k
@@ -150,7 +152,7 @@ class _LinearPredictor(Controller):
         P = sum(pw.apply(N - nt, Xt) for pw in self._avg_powers) / self._q
         ja, jb = k - N + nt, k - e
         if jb >= ja:
-            P = P + self._T[:, nt * m:(N - e + 1) * m] @ self._hist.window(ja, jb)
+            P = P + np.dot(self._T[:, nt * m:(N - e + 1) * m], self._hist.window(ja, jb))
         return P
 
     @property
@@ -445,33 +447,35 @@ class ExactPredictor(Controller):
             raise ConfigurationError(f"signal: first instant {float(self._instants[0])!r} is after "
                                      f"t0 = {t0!r}; the mode at t0 is undefined")
         keep = np.concatenate([[True], np.diff(self._modes) != 0])
-        self._sw = steps[keep].astype(np.int64)
-        self._sw_modes = self._modes[keep]
+        self._sw = steps[keep].astype(np.int64).tolist()
+        self._sw_modes = self._modes[keep].tolist()
         self._hist.reset(self._u_hist)
 
     def _mode_at(self, q: int) -> int:
-        return int(self._sw_modes[np.searchsorted(self._sw, q, side="right") - 1])
+        return self._sw_modes[bisect_right(self._sw, q) - 1]
 
     def _step(self, k, x, sigma):
-        if self._mode_at(k) != sigma:
+        sw, modes = self._sw, self._sw_modes
+        i0 = bisect_right(sw, k) - 1
+        if modes[i0] != sigma:
             raise ConfigurationError(
                 f"sigma = {sigma} at t = {self._t0 + k * self.h!r} but the signal given to "
-                f"ExactPredictor has mode {self._mode_at(k)} there")
+                f"ExactPredictor has mode {modes[i0]} there")
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
         hist.begin_step(k)
-        end = k + N - e
-        lo, hi = np.searchsorted(self._sw, [k, end], side="right")
-        bounds = [k, *self._sw[lo:hi].tolist(), k + N]
+        i1 = bisect_right(sw, k + N - e, i0)
+        bounds = [k, *sw[i0 + 1:i1], k + N]
         P = x
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            i = self._mode_at(a) - 1
+        for seg in range(i1 - i0):
+            a, b = bounds[seg], bounds[seg + 1]
+            i = modes[i0 + seg] - 1
             L = b - a
             P = self._powers[i].apply(L, P)
             first = N - L + e
-            if L - e >= 0:
-                P = P + self._cols[i][:, first * m:(N + 1) * m] @ hist.window(a - N, b - N - e)
+            P = P + np.dot(self._cols[i][:, first * m:(N + 1) * m],
+                           hist.window(a - N, b - N - e))
         self._prediction = P
-        u = self._K[self._mode_at(k + N + 1 - e) - 1] @ P
+        u = np.dot(self._K[self._mode_at(k + N + 1 - e) - 1], P)
         hist.end_step(k, u)
         return u
 
@@ -521,4 +525,4 @@ class StateFeedback(Controller):
 
     def _step(self, k, x, sigma):
         self._prediction = x
-        return self._K[sigma - 1] @ x
+        return np.dot(self._K[sigma - 1], x)
