@@ -4,17 +4,20 @@ Usage: ``python benchmarks/memory_probe.py N_STATES N_INPUTS N_MODES D_OVER_H CO
 Prints one JSON line: ``setup_s`` (construction), ``step_s`` (median seconds per step of
 the controller alone), ``table_bytes`` (the controller's own tables, when it reports
 them), ``peak_rss_bytes`` (``ru_maxrss`` of this process: the high-water mark, including
-construction temporaries and the interpreter).
+construction temporaries and the interpreter). BLAS runs on one thread, as in ``run.py``.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import resource
 import sys
 import time
 from pathlib import Path
 
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
