@@ -6,9 +6,7 @@ For each controller it prints the per-step cost of
 
 - ``fmi``: the loop's FMI traffic alone (get x, get u_delayed, set sigma, set u, doStep)
   through fmpy's raw ctypes functions, with a constant u;
-- ``call``: ``controller(t, x, sigma)``, the public, validating call;
-- ``law``: the control law without the per-call argument checks (the controller's
-  internal ``_track_switch`` + ``_step``; private API, so this part may disappear);
+- ``call``: ``controller(t, x, sigma)``, the public call;
 - ``prediction``: reading ``controller.prediction`` after each call (lazy for U1/U2);
 - ``cosim``: the full step of ``CoSimulation.run`` (as in ``run.py``).
 
@@ -79,8 +77,8 @@ def fmi_stepper(case: Case, system):
     return run
 
 
-def law_stepper(ctrl, case: Case, signal, *, checked: bool, prediction: bool):
-    """``run(count)`` of the control law, through ``__call__`` or its internals."""
+def law_stepper(ctrl, case: Case, signal, *, prediction: bool):
+    """``run(count)`` calls of the controller, reading its prediction when asked."""
     modes = [int(s) for s in grid_modes(signal, case.h, CAPACITY)]
     states = list(np.random.default_rng(2).standard_normal((1024, case.n)))
     ctrl.reset(0.0)
@@ -89,13 +87,7 @@ def law_stepper(ctrl, case: Case, signal, *, checked: bool, prediction: bool):
     def run(count: int) -> None:
         k = state["k"]
         for j in range(k, k + count):
-            x, sigma = states[j % 1024], modes[j]
-            if checked:
-                ctrl(j * h, x, sigma)
-            else:
-                ctrl._track_switch(j, sigma)
-                ctrl._step(j, x, sigma)
-                ctrl._k = j + 1
+            ctrl(j * h, states[j % 1024], modes[j])
             if prediction:
                 ctrl.prediction  # noqa: B018 - the property computes it
         state["k"] = k + count
@@ -110,11 +102,9 @@ def breakdown(case: Case) -> dict:
     out = {"fmi": per_step(fmi_stepper(case, system), BUDGET)}
     for name in CONTROLLERS:
         parts = {}
-        for label, checked, pred in (("call", True, False), ("law", False, False),
-                                     ("prediction", True, True)):
+        for label, pred in (("call", False), ("prediction", True)):
             ctrl = make_controller(name, case, system, signal)
-            parts[label] = per_step(law_stepper(ctrl, case, signal, checked=checked,
-                                                prediction=pred), BUDGET)
+            parts[label] = per_step(law_stepper(ctrl, case, signal, prediction=pred), BUDGET)
         parts["prediction"] -= parts["call"]
         parts["cosim"] = time_cosim(name, case, BUDGET)[0]
         out[name] = parts
@@ -127,12 +117,11 @@ def main(argv: list[str]) -> int:
     case = Case(n, max(1, n // 10), p, N)
     result = breakdown(case)
     print(f"{case.label}: FMI traffic alone {result['fmi'] * 1e6:.2f} us/step")
-    print("| controller | call | law (no checks) | + prediction | co-sim step |")
-    print("|---|---|---|---|---|")
+    print("| controller | call | + prediction | co-sim step |")
+    print("|---|---|---|---|")
     for name in CONTROLLERS:
         r = {k: v * 1e6 for k, v in result[name].items()}
-        print(f"| {name} | {r['call']:.2f} | {r['law']:.2f} | {r['prediction']:.2f} "
-              f"| {r['cosim']:.2f} |")
+        print(f"| {name} | {r['call']:.2f} | {r['prediction']:.2f} | {r['cosim']:.2f} |")
     return 0
 
 
