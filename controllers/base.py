@@ -109,7 +109,7 @@ class Controller:
             k = self._grid_index(t)
         if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == self._x_shape:
             x = x.copy()
-            if not math.isfinite(x @ x):
+            if not np.isfinite(x).all():
                 x = self._state_vector(x, f"x at t = {float(t)!r}")
         else:
             x = self._state_vector(x, f"x at t = {float(t)!r}")

@@ -55,6 +55,8 @@ class _LinearPredictor(Controller):
         self._discretization = discretization
         n_top = min(n_d, N) if (use_dwell_time and n_d is not None) else 0
         self._n_top = n_top
+        # orchestrator/reproduce.py (script_no_dwell) switches this off to mimic the
+        # published U2_no_dwell_time.m script (X_t = x_k); keep the name stable.
         self._with_seven = with_dwell_part
         q = len(averaged)
         M = np.zeros((n_top + 1, m, n))
