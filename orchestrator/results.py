@@ -142,7 +142,9 @@ class SimulationResult:
             mode sigma_k and the delayed input applied on the interval (the input
             u_{k-N} on [t_k + delta, t_{k+1}) and u_{k-N-1} before, D = N h + delta), by the
             Van Loan integral  int_0^s e^{M^T r} C^T C e^{M r} dr, M = [[A, B], [0, 0]].
-            It needs ``attrs["plant"]`` (A, B, D, u_history). ``"trapezoid"``: the published
+            It needs ``attrs["plant"]`` (A, B, D, u_history); with the Euler plant it
+            still integrates the exact dynamics from each recorded x_k (a consistent
+            measure, not the Euler trajectory's own integral). ``"trapezoid"``: the published
             rule, trapz over t_0..t_K of |x_k|^2 + |u_{k-1}|^2 with u_{-1} = 0.
         partial : bool
             Evaluate a failed run over its recorded rows instead of returning NaN.

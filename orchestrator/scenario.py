@@ -590,7 +590,7 @@ def _build(raw: Mapping[str, Any], problems: Problems, base_dir: Path | None) ->
     signal = _signal_config(_section(clean, "signal"), problems)
     if sim is not None and signal is not None and dims is not None:
         _signal_checks(signal, dims[2], sim, controller, problems, base_dir)
-    if None in (sim, plant, design, controller, signal):
+    if None in (sim, plant, design, controller, signal) or sim.integrator == "invalid":
         return None
     _delay_checks(plant, controller, signal, sim, problems)
     return Scenario(plant, design, controller, signal, sim, str(clean.get("name", "")),
@@ -635,9 +635,10 @@ def _simulation(raw: dict, problems: Problems) -> SimulationConfig | None:
     timeout = raw.get("timeout")
     if timeout is not None:
         timeout = problems.positive(timeout, "simulation.timeout")
-    if None in (h, T, integrator):
+    if None in (h, T):
         return None
-    return SimulationConfig(h, T, integrator, timeout)
+    # a bad integrator is already reported; the grid still lets the signal be checked
+    return SimulationConfig(h, T, integrator or "invalid", timeout)
 
 
 def _plant(raw: dict, problems: Problems):

@@ -43,10 +43,12 @@ def test_sigma_is_recorded_on_the_grid(paper, paper_sim, scripted):
 def test_reuse_with_reset_gives_identical_runs(paper, paper_sim):
     sig = paper.signal()
     first = paper_sim.run(paper.controller(), sig, H, 2.0, start_values=_values(paper))
+    instance, folder = paper_sim._fmu, paper_sim._unzipdir
     again = paper_sim.run(paper.controller(), sig, H, 2.0, start_values=_values(paper))
     other = paper_sim.run(paper.controller(), sig, H, 2.0,
                           start_values=_values(paper, **{"x0[1]": 2.0}))
     assert first.df.equals(again.df)
+    assert paper_sim._fmu is instance and paper_sim._unzipdir == folder   # one instance
     assert other.df["x[1]"].iloc[0] == 2.0
     assert first.attrs["fmu_sha256"] == again.attrs["fmu_sha256"]
     assert first.attrs["plant"]["D"] == 1.0

@@ -88,6 +88,7 @@ def test_a_scenario_with_several_mistakes_reports_all_of_them():
         [simulation]
         h = 0.001
         T = 1.0005
+        integrator = "eular"
     """)
     with pytest.raises(DimensionError) as info:
         Scenario.from_toml(text)
@@ -96,6 +97,7 @@ def test_a_scenario_with_several_mistakes_reports_all_of_them():
         "design.nrm: unknown key (did you mean 'design.norm'?)",
         "controller.use_dwell_time: expected true or false, got 'yes'",
         "simulation.T: 1.0005 is not a multiple of the step h = 0.001",
+        "simulation.integrator: 'eular' is not one of 'exact', 'euler' (did you mean 'euler'?)",
         "plant.D: -1.0 is not > 0",
         "plant.modes[2].B: 3 rows, expected 2",
         "plant.x0: 3 entries, expected 2",
