@@ -199,3 +199,11 @@ def test_random_signal_from_a_seed_is_reproducible():
     assert s.signal() == s.signal()
     assert s.signal().on_grid(0.01)
     assert s.signal().problems(0.5, 5.0, 2, 2.0) == []
+
+
+@pytest.mark.parametrize("name", shipped_names())
+def test_every_shipped_scenario_is_valid_and_builds_its_controller(name):
+    assert check(name) == []
+    s = Scenario.load(name)
+    ctrl = s.controller()
+    assert (ctrl.n_states, ctrl.n_inputs, ctrl.n_modes) == s.plant.dims
