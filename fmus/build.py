@@ -10,6 +10,7 @@ so concurrent builders of the same FMU never see a partial file.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
@@ -297,6 +298,27 @@ def _build(spec: PlantSpec, target: Path) -> None:
                 os.unlink(partial)
 
 
+@contextlib.contextmanager
+def _build_lock(path: Path):
+    """Serialize builders of one FMU across processes (POSIX advisory lock).
+
+    Correctness does not depend on it (the FMU is renamed into place atomically); it only
+    stops concurrent workers from all compiling the same FMU.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: every builder compiles, the last rename wins
+        yield
+        return
+    with open(path.with_suffix(".lock"), "a+") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 # ---------------------------------------------------------------------- public API
 def cache_dir() -> Path:
     """``$SWDELAY_CACHE`` if set, else ``~/.cache/swdelay``; FMUs live in its ``fmus/``."""
@@ -318,7 +340,9 @@ def plant_fmu(spec: PlantSpec) -> Path:
     path = cache_dir() / (f"{MODEL_IDENTIFIER}-{spec.n_states}x{spec.n_inputs}x"
                           f"{spec.n_modes}-{h[:20]}.fmu")
     if not path.is_file():
-        _build(spec, path)
+        with _build_lock(path):
+            if not path.is_file():      # another process may have built it meanwhile
+                _build(spec, path)
     _memo[key] = path
     return path
 

@@ -291,7 +291,7 @@ static fmi2Status push_input(PlantInstance *inst, double t, double h)
 
     /* A step shorter than the resolution of t + D gives the previous input an empty
      * interval [a_j, a_{j+1}); the new input replaces it. */
-    if (b->count > 1 && !(a > b->applied_from[b->head + b->count - 1])) {
+    if (b->count > 0 && !(a > b->applied_from[b->head + b->count - 1])) {
         memcpy(b->values + (b->head + b->count - 1) * PLANT_M, inst->u, sizeof inst->u);
         return fmi2OK;
     }

@@ -224,6 +224,9 @@ static fmi2Status check_decoded(PlantInstance *inst, const Decoded *d, const cha
             FAIL("%s: serialized state has a non-finite time", caller);
     for (int i = 0; i < PLANT_N && (phase & running); ++i)
         if (!isfinite(d->x[i])) FAIL("%s: serialized state has a non-finite x", caller);
+    for (int i = 0; i < PLANT_M; ++i)
+        if (!isfinite(d->u_delayed[i])) FAIL("%s: serialized state has a non-finite u_delayed",
+                                             caller);
     for (uint64_t j = 0; j < d->count; ++j) {
         double a, v[PLANT_M];
         memcpy(&a, d->samples + 8 * j, 8);
@@ -233,6 +236,8 @@ static fmi2Status check_decoded(PlantInstance *inst, const Decoded *d, const cha
         for (int i = 0; i < PLANT_M; ++i)
             if (!isfinite(v[i])) FAIL("%s: serialized delay buffer holds a non-finite input",
                                       caller);
+        if (j == 0 && !(a <= d->scalars[2] + 1e-6 * (1.0 + fabs(d->scalars[2]))))
+            FAIL("%s: serialized delay buffer does not cover the current time", caller);
         prev = a;
     }
     return fmi2OK;

@@ -162,6 +162,7 @@ def test_build_to_out_and_dimension_mismatch(tmp_path):
         build_plant_fmu(2, 2, 3, spec=PlantSpec.default(2, 1, 3))
 
 
+@pytest.mark.slow
 def test_concurrent_builds_of_the_same_fmu(tmp_path):
     script = textwrap.dedent("""
         import sys
@@ -178,8 +179,9 @@ def test_concurrent_builds_of_the_same_fmu(tmp_path):
     assert all(p.returncode == 0 for p in procs), outs
     paths = {o.strip() for o, _ in outs}
     assert len(paths) == 1
-    files = list((tmp_path / "cache" / "fmus").iterdir())
-    assert [f.name for f in files] == [Path(paths.pop()).name]   # no partial files left
+    files = list((tmp_path / "cache" / "fmus").glob("*.fmu"))
+    assert [f.name for f in files] == [Path(paths.pop()).name]
+    assert not list((tmp_path / "cache" / "fmus").glob("*.part"))   # no partial files left
     assert validate_fmu(str(files[0])) == []
 
 
@@ -332,3 +334,14 @@ def test_validate_detects_wrong_numerics(fmu213, tmp_path, monkeypatch):
     monkeypatch.setattr(fv, "_reference", lambda *a: real(*a) * (1 + 1e-8))
     problems = validate_plant_fmu(fmu213.path)
     assert any("differs from scipy.linalg.expm" in p for p in problems), problems
+
+
+def test_fmpy_simulate_fmu_variable_last_step(fmu213):
+    """fmpy's own loop (stop time not a multiple of the step, so a shorter last step)."""
+    from fmpy import simulate_fmu
+
+    result = simulate_fmu(str(fmu213.path), stop_time=1.234, output_interval=0.1,
+                          start_values={"D": 0.25}, input=np.array(
+                              [(0.0, 1.0)], dtype=[("time", float), ("u[1]", float)]))
+    assert result["time"][-1] == pytest.approx(1.234)
+    np.testing.assert_allclose(result["x[1]"][-1], 1.234 - 0.25, rtol=1e-9)

@@ -216,3 +216,37 @@ def test_tampered_blob_with_valid_checksum_rejected(blob_and_plant, fmu213):
     struct.pack_into("=Q", good, len(good) - 8, fnv1a(bytes(good[:-8])))
     plant.call("fmi2Reset")
     assert deserialize_status(plant, bytes(good)) == OK
+
+
+def test_serialize_across_processes(fmu213, make_plant, tmp_path):
+    """Serialize in a child process, resume here: same result as one uninterrupted run."""
+    import subprocess
+    import sys
+    import textwrap
+    from pathlib import Path
+
+    child = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        from fmpy import read_model_description
+        from plant_helpers import BuiltFMU, Plant
+        from test_fmu_state import configure, drive
+        fmu = BuiltFMU(None, {str(fmu213.unzipdir)!r},
+                       read_model_description({str(fmu213.path)!r}))
+        p = Plant(fmu)
+        configure(p)
+        drive(p, 0, 15)
+        open({str(tmp_path / "state.bin")!r}, "wb").write(p.serialize())
+        p.free()
+    """)
+    root = Path(__file__).resolve().parents[2]
+    subprocess.run([sys.executable, "-c", child], check=True, cwd=root, timeout=120)
+    whole = make_plant(fmu213)
+    configure(whole)
+    drive(whole, 0, 15)
+    reference = drive(whole, 15, 40)
+    resumed = make_plant(fmu213)
+    state = resumed.fmu.deSerializeFMUstate((tmp_path / "state.bin").read_bytes())
+    resumed.fmu.setFMUstate(state)
+    resumed.fmu.freeFMUstate(state)
+    assert drive(resumed, 15, 40).tobytes() == reference.tobytes()
