@@ -32,6 +32,7 @@ import logging
 import math
 import multiprocessing
 import os
+import signal
 import socket
 import sys
 import threading
@@ -458,6 +459,7 @@ def run_serial(tasks: Sequence[Task], runner, *, timeout=None, **_) -> Iterator[
 def _worker_main(conn, runner) -> None:
     """Loop of a ``processes`` worker: say ready, then receive (task, attempt), send back
     the outcome, until told to stop (None) or the pipe closes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
     conn.send("ready")
     while True:
         try:
@@ -478,6 +480,7 @@ class _Slot:
     attempt: int = 0
     deadline: float = math.inf
     ready: bool = False
+    lost: bool = False
 
 
 class ProcessPool:
@@ -528,7 +531,7 @@ class ProcessPool:
         try:
             slot.conn.send((task, attempt))
         except (BrokenPipeError, OSError):
-            slot.deadline = -math.inf  # dead already; handled as a death next round
+            slot.lost = True  # died before it got the task; handled as a death
 
     def _replace(self, slot: _Slot) -> None:
         if slot.proc.is_alive():
@@ -536,7 +539,8 @@ class ProcessPool:
         slot.proc.join()
         slot.conn.close()
         fresh = self._spawn()
-        slot.proc, slot.conn, slot.task, slot.ready = fresh.proc, fresh.conn, None, False
+        slot.proc, slot.conn, slot.task = fresh.proc, fresh.conn, None
+        slot.ready = slot.lost = False
 
     def _on_death(self, slot: _Slot, queue: deque) -> Outcome | None:
         task, attempt, code = slot.task, slot.attempt, slot.proc.exitcode
@@ -558,6 +562,8 @@ class ProcessPool:
         return out
 
     def _poll(self, slot: _Slot, ready: set, queue: deque) -> Outcome | None:
+        if slot.lost:
+            return self._on_death(slot, queue)
         if slot.conn in ready:
             try:
                 out = slot.conn.recv()
@@ -786,10 +792,12 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
         done = {rid: r for rid, r in store.records(ids).items() if r["status"] not in rerun}
         todo = [t for t in tasks if t.run_id not in done]
         statuses = Counter(r["status"] for r in done.values())
-        wall = _execute(store, todo, executor, runner, statuses, progress,
-                        dict(workers=workers, scheduler=scheduler, timeout=timeout,
-                             retries=retries))
-        store.write_summary()
+        try:
+            wall = _execute(store, todo, executor, runner, statuses, progress,
+                            dict(workers=workers, scheduler=scheduler, timeout=timeout,
+                                 retries=retries))
+        finally:
+            store.write_summary()
     return BatchReport(store.root, len(tasks), len(done), len(todo), statuses, wall, ids)
 
 
