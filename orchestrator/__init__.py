@@ -13,16 +13,19 @@ from __future__ import annotations
 
 import importlib
 
+# Eager on purpose: importing the submodule ``orchestrator.simulate`` would otherwise bind
+# the package attribute ``simulate`` to the module instead of the function.
+from orchestrator.simulate import simulate as simulate
+
 _EXPORTS = {
     "SwitchingSignal": "orchestrator.signals",
     "Scenario": "orchestrator.scenario",
     "CoSimulation": "orchestrator.cosim",
     "PortMap": "orchestrator.cosim",
     "SimulationResult": "orchestrator.results",
-    "simulate": "orchestrator.simulate",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = sorted([*_EXPORTS, "simulate"])
 
 
 def __getattr__(name: str):

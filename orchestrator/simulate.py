@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from orchestrator.cosim import CoSimulation
-from orchestrator.results import SimulationResult, to_jsonable
-from orchestrator.scenario import Scenario
+if TYPE_CHECKING:  # imported lazily: ``import orchestrator`` must stay light
+    from orchestrator.cosim import CoSimulation
+    from orchestrator.results import SimulationResult
 
 
 def _spec_start_values(spec) -> dict[str, Any]:
@@ -42,6 +42,10 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
         With ``attrs["scenario"]`` (the validated scenario as a dict) and
         ``attrs["signal"]`` (its instants and modes).
     """
+    from orchestrator.cosim import CoSimulation
+    from orchestrator.results import to_jsonable
+    from orchestrator.scenario import Scenario
+
     scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
     changes = _collect_overrides(overrides, controller, use_dwell_time, keyword_overrides)
     if changes:

@@ -150,3 +150,13 @@ def test_close_removes_the_extracted_fmu(paper, paper_fmu):
     with sim:
         pass
     assert not os.path.exists(folder)
+
+
+def test_simulate_accepts_keyword_overrides(paper_sim):
+    from orchestrator import simulate
+
+    res = simulate("paper", controller="exact", simulation__T=0.5, cosim=paper_sim)
+    assert res.status == "ok" and len(res.df) == 501
+    assert res.attrs["scenario"]["controller"]["type"] == "exact"
+    with pytest.raises(ConfigurationError, match="unknown key"):
+        simulate("paper", simulation__Tend=0.5, cosim=paper_sim)
