@@ -93,6 +93,12 @@ class _LinearPredictor(Controller):
                     C_s = column_powers(Gam_s if self._e else h * B[s], E_s, n_top + 1)
                 self._seven_cols.append(flat_reversed(C_s))
                 self._seven_powers.append(MatrixPowers(E_s, n_top))
+        self._full = None
+        if with_dwell_part and n_top == N:
+            # tau = D_c (D_c <= tau_d): k + n_tau moves with k, so S_k cannot be updated
+            # in place; project (7) through M(N) once and step in input space instead
+            self._full = [(self._M[N] @ self._seven_powers[s].apply(N, np.eye(n)),
+                           self._M[N] @ self._seven_cols[s]) for s in range(p)]
         self._hist = InputHistory(m, N, shift)
         self._shift = shift
         self._q = q
@@ -102,6 +108,7 @@ class _LinearPredictor(Controller):
         """Bytes held by the precomputed tables and the ring buffer."""
         total = self._M.nbytes + self._c.nbytes + self._T.nbytes + self._hist.nbytes
         total += sum(pw.nbytes for pw in self._avg_powers + self._seven_powers)
+        total += sum(G.nbytes + Dc.nbytes for G, Dc in self._full or [])
         return total + sum(C.nbytes for C in self._seven_cols)
 
     def _reset_state(self) -> None:
@@ -114,16 +121,23 @@ class _LinearPredictor(Controller):
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
         hist.begin_step(k)
         nt = self._n_tau
-        if self._with_seven:
-            s = self._s0 - 1
+        s = self._s0 - 1
+        if nt == N and self._full is not None and self._with_seven:
+            G, Dc = self._full[s]
+            Q = Dc.shape[1] // m
+            u = np.dot(G, x) + np.dot(Dc[:, (Q - 1 - N + e) * m:], hist.window(k - N, k - e))
+            Xt = None
+            self._S_key = None
+        elif self._with_seven:
             Xt = self._seven_powers[s].apply(nt, x) + self._dwell_sum(k, nt, s)
+            u = np.dot(self._M[nt], Xt)
         else:
             Xt = x
-        u = np.dot(self._M[nt], Xt)
+            u = np.dot(self._M[nt], Xt)
         ja, jb = k - N + nt, k - e
         if jb >= ja:
             u += np.dot(self._c[:, nt * m:(N - e + 1) * m], hist.window(ja, jb))
-        self._last = (k, nt, Xt)
+        self._last = (k, nt, Xt, x, s)
         self._prediction = None
         hist.end_step(k, u)
         return u
@@ -149,8 +163,13 @@ class _LinearPredictor(Controller):
         return self._S
 
     def _predict(self):
-        k, nt, Xt = self._last
+        k, nt, Xt, x, s = self._last
         N, e, m = self._N, self._e, self.n_inputs
+        if Xt is None:
+            C = self._seven_cols[s]
+            Q = C.shape[1] // m
+            Xt = self._seven_powers[s].apply(N, x) + np.dot(C[:, (Q - 1 - N + e) * m:],
+                                                            self._hist.window(k - N, k - e))
         P = sum(pw.apply(N - nt, Xt) for pw in self._avg_powers) / self._q
         ja, jb = k - N + nt, k - e
         if jb >= ja:
