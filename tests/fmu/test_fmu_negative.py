@@ -531,6 +531,31 @@ def test_interleaved_instances_equal_sequential(fmu213, make_plant):
         assert np.array(seq).tobytes() == np.array(xs).tobytes()
 
 
+def test_instances_in_two_threads_equal_sequential(fmu213, make_plant):
+    """One instance per thread (ctypes releases the GIL): same bits as sequential runs."""
+    import threading
+
+    def work(plant, D, out):
+        plant.initialize(0.0, D=D, **{"A[1,1,2]": 1.0, "A[1,2,1]": -1.0})
+        fmu, vr_u = plant.fmu, plant.vr["u[1]"]
+        for k in range(3000):
+            fmu.setReal([vr_u], [np.cos(0.01 * k)])
+            fmu.doStep(k * 1e-3, 1e-3)
+        out.append(plant.x())
+
+    results = [[], []]
+    threads = [threading.Thread(target=work, args=(make_plant(fmu213), D, results[i]))
+               for i, D in enumerate((0.1, 0.2345))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for i, D in enumerate((0.1, 0.2345)):
+        seq = []
+        work(make_plant(fmu213), D, seq)
+        assert seq[0].tobytes() == results[i][0].tobytes()
+
+
 def test_no_fatal_status_anywhere():
     """Fatal is never returned: no fmi2Fatal in any return statement of the sources."""
     from fmus.build import PLANT_DIR
