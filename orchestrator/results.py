@@ -227,6 +227,8 @@ class SimulationResult:
         ax_u.set_ylabel("input")
         ax_s.step(t, self.df["sigma"], where="post", label="sigma")
         ax_s.set_ylabel("sigma")
+        if len(self.df):
+            ax_s.set_yticks(range(1, int(self.df["sigma"].max()) + 1))
         ax_tau = ax_s.twinx()
         ax_tau.plot(t, self.df["tau"], color="tab:red", lw=0.8, label="tau")
         ax_tau.set_ylabel("tau")
