@@ -91,3 +91,19 @@ def test_injected_model_failures_are_recorded_and_the_rest_finishes(tmp_path):
     assert all(math.isfinite(r["J"]) and r["J"] > 0 for r in oks)
     df = pd.read_parquet(tmp_path / oks[0]["timeseries"])
     assert df["time"].iloc[-1] == pytest.approx(1.0) and np.isfinite(df["x[1]"]).all()
+
+
+def test_one_cosimulation_per_fmu_and_process_reused_across_runs(tmp_path):
+    from orchestrator import batch
+
+    specs = montecarlo_specs("paper", 2, controllers=("U1", "exact"), seed=6,
+                             overrides={"simulation.T": 0.3})
+    run_batch(specs[:1], out_dir=tmp_path)
+    (sha,) = {prepare_spec(s).fmu_sha256 for s in specs}
+    cosim = batch._COSIMS[sha]
+    unzipped = cosim._unzipdir
+    report = run_batch(specs, out_dir=tmp_path)
+    assert report.executed == 3 and report.statuses == {"ok": 4}
+    assert batch._COSIMS[sha] is cosim and cosim._unzipdir == unzipped
+    pids = {r["pid"] for r in RunStore(tmp_path).records().values()}
+    assert len(pids) == 1
