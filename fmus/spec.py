@@ -186,7 +186,8 @@ class PlantSpec:
 
         Keys: ``D``, optional ``x0``, ``u_history``, ``integrator``, ``max_state_norm``,
         ``max_buffer_samples``, and one ``[[plant.modes]]`` table per mode with ``A`` (list
-        of rows) and ``B`` (list of rows). Other tables of the file are ignored.
+        of rows) and ``B`` (list of rows). ``[simulation] integrator`` is used when
+        ``[plant]`` has none; other tables of the file are ignored.
 
         Raises
         ------
@@ -205,7 +206,12 @@ class PlantSpec:
             raise ConfigurationError(f"{path}: cannot read: {exc.strerror}") from exc
         except tomllib.TOMLDecodeError as exc:
             raise ConfigurationError(f"{path}: invalid TOML: {exc}") from exc
-        return cls.from_mapping(data.get("plant"), source=str(path))
+        plant = data.get("plant")
+        simulation = data.get("simulation")
+        if isinstance(plant, dict) and "integrator" not in plant and isinstance(simulation, dict) \
+                and "integrator" in simulation:
+            plant = {**plant, "integrator": simulation["integrator"]}
+        return cls.from_mapping(plant, source=str(path))
 
     @classmethod
     def from_mapping(cls, plant, source: str = "scenario") -> PlantSpec:

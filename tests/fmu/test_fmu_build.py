@@ -254,6 +254,7 @@ def test_from_toml(tmp_path):
     path.write_text(textwrap.dedent("""
         [simulation]
         h = 0.001
+        integrator = "euler"
         [plant]
         D = 0.5
         x0 = [1.0, 0.0]
@@ -266,6 +267,7 @@ def test_from_toml(tmp_path):
     """))
     spec = PlantSpec.from_toml(path)
     assert (spec.n_states, spec.n_inputs, spec.n_modes) == (2, 1, 2) and spec.D == 0.5
+    assert spec.integrator == "euler"
     np.testing.assert_array_equal(spec.B[1], [[0.0], [2.0]])
 
 
@@ -283,6 +285,13 @@ def test_from_toml_errors(tmp_path, text, match):
     path.write_text(text)
     with pytest.raises(ConfigurationError, match=match):
         PlantSpec.from_toml(path)
+
+
+def test_from_toml_reads_the_project_scenarios():
+    root = Path(__file__).resolve().parents[2] / "orchestrator" / "scenarios"
+    for path in sorted(root.glob("*.toml")):
+        spec = PlantSpec.from_toml(path)
+        assert spec.n_modes >= 1 and spec.D > 0, path
 
 
 def test_from_toml_missing_file(tmp_path):
