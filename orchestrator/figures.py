@@ -222,7 +222,8 @@ def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = No
     """
     histories = list(dict.fromkeys(points["history"]))
     fig = Figure(figsize=(_WIDTH + 1.5, 3.8), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(histories), sharey=True, squeeze=False)[0])
+    axes = np.atleast_1d(fig.subplots(1, len(histories), sharex=True, sharey=True,
+                                      squeeze=False)[0])
     for ax, hist in zip(axes, histories):
         sub = points[points["history"] == hist].sort_values("ratio")
         for ctrl, grp in sub.groupby("controller", sort=False):

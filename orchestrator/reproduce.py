@@ -72,7 +72,9 @@ class Plan:
     mismatch_T : float
         Horizon of the mismatch runs (the stability verdict needs more than 10 s).
     bisection_tol : float
-        Bisection stops when the bracket is at most this wide, relative to D_c.
+        Bisection stops when the bracket is at most this wide, relative to D_c ...
+    bisection_rel : float
+        ... or at most this fraction of the margin found (see :class:`MarginSearch`).
     margin_cap : float
         The search for an instability stops at D = (1 +- margin_cap) D_c; a margin equal
         to the cap means "stable over the whole searched range".
@@ -88,8 +90,9 @@ class Plan:
     exact_h: tuple[float, ...] = (1e-3, 5e-4, 2.5e-4)
     ratios: tuple[float, ...] = tuple(np.round(np.linspace(0.90, 1.10, 9), 6))
     mismatch_h: float = 1e-3
-    mismatch_T: float = 40.0
+    mismatch_T: float = 30.0
     bisection_tol: float = 1e-3
+    bisection_rel: float = 0.03
     margin_cap: float = 0.3
     seed: int = 20250603
     workers: int = 2
@@ -100,7 +103,7 @@ class Plan:
 FULL = Plan()
 #: ``--fast``: two exact steps, three mismatch points, a coarse bisection, shorter horizon.
 FAST = Plan(exact_h=(1e-3, 5e-4), ratios=(0.95, 1.0, 1.05), mismatch_T=20.0,
-            bisection_tol=0.025, margin_cap=0.10, name="fast")
+            bisection_tol=0.05, bisection_rel=0.0, margin_cap=0.10, name="fast")
 
 
 @dataclass(frozen=True)
@@ -123,6 +126,10 @@ class RunSpec:
         Use the paper's signal continued by the random dwell-admissible signal.
     keep : bool
         Return the recorded DataFrame (downsampled) for the figures.
+    script_no_dwell : bool
+        For compat runs without dwell knowledge, make the controller follow the published
+        ``*_no_dwell_time.m`` scripts (see :func:`script_no_dwell`); False runs
+        :mod:`controllers.predictors` as it is.
     """
 
     controller: str
@@ -134,6 +141,7 @@ class RunSpec:
     history: str = "own"
     extended: bool = False
     keep: bool = False
+    script_no_dwell: bool = True
 
     @property
     def label(self) -> str:
@@ -241,14 +249,18 @@ class MarginSearch:
         Largest distance |n - n_c| searched.
     tol : int
         Final bracket width in steps (>= 1).
+    rel_tol : float
+        The bracket may also stop at ``rel_tol`` times the margin found (a relative
+        resolution for wide margins); 0 for a fixed resolution.
     """
 
     def __init__(self, nominal: int, direction: int, grid: Iterable[int], cap: int,
-                 tol: int = 1):
+                 tol: int = 1, rel_tol: float = 0.0):
         if direction not in (1, -1):
             raise ValueError(f"direction: {direction!r} is not +1 or -1")
         self.nominal, self.direction = int(nominal), direction
         self.cap, self.tol = max(1, int(cap)), max(1, int(tol))
+        self.rel_tol = float(rel_tol)
         dist = sorted({direction * (int(g) - self.nominal) for g in grid})
         self._walk = [d for d in dist if 0 < d <= self.cap]
         self.stable_at = 0
@@ -270,6 +282,11 @@ class MarginSearch:
         """|n - n_c| of the last stable point found."""
         return self.stable_at
 
+    @property
+    def resolution(self) -> int:
+        """The bracket width (steps) at which the bisection stops."""
+        return max(self.tol, int(self.rel_tol * self.stable_at))
+
     def point(self, distance: int) -> int:
         """The step count n at a distance from the nominal on this side."""
         return self.nominal + self.direction * distance
@@ -282,7 +299,7 @@ class MarginSearch:
             if self.stable_at >= self.cap:
                 return None
             return min(self.cap, max(2 * self.stable_at, self.stable_at + self.tol))
-        if self.unstable_at - self.stable_at <= self.tol:
+        if self.unstable_at - self.stable_at <= self.resolution:
             return None
         return self.stable_at + (self.unstable_at - self.stable_at) // 2
 
@@ -319,14 +336,15 @@ class MarginSearch:
 
 
 def find_margin(is_stable: Callable[[int], bool], nominal: int, direction: int,
-                grid: Iterable[int] = (), cap: int = 100, tol: int = 1) -> MarginSearch:
+                grid: Iterable[int] = (), cap: int = 100, tol: int = 1,
+                rel_tol: float = 0.0) -> MarginSearch:
     """Run a :class:`MarginSearch` with a one-delay callable.
 
     Parameters
     ----------
     is_stable : callable
         ``is_stable(n)`` runs the closed loop with D = n h and returns the verdict.
-    nominal, direction, grid, cap, tol
+    nominal, direction, grid, cap, tol, rel_tol
         As for :class:`MarginSearch`.
 
     Returns
@@ -334,7 +352,7 @@ def find_margin(is_stable: Callable[[int], bool], nominal: int, direction: int,
     MarginSearch
         The finished search (``margin_steps``, ``censored``, ``results``).
     """
-    search = MarginSearch(nominal, direction, grid, cap, tol)
+    search = MarginSearch(nominal, direction, grid, cap, tol, rel_tol)
     while not search.done:
         for n in search.proposals():
             search.record(n, is_stable(n))
@@ -455,12 +473,70 @@ def simulate(spec: RunSpec) -> RunOutcome:
     scenario = base.with_overrides(scenario_overrides(spec, base.controller_delay))
     signal = _WORKER["extended"] if spec.extended else scenario.signal()
     controller = scenario.controller(signal=signal)
+    if spec.discretization == "compat" and not spec.dwell and spec.script_no_dwell:
+        controller = script_no_dwell(controller, spec.controller)
     cosim = _cosimulation(scenario)
     start = time.perf_counter()
     result = cosim.run(controller, signal, spec.h, spec.T,
                        start_values=scenario.start_values())
     wall = time.perf_counter() - start
     return summarise(spec, result, wall)
+
+
+class _FirstModeForEver:
+    """A controller that always sees sigma(t_0): U1's (7) part then uses the mode of t = 0.
+
+    Without dwell knowledge U1 uses sigma only to pick the mode of its (7) part, so this
+    wrapper changes nothing else. Every other attribute is the wrapped controller's.
+    """
+
+    def __init__(self, inner):
+        self._inner, self._first = inner, None
+
+    def reset(self, *args, **kwargs):
+        self._first = None
+        return self._inner.reset(*args, **kwargs)
+
+    def __call__(self, t, x, sigma):
+        if self._first is None:
+            self._first = sigma
+        return self._inner(t, x, self._first)
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+
+def script_no_dwell(controller, kind: str):
+    """Make a compat U1/U2 without dwell knowledge behave as the published scripts.
+
+    docs/architecture.md ("Compat discretisation"): without dwell knowledge
+    ``U1_no_dwell_time.m`` keeps the one-term sum of (7) with **the mode of t = 0 for
+    ever**, X_t = x_k + h B_{sigma(0)} u_{k-N}, and ``U2_no_dwell_time.m`` uses
+    **X_t = x_k** (no sum). :mod:`controllers.predictors` (compat, ``use_dwell_time=False``)
+    keeps the one-term sum in both, with the mode of the last switch. This is a
+    work-around in this module, not a fix there: U1 is wrapped so that it always sees
+    sigma(0) (:class:`_FirstModeForEver`), and U2's (7) part is switched off through the
+    private flag ``_with_seven`` of the predictor engine. :func:`reproduce` also runs the
+    unmodified controllers and reports both.
+
+    Parameters
+    ----------
+    controller : AveragePredictor or AveragingPredictor
+        Built with ``discretization="compat", use_dwell_time=False``.
+    kind : {"U1", "U2"}
+
+    Returns
+    -------
+    Controller
+        The controller to run (U2: the same object, changed in place).
+    """
+    if kind == "U1":
+        return _FirstModeForEver(controller)
+    if not hasattr(controller, "_with_seven"):
+        raise AttributeError("controllers.predictors changed: no _with_seven flag to turn "
+                             "off the (7) part of U2 without dwell knowledge")
+    controller._with_seven = False
+    return controller
 
 
 def summarise(spec: RunSpec, result, wall: float) -> RunOutcome:
@@ -544,7 +620,7 @@ class Runner:
         """Submit another job (counted by the progress bar); return its future."""
         self._grow(1)
         fut = self.pool.submit(fn, *args)
-        fut.add_done_callback(lambda _: self._tick("published"))
+        fut.add_done_callback(lambda _: self._tick(getattr(fn, "__name__", "job")))
         return fut
 
     def _grow(self, k: int) -> None:
@@ -593,7 +669,7 @@ def margin_searches(plan: Plan, N_c: int) -> dict[tuple[str, str, int], MarginSe
     grid = grid_steps(plan, N_c)
     cap = int(round(plan.margin_cap * N_c))
     tol = max(1, int(round(plan.bisection_tol * N_c)))
-    return {(c, hist, d): MarginSearch(N_c, d, grid, cap, tol)
+    return {(c, hist, d): MarginSearch(N_c, d, grid, cap, tol, plan.bisection_rel)
             for c in MISMATCH_CONTROLLERS for hist in HISTORIES for d in (-1, 1)}
 
 
@@ -740,6 +816,8 @@ class Reproduction:
         D_c / h of the mismatch runs.
     figures : list of str
         Figure stems written under ``figures/``.
+    unpatched : dict
+        J of the compat no-dwell rows with :mod:`controllers.predictors` unmodified.
     timings : dict
         Wall-clock seconds per phase and in total.
     """
@@ -755,6 +833,7 @@ class Reproduction:
     outcomes: dict = field(default_factory=dict)
     N_c: int = 0
     figures: list = field(default_factory=list)
+    unpatched: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
 
     def outcome(self, spec: RunSpec) -> RunOutcome:
@@ -806,11 +885,11 @@ def reproduce(out, plan: Plan = FULL, progress: bool = True) -> Reproduction:
             plan.workers, initializer=_worker_init, initargs=(str(signal_csv),)) as pool:
         runner = Runner(pool, bar)
         _run_everything(repro, runner, scenario)
-    repro.outcomes = runner.outcomes
-    repro.timings["simulations"] = time.perf_counter() - start
-    t0 = time.perf_counter()
-    write_outputs(repro)
-    repro.timings["files_and_figures"] = time.perf_counter() - t0
+        repro.outcomes = runner.outcomes
+        repro.timings["simulations"] = time.perf_counter() - start
+        t0 = time.perf_counter()
+        write_outputs(repro, runner)
+        repro.timings["files_and_figures"] = time.perf_counter() - t0
     repro.timings["total"] = time.perf_counter() - start
     write_report(repro)
     return repro
@@ -823,7 +902,10 @@ def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
                  for key in TABLE_ROWS}
     t0 = time.perf_counter()
     tspecs, mspecs = table_specs(plan), mismatch_grid_specs(plan, N_c)
-    outcomes = runner.run(tspecs + mspecs)
+    raw = [RunSpec(c, False, "compat", plan.compat_h, script_no_dwell=False)
+           for c in ("U1", "U2")]
+    outcomes = runner.run(tspecs + mspecs + raw)
+    repro.unpatched = {o.spec.controller: o.J for o in outcomes[-len(raw):]}
     repro.table = table1(outcomes[:len(tspecs)])
     compat = {(o.spec.controller, o.spec.dwell): o for o in outcomes[:len(tspecs)]
               if o.spec.discretization == "compat"}
@@ -840,14 +922,14 @@ def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
     repro.theory = theory_constants(scenario)
 
 
-def write_outputs(repro: Reproduction) -> None:
-    """Write the CSV and JSON files and the figures."""
+def write_outputs(repro: Reproduction, runner: Runner | None = None) -> None:
+    """Write the CSV and JSON files and the figures (drawn by ``runner``'s workers)."""
     out = repro.out
     repro.table.to_csv(out / "table1.csv", index=False, float_format="%.10g")
     repro.mismatch.to_csv(out / "mismatch.csv", index=False, float_format="%.10g")
     repro.margins.to_csv(out / "mismatch_margin.csv", index=False, float_format="%.6g")
     (out / "theory.json").write_text(json.dumps(_json_clean(repro.theory), indent=2) + "\n")
-    repro.figures = write_figures(repro)
+    repro.figures = write_figures(repro, runner)
 
 
 def _json_clean(obj):
@@ -875,31 +957,41 @@ _FIG_TITLES = {("U1", True): ("fig5_U1", "U1, average predictor (4)-(7) (Fig. 5)
                ("exact", True): ("fig9_exact", "Exact predictor feedback (18) (Fig. 9)")}
 
 
-def write_figures(repro: Reproduction) -> list[str]:
-    """Write every figure (PNG and SVG) into ``out/figures``; return the stems in order."""
-    from orchestrator import figures as F
-
-    plan, folder = repro.plan, repro.out / "figures"
+def figure_jobs(repro: Reproduction) -> list[tuple[str, str, tuple]]:
+    """Every figure as ``(stem, builder in orchestrator.figures, args)``, in report order."""
+    plan = repro.plan
     runs = {key: repro.outcome(RunSpec(key[0], key[1], "exact", plan.exact_h[0])).df
             for key in TABLE_ROWS}
-    written = []
-
-    def save(fig, name):
-        F.save_figure(fig, folder, name)
-        written.append(name)
-
     u1 = runs[("U1", True)]
-    save(F.tau_figure(u1, 0.9), "fig3_tau")
-    save(F.sigma_figure(u1), "fig4_sigma")
+    jobs = [("fig3_tau", "tau_figure", (u1, 0.9)), ("fig4_sigma", "sigma_figure", (u1,))]
     for key, (name, title) in _FIG_TITLES.items():
         J = _table_J(repro.table, key, "exact", plan.exact_h[0])
-        save(F.response_figure(runs[key], f"{title}: J = {J:.2f}"), name)
-    save(F.comparison_figure({_label(k): runs[k] for k in TABLE_ROWS}, _cost_series(repro)),
-         "comparison")
-    save(F.convergence_figure(repro.table), "convergence")
-    for name, fig in _mismatch_figures(repro, F).items():
-        save(fig, name)
-    return written
+        jobs.append((name, "response_figure", (runs[key], f"{title}: J = {J:.2f}")))
+    jobs.append(("comparison", "comparison_figure",
+                 ({_label(k): runs[k] for k in TABLE_ROWS}, _cost_series(repro))))
+    jobs.append(("convergence", "convergence_figure", (repro.table,)))
+    return jobs + _mismatch_figure_jobs(repro)
+
+
+def draw_figure(folder: str, name: str, builder: str, args: tuple) -> str:
+    """Build one figure with ``orchestrator.figures.<builder>(*args)`` and save it."""
+    from orchestrator import figures
+
+    figures.save_figure(getattr(figures, builder)(*args), folder, name)
+    return name
+
+
+def write_figures(repro: Reproduction, runner: Runner | None = None) -> list[str]:
+    """Write every figure (PNG and SVG) into ``out/figures``; return the stems in order.
+
+    With a ``runner`` the figures are drawn by its worker processes.
+    """
+    folder = str(repro.out / "figures")
+    jobs = figure_jobs(repro)
+    if runner is None:
+        return [draw_figure(folder, *job) for job in jobs]
+    futures = [runner.call(draw_figure, folder, *job) for job in jobs]
+    return [f.result() for f in futures]
 
 
 def _label(key: tuple[str, bool]) -> str:
@@ -923,25 +1015,23 @@ def _cost_series(repro: Reproduction) -> dict:
                                      for k in TABLE_ROWS}}
 
 
-def _mismatch_figures(repro: Reproduction, F) -> dict:
+def _mismatch_figure_jobs(repro: Reproduction) -> list[tuple[str, str, tuple]]:
     plan, N_c = repro.plan, repro.N_c
-    shown = [r for r in (0.95, 1.05)]
-    out = {}
-    norms: dict = {}
+    jobs, norms = [], {}
     for hist in HISTORIES:
         runs = {}
         for c in MISMATCH_CONTROLLERS:
-            for r in shown:
+            for r in (0.95, 1.05):
                 spec = mismatch_spec(plan, c, hist, int(round(r * N_c)), N_c)
                 df = repro.outcome(spec).df
                 runs[(c, r)] = df.iloc[:int(np.searchsorted(df["time"], PAPER_T)) + 1]
                 norms.setdefault((c, r), {})[hist] = df
-        out[f"mismatch_responses_{hist}"] = F.mismatch_response_figure(
-            runs, f'Delay mismatch +-5 %, history="{hist}" (Fig. 10 equivalent)')
-    out["mismatch_norms"] = F.mismatch_norm_figure(
-        norms, f"|X(t)| over the mismatch horizon T = {plan.mismatch_T:g} s")
-    out["mismatch_cost"] = F.mismatch_cost_figure(repro.mismatch, repro.margins)
-    return out
+        jobs.append((f"mismatch_responses_{hist}", "mismatch_response_figure",
+                     (runs, f'Delay mismatch +-5 %, history="{hist}" (Fig. 10 equivalent)')))
+    jobs.append(("mismatch_norms", "mismatch_norm_figure",
+                 (norms, f"|X(t)| over the mismatch horizon T = {plan.mismatch_T:g} s")))
+    jobs.append(("mismatch_cost", "mismatch_cost_figure", (repro.mismatch, repro.margins)))
+    return jobs
 
 
 # ----------------------------------------------------------------------------- report
@@ -1032,14 +1122,26 @@ def _u2_no_dwell_note(u2nd: float, repro: Reproduction) -> str:
             "So the printed 781 does follow from the published script, and the README's "
             "remark is wrong on this point. ")
     if abs(u2nd - j_pub) <= 5e-3 * j_pub:
-        return head + (f"The compat FMU pipeline agrees: J = {u2nd:.2f}.")
+        return head + f"The compat FMU pipeline agrees: J = {u2nd:.2f}." + _workaround(repro)
     return head + (f"**The compat FMU pipeline does not reproduce it: J = {u2nd:.2f}** "
-                   f"({_pct(u2nd, j_pub)} from the script). `controllers.predictors` "
-                   "(AveragingPredictor with `use_dwell_time=False, discretization="
-                   "\"compat\"`) still adds the one-term sum h B_s u_{k-N} of (7) that the "
-                   "U1 script keeps and the U2 script drops; that is a defect of the "
-                   "controller's compat mode for this row, not of the plant or of J (the "
-                   "other rows agree to rounding), and it is reported as such.")
+                   f"({_pct(u2nd, j_pub)} from the script)." + _workaround(repro))
+
+
+def _workaround(repro: Reproduction) -> str:
+    raw = repro.unpatched
+    if not raw:
+        return ""
+    return ("\n- **work-around (no-dwell compat rows)**: `controllers.predictors` in compat "
+            "mode without dwell knowledge keeps the one-term sum h B_s u_{k-N} of (7) with "
+            "the mode s of the last switch, for U1 and U2 alike. The scripts do not: "
+            "`U1_no_dwell_time.m` uses the mode of t = 0 for ever and `U2_no_dwell_time.m` "
+            "has no sum (docs/architecture.md). `orchestrator.reproduce.script_no_dwell` "
+            "makes the two compat no-dwell controllers follow the scripts (U1 wrapped to "
+            "always see sigma(0); U2's (7) part switched off); the Table 1 compat rows use "
+            "it. With the controllers unmodified the compat pipeline gives "
+            f"J = {raw.get('U1', math.nan):.2f} (U1 no dwell) and "
+            f"J = {raw.get('U2', math.nan):.2f} (U2 no dwell) instead. The exact "
+            "discretisation is not affected (it has no such term at n_tau = 0).")
 
 
 def _ranking_sentence(t: pd.DataFrame, plan: Plan) -> str:
@@ -1150,6 +1252,8 @@ def _mismatch_section(repro: Reproduction) -> str:
     sig = repro.out / "mismatch_signal.csv"
     n_sw = max(0, sum(1 for _ in sig.open()) - 2) if sig.is_file() else 0
     tol = max(1, int(round(plan.bisection_tol * N_c)))
+    rel = (f" or {100 * plan.bisection_rel:g} % of the margin, whichever is larger"
+           if plan.bisection_rel else "")
     T = plan.mismatch_T
     return "\n".join([
         "## 3. Delay mismatch",
@@ -1192,7 +1296,7 @@ def _mismatch_section(repro: Reproduction) -> str:
         "margins only by about the bisection resolution.",
         "",
         f"**Margins** (bisection on whole steps, from the nominal delay outwards; resolution "
-        f"{tol} step(s) = {100 * tol / N_c:.1f} % of D_c; a margin is the largest "
+        f"{tol} step(s) = {100 * tol / N_c:.1f} % of D_c{rel}; a margin is the largest "
         "relative shortfall or excess for which the loop passes the criterion with every "
         "point closer to nominal passing too; \">=\" means no instability was found up "
         f"to {100 * plan.margin_cap:.0f} %):",
