@@ -5,7 +5,8 @@
  * Each cycle instantiates, initializes, steps (with mode switches and a growing delay
  * buffer), takes, serializes, deserializes, restores and frees FMU states, leaves one
  * state for FreeInstance to release, walks error paths (bad step, bad parameters,
- * corrupted blob, wrong GUID), terminates and frees.  Memory comes from counting
+ * corrupted blob, wrong GUID), terminates and frees.  Then every allocation of a short
+ * run fails in turn (NULL or Error, never a crash or a leak).  Memory comes from counting
  * callbacks; the harness fails if any block is left or any call returns an unexpected
  * status.  Run it under valgrind or build it with -fsanitize=address,undefined
  * (tests/fmu/leak_check.py does both).
@@ -17,11 +18,14 @@
 
 #include "plant.h"
 
-static long n_alloc, n_free, n_messages, n_failures;
+static long n_alloc, n_free, n_messages, n_failures, n_calls, fail_at = -1;
 
+/* Counts blocks; with fail_at >= 0 the fail_at-th call returns NULL (allocation failure). */
 static void *counting_calloc(size_t nobj, size_t size)
 {
-    void *p = calloc(nobj, size);
+    void *p;
+    if (n_calls++ == fail_at) return NULL;
+    p = calloc(nobj, size);
     if (p != NULL) n_alloc++;
     return p;
 }
@@ -126,6 +130,40 @@ static void error_paths(fmi2Component c)
     EXPECT(fmi2Reset(c), fmi2OK);
 }
 
+/* Every allocation in turn fails once: the calls may return NULL or Error, but nothing
+ * may crash or leak. */
+static void allocation_failures(const fmi2CallbackFunctions *cb)
+{
+    for (long k = 0; k < 60; ++k) {
+        fmi2Component c;
+        fmi2FMUstate s = NULL, t = NULL;
+        size_t size = 0;
+        fmi2ValueReference vr = VR_D;
+        double D = 0.05;
+        n_calls = 0;
+        fail_at = k;
+        c = fmi2Instantiate("alloc", fmi2CoSimulation, PLANT_GUID, "", cb, fmi2False, fmi2False);
+        if (c == NULL) continue;
+        fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+        fmi2EnterInitializationMode(c);
+        fmi2SetReal(c, &vr, 1, &D);
+        fmi2ExitInitializationMode(c);
+        for (int i = 0; i < 100; ++i)
+            if (fmi2DoStep(c, i * 1e-3, 1e-3, fmi2True) != fmi2OK) break;
+        if (fmi2GetFMUstate(c, &s) == fmi2OK
+            && fmi2SerializedFMUstateSize(c, s, &size) == fmi2OK) {
+            fmi2Byte *blob = (fmi2Byte *)malloc(size);
+            if (fmi2SerializeFMUstate(c, s, blob, size) == fmi2OK
+                && fmi2DeSerializeFMUstate(c, blob, size, &t) == fmi2OK)
+                fmi2SetFMUstate(c, t);
+            free(blob);
+        }
+        if (k % 2) fmi2FreeFMUstate(c, &s);
+        fmi2FreeInstance(c);
+    }
+    fail_at = -1;
+}
+
 int main(int argc, char **argv)
 {
     int cycles = argc > 1 ? atoi(argv[1]) : 1000;
@@ -146,6 +184,7 @@ int main(int argc, char **argv)
         fmi2FreeInstance(c);
     }
     fmi2FreeInstance(NULL);
+    allocation_failures(&cb);
     printf("cycles %d allocs %ld frees %ld messages %ld failures %ld\n", cycles, n_alloc, n_free,
            n_messages, n_failures);
     if (n_alloc != n_free) {
