@@ -50,15 +50,27 @@ class _LinearPredictor(Controller):
 
     def _build(self, *, A, B, averaged, h, N, n_d, use_dwell_time, discretization, shift,
                with_dwell_part=True):
-        p, n, m = B.shape
         self._e = 1 if discretization == "exact" else 0
         self._discretization = discretization
-        n_top = min(n_d, N) if (use_dwell_time and n_d is not None) else 0
-        self._n_top = n_top
+        self._n_top = n_top = min(n_d, N) if (use_dwell_time and n_d is not None) else 0
         # orchestrator/reproduce.py (script_no_dwell) switches this off to mimic the
         # published U2_no_dwell_time.m script (X_t = x_k); keep the name stable.
         self._with_seven = with_dwell_part
+        cols_by_mode = self._average_tables(averaged, h, N, n_top)
+        self._seven_cols, self._seven_powers, self._full = [], [], None
+        if with_dwell_part:
+            self._dwell_tables(A, B, h, N, n_top, cols_by_mode)
+        self._hist = InputHistory(B.shape[2], N, shift)
+        self._shift = shift
+        self._q = len(averaged)
+
+    def _average_tables(self, averaged, h, N, n_top):
+        """M(n_tau), c(l) and the state-space tail T(l) of (4)/(12), averaged over triples.
+
+        Returns the input columns of each averaged plant mode (reused for (7) by U2).
+        """
         q = len(averaged)
+        m, n = averaged[0][0].shape
         M = np.zeros((n_top + 1, m, n))
         c = np.zeros((N + 1, m, m))
         T = np.zeros((N + 1, n, m))
@@ -84,24 +96,23 @@ class _LinearPredictor(Controller):
         self._M = np.ascontiguousarray(M)
         self._c = flat_reversed(c)
         self._T = flat_reversed(T)
-        self._seven_cols, self._seven_powers = [], []
-        if with_dwell_part:
-            for s in range(p):
-                E_s, Gam_s = zoh(A[s], B[s], h)
-                C_s = cols_by_mode.get(s)
-                if C_s is None:
-                    C_s = column_powers(Gam_s if self._e else h * B[s], E_s, n_top + 1)
-                self._seven_cols.append(flat_reversed(C_s))
-                self._seven_powers.append(MatrixPowers(E_s, n_top))
-        self._full = None
-        if with_dwell_part and n_top == N:
+        return cols_by_mode
+
+    def _dwell_tables(self, A, B, h, N, n_top, cols_by_mode):
+        """The columns C_s(r), r <= n_top, and powers E_s^q of (7) for every plant mode."""
+        p, n, _ = B.shape
+        for s in range(p):
+            E_s, Gam_s = zoh(A[s], B[s], h)
+            C_s = cols_by_mode.get(s)
+            if C_s is None:
+                C_s = column_powers(Gam_s if self._e else h * B[s], E_s, n_top + 1)
+            self._seven_cols.append(flat_reversed(C_s))
+            self._seven_powers.append(MatrixPowers(E_s, n_top))
+        if n_top == N:
             # tau = D_c (D_c <= tau_d): k + n_tau moves with k, so S_k cannot be updated
             # in place; project (7) through M(N) once and step in input space instead
             self._full = [(self._M[N] @ self._seven_powers[s].apply(N, np.eye(n)),
                            self._M[N] @ self._seven_cols[s]) for s in range(p)]
-        self._hist = InputHistory(m, N, shift)
-        self._shift = shift
-        self._q = q
 
     @property
     def nbytes(self) -> int:
@@ -234,15 +245,18 @@ class AveragePredictor(_LinearPredictor):
 
     Notes
     -----
-    Step cost: O(N m^2 + n m + n^2 log2 n_top) flops, plus O(n_tau n m) once per switch.
-    Reading :attr:`prediction` adds O(N n m + n^2 log2 N).
+    Step cost: O(N m^2) for the input sum (one dot product on a contiguous slice),
+    O(n m) for the running (7) sum inside a dwell window (where t + tau is constant),
+    O(n_tau n m) once after each switch, and O(n^2) (power table) or O(n^2 log2 n_top)
+    (repeated squaring) for E_s^{n_tau} x_k. In the tau = D_c regime (D_c <= tau_d) the
+    step is O(N m^2 + n m). Reading :attr:`prediction` adds O(N n m + n^2 log2 N).
 
-    Memory (bytes): 8 [(n_top + 1) m n + (N + 1)(m^2 + n m) + p (n_top + 1) n m
-    + 2 L m] plus the power tables (``8 (q + 1) n^2`` each when below
-    ``controllers._tables.TABLE_BYTES``, else ``8 n^2 log2 q``), with n_top = min(n_d, N)
-    (0 without dwell time) and L = N + max(N_true - N, 0) + 2. For n = 50, m = 1,
-    N = 1e5, p = 2, n_d = 5e4: about 100 MB.
-    """
+    Memory (bytes): 8 [(n_top + 1) m n + (N + 1)(m^2 + n m) + p (n_top + 1) n m + 2 L m]
+    plus the power tables (``8 (q + 1) n^2`` each when that is below
+    ``controllers._tables.TABLE_BYTES`` = 32 MiB, else ``8 n^2 log2 q``) and, when
+    n_top = N, 8 p (N + 1) m^2 + 8 p m n; here n_top = min(n_d, N) (0 without dwell time)
+    and L = N + max(N_true - N, 0) + 2. Construction holds 16 (N + 1) m n more, briefly.
+    For n = 50, m = 1, N = 1e5, p = 2, n_d = 5e4 this is about 100 MB (peak 175 MB).
 
     name = "U1"
 
@@ -295,10 +309,10 @@ class AveragingPredictor(_LinearPredictor):
 
     Notes
     -----
-    Step cost: as U1, independent of p. Memory (bytes): as U1, with the construction
-    additionally holding 8 (N + 1) n m (2 rows/columns tables of one mode) transiently;
-    the power tables for the prediction are kept for each of the p modes.
-    """
+    Step cost: as :class:`AveragePredictor`, independent of p. Memory: as
+    :class:`AveragePredictor` (the (7) columns of U2 are the averaged columns, shared),
+    with p power tables for the prediction; reading :attr:`prediction` costs
+    O(N n m + p n^2 log2 N).
 
     name = "U2"
 
