@@ -257,6 +257,7 @@ class AveragePredictor(_LinearPredictor):
     n_top = N, 8 p (N + 1) m^2 + 8 p m n; here n_top = min(n_d, N) (0 without dwell time)
     and L = N + max(N_true - N, 0) + 2. Construction holds 16 (N + 1) m n more, briefly.
     For n = 50, m = 1, N = 1e5, p = 2, n_d = 5e4 this is about 100 MB (peak 175 MB).
+    """
 
     name = "U1"
 
@@ -313,6 +314,7 @@ class AveragingPredictor(_LinearPredictor):
     :class:`AveragePredictor` (the (7) columns of U2 are the averaged columns, shared),
     with p power tables for the prediction; reading :attr:`prediction` costs
     O(N n m + p n^2 log2 N).
+    """
 
     name = "U2"
 
