@@ -14,7 +14,7 @@ from scipy.linalg import expm
 
 #: Largest table of full n x n matrix powers kept in memory (bytes); above it powers are
 #: applied to vectors through the binary decomposition of the exponent.
-TABLE_BYTES = 32 * 2**20
+TABLE_BYTES = 4 * 2**20
 
 
 def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:

@@ -253,7 +253,7 @@ class AveragePredictor(_LinearPredictor):
 
     Memory (bytes): 8 [(n_top + 1) m n + (N + 1)(m^2 + n m) + p (n_top + 1) n m + 2 L m]
     plus the power tables (``8 (q + 1) n^2`` each when that is below
-    ``controllers._tables.TABLE_BYTES`` = 32 MiB, else ``8 n^2 log2 q``) and, when
+    ``controllers._tables.TABLE_BYTES`` = 4 MiB, else ``8 n^2 log2 q``) and, when
     n_top = N, 8 p (N + 1) m^2 + 8 p m n; here n_top = min(n_d, N) (0 without dwell time)
     and L = N + max(N_true - N, 0) + 2. Construction holds 16 (N + 1) m n more, briefly.
     For n = 50, m = 1, N = 1e5, p = 2, n_d = 5e4 this is about 100 MB (peak 175 MB).
