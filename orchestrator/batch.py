@@ -625,6 +625,22 @@ def run_processes(tasks, runner, *, workers=None, timeout=None, retries=2, **_):
 
 
 @contextlib.contextmanager
+def _quiet_distributed():
+    """Keep distributed's INFO chatter out of the batch output unless DEBUG logging is on.
+
+    Worker deaths and retries are reported by this module's own warnings and records.
+    """
+    logger = logging.getLogger("distributed")
+    saved = logger.level
+    if not logging.getLogger().isEnabledFor(logging.DEBUG):
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(saved)
+
+
+@contextlib.contextmanager
 def dask_client(workers=None, scheduler=None):
     """A ``distributed.Client``: to ``scheduler``, or to a new single-threaded LocalCluster.
 
@@ -636,17 +652,18 @@ def dask_client(workers=None, scheduler=None):
     import dask
     from distributed import Client, LocalCluster
 
-    if scheduler:
-        with Client(scheduler) as client:
+    with _quiet_distributed():
+        if scheduler:
+            with Client(scheduler) as client:
+                yield client
+            return
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                              "distributed.nanny.pre-spawn-environ": WORKER_ENV}):
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
+        with cluster, Client(cluster) as client:
             yield client
-        return
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                          "distributed.nanny.pre-spawn-environ": WORKER_ENV}):
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
-                               threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.CRITICAL)
-    with cluster, Client(cluster) as client:
-        yield client
 
 
 def run_dask(tasks, runner, *, workers=None, scheduler=None, timeout=None, retries=2, **_):
