@@ -88,7 +88,7 @@ class Plan:
 
     compat_h: float = 1e-3
     exact_h: tuple[float, ...] = (1e-3, 5e-4, 2.5e-4)
-    ratios: tuple[float, ...] = tuple(np.round(np.linspace(0.90, 1.10, 9), 6))
+    ratios: tuple[float, ...] = (0.90, 0.95, 1.0, 1.05, 1.10)
     mismatch_h: float = 1e-3
     mismatch_T: float = 30.0
     bisection_tol: float = 1e-3
@@ -446,9 +446,14 @@ _WORKER: dict = {}
 
 
 def _worker_init(signal_csv: str | None) -> None:
-    """Process initialiser: one BLAS thread, the extended signal loaded once."""
+    """Process initialiser: one BLAS thread, the extended signal loaded once.
+
+    The FMU's own error log is silenced in the workers: runs of the mismatch study diverge
+    on purpose, and each run's status and message are kept in its :class:`RunOutcome`.
+    """
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    logging.getLogger("swdelay.fmu").setLevel(logging.CRITICAL)
     _WORKER.clear()
     if signal_csv:
         from orchestrator.signals import SwitchingSignal
@@ -818,6 +823,8 @@ class Reproduction:
         Figure stems written under ``figures/``.
     unpatched : dict
         J of the compat no-dwell rows with :mod:`controllers.predictors` unmodified.
+    loop_gains : dict
+        :func:`loop_gains` of the scenario.
     timings : dict
         Wall-clock seconds per phase and in total.
     """
@@ -834,6 +841,7 @@ class Reproduction:
     N_c: int = 0
     figures: list = field(default_factory=list)
     unpatched: dict = field(default_factory=dict)
+    loop_gains: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
 
     def outcome(self, spec: RunSpec) -> RunOutcome:
@@ -920,6 +928,7 @@ def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
                for c in MISMATCH_CONTROLLERS}
     repro.margins = margin_table(repro.searches, nominal)
     repro.theory = theory_constants(scenario)
+    repro.loop_gains = loop_gains(scenario)
 
 
 def write_outputs(repro: Reproduction, runner: Runner | None = None) -> None:
@@ -1051,6 +1060,13 @@ def _g(v: float, fmt: str = ".2f") -> str:
     return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "n/a"
 
 
+def _j(J: float) -> str:
+    """J with one decimal, or in e-notation when the run blew up."""
+    if not math.isfinite(J):
+        return "inf"
+    return f"{J:.1f}" if abs(J) < 1e6 else f"{J:.2e}"
+
+
 def _table1_section(repro: Reproduction) -> str:
     plan, t = repro.plan, repro.table
     hs = plan.exact_h
@@ -1160,8 +1176,12 @@ def _theory_section(repro: Reproduction) -> str:
             ("epsilon_star", "eps* (75)", "1.9687e-11"),
             ("epsilon_bar_star", "bar eps*", "1.9687e-11"),
             ("tau_d_star", "tau_d* (76)", "21.002"), ("tau_bar_d_star", "bar tau_d*", "21.002")]
-    rows = [[label, f"{th['published'][k]:.5g}" if th['published'][k] is not None else "inf",
-             f"{th['exact'][k]:.5g}" if th['exact'][k] is not None else "inf", paper]
+    def fmt(v, key):
+        if v is None or not math.isfinite(v):
+            return "inf"
+        return f"{v:.4f}" if key.startswith("tau") or v > 1e-3 else f"{v:.5g}"
+
+    rows = [[label, fmt(th["published"][k], k), fmt(th["exact"][k], k), paper]
             for k, label, paper in keys]
     pub, ex = th["published"], th["exact"]
     holds = {True: "holds", False: "does not hold"}
@@ -1179,7 +1199,7 @@ def _theory_section(repro: Reproduction) -> str:
         f"- epsilon = {pub['epsilon']:.4f} and bar epsilon = {pub['epsilon_bar']:.4f} exceed "
         f"eps* = {pub['epsilon_star']:.4g} (published; {ex['epsilon_star']:.4g} exact) by "
         f"about eleven orders of magnitude, and tau_d = {pub['tau_d']:g} is far below "
-        f"tau_d* = {pub['tau_d_star']:.4g}: Theorem 1 {holds[bool(pub['theorem1_holds'])]} "
+        f"tau_d* = {pub['tau_d_star']:.2f}: Theorem 1 {holds[bool(pub['theorem1_holds'])]} "
         f"and Theorem 2 {holds[bool(pub['theorem2_holds'])]} for this example (exact: "
         f"{holds[bool(ex['theorem1_holds'])]}, {holds[bool(ex['theorem2_holds'])]}). The "
         "simulations nevertheless converge, which is the paper's point that the bounds are "
@@ -1213,7 +1233,7 @@ def _mismatch_grid_table(repro: Reproduction) -> str:
                     cells.append("")
                     continue
                 J, ok = float(hit["J"].iloc[0]), bool(hit["stable"].iloc[0])
-                cells.append(f"{_g(J, '.1f')}{'' if ok else ' (unstable)'}")
+                cells.append(f"{_j(J)}{'' if ok else ' (unstable)'}")
             rows.append([c, hist] + cells)
     return _md_table(["controller", "history"] + [f"D/D_c={r:g}" for r in grid], rows)
 
@@ -1233,18 +1253,103 @@ def _mismatch_findings(repro: Reproduction) -> list[str]:
 
 
 def _compare(own, pub) -> str:
-    parts = []
-    for side, word in (("margin_low", "shorter"), ("margin_high", "longer")):
+    ratios = []
+    for side in ("margin_low", "margin_high"):
         a, b = float(own[side]), float(pub[side])
-        if not (math.isfinite(a) and math.isfinite(b)):
-            continue
-        if abs(a - b) < 1e-12:
-            parts.append(f"the same for {word} true delays")
-        else:
-            rel = "narrower" if a < b else "wider"
-            parts.append(f"the implementable margin is {rel} for {word} true delays "
-                         f"({100 * a:.1f} % vs {100 * b:.1f} %)")
-    return ": " + "; ".join(parts) if parts else ""
+        if math.isfinite(a) and math.isfinite(b) and a > 0:
+            ratios.append(b / a)
+    if not ratios:
+        return ""
+    return (f"; the published alignment's margins are {min(ratios):.0f} to "
+            f"{max(ratios):.0f} times the implementable ones")
+
+
+def _estimate_check(repro: Reproduction) -> str:
+    """Compare the implementable margins with the estimate 1 / |K e^{A D_c} B|."""
+    g = repro.loop_gains
+    mg = repro.margins.set_index(["controller", "history"])
+    est = {"U1": 1 / g["U1"], "U2": 1 / g["U2"], "exact": 1 / float(np.mean(g["exact"]))}
+    ratios = [float(mg.loc[(c, "own"), side]) / est[c] for c in est
+              for side in ("margin_low", "margin_high")]
+    if all(0.5 <= r <= 2.0 for r in ratios):
+        return ("The implementable margins found by bisection agree with this estimate "
+                f"within a factor {max(max(ratios), 1 / min(ratios)):.2f}: the cause is the "
+                "strongly unstable open loop (e^{A D_c} is large) with a long delay, not the "
+                "averaging, and the exact predictor shares it.")
+    return ("The implementable margins found by bisection differ from this estimate by "
+            f"factors {min(ratios):.2f} .. {max(ratios):.2f}, so it explains their order "
+            "of magnitude only.")
+
+
+def _finding(repro: Reproduction) -> str:
+    """The headline of the mismatch study, from the margins of this run."""
+    mg = repro.margins.set_index(["controller", "history"])
+    own = [float(mg.loc[(c, "own"), side]) for c in ("U1", "U2")
+           for side in ("margin_low", "margin_high")]
+    pub = {side: [float(mg.loc[(c, "published"), side]) for c in ("U1", "U2")]
+           for side in ("margin_low", "margin_high")}
+    censored = {side: [repro.searches[(c, "published", d)].censored for c in ("U1", "U2")]
+                for side, d in (("margin_low", -1), ("margin_high", 1))}
+
+    def span(side):
+        lo, hi = min(pub[side]), max(pub[side])
+        text = f"{100 * lo:.1f} %" if abs(hi - lo) < 1e-12 else \
+            f"{100 * lo:.1f} .. {100 * hi:.1f} %"
+        return (">= " if all(censored[side]) else "") + text
+
+    return ("**Finding.** The paper's \"about +-7 %\" (U1 and U2) is not what an "
+            "implementable controller achieves here. With the published alignment, which "
+            f"needs the true delay, U1 and U2 tolerate true delays shorter by {span('margin_low')} "
+            f"and longer by {span('margin_high')} (stability criterion above; on the "
+            "short-delay side J over [0, 10] grows steeply, see the table below). With "
+            "their own history, the only implementable choice, they tolerate "
+            f"{100 * min(own):.1f} .. {100 * max(own):.1f} % either way.")
+
+
+def loop_gains(scenario) -> dict:
+    """|K e^{A D_c} B| per controller: the gain of the mismatch term of the prediction.
+
+    U1: K_bar e^{A_bar D_c} B_bar; U2: (1/p) sum_i K_i e^{A_i D_c} B_i; exact: the range of
+    K_i e^{A_i D_c} B_i over the modes (its gain and prediction follow the true modes).
+    """
+    from scipy.linalg import expm
+
+    A, B, K = scenario.plant.A, scenario.plant.B, scenario.gains()
+    A_bar, B_bar, K_bar = scenario.averages(K)
+    D = scenario.controller_delay
+    per_mode = [K[i] @ expm(A[i] * D) @ B[i] for i in range(len(A))]
+    return {"U1": float(np.linalg.norm(K_bar @ expm(A_bar * D) @ B_bar, 2)),
+            "U2": float(np.linalg.norm(sum(per_mode) / len(per_mode), 2)),
+            "exact": tuple(float(np.linalg.norm(g, 2)) for g in per_mode)}
+
+
+def _mechanism(repro: Reproduction) -> list[str]:
+    g = repro.loop_gains
+    if not g:
+        return []
+    ex = g["exact"]
+    return [
+        "",
+        "**Why the implementable margin is so small.** With its own history the "
+        "controller's input sum assumes that the controls of [t - D_c, t] act on the plant "
+        "during [t, t + D_c]; with a true delay D the ones that do are those of "
+        "[t - D, t - D + D_c]. Integrating the difference by parts, its largest part is "
+        "-(D - D_c) e^{A D_c} B u(t - D_c), so the control acquires a self-loop "
+        "u(t) ~ -(D - D_c) K e^{A D_c} B u(t - D_c) + ...: a delayed loop with gain "
+        "|D - D_c| |K e^{A D_c} B|, which cannot be stable once that gain exceeds 1. Here "
+        f"|K_bar e^{{A_bar D_c}} B_bar| = {g['U1']:.1f} (U1), "
+        f"|(1/p) sum_i K_i e^{{A_i D_c}} B_i| = {g['U2']:.1f} (U2) and "
+        f"|K_i e^{{A_i D_c}} B_i| = {min(ex):.1f} .. {max(ex):.1f} over the modes (exact "
+        f"predictor), i.e. a mismatch of about 1/{g['U1']:.0f} = {100 / g['U1']:.2f} % of "
+        f"D_c (U1), {100 / g['U2']:.2f} % (U2), {100 / max(ex):.2f} .. {100 / min(ex):.2f} % "
+        "(exact). " + _estimate_check(repro) + " The published alignment reads exactly "
+        "the controls that act on [t, t + D_c], so this term does not appear; what is left "
+        "is a timing error of the horizon, which the loop tolerates far better (for "
+        "shorter true delays J grows steeply instead, e.g. the J column at D/D_c = 0.95 "
+        "below).",
+        "",
+        _finding(repro),
+    ]
 
 
 def _mismatch_section(repro: Reproduction) -> str:
@@ -1292,8 +1397,8 @@ def _mismatch_section(repro: Reproduction) -> str:
         f"ln 2 / {T / 2:g} = {math.log(2) / (T / 2):.3f} 1/s: sustained or slowly "
         "growing oscillations count as unstable (the paper's \"instability or very poor "
         "performance\"). The `decay_ratio` column of `mismatch.csv` is the measured ratio; "
-        "near a margin it changes quickly with D, so the criterion's threshold moves the "
-        "margins only by about the bisection resolution.",
+        "where it jumps from well below to well above the threshold between neighbouring "
+        "delays, the threshold's exact value does not move the margin.",
         "",
         f"**Margins** (bisection on whole steps, from the nominal delay outwards; resolution "
         f"{tol} step(s) = {100 * tol / N_c:.1f} % of D_c{rel}; a margin is the largest "
@@ -1309,6 +1414,7 @@ def _mismatch_section(repro: Reproduction) -> str:
         "- The paper reports that the largest delay perturbation before \"instability or "
         "very poor performance\" is about +-7 % (for U1 and U2, obtained with its published "
         "alignment).",
+        *_mechanism(repro),
         "",
         "J over [0, 10] at the grid points:",
         "",
