@@ -27,6 +27,7 @@ import ctypes
 import functools
 import hashlib
 import importlib.metadata
+import itertools
 import json
 import logging
 import math
@@ -825,7 +826,7 @@ def _execute(store: RunStore, todo: list[Task], executor: str, runner, statuses:
     start = time.perf_counter()
     with _progress(len(todo), progress) as bar:
         outcomes = _EXECUTORS[executor](runnable, runner, **options) if runnable else ()
-        for out in _chain(_invalid_outcomes(invalid), outcomes):
+        for out in itertools.chain(_invalid_outcomes(invalid), outcomes):
             store.commit(out.record, out.result)
             statuses[out.record["status"]] += 1
             bar.update(1)
@@ -840,11 +841,6 @@ def _invalid_outcomes(tasks: list[Task]) -> Iterator[Outcome]:
         out = Outcome(base_record(task, "config_invalid", task.error))
         out.record["wall_s"] = 0.0
         yield out
-
-
-def _chain(*iterables):
-    for it in iterables:
-        yield from it
 
 
 # -- the default runner: scenario -> FMU -> CoSimulation ---------------------------------
