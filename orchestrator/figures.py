@@ -221,7 +221,7 @@ def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = No
         shaded stability intervals under each curve.
     """
     histories = list(dict.fromkeys(points["history"]))
-    fig = Figure(figsize=(_WIDTH + 1.5, 3.8), layout="constrained")
+    fig = Figure(figsize=(_WIDTH + 1.5, 4.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(histories), sharex=True, sharey=True,
                                       squeeze=False)[0])
     for ax, hist in zip(axes, histories):
@@ -241,7 +241,13 @@ def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = No
         ax.set_yscale("log")
         ax.set_xlabel(r"true delay / assumed delay $D / D_c$ [-]")
         ax.set_title(f'history="{hist}"')
-        _finish(ax, r"J over [0, 10] s [-]" if ax is axes[0] else "")
+        _finish(ax, r"J over [0, 10] s [-]" if ax is axes[0] else "", legend=False)
+    handles = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=4,
+               fontsize="small")
     fig.suptitle("Cost J against the delay mismatch (x: stability criterion fails)")
     return fig
 
