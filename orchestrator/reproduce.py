@@ -1113,16 +1113,44 @@ def _table1_section(repro: Reproduction) -> str:
         text.append(f"- **exact J converges**: relative change from h = {hs[-2]:g} to "
                     f"h = {hs[-1]:g}: " + "; ".join(conv) + " (target < 0.3 %).")
     text += [
-        f"- **accuracy of the published scheme at h = {plan.compat_h:g}**: the last column "
-        "compares the published numbers with the converged exact ones. Forward Euler on "
-        "open-loop unstable modes (eigenvalues up to about 3.1 1/s) and left Riemann sums "
-        "that read the current control as 0 and count the end point of (7) twice are "
-        "first-order schemes; at h = 1e-3 they move J by the amounts shown, so Table 1's "
-        "three significant digits are digits of the scheme rather than of the continuous-"
-        "time closed loop. " + _ranking_sentence(t, plan),
+        _accuracy_note(repro),
         _u2_no_dwell_note(u2nd, repro),
     ]
     return "\n".join(text)
+
+
+def _accuracy_note(repro: Reproduction) -> str:
+    """How far the published scheme at h = 1e-3 is from the converged values, and why."""
+    plan, t = repro.plan, repro.table
+    lam = repro.loop_gains.get("max_eig", math.nan)
+    g = repro.loop_gains.get("U1", math.nan)
+    return (
+        f"- **accuracy of the published scheme at h = {plan.compat_h:g}**: the last column "
+        "compares the published numbers with the converged exact ones. The scheme is first "
+        f"order: forward Euler on open-loop unstable modes (eigenvalues up to {lam:.2f} 1/s) "
+        "and left Riemann sums that read the current control as 0 and count the end point "
+        "u_{k-N+n_tau} of (7) again in (4)/(12). The predictor multiplies any error of its "
+        f"input integral by about |K_bar e^{{A_bar D_c}} B_bar| = {g:.0f} (see Section 3), "
+        f"so one extra term h u in the sums shifts the control by about {g:.0f} h = "
+        f"{g * plan.compat_h:.2f} of a control sample. " + _who_moves(repro) + " "
+        "Table 1's three significant digits are therefore digits of "
+        "the published scheme at h = 1e-3 rather than of the continuous-time closed loop. "
+        + _ranking_sentence(t, plan))
+
+
+def _who_moves(repro: Reproduction) -> str:
+    plan, t = repro.plan, repro.table
+    gap = {k: abs(_table_J(t, k, "compat", plan.compat_h) / _table_J(t, k, "exact",
+                                                                      plan.exact_h[-1]) - 1)
+           for k in TABLE_ROWS}
+    order = sorted(gap, key=gap.get, reverse=True)
+    if set(order[:2]) == {("U1", True), ("U2", True)} and \
+            set(order[-2:]) == {("U2", False), ("exact", True)}:
+        return ("Consistently, the rows whose sums carry the double-counted end point at "
+                "every step (U1 and U2 with dwell knowledge) move most, and U2 without dwell "
+                "knowledge (no (7) sum in the script) and the exact predictor move least.")
+    return ("The rows move by different amounts (largest: "
+            + ", ".join(f"{_label(k)} {100 * gap[k]:.1f} %" for k in order) + ").")
 
 
 def _u2_no_dwell_note(u2nd: float, repro: Reproduction) -> str:
@@ -1310,7 +1338,8 @@ def loop_gains(scenario) -> dict:
     """|K e^{A D_c} B| per controller: the gain of the mismatch term of the prediction.
 
     U1: K_bar e^{A_bar D_c} B_bar; U2: (1/p) sum_i K_i e^{A_i D_c} B_i; exact: the range of
-    K_i e^{A_i D_c} B_i over the modes (its gain and prediction follow the true modes).
+    K_i e^{A_i D_c} B_i over the modes (its gain and prediction follow the true modes);
+    ``max_eig``: the largest real part of an eigenvalue of the A_i.
     """
     from scipy.linalg import expm
 
@@ -1320,7 +1349,8 @@ def loop_gains(scenario) -> dict:
     per_mode = [K[i] @ expm(A[i] * D) @ B[i] for i in range(len(A))]
     return {"U1": float(np.linalg.norm(K_bar @ expm(A_bar * D) @ B_bar, 2)),
             "U2": float(np.linalg.norm(sum(per_mode) / len(per_mode), 2)),
-            "exact": tuple(float(np.linalg.norm(g, 2)) for g in per_mode)}
+            "exact": tuple(float(np.linalg.norm(g, 2)) for g in per_mode),
+            "max_eig": float(max(np.linalg.eigvals(a).real.max() for a in A))}
 
 
 def _mechanism(repro: Reproduction) -> list[str]:
