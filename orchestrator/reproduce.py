@@ -1246,6 +1246,48 @@ def _margin_text(repro: Reproduction, c: str, hist: str, side: int) -> str:
     return f"{prefix}{100 * value:.1f} %"
 
 
+def _bracket_ratios(repro: Reproduction, c: str, hist: str, side: int):
+    """Decay ratios at the last passing and the first failing delay of a search."""
+    search, plan, N_c = repro.searches[(c, hist, side)], repro.plan, repro.N_c
+
+    def ratio(distance):
+        if distance is None:
+            return None
+        spec = mismatch_spec(plan, c, hist, search.point(distance), N_c)
+        out = repro.outcomes.get(replace(spec, keep=False))
+        return None if out is None else out.decay
+
+    return ratio(search.stable_at), ratio(search.unstable_at)
+
+
+def _bracket_text(repro: Reproduction, c: str, hist: str, side: int) -> str:
+    ok, bad = _bracket_ratios(repro, c, hist, side)
+    if ok is None:
+        return "n/a"
+    return f"{ok:.3g} -> " + ("none failed" if bad is None else f"{bad:.3g}")
+
+
+def _threshold_note(repro: Reproduction) -> str:
+    """Which margins the threshold decides (first failing point still decaying)."""
+    soft, sharp = [], []
+    for c in MISMATCH_CONTROLLERS:
+        for hist in HISTORIES:
+            for side, word in ((-1, "low"), (1, "high")):
+                ok, bad = _bracket_ratios(repro, c, hist, side)
+                if bad is None or ok is None:
+                    continue
+                (soft if bad < 1.0 else sharp).append(f"{c}/{hist}/{word}")
+    text = ("**What decides each margin.** Where the first failing delay has a decay ratio "
+            "above 1 the state grows there: the margin is a change from decay to growth, "
+            "and the threshold's exact value hardly matters")
+    text += f" ({', '.join(sharp)})." if sharp else " (none here)."
+    if soft:
+        text += (" Where it is still below 1 the state still decays there, only slower than "
+                 f"the criterion demands, so the margin is a decay-rate margin and a weaker "
+                 f"threshold would widen it ({', '.join(soft)}).")
+    return text
+
+
 def _mismatch_grid_table(repro: Reproduction) -> str:
     m = repro.mismatch
     plan, N_c = repro.plan, repro.N_c
@@ -1427,8 +1469,8 @@ def _mismatch_section(repro: Reproduction) -> str:
         f"ln 2 / {T / 2:g} = {math.log(2) / (T / 2):.3f} 1/s: sustained or slowly "
         "growing oscillations count as unstable (the paper's \"instability or very poor "
         "performance\"). The `decay_ratio` column of `mismatch.csv` is the measured ratio; "
-        "where it jumps from well below to well above the threshold between neighbouring "
-        "delays, the threshold's exact value does not move the margin.",
+        "the table below gives it at both ends of each final bracket, and the paragraph "
+        "after it says which margins the threshold decides.",
         "",
         f"**Margins** (bisection on whole steps, from the nominal delay outwards; resolution "
         f"{tol} step(s) = {100 * tol / N_c:.1f} % of D_c{rel}; a margin is the largest "
@@ -1436,9 +1478,13 @@ def _mismatch_section(repro: Reproduction) -> str:
         "point closer to nominal passing too; \">=\" means no instability was found up "
         f"to {100 * plan.margin_cap:.0f} %):",
         "",
-        _md_table(["controller", "history", "margin_low", "margin_high"],
-                  [[c, hist, _margin_text(repro, c, hist, -1), _margin_text(repro, c, hist, 1)]
+        _md_table(["controller", "history", "margin_low", "margin_high",
+                   "decay ratio at bracket (low side)", "decay ratio at bracket (high side)"],
+                  [[c, hist, _margin_text(repro, c, hist, -1), _margin_text(repro, c, hist, 1),
+                    _bracket_text(repro, c, hist, -1), _bracket_text(repro, c, hist, 1)]
                    for c in MISMATCH_CONTROLLERS for hist in HISTORIES]),
+        "",
+        _threshold_note(repro),
         "",
         *_mismatch_findings(repro),
         "- The paper reports that the largest delay perturbation before \"instability or "
