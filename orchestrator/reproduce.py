@@ -1330,8 +1330,10 @@ def _compare(own, pub) -> str:
             ratios.append(b / a)
     if not ratios:
         return ""
-    return (f"; the published alignment's margins are {min(ratios):.0f} to "
-            f"{max(ratios):.0f} times the implementable ones")
+    span = f"{min(ratios):.0f}" if round(min(ratios)) == round(max(ratios)) else \
+        f"{min(ratios):.0f} to {max(ratios):.0f}"
+    return (f"; the published alignment's margins are {span} times the implementable ones "
+            "(lower bounds where marked >=)")
 
 
 def _estimate_check(repro: Reproduction) -> str:
@@ -1367,13 +1369,41 @@ def _finding(repro: Reproduction) -> str:
             f"{100 * lo:.1f} .. {100 * hi:.1f} %"
         return (">= " if all(censored[side]) else "") + text
 
-    return ("**Finding.** The paper's \"about +-7 %\" (U1 and U2) is not what an "
-            "implementable controller achieves here. With the published alignment, which "
+    lead = ("The paper's \"about +-7 %\" (U1 and U2) is not what an implementable "
+            "controller achieves here." if max(own) < 0.07 else
+            "An implementable controller keeps at least the paper's \"about +-7 %\" here.")
+    return ("**Finding.** " + lead + " With the published alignment, which "
             f"needs the true delay, U1 and U2 tolerate true delays shorter by {span('margin_low')} "
             f"and longer by {span('margin_high')} (stability criterion above; on the "
             "short-delay side J over [0, 10] grows steeply, see the table below). With "
             "their own history, the only implementable choice, they tolerate "
-            f"{100 * min(own):.1f} .. {100 * max(own):.1f} % either way.")
+            + (f"{100 * min(own):.1f} %" if abs(max(own) - min(own)) < 5e-4 else
+               f"{100 * min(own):.1f} .. {100 * max(own):.1f} %") + " either way."
+            + _five_percent(repro))
+
+
+def _five_percent(repro: Reproduction) -> str:
+    """J at -5 % and +5 % with the published alignment against nominal (the paper's Fig 10)."""
+    m = repro.mismatch
+    parts = []
+    for c in ("U1", "U2"):
+        sub = m[(m["controller"] == c) & (m["history"] == "published")]
+        nom = sub[np.isclose(sub["ratio"], 1.0)]["J"]
+        lo = sub[np.isclose(sub["ratio"], 0.95)]["J"]
+        hi = sub[np.isclose(sub["ratio"], 1.05)]["J"]
+        if len(nom) and len(lo) and len(hi):
+            n = float(nom.iloc[0])
+            parts.append(f"{c} J = {float(lo.iloc[0]):.0f} at -5 % and "
+                         f"{float(hi.iloc[0]):.0f} at +5 % against {n:.0f} nominal "
+                         f"({float(lo.iloc[0]) / n:.0f} and {float(hi.iloc[0]) / n:.1f} times)")
+    if not parts:
+        return ""
+    sel = m[(m["history"] == "published") & m["controller"].isin(["U1", "U2"])
+            & (np.isclose(m["ratio"], 0.95) | np.isclose(m["ratio"], 1.05))]
+    verdict = ("the loop stays stable, as the paper says" if sel["stable"].all() else
+               "the loop does not pass the stability criterion at every one of these points")
+    return (f" At the paper's +-5 % (Fig. 10), with the published alignment {verdict}; "
+            "the cost is: " + "; ".join(parts) + ".")
 
 
 def loop_gains(scenario) -> dict:
