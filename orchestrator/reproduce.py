@@ -71,6 +71,9 @@ class Plan:
         Step of the mismatch runs.
     mismatch_T : float
         Horizon of the mismatch runs (the stability verdict needs more than 10 s).
+    check_T : float or None
+        Horizon of the check: both ends of every final bisection bracket are run again
+        with this longer horizon, to show whether the verdicts depend on it.
     bisection_tol : float
         Bisection stops when the bracket is at most this wide, relative to D_c ...
     bisection_rel : float
@@ -90,7 +93,8 @@ class Plan:
     exact_h: tuple[float, ...] = (1e-3, 5e-4, 2.5e-4)
     ratios: tuple[float, ...] = (0.90, 0.95, 1.0, 1.05, 1.10)
     mismatch_h: float = 1e-3
-    mismatch_T: float = 30.0
+    mismatch_T: float = 60.0
+    check_T: float | None = 90.0
     bisection_tol: float = 1e-3
     bisection_rel: float = 0.03
     margin_cap: float = 0.3
@@ -102,7 +106,7 @@ class Plan:
 #: The full reproduction.
 FULL = Plan()
 #: ``--fast``: two exact steps, three mismatch points, a coarse bisection, shorter horizon.
-FAST = Plan(exact_h=(1e-3, 5e-4), ratios=(0.95, 1.0, 1.05), mismatch_T=20.0,
+FAST = Plan(exact_h=(1e-3, 5e-4), ratios=(0.95, 1.0, 1.05), mismatch_T=20.0, check_T=None,
             bisection_tol=0.05, bisection_rel=0.0, margin_cap=0.10, name="fast")
 
 
@@ -678,6 +682,31 @@ def margin_searches(plan: Plan, N_c: int) -> dict[tuple[str, str, int], MarginSe
             for c in MISMATCH_CONTROLLERS for hist in HISTORIES for d in (-1, 1)}
 
 
+def horizon_check(runner: Runner, plan: Plan, N_c: int, searches: Mapping) -> pd.DataFrame:
+    """Run both ends of every final bracket again with the horizon ``plan.check_T``.
+
+    Returns
+    -------
+    DataFrame
+        ``controller, history, side, ratio, decay_T, stable_T, decay_check, stable_check``
+        (empty without ``check_T``).
+    """
+    cols = ["controller", "history", "side", "ratio", "decay_T", "stable_T", "decay_check",
+            "stable_check"]
+    if not plan.check_T:
+        return pd.DataFrame(columns=cols)
+    points = [(key, search.point(d)) for key, search in searches.items()
+              for d in (search.stable_at, search.unstable_at) if d]
+    base = runner.run([mismatch_spec(plan, k[0], k[1], n, N_c) for k, n in points])
+    longer = replace(plan, mismatch_T=plan.check_T)
+    check = runner.run([mismatch_spec(longer, k[0], k[1], n, N_c) for k, n in points])
+    rows = [{"controller": k[0], "history": k[1], "side": "low" if k[2] < 0 else "high",
+             "ratio": n / N_c, "decay_T": a.decay, "stable_T": a.stable,
+             "decay_check": b.decay, "stable_check": b.stable}
+            for (k, n), a, b in zip(points, base, check)]
+    return pd.DataFrame(rows, columns=cols)
+
+
 def search_margins(runner: Runner, plan: Plan, N_c: int) -> dict:
     """Run every margin search, one batch of simulations per bisection round."""
     searches = margin_searches(plan, N_c)
@@ -825,6 +854,8 @@ class Reproduction:
         J of the compat no-dwell rows with :mod:`controllers.predictors` unmodified.
     loop_gains : dict
         :func:`loop_gains` of the scenario.
+    check : DataFrame
+        :func:`horizon_check`.
     timings : dict
         Wall-clock seconds per phase and in total.
     """
@@ -842,6 +873,7 @@ class Reproduction:
     figures: list = field(default_factory=list)
     unpatched: dict = field(default_factory=dict)
     loop_gains: dict = field(default_factory=dict)
+    check: pd.DataFrame = None
     timings: dict = field(default_factory=dict)
 
     def outcome(self, spec: RunSpec) -> RunOutcome:
@@ -888,7 +920,8 @@ def reproduce(out, plan: Plan = FULL, progress: bool = True) -> Reproduction:
     _prepare_fmu(scenario)
     repro.N_c = int(round(scenario.controller_delay / plan.mismatch_h))
     signal_csv = out / "mismatch_signal.csv"
-    extended_signal(scenario.signal(), plan.mismatch_T, plan.seed).to_csv(signal_csv)
+    horizon = max(plan.mismatch_T, plan.check_T or 0.0)
+    extended_signal(scenario.signal(), horizon, plan.seed).to_csv(signal_csv)
     with _progress_bar(progress) as bar, ProcessPoolExecutor(
             plan.workers, initializer=_worker_init, initargs=(str(signal_csv),)) as pool:
         runner = Runner(pool, bar)
@@ -922,7 +955,8 @@ def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
     t0 = time.perf_counter()
     repro.searches = search_margins(runner, plan, N_c)
     repro.timings["bisection"] = time.perf_counter() - t0
-    mism = [o for s, o in runner.outcomes.items() if s.extended]
+    repro.check = horizon_check(runner, plan, N_c, repro.searches)
+    mism = [o for s, o in runner.outcomes.items() if s.extended and s.T == plan.mismatch_T]
     repro.mismatch = mismatch_table(mism, N_c, scenario.controller_delay)
     nominal = {c: runner.outcomes[replace(mismatch_spec(plan, c, "own", N_c, N_c))].stable
                for c in MISMATCH_CONTROLLERS}
@@ -1288,6 +1322,41 @@ def _threshold_note(repro: Reproduction) -> str:
     return text
 
 
+def _horizon_text(repro: Reproduction) -> list[str]:
+    """The horizon check: verdicts at T and at check_T for every bracket end."""
+    chk, plan = repro.check, repro.plan
+    if chk is None or not len(chk):
+        return ["", "**Horizon check.** Not run in this plan (the `--fast` horizon is short, "
+                "so its verdicts near a margin are indicative only)."]
+    T, Tc = plan.mismatch_T, plan.check_T
+
+    def cell(ratio, ok):
+        return f"{ratio:.3g} ({'stable' if ok else 'fails'})"
+
+    rows = [[r.controller, r.history, r.side, f"{r.ratio:.3f}", cell(r.decay_T, r.stable_T),
+             cell(r.decay_check, r.stable_check)] for r in chk.itertuples()]
+    agree = chk["stable_T"] == chk["stable_check"]
+    text = [
+        "",
+        f"**Horizon check.** Both ends of every final bracket were run again with "
+        f"T = {Tc:g} s (windows [{Tc / 4:g}, {Tc / 2:g}] and [{0.75 * Tc:g}, {Tc:g}]); "
+        f"{int(agree.sum())} of {len(chk)} verdicts are the same.",
+        "",
+        _md_table(["controller", "history", "side", "D/D_c", f"decay ratio, T = {T:g} s",
+                   f"decay ratio, T = {Tc:g} s"], rows),
+    ]
+    if not agree.all():
+        bad = chk[~agree]
+        which = ", ".join(f"{r.controller}/{r.history}/{r.side} at {r.ratio:.3f}"
+                          for r in bad.itertuples())
+        text += ["", f"Where the verdicts differ ({which}) the loop is close to neutral: "
+                 "over tens of seconds the growth of the switched loop depends on the mode "
+                 "sequence inside the windows, so a longer horizon can turn a slow decay into "
+                 "a slow growth or back. Those margins are known only to within the spread "
+                 "of such points; the others are not affected."]
+    return text
+
+
 def _mismatch_grid_table(repro: Reproduction) -> str:
     m = repro.mismatch
     plan, N_c = repro.plan, repro.N_c
@@ -1515,6 +1584,7 @@ def _mismatch_section(repro: Reproduction) -> str:
                    for c in MISMATCH_CONTROLLERS for hist in HISTORIES]),
         "",
         _threshold_note(repro),
+        *_horizon_text(repro),
         "",
         *_mismatch_findings(repro),
         "- The paper reports that the largest delay perturbation before \"instability or "
