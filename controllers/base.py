@@ -75,21 +75,17 @@ class Controller:
         u_history : float or array_like, shape (m,), optional
             The constant input the plant saw before t0 (U_0 on [-D, 0) in (1)); default 0.
         """
-        t0 = float(t0)
+        try:
+            t0 = float(t0)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"t0: expected a number, got {t0!r}") from None
         if not math.isfinite(t0):
             raise ConfigurationError(f"t0: {t0} is not finite")
-        self._t0 = t0
-        self._k = 0
-        self._k0 = 0
-        self._s0 = None
-        self._sigma_prev = None
-        self._n_tau = 0
-        self._u_hist = self._input_vector(u_history, "u_history")
-        self.tau = 0.0
-        if x0 is None:
-            self._prediction = np.zeros(self.n_states)
-        else:
-            self._prediction = self._state_vector(x0, "x0")
+        u_hist = self._input_vector(u_history, "u_history")
+        prediction = np.zeros(self.n_states) if x0 is None else self._state_vector(x0, "x0")
+        self._t0, self._k, self._k0, self._s0, self._sigma_prev = t0, 0, 0, None, None
+        self._n_tau, self.tau = 0, 0.0
+        self._u_hist, self._prediction = u_hist, prediction
         self._reset_state()
 
     def __call__(self, t: float, x, sigma: int) -> np.ndarray:

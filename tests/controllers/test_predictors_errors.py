@@ -291,6 +291,8 @@ def test_reset_arguments(ctrl):
         ctrl.reset(0.0, x0=np.zeros(3))
     with pytest.raises(ConfigurationError, match=r"t0: nan is not finite"):
         ctrl.reset(float("nan"))
+    with pytest.raises(ConfigurationError, match=r"t0: expected a number, got 'zero'"):
+        ctrl.reset("zero")
     with pytest.raises(ConfigurationError, match=r"u_history: .* non-finite"):
         ctrl.reset(0.0, u_history=np.inf)
     ctrl.reset(0.0, x0=[1.0, 2.0], u_history=3.0)
