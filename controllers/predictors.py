@@ -10,6 +10,13 @@ discretisations and both history alignments are those of ``docs/architecture.md`
 Notation: D_c = N h (``delay``), tau_d = n_d h, tau(t_k) = n_tau h, s = sigma(tau_0) the
 mode at the last switch seen, E_i = e^{A_i h}, Gamma_i = int_0^h e^{A_i r} dr B_i,
 e = 1 for ``discretization="exact"`` and 0 for ``"compat"``.
+
+``"compat"`` follows the formulas of ``docs/architecture.md`` everywhere, which match the
+published ``*_dwell_time.m``, ``ExactPredictor_Uex.m`` and robustness scripts. The two
+``*_no_dwell_time.m`` scripts depart from those formulas: ``U1_no_dwell_time.m`` keeps
+the one-term sum of (7) with the mode of t = 0 for ever and ``U2_no_dwell_time.m`` uses
+X(t + tau) = X(t); here both keep the one-term sum of (7) with the mode of the last
+switch, as the formulas say.
 """
 
 from __future__ import annotations
