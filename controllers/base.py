@@ -16,6 +16,7 @@ from controllers.errors import ConfigurationError, DimensionError
 
 #: Relative tolerance (in units of h) for recognising t as a grid point t0 + k h.
 GRID_RTOL = 1e-6
+EPS = float(np.finfo(float).eps)
 
 
 class Controller:
@@ -101,7 +102,7 @@ class Controller:
         """
         k = self._k
         # fast paths for the common, valid call; anything unusual takes the checked path
-        if not (isinstance(t, float) and abs(t - (self._t0 + k * self.h)) <= GRID_RTOL * self.h):
+        if not (isinstance(t, float) and abs(t - (self._t0 + k * self.h)) <= self._grid_tol(t)):
             k = self._grid_index(t)
         if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == self._x_shape:
             x = x.copy()
@@ -153,6 +154,10 @@ class Controller:
 
     # -- internals ----------------------------------------------------------------------
 
+    def _grid_tol(self, t: float) -> float:
+        """GRID_RTOL h, widened by a few ulps of t so that late grid points still match."""
+        return GRID_RTOL * self.h + 8 * EPS * abs(t)
+
     def _grid_index(self, t) -> int:
         try:
             t = float(t)
@@ -161,7 +166,7 @@ class Controller:
         if not math.isfinite(t):
             raise ConfigurationError(f"t: {t} is not finite")
         k = round((t - self._t0) / self.h)
-        if abs(t - (self._t0 + k * self.h)) > GRID_RTOL * self.h:
+        if abs(t - (self._t0 + k * self.h)) > self._grid_tol(t):
             raise ConfigurationError(
                 f"t = {t!r} is not a grid point t0 + k h (t0 = {self._t0!r}, h = {self.h!r})")
         if k != self._k:

@@ -14,6 +14,7 @@ from controllers import (
     SingleModePredictor,
     StateFeedback,
 )
+from controllers.errors import ConfigurationError
 
 A, B, K = ref.PAPER_A, ref.PAPER_B, ref.PAPER_K
 
@@ -99,3 +100,15 @@ def test_u2_tables_do_not_grow_with_p():
         ctrl = AveragingPredictor(A_, B_, K_, delay=1.0, h=1e-3, tau_d=0.3)
         sizes.append((ctrl._M.shape, ctrl._c.shape))
     assert sizes[0] == sizes[1]
+
+
+def test_late_grid_points_computed_another_way_are_accepted():
+    """At t ~ 1e6 with h = 1e-5 an ulp of t (1.2e-10) exceeds 1e-6 h: still on the grid."""
+    ctrl = StateFeedback(A, B, K, h=1e-5)
+    t0 = 1e6
+    ctrl.reset(t0)
+    for k in range(50):
+        t = np.nextafter(t0 + k * 1e-5, np.inf if k % 2 else -np.inf)
+        ctrl(float(t), np.ones(2), 1)
+    with pytest.raises(ConfigurationError, match="not a grid point"):
+        ctrl(t0 + 50 * 1e-5 + 1e-7, np.ones(2), 1)
