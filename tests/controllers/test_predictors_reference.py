@@ -165,3 +165,31 @@ def test_long_history_matches_reference(kind, discretization):
                                  compat=compat)
     _drive(ctrl, step, rng=rng, n=3, sigmas=ref.random_modes(rng, 3, 400, 10, 60),
            steps=400, u_history=rng.normal(size=2), shift=0, N_c=N_long)
+
+
+@pytest.mark.parametrize("discretization", ["exact", "compat"])
+def test_running_dwell_sum_does_not_drift_over_a_long_window(discretization):
+    """Updating S_k of (7) in place over 3000 steps equals recomputing it at every step.
+
+    The switch at k = 4500 opens a dwell window whose (7) sum runs over the controller's own
+    outputs u_500 .. u_3499 (not the constant history).
+    """
+    rng, A, B, K, *_ = _system(7)
+    h, N_long, n_d, k_switch = 1e-3, 4000, 3000, 4500
+    make = functools.partial(AveragingPredictor, A, B, K, delay=N_long * h, h=h,
+                             tau_d=n_d * h, discretization=discretization)
+    running, fresh = make(), make()
+    u_hist = rng.normal(size=2)
+    running.reset(0.0, u_history=u_hist)
+    fresh.reset(0.0, u_history=u_hist)
+    keys = set()
+    for k in range(k_switch + n_d + 10):
+        x = rng.normal(size=3)
+        sigma = 1 if k < k_switch else 2
+        fresh._S_key = None  # force the full sum of (7)
+        u_run, u_fresh = running(k * h, x, sigma), fresh(k * h, x, sigma)
+        scale = max(1.0, np.abs(u_fresh).max())
+        np.testing.assert_allclose(u_run, u_fresh, rtol=0, atol=1e-10 * scale)
+        if k_switch + 1 <= k < k_switch + n_d:
+            keys.add(running._S_key)
+    assert keys == {(k_switch + n_d, 1)}
