@@ -93,11 +93,11 @@ class Plan:
     exact_h: tuple[float, ...] = (1e-3, 5e-4, 2.5e-4)
     ratios: tuple[float, ...] = (0.90, 0.95, 1.0, 1.05, 1.10)
     mismatch_h: float = 1e-3
-    mismatch_T: float = 60.0
-    check_T: float | None = 90.0
+    mismatch_T: float = 40.0
+    check_T: float | None = 80.0
     bisection_tol: float = 1e-3
     bisection_rel: float = 0.03
-    margin_cap: float = 0.3
+    margin_cap: float = 0.2
     seed: int = 20250603
     workers: int = 2
     name: str = "full"
