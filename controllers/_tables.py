@@ -177,3 +177,72 @@ class InputHistory:
     def nbytes(self) -> int:
         """Bytes held by the buffer."""
         return self.buf.nbytes
+
+
+class SlidingSum:
+    """Running value of ``sum_{j=ja}^{jb} E^{jb-j} G u_j`` over a window that slides with k.
+
+    ``flat`` holds the columns ``E^q G`` laid out by :func:`flat_reversed` (block b is
+    ``E^{Q-1-b} G``). The part over final inputs (formula index <= jf, values that will
+    not change any more) is kept in Horner form ``H = sum_{j<=jf} E^{jf-j} G u_j`` and
+    moved on by ``H <- E H + G u_jf - (terms leaving at the old end)``: O(n^2 + n m) per
+    step. The few non-final terms (jf < j <= jb) are added fresh each time. Because the
+    Horner recursion multiplies its own rounding errors by E, the sum is recomputed in
+    full every :data:`refresh` steps (amortised O(N n m / refresh)) and whenever the call
+    is not the direct successor of the previous one.
+    """
+
+    refresh = 512
+
+    def __init__(self, E: np.ndarray, flat: np.ndarray, m: int):
+        self.E, self.flat, self.m = E, flat, m
+        self.Q = flat.shape[1] // m
+        self._powers: dict[int, np.ndarray] = {}
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget the running state (the next call recomputes in full)."""
+        self.state = None
+
+    def _cols(self, q_hi: int, q_lo: int) -> np.ndarray:
+        """Columns E^q G for q = q_hi down to q_lo, as a contiguous block slice."""
+        return self.flat[:, (self.Q - 1 - q_hi) * self.m:(self.Q - q_lo) * self.m]
+
+    def value(self, k: int, ja: int, jb: int, jf: int, hist: InputHistory) -> np.ndarray:
+        """The sum at step k over formula indices ja..jb, with inputs final up to jf."""
+        if jb < ja:
+            self.state = None
+            return np.zeros(self.E.shape[0])
+        jf = min(jf, jb)
+        H = self._final_part(k, ja, jf, hist)
+        out = H if jb == jf or H is None else np.dot(self._power(jb - jf), H)
+        if jb > jf:
+            tail = np.dot(self._cols(jb - max(jf + 1, ja), 0), hist.window(max(jf + 1, ja), jb))
+            out = tail if out is None else out + tail
+        return np.zeros(self.E.shape[0]) if out is None else out
+
+    def _power(self, q: int) -> np.ndarray:
+        """E^q for the small, fixed offset q = jb - jf (cached)."""
+        P = self._powers.get(q)
+        if P is None:
+            P = np.linalg.matrix_power(self.E, q)
+            self._powers[q] = P
+        return P
+
+    def _final_part(self, k, ja, jf, hist):
+        if ja > jf:
+            self.state = None
+            return None
+        st = self.state
+        if (st is not None and st[0] == k - 1 and st[2] == jf - 1 and st[1] <= ja
+                and st[4] < self.refresh):
+            _, ja0, _, H, age = st
+            H = np.dot(self.E, H) + np.dot(self._cols(0, 0), hist.value(jf))
+            if ja > ja0:
+                H = H - np.dot(self._cols(jf - ja0, jf - ja + 1), hist.window(ja0, ja - 1))
+            age += 1
+        else:
+            H = np.dot(self._cols(jf - ja, 0), hist.window(ja, jf))
+            age = 0
+        self.state = (k, ja, jf, H, age)
+        return H

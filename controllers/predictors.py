@@ -29,6 +29,7 @@ from controllers import _checks
 from controllers._tables import (
     InputHistory,
     MatrixPowers,
+    SlidingSum,
     column_powers,
     flat_reversed,
     row_powers,
@@ -64,7 +65,8 @@ class _LinearPredictor(Controller):
         # published U2_no_dwell_time.m script (X_t = x_k); keep the name stable.
         self._with_seven = with_dwell_part
         cols_by_mode = self._average_tables(averaged, h, N, n_top)
-        self._seven_cols, self._seven_powers, self._full = [], [], None
+        self._seven_cols, self._seven_powers, self._seven_sums = [], [], []
+        self._full = None
         if with_dwell_part:
             self._dwell_tables(A, B, h, N, n_top, cols_by_mode)
         self._hist = InputHistory(B.shape[2], N, shift)
@@ -72,7 +74,7 @@ class _LinearPredictor(Controller):
         self._q = len(averaged)
 
     def _average_tables(self, averaged, h, N, n_top):
-        """M(n_tau), c(l) and the state-space tail T(l) of (4)/(12), averaged over triples.
+        """M(n_tau) and c(l) of (4)/(12), averaged over triples, and each triple's columns.
 
         Returns the input columns of each averaged plant mode (reused for (7) by U2).
         """
@@ -80,29 +82,25 @@ class _LinearPredictor(Controller):
         m, n = averaged[0][0].shape
         M = np.zeros((n_top + 1, m, n))
         c = np.zeros((N + 1, m, m))
-        T = np.zeros((N + 1, n, m))
-        self._avg_powers = []
+        self._avg_powers, self._tail_sums = [], []
         cols_by_mode = {}
         for K_i, A_i, B_i, mode in averaged:
             E_i, Gam_i = zoh(A_i, B_i, h)
             G_i = Gam_i if self._e else h * B_i
             R = row_powers(K_i, E_i, N + 1)
             M += R[N - n_top:][::-1] / q
-            cols = column_powers(G_i, E_i, N + 1)
             if self._e:
                 c[1:] += (R[:N] @ G_i) / q
-                T[1:] += cols[:N] / q
             else:
                 c += (R @ G_i) / q
-                T += cols / q
             del R
+            flat = flat_reversed(column_powers(G_i, E_i, N + 1))
             if mode is not None:
-                cols_by_mode[mode] = cols[:n_top + 1].copy()
-            del cols
+                cols_by_mode[mode] = flat
+            self._tail_sums.append(SlidingSum(E_i, flat, m))
             self._avg_powers.append(MatrixPowers(E_i, N))
         self._M = np.ascontiguousarray(M)
         self._c = flat_reversed(c)
-        self._T = flat_reversed(T)
         return cols_by_mode
 
     def _dwell_tables(self, A, B, h, N, n_top, cols_by_mode):
@@ -112,9 +110,11 @@ class _LinearPredictor(Controller):
             E_s, Gam_s = zoh(A[s], B[s], h)
             C_s = cols_by_mode.get(s)
             if C_s is None:
-                C_s = column_powers(Gam_s if self._e else h * B[s], E_s, n_top + 1)
-            self._seven_cols.append(flat_reversed(C_s))
+                G_s = Gam_s if self._e else h * B[s]
+                C_s = flat_reversed(column_powers(G_s, E_s, n_top + 1))
+            self._seven_cols.append(C_s)
             self._seven_powers.append(MatrixPowers(E_s, n_top))
+            self._seven_sums.append(SlidingSum(E_s, C_s, B.shape[2]))
         if n_top == N:
             # tau = D_c (D_c <= tau_d): k + n_tau moves with k, so S_k cannot be updated
             # in place; project (7) through M(N) once and step in input space instead
@@ -124,16 +124,19 @@ class _LinearPredictor(Controller):
     @property
     def nbytes(self) -> int:
         """Bytes held by the precomputed tables and the ring buffer."""
-        total = self._M.nbytes + self._c.nbytes + self._T.nbytes + self._hist.nbytes
+        total = self._M.nbytes + self._c.nbytes + self._hist.nbytes
         total += sum(pw.nbytes for pw in self._avg_powers + self._seven_powers)
         total += sum(G.nbytes + Dc.nbytes for G, Dc in self._full or [])
-        return total + sum(C.nbytes for C in self._seven_cols)
+        flats = {id(S.flat): S.flat.nbytes for S in self._tail_sums + self._seven_sums}
+        return total + sum(flats.values())
 
     def _reset_state(self) -> None:
         self._hist.reset(self._u_hist)
         self._S = np.zeros(self.n_states)
         self._S_key = None
         self._last = None
+        for S in self._tail_sums + self._seven_sums:
+            S.clear()
 
     def _step(self, k, x, sigma):
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
@@ -182,25 +185,25 @@ class _LinearPredictor(Controller):
 
     def _predict(self):
         k, nt, Xt, x, s = self._last
-        N, e, m = self._N, self._e, self.n_inputs
+        N, e, hist = self._N, self._e, self._hist
+        jf = k - 1 + min(self._shift, 0)
         if Xt is None:
-            C = self._seven_cols[s]
-            Q = C.shape[1] // m
-            Xt = self._seven_powers[s].apply(N, x) + np.dot(C[:, (Q - 1 - N + e) * m:],
-                                                            self._hist.window(k - N, k - e))
-        P = sum(pw.apply(N - nt, Xt) for pw in self._avg_powers) / self._q
-        ja, jb = k - N + nt, k - e
-        if jb >= ja:
-            P = P + np.dot(self._T[:, nt * m:(N - e + 1) * m], self._hist.window(ja, jb))
-        return P
+            Xt = self._seven_powers[s].apply(N, x) + self._seven_sums[s].value(
+                k, k - N, k - e, jf, hist)
+        P = sum(pw.apply(N - nt, Xt) for pw in self._avg_powers)
+        for S in self._tail_sums:
+            P = P + S.value(k, k - N + nt, k - e, jf, hist)
+        return P / self._q
 
     @property
     def prediction(self) -> np.ndarray:
         """The prediction of x(t_k + D_c) of the last call, shape (n,).
 
-        Computed on first access after a call (cost O(N n m + q n^2 log N)), because u_k
-        itself needs only its projection through the gains; not reading it keeps a step at
-        O(N m^2 + n^2 log N).
+        Computed on first access after a call, because u_k itself needs only its
+        projection through the gains. Read after every call (as a co-simulation recording
+        it does), it is kept up to date in Horner form at O(q (n^2 log N + n m)) per read
+        (q averaged triples: 1 for U1, p for U2), with a full O(q N n m) recomputation
+        every 512 steps; read only now and then, each read costs O(q N n m).
         """
         if self._prediction is None:
             self._prediction = self._predict()

@@ -171,6 +171,8 @@ def test_long_history_matches_reference(kind, discretization):
 def test_running_dwell_sum_does_not_drift_over_a_long_window(discretization):
     """Updating S_k of (7) in place over 3000 steps equals recomputing it at every step.
 
+    So does the Horner form of the recorded prediction (refreshed every 512 steps).
+
     The switch at k = 4500 opens a dwell window whose (7) sum runs over the controller's own
     outputs u_500 .. u_3499 (not the constant history).
     """
@@ -190,6 +192,36 @@ def test_running_dwell_sum_does_not_drift_over_a_long_window(discretization):
         u_run, u_fresh = running(k * h, x, sigma), fresh(k * h, x, sigma)
         scale = max(1.0, np.abs(u_fresh).max())
         np.testing.assert_allclose(u_run, u_fresh, rtol=0, atol=1e-10 * scale)
+        for S in fresh._tail_sums + fresh._seven_sums:
+            S.clear()  # and the full sums of the recorded prediction
+        P_fresh = fresh.prediction
+        np.testing.assert_allclose(running.prediction, P_fresh, rtol=0,
+                                   atol=1e-10 * max(1.0, np.abs(P_fresh).max()))
         if k_switch + 1 <= k < k_switch + n_d:
             keys.add(running._S_key)
     assert keys == {(k_switch + n_d, 1)}
+
+
+@pytest.mark.parametrize("history,true_delay,shift", HISTORIES)
+@pytest.mark.parametrize("discretization", ["exact", "compat"])
+def test_prediction_refresh_and_skipped_reads(monkeypatch, history, true_delay, shift,
+                                              discretization):
+    """Frequent full refreshes, and reads skipped at some steps, still match the reference."""
+    monkeypatch.setattr(_tables.SlidingSum, "refresh", 3)
+    rng, A, B, K, *_ = _system(8)
+    ctrl = AveragingPredictor(A, B, K, delay=N * H, h=H, tau_d=15 * H,
+                              discretization=discretization, history=history,
+                              true_delay=true_delay)
+    run = ref.Run(H, N, np.ones(2), shift)
+    ctrl.reset(0.0, u_history=np.ones(2))
+    sigmas = ref.random_modes(rng, 3, 80, 1, 20)
+    for k in range(80):
+        x = rng.normal(size=3)
+        u = ctrl(k * H, x, int(sigmas[k]))
+        run.sigmas.append(int(sigmas[k]))
+        u_ref, P_ref = ref.u2(run, k, x, A, B, K, 15, True, discretization == "compat")
+        if k % 7 != 3:
+            scale = max(1.0, np.abs(P_ref).max())
+            np.testing.assert_allclose(ctrl.prediction, P_ref, rtol=0, atol=TOL * scale)
+        np.testing.assert_allclose(u, u_ref, rtol=0, atol=TOL * max(1.0, np.abs(u_ref).max()))
+        run.us.append(u)
