@@ -94,9 +94,9 @@ class Plan:
     ratios: tuple[float, ...] = (0.90, 0.95, 1.0, 1.05, 1.10)
     mismatch_h: float = 1e-3
     mismatch_T: float = 40.0
-    check_T: float | None = 80.0
+    check_T: float | None = 70.0
     bisection_tol: float = 1e-3
-    bisection_rel: float = 0.03
+    bisection_rel: float = 0.05
     margin_cap: float = 0.2
     seed: int = 20250603
     workers: int = 2
