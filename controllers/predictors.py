@@ -255,18 +255,19 @@ class AveragePredictor(_LinearPredictor):
 
     Notes
     -----
-    Step cost: O(N m^2) for the input sum (one dot product on a contiguous slice),
-    O(n m) for the running (7) sum inside a dwell window (where t + tau is constant),
+    Step cost (u_k alone): O(N m^2) for the input sum (one dot product on a contiguous
+    slice), O(n m) for the running (7) sum inside a dwell window (where t + tau is constant),
     O(n_tau n m) once after each switch, and O(n^2) (power table) or O(n^2 log2 n_top)
     (repeated squaring) for E_s^{n_tau} x_k. In the tau = D_c regime (D_c <= tau_d) the
-    step is O(N m^2 + n m). Reading :attr:`prediction` adds O(N n m + n^2 log2 N).
+    step is O(N m^2 + n m). Reading :attr:`prediction` after every call adds
+    O(n^2 log2 N + n m) (Horner form, see :class:`controllers._tables.SlidingSum`).
 
     Memory (bytes): 8 [(n_top + 1) m n + (N + 1)(m^2 + n m) + p (n_top + 1) n m + 2 L m]
     plus the power tables (``8 (q + 1) n^2`` each when that is below
     ``controllers._tables.TABLE_BYTES`` = 4 MiB, else ``8 n^2 log2 q``) and, when
     n_top = N, 8 p (N + 1) m^2 + 8 p m n; here n_top = min(n_d, N) (0 without dwell time)
     and L = N + max(N_true - N, 0) + 2. Construction holds 16 (N + 1) m n more, briefly.
-    For n = 50, m = 1, N = 1e5, p = 2, n_d = 5e4 this is about 100 MB (peak 175 MB).
+    For n = 50, m = 1, N = 1e5, p = 2, n_d = 5e4 this is about 100 MB (peak 120 MB).
     """
 
     name = "U1"
@@ -320,10 +321,11 @@ class AveragingPredictor(_LinearPredictor):
 
     Notes
     -----
-    Step cost: as :class:`AveragePredictor`, independent of p. Memory: as
-    :class:`AveragePredictor` (the (7) columns of U2 are the averaged columns, shared),
-    with p power tables for the prediction; reading :attr:`prediction` costs
-    O(N n m + p n^2 log2 N).
+    Step cost: as :class:`AveragePredictor`, independent of p. Memory (bytes):
+    8 [(n_top + 1) m n + (N + 1) m^2 + p (N + 1) n m + 2 L m] plus p power tables: each
+    mode keeps its full input columns E_i^q G_i, q <= N, which serve both the (7) part
+    and the recorded prediction (1/p) sum_i P_i. Reading :attr:`prediction` after every
+    call costs O(p (n^2 log2 N + n m)).
     """
 
     name = "U2"
