@@ -1270,14 +1270,19 @@ def _theory_section(repro: Reproduction) -> str:
 
 
 def _margin_text(repro: Reproduction, c: str, hist: str, side: int) -> str:
-    """``"0.4 %"``, or ``">= 30.0 %"`` when no instability was found within the cap."""
+    """``"0.4 %"``; ``">= 20.0 %"`` when no instability was found within the cap;
+    ``"8.5 % (fails at 8.7 %)"`` when the final bracket is wider than one step."""
     search = repro.searches[(c, hist, side)]
     row = repro.margins[(repro.margins["controller"] == c) & (repro.margins["history"] == hist)]
     value = float(row["margin_low" if side < 0 else "margin_high"].iloc[0])
     if not math.isfinite(value):
         return "n/a"
-    prefix = ">= " if search.censored else ""
-    return f"{prefix}{100 * value:.1f} %"
+    if search.censored:
+        return f">= {100 * value:.1f} %"
+    if search.unstable_at - search.stable_at > 1:
+        top = 100 * search.unstable_at / search.nominal
+        return f"{100 * value:.1f} % (fails at {top:.1f} %)"
+    return f"{100 * value:.1f} %"
 
 
 def _bracket_ratios(repro: Reproduction, c: str, hist: str, side: int):
@@ -1447,8 +1452,15 @@ def _finding(repro: Reproduction) -> str:
             "short-delay side J over [0, 10] grows steeply, see the table below). With "
             "their own history, the only implementable choice, they tolerate "
             + (f"{100 * min(own):.1f} %" if abs(max(own) - min(own)) < 5e-4 else
-               f"{100 * min(own):.1f} .. {100 * max(own):.1f} %") + " either way."
+               f"{100 * min(own):.1f} .. {100 * max(own):.1f} %") + " either way"
+            + (" (to this plan's coarse resolution: the first failing delays are in the "
+               "margin table)" if _coarse(repro, "own") else "") + "."
             + _five_percent(repro))
+
+
+def _coarse(repro: Reproduction, hist: str) -> bool:
+    return any(s.unstable_at is not None and s.unstable_at - s.stable_at > 1
+               for (c, h, _), s in repro.searches.items() if h == hist and c != "exact")
 
 
 def _five_percent(repro: Reproduction) -> str:
