@@ -185,7 +185,8 @@ class SlidingSum:
     ``flat`` holds the columns ``E^q G`` laid out by :func:`flat_reversed` (block b is
     ``E^{Q-1-b} G``). The part over final inputs (formula index <= jf, values that will
     not change any more) is kept in Horner form ``H = sum_{j<=jf} E^{jf-j} G u_j`` and
-    moved on by ``H <- E H + G u_jf - (terms leaving at the old end)``: O(n^2 + n m) per
+    moved on by ``H <- E H + G u_jf - (terms leaving at the old end)`` when jf advances,
+    or by the removals alone when it stays (a window with a fixed end): O(n^2 + n m) per
     step. The few non-final terms (jf < j <= jb) are added fresh each time. Because the
     Horner recursion multiplies its own rounding errors by E, the sum is recomputed in
     full every :data:`refresh` steps (amortised O(N n m / refresh)) and whenever the call
@@ -234,10 +235,11 @@ class SlidingSum:
             self.state = None
             return None
         st = self.state
-        if (st is not None and st[0] == k - 1 and st[2] == jf - 1 and st[1] <= ja
+        if (st is not None and st[0] == k - 1 and jf - 1 <= st[2] <= jf and st[1] <= ja
                 and st[4] < self.refresh):
-            _, ja0, _, H, age = st
-            H = np.dot(self.E, H) + np.dot(self._cols(0, 0), hist.value(jf))
+            _, ja0, jf0, H, age = st
+            if jf0 < jf:
+                H = np.dot(self.E, H) + np.dot(self._cols(0, 0), hist.value(jf))
             if ja > ja0:
                 H = H - np.dot(self._cols(jf - ja0, jf - ja + 1), hist.window(ja0, ja - 1))
             age += 1

@@ -449,12 +449,14 @@ class ExactPredictor(Controller):
         self._params = {"A": A, "B": B, "K": K, "discretization": discretization,
                         "history": history,
                         "true_delay": None if true_delay is None else float(true_delay)}
-        self._cols, self._powers = [], []
+        self._cols, self._powers, self._first_sums, self._last_sums = [], [], [], []
         for i in range(p):
             E_i, Gam_i = zoh(A[i], B[i], h)
             G_i = Gam_i if self._e else h * B[i]
             self._cols.append(flat_reversed(column_powers(G_i, E_i, N + 1)))
             self._powers.append(MatrixPowers(E_i, N))
+            self._first_sums.append(SlidingSum(E_i, self._cols[-1], m))
+            self._last_sums.append(SlidingSum(E_i, self._cols[-1], m))
         self._hist = InputHistory(m, N, shift)
         self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N)
 
@@ -499,6 +501,9 @@ class ExactPredictor(Controller):
         self._sw = steps[keep].astype(np.int64).tolist()
         self._sw_modes = self._modes[keep].tolist()
         self._hist.reset(self._u_hist)
+        self._interior = {}
+        for S in self._first_sums + self._last_sums:
+            S.clear()
 
     def _mode_at(self, q: int) -> int:
         return self._sw_modes[bisect_right(self._sw, q) - 1]
@@ -515,14 +520,27 @@ class ExactPredictor(Controller):
         i1 = bisect_right(sw, k + N - e, i0)
         bounds = [k, *sw[i0 + 1:i1], k + N]
         P = x
-        for seg in range(i1 - i0):
+        jf = k - 1 + min(self._hist.shift, 0)
+        last = i1 - i0 - 1
+        cache = {}
+        for seg in range(last + 1):
             a, b = bounds[seg], bounds[seg + 1]
             i = modes[i0 + seg] - 1
-            L = b - a
-            P = self._powers[i].apply(L, P)
-            first = N - L + e
-            P = P + np.dot(self._cols[i][:, first * m:(N + 1) * m],
-                           hist.window(a - N, b - N - e))
+            P = self._powers[i].apply(b - a, P)
+            ja, jb = a - N, b - N - e
+            if seg == 0 or seg == last:
+                sums = self._first_sums if seg == 0 else self._last_sums
+                P = P + sums[i].value(k, ja, jb, jf, hist)
+                continue
+            key = (a, b)
+            value = self._interior.get(key)
+            if value is None:
+                first = N - (b - a) + e
+                value = np.dot(self._cols[i][:, first * m:], hist.window(ja, jb))
+            if jb <= jf:
+                cache[key] = value
+            P = P + value
+        self._interior = cache
         self._prediction = P
         u = np.dot(self._K[self._mode_at(k + N + 1 - e) - 1], P)
         hist.end_step(k, u)

@@ -225,3 +225,29 @@ def test_prediction_refresh_and_skipped_reads(monkeypatch, history, true_delay, 
             np.testing.assert_allclose(ctrl.prediction, P_ref, rtol=0, atol=TOL * scale)
         np.testing.assert_allclose(u, u_ref, rtol=0, atol=TOL * max(1.0, np.abs(u_ref).max()))
         run.us.append(u)
+
+
+@pytest.mark.parametrize("history,true_delay,shift", HISTORIES)
+@pytest.mark.parametrize("discretization", ["exact", "compat"])
+def test_exact_predictor_running_segments_match_full_sums(history, true_delay, shift,
+                                                          discretization):
+    """Over 2000 steps (many refreshes, switches entering and leaving the horizon), the
+    running segment sums of the exact predictor equal sums recomputed at every step."""
+    rng, A, B, K, *_ = _system(9)
+    h, N_long, steps = 1e-3, 60, 2000
+    sigmas = ref.random_modes(rng, 3, steps + 2 * N_long, 5, 40)
+    signal = ref.signal_from_steps(sigmas, h)
+    make = functools.partial(ExactPredictor, A, B, K, delay=N_long * h, h=h, signal=signal,
+                             discretization=discretization, history=history,
+                             true_delay=None if true_delay is None else (N_long + shift) * h)
+    running, fresh = make(), make()
+    for k in range(steps):
+        x = rng.normal(size=3)
+        fresh._interior = {}
+        for S in fresh._first_sums + fresh._last_sums:
+            S.clear()
+        u_run, u_fresh = running(k * h, x, int(sigmas[k])), fresh(k * h, x, int(sigmas[k]))
+        scale = max(1.0, np.abs(u_fresh).max(), np.abs(fresh.prediction).max())
+        np.testing.assert_allclose(u_run, u_fresh, rtol=0, atol=1e-10 * scale)
+        np.testing.assert_allclose(running.prediction, fresh.prediction, rtol=0,
+                                   atol=1e-10 * scale)
