@@ -424,8 +424,11 @@ class ExactPredictor(Controller):
 
     Notes
     -----
-    :attr:`tau` is always 0 (this law needs no dwell-time logic). Step cost:
-    O(N n m + r n^2 log2 N) flops for r switches in the horizon. Memory (bytes):
+    :attr:`tau` is always 0 (this law needs no dwell-time logic). Step cost, for r
+    switches in the horizon: O(r n^2 log2 N + n m); the first and last segment sums are
+    kept running (:class:`controllers._tables.SlidingSum`, full refresh every 512 steps),
+    an interior segment is summed once, O(L n m), when a switch enters the horizon, and
+    the product of the segment transitions costs O(n^2 log2 N) per segment. Memory (bytes):
     8 p (N + 1) n m for the input-coefficient tables plus the power tables and the ring
     buffer as in :class:`AveragePredictor`.
     """
