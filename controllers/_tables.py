@@ -189,11 +189,15 @@ class SlidingSum:
     or by the removals alone when it stays (a window with a fixed end): O(n^2 + n m) per
     step. The few non-final terms (jf < j <= jb) are added fresh each time. Because the
     Horner recursion multiplies its own rounding errors by E, the sum is recomputed in
-    full every :data:`refresh` steps (amortised O(N n m / refresh)) and whenever the call
-    is not the direct successor of the previous one.
+    full every ``refresh`` steps (amortised O(N n m / refresh)) and whenever the call is
+    not the direct successor of the previous one. Short windows (``direct_size``) are
+    always summed directly.
     """
 
     refresh = 512
+    #: Below this many coefficients (terms * n * m) one direct product is cheaper than the
+    #: bookkeeping of the running form.
+    direct_size = 16384
 
     def __init__(self, E: np.ndarray, flat: np.ndarray, m: int):
         self.E, self.flat, self.m = E, flat, m
@@ -214,6 +218,9 @@ class SlidingSum:
         if jb < ja:
             self.state = None
             return np.zeros(self.E.shape[0])
+        if (jb - ja + 1) * self.flat.shape[0] * self.m <= self.direct_size:
+            self.state = None
+            return np.dot(self._cols(jb - ja, 0), hist.window(ja, jb))
         jf = min(jf, jb)
         H = self._final_part(k, ja, jf, hist)
         out = H if jb == jf or H is None else np.dot(self._power(jb - jf), H)

@@ -27,6 +27,14 @@ N = 12
 TOL = 1e-10
 
 
+@pytest.fixture(autouse=True, params=["running", "direct"])
+def sums(request, monkeypatch):
+    """Check both ways of summing a window: the running (Horner) form and one product."""
+    size = 0 if request.param == "running" else 10**12
+    monkeypatch.setattr(_tables.SlidingSum, "direct_size", size)
+    return request.param
+
+
 def _system(seed):
     rng = np.random.default_rng(seed)
     A, B, K = ref.random_system(rng)
