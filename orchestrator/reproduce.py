@@ -72,8 +72,10 @@ class Plan:
     mismatch_T : float
         Horizon of the mismatch runs (the stability verdict needs more than 10 s).
     check_T : float or None
-        Horizon of the check: both ends of every final bisection bracket are run again
-        with this longer horizon, to show whether the verdicts depend on it.
+        Horizon of the check: both ends of the final bisection brackets are run again
+        with this longer horizon, to show whether the verdicts depend on it ...
+    check_histories : tuple of str
+        ... for the searches with these history alignments.
     bisection_tol : float
         Bisection stops when the bracket is at most this wide, relative to D_c ...
     bisection_rel : float
@@ -95,6 +97,7 @@ class Plan:
     mismatch_h: float = 1e-3
     mismatch_T: float = 40.0
     check_T: float | None = 70.0
+    check_histories: tuple[str, ...] = ("published",)
     bisection_tol: float = 1e-3
     bisection_rel: float = 0.05
     margin_cap: float = 0.2
@@ -696,6 +699,7 @@ def horizon_check(runner: Runner, plan: Plan, N_c: int, searches: Mapping) -> pd
     if not plan.check_T:
         return pd.DataFrame(columns=cols)
     points = [(key, search.point(d)) for key, search in searches.items()
+              if key[1] in plan.check_histories
               for d in (search.stable_at, search.unstable_at) if d]
     base = runner.run([mismatch_spec(plan, k[0], k[1], n, N_c) for k, n in points])
     longer = replace(plan, mismatch_T=plan.check_T)
@@ -716,7 +720,7 @@ def search_margins(runner: Runner, plan: Plan, N_c: int) -> dict:
         specs = [mismatch_spec(plan, keys[i][0], keys[i][1], n, N_c) for i, n in batch]
         return [o.stable for o in runner.run(specs)]
 
-    run_searches([searches[k] for k in keys], evaluate, slots=2 * plan.workers)
+    run_searches([searches[k] for k in keys], evaluate, slots=plan.workers)
     return searches
 
 
@@ -1327,6 +1331,23 @@ def _threshold_note(repro: Reproduction) -> str:
     return text
 
 
+def _jump_note(repro: Reproduction) -> str:
+    """How sharply the decay ratio jumps across the unchecked brackets."""
+    jumps = []
+    for c in MISMATCH_CONTROLLERS:
+        for hist in HISTORIES:
+            if hist in repro.plan.check_histories:
+                continue
+            for side in (-1, 1):
+                ok, bad = _bracket_ratios(repro, c, hist, side)
+                if ok and bad is not None:
+                    jumps.append(bad / ok)
+    if not jumps:
+        return ""
+    return (f" The other brackets are not re-run: across them the decay ratio jumps by a "
+            f"factor {min(jumps):.1f} or more within one bracket (table above).")
+
+
 def _horizon_text(repro: Reproduction) -> list[str]:
     """The horizon check: verdicts at T and at check_T for every bracket end."""
     chk, plan = repro.check, repro.plan
@@ -1343,9 +1364,10 @@ def _horizon_text(repro: Reproduction) -> list[str]:
     agree = chk["stable_T"] == chk["stable_check"]
     text = [
         "",
-        f"**Horizon check.** Both ends of every final bracket were run again with "
+        f"**Horizon check.** Both ends of the final brackets of the "
+        f"{'/'.join(plan.check_histories)} searches were run again with "
         f"T = {Tc:g} s (windows [{Tc / 4:g}, {Tc / 2:g}] and [{0.75 * Tc:g}, {Tc:g}]); "
-        f"{int(agree.sum())} of {len(chk)} verdicts are the same.",
+        f"{int(agree.sum())} of {len(chk)} verdicts are the same." + _jump_note(repro),
         "",
         _md_table(["controller", "history", "side", "D/D_c", f"decay ratio, T = {T:g} s",
                    f"decay ratio, T = {Tc:g} s"], rows),
