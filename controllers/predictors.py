@@ -101,6 +101,12 @@ class _LinearPredictor(Controller):
             self._avg_powers.append(MatrixPowers(E_i, N))
         self._M = np.ascontiguousarray(M)
         self._c = flat_reversed(c)
+        self._pred_direct = None
+        small = (N + 1) * n * m <= SlidingSum.direct_size
+        if small and all(pw.table is not None for pw in self._avg_powers):
+            # small problems: the recorded prediction is two products on averaged tables
+            self._pred_direct = (sum(pw.table for pw in self._avg_powers) / q,
+                                 sum(S.flat for S in self._tail_sums) / q)
         return cols_by_mode
 
     def _dwell_tables(self, A, B, h, N, n_top, cols_by_mode):
@@ -128,6 +134,8 @@ class _LinearPredictor(Controller):
         total += sum(pw.nbytes for pw in self._avg_powers + self._seven_powers)
         total += sum(G.nbytes + Dc.nbytes for G, Dc in self._full or [])
         flats = {id(S.flat): S.flat.nbytes for S in self._tail_sums + self._seven_sums}
+        if self._pred_direct is not None:
+            total += self._pred_direct[0].nbytes + self._pred_direct[1].nbytes
         return total + sum(flats.values())
 
     def _reset_state(self) -> None:
@@ -190,6 +198,13 @@ class _LinearPredictor(Controller):
         if Xt is None:
             Xt = self._seven_powers[s].apply(N, x) + self._seven_sums[s].value(
                 k, k - N, k - e, jf, hist)
+        if self._pred_direct is not None:
+            powers, flat = self._pred_direct
+            m = self.n_inputs
+            P = np.dot(powers[N - nt], Xt)
+            if nt <= N - e:
+                P += np.dot(flat[:, nt * m:(N - e + 1) * m], hist.window(k - N + nt, k - e))
+            return P
         P = sum(pw.apply(N - nt, Xt) for pw in self._avg_powers)
         for S in self._tail_sums:
             P = P + S.value(k, k - N + nt, k - e, jf, hist)
