@@ -325,7 +325,7 @@ def _label_style(label: str) -> dict:
 
 
 def convergence_figure(table: pd.DataFrame) -> Figure:
-    """J against the step h for the exact discretisation, with the compat value marked.
+    """J against the step h, relative to the finest exact value, with the compat value.
 
     Parameters
     ----------
@@ -333,21 +333,25 @@ def convergence_figure(table: pd.DataFrame) -> Figure:
         The Table 1 rows: ``controller``, ``dwell_knowledge``, ``discretization``, ``h``,
         ``J``, ``paper_J``.
     """
-    fig = Figure(figsize=(_WIDTH, 4.0), layout="constrained")
+    fig = Figure(figsize=(_WIDTH + 1.5, 4.0), layout="constrained")
     ax = fig.add_subplot()
     for (ctrl, dwell), grp in table.groupby(["controller", "dwell_knowledge"], sort=False):
         label = f"{ctrl}{'' if dwell else ' no dwell'}"
         style = _label_style(label)
         ex = grp[grp["discretization"] == "exact"].sort_values("h")
-        ax.plot(ex["h"] * 1e3, ex["J"], marker="o", label=f"{label} exact", **style)
+        ref = float(ex["J"].iloc[0])
+        ax.plot(ex["h"] * 1e3, 100 * (ex["J"] / ref - 1), marker="o",
+                label=f"{label}: exact (J = {ref:.1f} at h = {ex['h'].iloc[0] * 1e3:g} ms)",
+                **style)
         comp = grp[grp["discretization"] == "compat"]
-        ax.plot(comp["h"] * 1e3, comp["J"], "s", mfc="none", ms=9, color=style["color"])
+        ax.plot(comp["h"] * 1e3, 100 * (comp["J"] / ref - 1), "s", mfc="none", ms=9,
+                color=style["color"])
     ax.plot([], [], "s", mfc="none", color="k", label="compat (published scheme)")
+    ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xscale("log")
-    ax.set_yscale("log")
     ax.set_xlabel("step h [ms]")
-    ax.set_title("Convergence of J in the step h")
-    _finish(ax, "J [-]")
+    ax.set_title("J against the step h, relative to the finest exact value")
+    _finish(ax, "J / J(finest exact h) - 1 [%]")
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
     return fig
 

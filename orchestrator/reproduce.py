@@ -1642,7 +1642,7 @@ def _figures_section(repro: Reproduction) -> str:
         "fig8_U2_no_dwell": "U2 without dwell knowledge (Fig. 8)",
         "fig9_exact": "the exact predictor (Fig. 9)",
         "comparison": "all controllers: |X| on a log scale, U, and J (paper, compat, exact)",
-        "convergence": "J against h (exact) with the compat value",
+        "convergence": "J against h relative to the finest exact value, with the compat value",
         "mismatch_responses_own": "+-5 % delay mismatch, implementable history",
         "mismatch_responses_published": "+-5 % delay mismatch, published alignment "
                                         "(the paper's Fig. 10)",
