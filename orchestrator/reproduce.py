@@ -540,14 +540,13 @@ def script_no_dwell(controller, kind: str):
     Returns
     -------
     Controller
-        The controller to run (U2: the same object, changed in place).
+        The controller to run (U2: the same object, changed in place; unchanged if the
+        engine no longer has the flag, which the consistency check then shows).
     """
     if kind == "U1":
         return _FirstModeForEver(controller)
-    if not hasattr(controller, "_with_seven"):
-        raise AttributeError("controllers.predictors changed: no _with_seven flag to turn "
-                             "off the (7) part of U2 without dwell knowledge")
-    controller._with_seven = False
+    if hasattr(controller, "_with_seven"):
+        controller._with_seven = False
     return controller
 
 
@@ -1210,9 +1209,14 @@ def _u2_no_dwell_note(u2nd: float, repro: Reproduction) -> str:
 
 
 def _workaround(repro: Reproduction) -> str:
-    raw = repro.unpatched
+    raw, plan = repro.unpatched, repro.plan
     if not raw:
         return ""
+    fixed = {c: _table_J(repro.table, (c, False), "compat", plan.compat_h) for c in raw}
+    if all(abs(raw[c] - fixed[c]) <= 1e-9 * abs(fixed[c]) for c in raw):
+        return ("\n- **no-dwell compat rows**: `orchestrator.reproduce.script_no_dwell` (a "
+                "work-around for the scripts' no-dwell behaviour) changes nothing with the "
+                "current `controllers.predictors`: the unmodified controllers give the same J.")
     return ("\n- **work-around (no-dwell compat rows)**: `controllers.predictors` in compat "
             "mode without dwell knowledge keeps the one-term sum h B_s u_{k-N} of (7) with "
             "the mode s of the last switch, for U1 and U2 alike. The scripts do not: "
