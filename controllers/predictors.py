@@ -203,7 +203,7 @@ class _LinearPredictor(Controller):
             m = self.n_inputs
             P = np.dot(powers[N - nt], Xt)
             if nt <= N - e:
-                P += np.dot(flat[:, nt * m:(N - e + 1) * m], hist.window(k - N + nt, k - e))
+                P += np.dot(flat[:, (nt + e) * m:], hist.window(k - N + nt, k - e))
             return P
         P = sum(pw.apply(N - nt, Xt) for pw in self._avg_powers)
         for S in self._tail_sums:
