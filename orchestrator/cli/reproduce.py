@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the reproduction and print its summary; return the exit code."""
     from dataclasses import replace
 
-    from controllers.errors import ConfigurationError
+    from controllers.errors import ConfigurationError, FMUError
     from orchestrator.reproduce import FAST, FULL, reproduce, summary_lines
 
     plan = FAST if args.fast else FULL
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         plan = replace(plan, workers=args.workers)
     try:
         repro = reproduce(args.out, plan, progress=not args.no_progress)
-    except (ConfigurationError, OSError) as exc:
+    except (ConfigurationError, FMUError, OSError) as exc:
         print(f"swdelay reproduce: {exc}", file=sys.stderr)
         return 1
     print("\n".join(summary_lines(repro)))
