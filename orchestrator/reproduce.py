@@ -1209,25 +1209,26 @@ def _u2_no_dwell_note(u2nd: float, repro: Reproduction) -> str:
 
 
 def _workaround(repro: Reproduction) -> str:
+    """Whether :func:`script_no_dwell` changed anything, row by row."""
     raw, plan = repro.unpatched, repro.plan
     if not raw:
         return ""
     fixed = {c: _table_J(repro.table, (c, False), "compat", plan.compat_h) for c in raw}
-    if all(abs(raw[c] - fixed[c]) <= 1e-9 * abs(fixed[c]) for c in raw):
-        return ("\n- **no-dwell compat rows**: `orchestrator.reproduce.script_no_dwell` (a "
-                "work-around for the scripts' no-dwell behaviour) changes nothing with the "
-                "current `controllers.predictors`: the unmodified controllers give the same J.")
-    return ("\n- **work-around (no-dwell compat rows)**: `controllers.predictors` in compat "
-            "mode without dwell knowledge keeps the one-term sum h B_s u_{k-N} of (7) with "
-            "the mode s of the last switch, for U1 and U2 alike. The scripts do not: "
-            "`U1_no_dwell_time.m` uses the mode of t = 0 for ever and `U2_no_dwell_time.m` "
-            "has no sum (docs/architecture.md). `orchestrator.reproduce.script_no_dwell` "
-            "makes the two compat no-dwell controllers follow the scripts (U1 wrapped to "
-            "always see sigma(0); U2's (7) part switched off); the Table 1 compat rows use "
-            "it. With the controllers unmodified the compat pipeline gives "
-            f"J = {raw.get('U1', math.nan):.2f} (U1 no dwell) and "
-            f"J = {raw.get('U2', math.nan):.2f} (U2 no dwell) instead. The exact "
-            "discretisation is not affected (it has no such term at n_tau = 0).")
+    differ = [c for c in raw if abs(raw[c] - fixed[c]) > 1e-9 * abs(fixed[c])]
+    head = ("\n- **no-dwell compat rows**: the scripts' no-dwell controllers differ from "
+            "the dwell ones in (7): `U1_no_dwell_time.m` keeps the one-term sum with the "
+            "mode of t = 0 for ever, `U2_no_dwell_time.m` has no sum (docs/architecture.md). "
+            "`orchestrator.reproduce.script_no_dwell` is a work-around that makes the compat "
+            "no-dwell controllers do exactly that (U1 wrapped to always see sigma(0); U2's "
+            "(7) part switched off); the Table 1 compat rows use it. ")
+    if not differ:
+        return head + ("With the current `controllers.predictors` it changes nothing: the "
+                       "unmodified controllers give the same J ("
+                       + ", ".join(f"{c} no dwell {raw[c]:.2f}" for c in raw) + ").")
+    return head + ("With the controllers unmodified the compat pipeline gives "
+                   + ", ".join(f"J = {raw[c]:.2f} ({c} no dwell)" for c in differ)
+                   + " instead, i.e. `controllers.predictors` does not follow the script "
+                   "there. The exact discretisation is not affected.")
 
 
 def _ranking_sentence(t: pd.DataFrame, plan: Plan) -> str:
