@@ -113,7 +113,10 @@ class Controller:
         if not (type(sigma) is int and 1 <= sigma <= self.n_modes):
             sigma = self._mode(sigma, t)
         if sigma != self._sigma_prev:
-            self._k0, self._s0 = k, sigma
+            if self._use_dwell or self._s0 is None:
+                # without dwell knowledge the (7) part keeps the mode of t0 (it is empty
+                # in the exact discretisation; compat U1 keeps its one-term sum)
+                self._k0, self._s0 = k, sigma
             self._sigma_prev = sigma
         self._n_tau = self._tau_steps(k)
         self.tau = self._n_tau * self.h

@@ -11,12 +11,12 @@ Notation: D_c = N h (``delay``), tau_d = n_d h, tau(t_k) = n_tau h, s = sigma(ta
 mode at the last switch seen, E_i = e^{A_i h}, Gamma_i = int_0^h e^{A_i r} dr B_i,
 e = 1 for ``discretization="exact"`` and 0 for ``"compat"``.
 
-``"compat"`` follows the formulas of ``docs/architecture.md`` everywhere, which match the
-published ``*_dwell_time.m``, ``ExactPredictor_Uex.m`` and robustness scripts. The two
-``*_no_dwell_time.m`` scripts depart from those formulas: ``U1_no_dwell_time.m`` keeps
-the one-term sum of (7) with the mode of t = 0 for ever and ``U2_no_dwell_time.m`` uses
-X(t + tau) = X(t); here both keep the one-term sum of (7) with the mode of the last
-switch, as the formulas say.
+``"compat"`` is the published scripts' scheme, ``docs/architecture.md`` "Compat
+discretisation", including what the two ``*_no_dwell_time.m`` scripts do without dwell
+knowledge: U1 keeps the one-term left-rule sum of (7) with the mode of t0 for ever
+(``U1_no_dwell_time.m``) and U2 uses X(t + tau) = X(t) (``U2_no_dwell_time.m``). These
+two rules decide the published Table 1 rows 834 and 781. Without dwell knowledge the (7)
+part never tracks switches; in the exact discretisation it is empty whenever tau = 0.
 """
 
 from __future__ import annotations
@@ -61,8 +61,6 @@ class _LinearPredictor(Controller):
         self._e = 1 if discretization == "exact" else 0
         self._discretization = discretization
         self._n_top = n_top = min(n_d, N) if (use_dwell_time and n_d is not None) else 0
-        # orchestrator/reproduce.py (script_no_dwell) switches this off to mimic the
-        # published U2_no_dwell_time.m script (X_t = x_k); keep the name stable.
         self._with_seven = with_dwell_part
         cols_by_mode = self._average_tables(averaged, h, N, n_top)
         self._seven_cols, self._seven_powers, self._seven_sums = [], [], []
@@ -361,9 +359,10 @@ class AveragingPredictor(_LinearPredictor):
                         "discretization": discretization, "history": history,
                         "true_delay": None if true_delay is None else float(true_delay)}
         averaged = [(K[i], A[i], B[i], i) for i in range(p)]
+        script_no_dwell = discretization == "compat" and not use_dwell_time
         self._build(A=A, B=B, averaged=averaged, h=h, N=N, n_d=n_d,
                     use_dwell_time=use_dwell_time, discretization=discretization,
-                    shift=shift)
+                    shift=shift, with_dwell_part=not script_no_dwell)
         self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N, n_d=n_d,
                     use_dwell_time=use_dwell_time)
 

@@ -105,7 +105,8 @@ def average_part(run, k, Xt, Ai, Bi, nt, compat):
 def u1(run, k, x, A, B, A_bar, B_bar, K_bar, n_d, use_dwell, compat):
     """U1 (4) at step k; returns (u_k, prediction)."""
     nt = run.n_tau(k, n_d, use_dwell)
-    s = run.sigmas[run.last_switch(k)] - 1
+    # U1_no_dwell_time.m: without dwell knowledge (7) keeps the mode of t0 for ever
+    s = run.sigmas[run.last_switch(k) if use_dwell else 0] - 1
     Xt = dwell_prediction(run, k, x, A, B, nt, s, compat)
     P = average_part(run, k, Xt, A_bar, B_bar, nt, compat)
     return K_bar @ P, P
@@ -115,7 +116,9 @@ def u2(run, k, x, A, B, K, n_d, use_dwell, compat):
     """U2 (11)-(12) at step k; returns (u_k, (1/p) sum_i P_i)."""
     nt = run.n_tau(k, n_d, use_dwell)
     s = run.sigmas[run.last_switch(k)] - 1
-    Xt = dwell_prediction(run, k, x, A, B, nt, s, compat)
+    # U2_no_dwell_time.m: without dwell knowledge X(t + tau) = X(t)
+    no_sum = compat and not use_dwell
+    Xt = x.copy() if no_sum else dwell_prediction(run, k, x, A, B, nt, s, compat)
     Ps = [average_part(run, k, Xt, A[i], B[i], nt, compat) for i in range(len(A))]
     u = sum(K[i] @ Ps[i] for i in range(len(A))) / len(A)
     return u, sum(Ps) / len(A)

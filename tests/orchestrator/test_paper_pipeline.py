@@ -126,33 +126,41 @@ def test_exact_pipeline_equals_independent_numpy_simulation(paper, paper_sim, re
 
 
 TABLE_1 = {("U1", True): 368.0, ("U1", False): 834.0, ("U2", True): 383.0,
-           ("exact", True): 232.0}
+           ("U2", False): 781.0, ("exact", True): 232.0}
 
 
-COMPAT_CASES = [pytest.param(*case, marks=pytest.mark.xfail(
-    strict=True, reason="controllers' compat U1 without dwell knowledge gives 824.4: the "
-    "published script keeps the one-term sum (7) with the mode of t = 0 (see "
-    "orchestrator/published.py); a controllers/ issue")) if case == ("U1", False) else case
-    for case in TABLE_1]
+def _compat(paper, paper_sim, law, dwell):
+    return simulate(paper, {"simulation.integrator": "euler",
+                            "controller.discretization": "compat"},
+                    controller=law, use_dwell_time=dwell, cosim=paper_sim)
 
 
-@pytest.mark.parametrize("law, dwell", COMPAT_CASES)
+@pytest.mark.parametrize("law, dwell", list(TABLE_1))
 def test_compat_mode_reproduces_table_1(paper, paper_sim, law, dwell):
-    res = simulate(paper, {"simulation.integrator": "euler",
-                           "controller.discretization": "compat"},
-                   controller=law, use_dwell_time=dwell, cosim=paper_sim)
+    """All five rows, U2 without dwell included: the script sets X(t + tau) = X(t)."""
+    res = _compat(paper, paper_sim, law, dwell)
     assert res.status == "ok"
     J = res.cost("trapezoid")
     assert J == pytest.approx(TABLE_1[law, dwell], rel=5e-3), J
 
 
-def test_compat_u2_without_dwell_is_reported_as_computed(paper, paper_sim):
-    """The printed 781 does not follow from the published scripts (paper/README)."""
-    res = simulate(paper, {"simulation.integrator": "euler",
-                           "controller.discretization": "compat"},
-                   controller="U2", use_dwell_time=False, cosim=paper_sim)
-    J = res.cost("trapezoid")
-    assert 790.0 < J < 840.0, J
+@pytest.mark.parametrize("law, dwell", list(TABLE_1))
+def test_compat_pipeline_equals_the_published_algorithm(paper, paper_sim, law, dwell):
+    """Euler FMU + compat controllers == orchestrator.published (no FMU, no controllers)."""
+    from orchestrator.published import simulate_published
+
+    res = _compat(paper, paper_sim, law, dwell)
+    h, T = paper.simulation.h, paper.simulation.T
+    sigma = paper.signal().modes_on_grid(h, int(round((T + 2 * paper.plant.D) / h)) + 2)
+    A_bar, B_bar, K_bar = paper.averages()
+    ref = simulate_published(np.asarray(paper.plant_spec().A), np.asarray(paper.plant_spec().B),
+                             paper.gains(), sigma, controller=law, D=paper.plant.D, h=h, T=T,
+                             tau_d=paper.signal_config.tau_d, x0=paper.plant.x0,
+                             use_dwell_time=dwell, A_bar=A_bar, B_bar=B_bar, K_bar=K_bar)
+    scale = np.max(np.abs(ref.x))
+    np.testing.assert_allclose(res.x, ref.x, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(res.u[:-1], ref.u, rtol=0, atol=1e-9 * np.max(np.abs(ref.u)))
+    assert res.cost("trapezoid") == pytest.approx(ref.cost(), rel=1e-9)
 
 
 def test_exact_and_trapezoid_costs_agree_for_the_exact_plant(paper, paper_sim):
