@@ -208,6 +208,7 @@ def _figure_distributions(stats_runs: pd.DataFrame, path: Path) -> Path:
 
 def _figure_scatter(wide: pd.DataFrame, pairs: pd.DataFrame, path: Path) -> Path | None:
     from matplotlib.figure import Figure
+    from matplotlib.ticker import NullFormatter
 
     if pairs.empty:
         return None
@@ -223,6 +224,8 @@ def _figure_scatter(wide: pd.DataFrame, pairs: pd.DataFrame, path: Path) -> Path
         ax.plot([lo, hi], [lo, hi], color="k", lw=0.8)
         ax.set(xscale="log", yscale="log", xlabel=f"J {p['B']}", ylabel=f"J {p['A']}",
                title=f"{p['A']} vs {p['B']}: {p['fraction J_A < J_B']:.0%} below")
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_minor_formatter(NullFormatter())
     for ax in axes[n:]:
         ax.set_visible(False)
     return _save(fig, path)
