@@ -18,7 +18,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from controllers.errors import ConfigurationError, DimensionError
+from controllers.errors import ConfigurationError, DimensionError, SolverError
 from controllers.validation import Problems, check_modes
 
 __all__ = [
@@ -38,22 +38,6 @@ PBH_RTOL = math.sqrt(np.finfo(float).eps)
 SYMMETRY_RTOL = 1e-10
 LYAPUNOV_RTOL = 1e-9
 NORMS = (2, 1, "inf", "fro")
-
-
-class SolverError(RuntimeError):
-    """The convex solver failed or returned a non-optimal status.
-
-    Parameters
-    ----------
-    message : str
-        Which problem failed, the solver and the status it returned.
-    status : str, optional
-        The cvxpy status string (``"infeasible"``, ``"solver_error"``, ...).
-    """
-
-    def __init__(self, message: str, status: str | None = None):
-        self.status = status
-        super().__init__(message)
 
 
 # ----------------------------------------------------------------------------- helpers

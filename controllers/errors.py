@@ -43,3 +43,19 @@ class FMUError(RuntimeError):
     def __init__(self, message: str, status: int | None = None):
         self.status = status
         super().__init__(message)
+
+
+class SolverError(RuntimeError):
+    """The convex solver failed or returned a non-optimal status.
+
+    Parameters
+    ----------
+    message : str
+        Which problem failed, the solver and the status it returned.
+    status : str, optional
+        The cvxpy status string (``"infeasible"``, ``"solver_error"``, ...).
+    """
+
+    def __init__(self, message: str, status: str | None = None):
+        self.status = status
+        super().__init__(message)
