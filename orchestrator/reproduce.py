@@ -133,10 +133,6 @@ class RunSpec:
         Use the paper's signal continued by the random dwell-admissible signal.
     keep : bool
         Return the recorded DataFrame (downsampled) for the figures.
-    script_no_dwell : bool
-        For compat runs without dwell knowledge, make the controller follow the published
-        ``*_no_dwell_time.m`` scripts (see :func:`script_no_dwell`); False runs
-        :mod:`controllers.predictors` as it is.
     """
 
     controller: str
@@ -148,7 +144,6 @@ class RunSpec:
     history: str = "own"
     extended: bool = False
     keep: bool = False
-    script_no_dwell: bool = True
 
     @property
     def label(self) -> str:
@@ -485,69 +480,12 @@ def simulate(spec: RunSpec) -> RunOutcome:
     scenario = base.with_overrides(scenario_overrides(spec, base.controller_delay))
     signal = _WORKER["extended"] if spec.extended else scenario.signal()
     controller = scenario.controller(signal=signal)
-    if spec.discretization == "compat" and not spec.dwell and spec.script_no_dwell:
-        controller = script_no_dwell(controller, spec.controller)
     cosim = _cosimulation(scenario)
     start = time.perf_counter()
     result = cosim.run(controller, signal, spec.h, spec.T,
                        start_values=scenario.start_values())
     wall = time.perf_counter() - start
     return summarise(spec, result, wall)
-
-
-class _FirstModeForEver:
-    """A controller that always sees sigma(t_0): U1's (7) part then uses the mode of t = 0.
-
-    Without dwell knowledge U1 uses sigma only to pick the mode of its (7) part, so this
-    wrapper changes nothing else. Every other attribute is the wrapped controller's.
-    """
-
-    def __init__(self, inner):
-        self._inner, self._first = inner, None
-
-    def reset(self, *args, **kwargs):
-        self._first = None
-        return self._inner.reset(*args, **kwargs)
-
-    def __call__(self, t, x, sigma):
-        if self._first is None:
-            self._first = sigma
-        return self._inner(t, x, self._first)
-
-    def __getattr__(self, name):
-        return getattr(self._inner, name)
-
-
-def script_no_dwell(controller, kind: str):
-    """Make a compat U1/U2 without dwell knowledge behave as the published scripts.
-
-    docs/architecture.md ("Compat discretisation"): without dwell knowledge
-    ``U1_no_dwell_time.m`` keeps the one-term sum of (7) with **the mode of t = 0 for
-    ever**, X_t = x_k + h B_{sigma(0)} u_{k-N}, and ``U2_no_dwell_time.m`` uses
-    **X_t = x_k** (no sum). :mod:`controllers.predictors` (compat, ``use_dwell_time=False``)
-    keeps the one-term sum in both, with the mode of the last switch. This is a
-    work-around in this module, not a fix there: U1 is wrapped so that it always sees
-    sigma(0) (:class:`_FirstModeForEver`), and U2's (7) part is switched off through the
-    private flag ``_with_seven`` of the predictor engine. :func:`reproduce` also runs the
-    unmodified controllers and reports both.
-
-    Parameters
-    ----------
-    controller : AveragePredictor or AveragingPredictor
-        Built with ``discretization="compat", use_dwell_time=False``.
-    kind : {"U1", "U2"}
-
-    Returns
-    -------
-    Controller
-        The controller to run (U2: the same object, changed in place; unchanged if the
-        engine no longer has the flag, which the consistency check then shows).
-    """
-    if kind == "U1":
-        return _FirstModeForEver(controller)
-    if hasattr(controller, "_with_seven"):
-        controller._with_seven = False
-    return controller
 
 
 def summarise(spec: RunSpec, result, wall: float) -> RunOutcome:
@@ -853,8 +791,6 @@ class Reproduction:
         D_c / h of the mismatch runs.
     figures : list of str
         Figure stems written under ``figures/``.
-    unpatched : dict
-        J of the compat no-dwell rows with :mod:`controllers.predictors` unmodified.
     loop_gains : dict
         :func:`loop_gains` of the scenario.
     check : DataFrame
@@ -874,7 +810,6 @@ class Reproduction:
     outcomes: dict = field(default_factory=dict)
     N_c: int = 0
     figures: list = field(default_factory=list)
-    unpatched: dict = field(default_factory=dict)
     loop_gains: dict = field(default_factory=dict)
     check: pd.DataFrame = None
     timings: dict = field(default_factory=dict)
@@ -946,10 +881,7 @@ def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
                  for key in TABLE_ROWS}
     t0 = time.perf_counter()
     tspecs, mspecs = table_specs(plan), mismatch_grid_specs(plan, N_c)
-    raw = [RunSpec(c, False, "compat", plan.compat_h, script_no_dwell=False)
-           for c in ("U1", "U2")]
-    outcomes = runner.run(tspecs + mspecs + raw)
-    repro.unpatched = {o.spec.controller: o.J for o in outcomes[-len(raw):]}
+    outcomes = runner.run(tspecs + mspecs)
     repro.table = table1(outcomes[:len(tspecs)])
     compat = {(o.spec.controller, o.spec.dwell): o for o in outcomes[:len(tspecs)]
               if o.spec.discretization == "compat"}
@@ -1203,32 +1135,9 @@ def _u2_no_dwell_note(u2nd: float, repro: Reproduction) -> str:
             "So the printed 781 does follow from the published script, and the README's "
             "remark is wrong on this point. ")
     if abs(u2nd - j_pub) <= 5e-3 * j_pub:
-        return head + f"The compat FMU pipeline agrees: J = {u2nd:.2f}." + _workaround(repro)
+        return head + f"The compat FMU pipeline agrees: J = {u2nd:.2f}."
     return head + (f"**The compat FMU pipeline does not reproduce it: J = {u2nd:.2f}** "
-                   f"({_pct(u2nd, j_pub)} from the script)." + _workaround(repro))
-
-
-def _workaround(repro: Reproduction) -> str:
-    """Whether :func:`script_no_dwell` changed anything, row by row."""
-    raw, plan = repro.unpatched, repro.plan
-    if not raw:
-        return ""
-    fixed = {c: _table_J(repro.table, (c, False), "compat", plan.compat_h) for c in raw}
-    differ = [c for c in raw if abs(raw[c] - fixed[c]) > 1e-9 * abs(fixed[c])]
-    head = ("\n- **no-dwell compat rows**: the scripts' no-dwell controllers differ from "
-            "the dwell ones in (7): `U1_no_dwell_time.m` keeps the one-term sum with the "
-            "mode of t = 0 for ever, `U2_no_dwell_time.m` has no sum (docs/architecture.md). "
-            "`orchestrator.reproduce.script_no_dwell` is a work-around that makes the compat "
-            "no-dwell controllers do exactly that (U1 wrapped to always see sigma(0); U2's "
-            "(7) part switched off); the Table 1 compat rows use it. ")
-    if not differ:
-        return head + ("With the current `controllers.predictors` it changes nothing: the "
-                       "unmodified controllers give the same J ("
-                       + ", ".join(f"{c} no dwell {raw[c]:.2f}" for c in raw) + ").")
-    return head + ("With the controllers unmodified the compat pipeline gives "
-                   + ", ".join(f"J = {raw[c]:.2f} ({c} no dwell)" for c in differ)
-                   + " instead, i.e. `controllers.predictors` does not follow the script "
-                   "there. The exact discretisation is not affected.")
+                   f"({_pct(u2nd, j_pub)} from the script).")
 
 
 def _ranking_sentence(t: pd.DataFrame, plan: Plan) -> str:

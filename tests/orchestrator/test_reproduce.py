@@ -1,4 +1,4 @@
-"""`swdelay reproduce`: criterion, bisection, tables, work-around, figures, and a --fast run."""
+"""`swdelay reproduce`: criterion, bisection, tables, compat rows, figures, and a --fast run."""
 
 import json
 import math
@@ -156,11 +156,11 @@ def test_extended_signal_keeps_the_paper_and_stays_admissible():
     assert sig == R.extended_signal(paper, 40.0, seed=3)
 
 
-# ----------------------------------------------------------------------------- work-around
+# ------------------------------------------------------------------ compat without dwell
 
 
 @pytest.mark.parametrize("controller", ["U1", "U2"])
-def test_script_no_dwell_compat_rows_equal_the_published_algorithm(controller):
+def test_compat_no_dwell_rows_equal_the_published_algorithm(controller):
     R._worker_init(None)
     fmu = R.simulate(R.RunSpec(controller, False, "compat"))
     pub = R.simulate_published_row(controller, False, 1e-3)
