@@ -646,9 +646,10 @@ def dask_client(workers=None, scheduler=None):
     """A ``distributed.Client``: to ``scheduler``, or to a new single-threaded LocalCluster.
 
     The LocalCluster is created with ``allowed-failures = 0`` so that every worker death
-    comes back to the driver as ``KilledWorker`` and is counted against ``retries``; an
-    existing scheduler keeps its own setting (each of our retries then allows that many
-    deaths more).
+    comes back to the driver as ``KilledWorker`` and is counted against ``retries``, and
+    with ``worker-saturation = 1.0`` so that a worker holds only the task it runs (a
+    death then charges no queued bystander). An existing scheduler keeps its own
+    settings (each of our retries then allows its ``allowed-failures`` deaths more).
     """
     import dask
     from distributed import Client, LocalCluster
@@ -659,6 +660,7 @@ def dask_client(workers=None, scheduler=None):
                 yield client
             return
         with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                              "distributed.scheduler.worker-saturation": 1.0,
                               "distributed.nanny.pre-spawn-environ": WORKER_ENV}):
             cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
                                    threads_per_worker=1, processes=True,

@@ -140,6 +140,10 @@ def test_dask_local_cluster_failures_and_identity(tmp_path):
         ("worker_died", 3)
     assert found["config"]["status"] == "config_invalid"
     assert found["diverge"]["status"] == "diverged"
+    bystanders = [r for r in recs.values() if not any(k.startswith("fake.")
+                                                      for k in r["params"])]
+    assert len(bystanders) == 6
+    assert {(r["status"], r["attempts"]) for r in bystanders} == {("ok", 1)}
     serial = run_batch(_specs(3), out_dir=tmp_path / "s", runner=runner)
     assert serial.executed == 6
     for rid, rec in _records(tmp_path / "s").items():
