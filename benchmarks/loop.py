@@ -1,8 +1,8 @@
 """Full co-simulation steps, batch throughput and the memory probe.
 
 A co-simulation step (FMU doStep + controller + recording) is timed as the difference of
-two complete :meth:`orchestrator.cosim.CoSimulation.run` calls of K1 and K2 steps (the
-median of several runs of each), divided by K2 - K1. Everything a run does once (reset,
+two complete :meth:`orchestrator.cosim.CoSimulation.run` calls of K1 and K2 steps,
+divided by K2 - K1 (the median over repeats of that difference). Everything a run does once (reset,
 start values, building the result) cancels; everything it does per step, including
 filling the result arrays and the DataFrame, stays.
 """
@@ -10,16 +10,16 @@ filling the result arrays and the DataFrame, stays.
 from __future__ import annotations
 
 import json
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from benchmarks.measure import make_controller
 from benchmarks.systems import Case, random_signal, random_system
-from benchmarks.timing import Budget
+from benchmarks.timing import Budget, Sampler, interleaved
 
 HERE = Path(__file__).resolve().parent
 #: Safety margin of the divergence guard: the benchmark times steps, not stability.
@@ -62,11 +62,21 @@ class CosimTimer:
         self.sim.close()
 
 
-def time_cosim(name: str, case: Case, budget: Budget) -> tuple[float, set]:
-    """Seconds per full co-simulation step of controller ``name`` (and the run statuses).
+@dataclass
+class CosimSampler(Sampler):
+    """A :class:`Sampler` of co-simulation runs, with their statuses and the FMU's close."""
+
+    statuses: set = field(default_factory=set)
+    close: object = None
+
+
+def cosim_sampler(name: str, case: Case, budget: Budget) -> CosimSampler:
+    """Sampler of the full co-simulation step: one run of K1 and one of K2 steps per sample.
 
     K1 = N + 500 steps (every step after the first N sees a full delay window) and
-    K2 = K1 + S with S >= K1 + 1000 calibrated to ``budget.seconds``.
+    K2 = K1 + S with S >= K1 + 1000 calibrated so that the long run takes about
+    ``budget.seconds``. A sample is (t(K2) - t(K1)) / S; statuses other than ``"ok"`` are
+    collected in the sampler's ``statuses``.
     """
     k1 = case.N + 500
     probe = CosimTimer(case, name, 0)
@@ -74,13 +84,22 @@ def time_cosim(name: str, case: Case, budget: Budget) -> tuple[float, set]:
     probe.close()
     extra = max(k1 + 1000, int(budget.seconds / max(first / k1, 1e-7)))
     timer = CosimTimer(case, name, k1 + extra)
-    repeats = max(3, budget.repeats // 2)
+    timer.statuses |= probe.statuses
+
+    def sample() -> float:
+        short = timer.seconds(k1)
+        return max(timer.seconds(k1 + extra) - short, 0.0) / extra
+
+    return CosimSampler(sample, statuses=timer.statuses, close=timer.close)
+
+
+def time_cosim(name: str, case: Case, budget: Budget) -> tuple[float, set]:
+    """Median seconds per co-simulation step of ``name`` alone, and the run statuses."""
+    sampler = cosim_sampler(name, case, budget)
     try:
-        short = statistics.median(timer.seconds(k1) for _ in range(repeats))
-        long = statistics.median(timer.seconds(k1 + extra) for _ in range(repeats))
+        return interleaved([sampler], budget)[0], sampler.statuses
     finally:
-        timer.close()
-    return max(long - short, 0.0) / extra, timer.statuses | probe.statuses
+        sampler.close()
 
 
 def batch_throughput(workers: int, samples: int, controllers, seed: int = 7) -> float:

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from benchmarks.steppers import controller_stepper, naive_stepper
 from benchmarks.systems import TAU_D, Case, random_signal, random_system
-from benchmarks.timing import Budget, per_step
+from benchmarks.timing import Budget, Sampler, interleaved, stepper_sampler
 
 CONTROLLERS = ("U1", "U2", "exact")
 
@@ -46,33 +46,48 @@ def make_controller(name: str, case: Case, system, signal):
 
 
 def stepper_capacity(budget: Budget) -> int:
-    """Steps a calibrated :func:`benchmarks.timing.per_step` may take, with margin."""
+    """Steps a calibrated sampler may take over all its rounds, with margin."""
     return 16 + int((budget.repeats + 1.5) * budget.max_steps)
 
 
-def time_ours_alone(name: str, case: Case, budget: Budget) -> float:
-    """Seconds per step of our controller ``name`` alone (median of repeats)."""
+def ours_sampler(name: str, case: Case, budget: Budget) -> Sampler:
+    """Sampler of our controller ``name`` alone for ``case``."""
     system = random_system(case)
     capacity = stepper_capacity(budget)
     signal = random_signal(case, (capacity + case.N + 4) * case.h)
     ctrl = make_controller(name, case, system, signal)
-    return per_step(controller_stepper(ctrl, case, signal, capacity), budget)
+    return stepper_sampler(controller_stepper(ctrl, case, signal, capacity), budget)
+
+
+def naive_sampler(name: str, case: Case, budget: Budget, *, plant: bool) -> Sampler:
+    """Sampler of the naive baseline (``plant``: with the Euler plant step)."""
+    system = random_system(case)
+    return stepper_sampler(naive_stepper(case, system, name, plant=plant), budget)
 
 
 def time_naive(name: str, case: Case, budget: Budget, *, plant: bool) -> float:
-    """Seconds per step of the naive baseline (``plant``: with the Euler plant step)."""
-    system = random_system(case)
-    return per_step(naive_stepper(case, system, name, plant=plant), budget)
+    """Median seconds per step of the naive baseline, measured on its own."""
+    return interleaved([naive_sampler(name, case, budget, plant=plant)], budget)[0]
 
 
-def measure_alone(results: Results, case: Case, budget: Budget, naive_budget: Budget,
-                  controllers=CONTROLLERS, with_naive: bool = True) -> None:
-    """Time each controller alone and its naive baseline for ``case`` into ``results``."""
+def measure_alone(results: Results, cases, budget: Budget, naive_budget: Budget,
+                  controllers=CONTROLLERS) -> None:
+    """Time each controller alone and its naive baseline for every case into ``results``.
+
+    For one controller, the naive and our samplers of all cases are sampled in the same
+    rounds (:func:`benchmarks.timing.interleaved`), so every ratio between them -- naive
+    vs ours, and one case vs another -- comes from the same stretch of machine time.
+    """
     for name in controllers:
-        key = ("alone", name, case)
-        if with_naive:
-            results.naive[key] = time_naive(name, case, naive_budget, plant=False)
-        try:
-            results.ours[key] = time_ours_alone(name, case, budget)
-        except ImportError as exc:
-            results.notes.append(f"{name} alone, {case.label}: not measured ({exc})")
+        keys, samplers = [], []
+        for case in cases:
+            try:
+                ours = ours_sampler(name, case, budget)
+            except ImportError as exc:
+                results.notes.append(f"{name} alone, {case.label}: not measured ({exc})")
+                continue
+            samplers += [naive_sampler(name, case, naive_budget, plant=False), ours]
+            keys.append(("alone", name, case))
+        values = interleaved(samplers, budget)
+        for i, key in enumerate(keys):
+            results.naive[key], results.ours[key] = values[2 * i], values[2 * i + 1]

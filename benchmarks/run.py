@@ -25,10 +25,16 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks import targets  # noqa: E402
-from benchmarks.measure import CONTROLLERS, Results, measure_alone, time_naive  # noqa: E402
+from benchmarks.measure import (  # noqa: E402
+    CONTROLLERS,
+    Results,
+    measure_alone,
+    naive_sampler,
+    time_naive,
+)
 from benchmarks.systems import Case  # noqa: E402
 from benchmarks.table import render  # noqa: E402
-from benchmarks.timing import Budget  # noqa: E402
+from benchmarks.timing import Budget, interleaved  # noqa: E402
 
 SECTIONS = ("alone", "cosim", "dostep", "batch", "memory")
 
@@ -46,6 +52,7 @@ class Plan:
     batch_controllers: tuple = CONTROLLERS
     memory: tuple = ()                # (case, controllers) pairs
     budget: Budget = field(default_factory=Budget)
+    cosim_budget: Budget = field(default_factory=lambda: Budget(seconds=0.2, repeats=3))
     naive_budget: Budget = field(default_factory=lambda: Budget(seconds=0.2, repeats=5))
 
 
@@ -69,22 +76,35 @@ QUICK = Plan(
     dostep_steps=20_000, dostep_repeats=3, dostep_delays=(1000,),
     batch_samples=1, batch_controllers=("U1",),
     budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
+    cosim_budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
     naive_budget=Budget(seconds=0.02, repeats=3, max_steps=200),
 )
 
 
 def measure_cosim(results: Results, plan: Plan) -> None:
-    """Full co-simulation steps and their naive baselines (controller + Euler plant)."""
-    from benchmarks.loop import time_cosim
+    """Full co-simulation steps and their naive baselines (controller + Euler plant).
 
-    for case, names in plan.cosim:
-        for name in names:
-            key = ("cosim", name, case)
-            results.naive[key] = time_naive(name, case, plan.naive_budget, plant=True)
-            results.ours[key], statuses = time_cosim(name, case, plan.budget)
-            if statuses != {"ok"}:
-                results.notes.append(f"co-sim {name}, {case.label}: run statuses "
-                                     f"{sorted(statuses)} (timed steps only)")
+    All rows are sampled in the same rounds (see :func:`benchmarks.timing.interleaved`).
+    """
+    from benchmarks.loop import cosim_sampler
+
+    keys, samplers, ours = [], [], []
+    try:
+        for case, names in plan.cosim:
+            for name in names:
+                keys.append(("cosim", name, case))
+                ours.append(cosim_sampler(name, case, plan.budget))
+                samplers += [naive_sampler(name, case, plan.naive_budget, plant=True),
+                             ours[-1]]
+        values = interleaved(samplers, plan.cosim_budget)
+    finally:
+        for sampler in ours:
+            sampler.close()
+    for i, key in enumerate(keys):
+        results.naive[key], results.ours[key] = values[2 * i], values[2 * i + 1]
+        if ours[i].statuses != {"ok"}:
+            results.notes.append(f"co-sim {key[1]}, {key[2].label}: run statuses "
+                                 f"{sorted(ours[i].statuses)} (timed steps only)")
 
 
 def measure_dostep(results: Results, plan: Plan) -> None:
@@ -123,8 +143,7 @@ def run(plan: Plan, sections) -> Results:
     """Measure the sections of ``plan`` in order; return everything measured."""
     results = Results()
     if "alone" in sections:
-        for case in plan.alone:
-            measure_alone(results, case, plan.budget, plan.naive_budget)
+        measure_alone(results, plan.alone, plan.budget, plan.naive_budget)
     steps = {"cosim": measure_cosim, "dostep": measure_dostep, "batch": measure_batch,
              "memory": measure_memory}
     for name, fn in steps.items():

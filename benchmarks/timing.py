@@ -1,4 +1,10 @@
-"""Timing helpers: medians of per-step averages measured with ``time.perf_counter_ns``."""
+"""Timing helpers: medians of per-step averages measured with ``time.perf_counter_ns``.
+
+Quantities that are compared with each other (ours vs naive, p = 30 vs p = 3, D/h = 10^4
+vs 10^3) are sampled **interleaved**: one repeat of each in turn, round after round, and the
+median of each is taken at the end. A drift of the machine's load then moves all of them
+alike instead of biasing whichever happened to be measured later.
+"""
 
 from __future__ import annotations
 
@@ -16,7 +22,7 @@ class Budget:
     seconds : float
         Target wall time of one repeat (the step count is calibrated to it).
     repeats : int
-        Timed repeats; the median of their per-step averages is reported.
+        Timed repeats (rounds); the median of their per-step averages is reported.
     max_steps : int
         Upper bound on the steps of one repeat.
     """
@@ -24,6 +30,10 @@ class Budget:
     seconds: float = 0.2
     repeats: int = 5
     max_steps: int = 20000
+
+
+#: Rounds used instead of ``Budget.repeats`` when a single step exceeds the whole budget.
+SLOW_REPEATS = 3
 
 
 def elapsed_ns(fn, *args) -> int:
@@ -54,33 +64,57 @@ def calibrate(run, budget: Budget) -> tuple[int, float]:
     return steps, first
 
 
-def per_step(run, budget: Budget) -> float:
-    """Median over repeats of the mean time of one step of ``run(count)``, in seconds.
+@dataclass
+class Sampler:
+    """One repeat of a measurement per call: ``sample()`` returns seconds per step.
 
-    After calibration (:func:`calibrate`) and a warm-up of a quarter repeat, ``repeats``
-    repeats are timed. A step slower than the whole budget is timed three times only (the
-    first, warm-up call included), which bounds the time spent on the slow naive cases.
+    Attributes
+    ----------
+    sample : callable
+        ``sample() -> float``.
+    slow : bool
+        True when one step exceeds the budget (the group then uses :data:`SLOW_REPEATS`).
+    """
+
+    sample: object
+    slow: bool = False
+
+
+def stepper_sampler(run, budget: Budget) -> Sampler:
+    """Calibrate and warm up ``run(count)`` (a stateful step loop); sample repeats of it.
+
+    The warm-up is a quarter repeat after the calibration calls; a step slower than the
+    whole budget is sampled one step at a time.
+    """
+    steps, first = calibrate(run, budget)
+    slow = first > budget.seconds * 1e9
+    if not slow:
+        elapsed_ns(run, max(1, steps // 4))
+    return Sampler(lambda: elapsed_ns(run, steps) / steps * 1e-9, slow)
+
+
+def interleaved(samplers: list[Sampler], budget: Budget) -> list[float]:
+    """Median seconds per step of each sampler, sampled round-robin.
 
     Parameters
     ----------
-    run : callable
-        ``run(count)`` performs ``count`` further steps of a stateful loop.
+    samplers : list of Sampler
     budget : Budget
+        ``budget.repeats`` rounds (:data:`SLOW_REPEATS` if any sampler is slow).
 
     Returns
     -------
-    float
+    list of float
+        In the order of ``samplers``.
     """
-    steps, first = calibrate(run, budget)
-    if first > budget.seconds * 1e9:
-        samples = [first] + [elapsed_ns(run, 1) for _ in range(min(2, budget.repeats - 1))]
-        return statistics.median(samples) * 1e-9
-    elapsed_ns(run, max(1, steps // 4))
-    samples = [elapsed_ns(run, steps) / steps for _ in range(budget.repeats)]
-    return statistics.median(samples) * 1e-9
+    rounds = SLOW_REPEATS if any(s.slow for s in samplers) else budget.repeats
+    samples = [[] for _ in samplers]
+    for _ in range(rounds):
+        for store, sampler in zip(samples, samplers):
+            store.append(sampler.sample())
+    return [statistics.median(values) for values in samples]
 
 
-def median_call(fn, repeats: int) -> float:
-    """Median wall time in seconds of ``repeats`` calls of ``fn()`` (after one warm-up)."""
-    fn()
-    return statistics.median(elapsed_ns(fn) for _ in range(repeats)) * 1e-9
+def per_step(run, budget: Budget) -> float:
+    """Median seconds per step of ``run(count)`` alone (see :func:`interleaved`)."""
+    return interleaved([stepper_sampler(run, budget)], budget)[0]
