@@ -12,12 +12,14 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import importlib.metadata
+import itertools
 import logging
 import math
 import platform
 import re
 import shutil
 import time
+import weakref
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -38,6 +40,46 @@ from controllers.errors import ConfigurationError, DimensionError, FMUError
 from orchestrator.results import SimulationResult
 
 FMU_LOGGER = logging.getLogger("swdelay.fmu")
+
+# fmpy's native logger proxy (fmpy.logging.addLoggerProxy) keeps ONE process-wide pointer
+# to the last Python logger it was given, and fmpy's own default callbacks go through it
+# too. So the callbacks are created once per process and never freed, and each message is
+# routed to its CoSimulation by instance name (a per-object callback would leave a
+# dangling pointer once that object is collected: a segfault in the next FMU that logs).
+_LOG_ROUTES: dict[bytes, weakref.ref] = {}
+_INSTANCE_NUMBERS = itertools.count(1)
+_CALLBACKS: list[fmi2CallbackFunctions] = []
+
+
+def _route_log(env, instance, status, category, message) -> None:
+    text = message.decode("utf-8", "replace") if message else ""
+    cat = category.decode("utf-8", "replace") if category else ""
+    ref = _LOG_ROUTES.get(instance or b"")
+    sim = ref() if ref is not None else None
+    if sim is not None:
+        sim._log(status, cat, text)
+    else:
+        name = instance.decode("utf-8", "replace") if instance else "?"
+        FMU_LOGGER.log(_LEVELS.get(status, logging.ERROR), "%s [%s] %s", name, cat, text)
+
+
+def _shared_callbacks() -> fmi2CallbackFunctions:
+    """The process-wide FMI callbacks (logger routed by instance name, calloc/free)."""
+    if not _CALLBACKS:
+        from fmpy import calloc, free
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(_route_log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(callbacks))
+        except (ImportError, OSError, AttributeError):  # messages arrive unformatted
+            pass
+        _CALLBACKS.append(callbacks)
+    return _CALLBACKS[0]
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR,
            4: logging.CRITICAL}
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -157,7 +199,9 @@ class CoSimulation:
         self._fmu: FMU2Slave | None = None
         self._state = "closed"        # closed | fresh | used | broken
         self.log_tail: deque[str] = deque(maxlen=50)
-        self._callbacks = self._make_callbacks()
+        self._instance_name = f"swdelay-{next(_INSTANCE_NUMBERS)}"
+        _LOG_ROUTES[self._instance_name.encode()] = weakref.ref(self)
+        self._callbacks = _shared_callbacks()
 
     # -- setup ------------------------------------------------------------------------
 
@@ -191,27 +235,11 @@ class CoSimulation:
             raise ConfigurationError(problems)
         return PortMap(tuple(states), tuple(inputs), mode, tuple(delayed))
 
-    def _make_callbacks(self) -> fmi2CallbackFunctions:
-        from fmpy import calloc, free
-
-        def log(env, instance, status, category, message):
-            text = message.decode("utf-8", "replace") if message else ""
-            cat = category.decode("utf-8", "replace") if category else ""
-            self.log_tail.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
-            FMU_LOGGER.log(_LEVELS.get(status, logging.ERROR), "%s [%s] %s",
-                           self.fmu_path.stem, cat, text)
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(callbacks))
-        except (ImportError, OSError, AttributeError):  # messages arrive unformatted
-            pass
-        return callbacks
+    def _log(self, status: int, category: str, text: str) -> None:
+        """Keep the FMU's message for error reports and forward it to ``swdelay.fmu``."""
+        self.log_tail.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
+        FMU_LOGGER.log(_LEVELS.get(status, logging.ERROR), "%s [%s] %s",
+                       self.fmu_path.stem, category, text)
 
     def _instance(self) -> FMU2Slave:
         """Return a ready instance: instantiate once, fmi2Reset between runs."""
@@ -229,7 +257,8 @@ class CoSimulation:
             md = self.model_description
             self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
                                   modelIdentifier=md.coSimulation.modelIdentifier,
-                                  instanceName="swdelay", fmiCallLogger=self.fmi_call_logger)
+                                  instanceName=self._instance_name,
+                                  fmiCallLogger=self.fmi_call_logger)
             self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self.debug_logging)
             self._state = "fresh"
         return self._fmu
