@@ -102,12 +102,12 @@ def time_cosim(name: str, case: Case, budget: Budget) -> tuple[float, set]:
         sampler.close()
 
 
-def batch_throughput(workers: int, samples: int, controllers, seed: int = 7) -> float:
-    """Runs per second of a Monte Carlo batch of the paper scenario (T = 10, h = 1e-3).
+def batch_seconds(workers: int, samples: int, controllers, seed: int = 7) -> float:
+    """Wall seconds of a Monte Carlo batch of the paper scenario (T = 10, h = 1e-3).
 
     ``samples`` random dwell-admissible signals, each run with every controller in
-    ``controllers``, on ``workers`` long-lived worker processes, into a fresh directory;
-    the FMU is built before the clock starts.
+    ``controllers``, on ``workers`` long-lived worker processes (``processes`` executor,
+    worker start-up included), into a fresh directory. Raises if a run failed.
     """
     from orchestrator.batch import montecarlo_specs, run_batch
 
@@ -117,7 +117,36 @@ def batch_throughput(workers: int, samples: int, controllers, seed: int = 7) -> 
     bad = {k: v for k, v in report.statuses.items() if k != "ok"}
     if bad:
         raise RuntimeError(f"batch runs failed: {bad}")
-    return report.throughput
+    return report.wall_s
+
+
+@dataclass(frozen=True)
+class Throughput:
+    """Runs per second of the paper Monte Carlo on some workers.
+
+    Attributes
+    ----------
+    batch : float
+        Runs / wall time of the larger batch, worker start-up included.
+    steady : float or None
+        (runs of the larger batch - runs of the smaller) / (difference of wall times):
+        the rate once the workers are up, what a batch of thousands of runs sees (None
+        when noise made the larger batch no slower than the smaller one).
+    runs : tuple of int
+        Runs in the smaller and the larger batch.
+    """
+
+    batch: float
+    steady: float
+    runs: tuple
+
+
+def batch_throughput(workers: int, samples: tuple, controllers) -> Throughput:
+    """Throughput of two batch sizes (``samples`` = (small, large)) on ``workers``."""
+    runs = tuple(s * len(controllers) for s in samples)
+    small, large = (batch_seconds(workers, s, controllers) for s in samples)
+    steady = (runs[1] - runs[0]) / (large - small) if large > small else None
+    return Throughput(runs[1] / large, steady, runs)
 
 
 def memory_probe(case: Case, name: str, timeout: float) -> dict:

@@ -48,7 +48,7 @@ class Plan:
     dostep_steps: int = 200_000
     dostep_delays: tuple = (1000, 16382)   # D/h; 16382 = 2^14 - 2, the buffer's capacity edge
     dostep_repeats: int = 7
-    batch_samples: int = 8
+    batch_samples: tuple = (4, 12)   # Monte Carlo signals of the small and large batch
     batch_controllers: tuple = CONTROLLERS
     memory: tuple = ()                # (case, controllers) pairs
     budget: Budget = field(default_factory=Budget)
@@ -74,7 +74,7 @@ QUICK = Plan(
     alone=(c(2, 3, 100),),
     cosim=((c(2, 3, 100), ("U1",)),),
     dostep_steps=20_000, dostep_repeats=3, dostep_delays=(1000,),
-    batch_samples=1, batch_controllers=("U1",),
+    batch_samples=(1, 2), batch_controllers=("U1",),
     budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
     cosim_budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
     naive_budget=Budget(seconds=0.02, repeats=3, max_steps=200),
@@ -123,7 +123,6 @@ def measure_batch(results: Results, plan: Plan) -> None:
     for workers in (1, 2):
         results.extra[f"batch{workers}"] = batch_throughput(workers, plan.batch_samples,
                                                            plan.batch_controllers)
-    results.extra["batch_runs"] = plan.batch_samples * len(plan.batch_controllers)
     for name in plan.batch_controllers:
         key = ("cosim", name, targets.PAPER)
         if key not in results.naive:

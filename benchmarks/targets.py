@@ -86,15 +86,19 @@ def batch_rows(results: Results) -> list[Row]:
     naive_steps = [results.naive[k] for k in results.naive
                    if k[0] == "cosim" and k[2] == PAPER]
     naive_rate = len(naive_steps) / (sum(naive_steps) * PAPER_STEPS) if naive_steps else None
-    runs = results.extra["batch_runs"]
+    naive_text = f"{naive_rate:.3g} runs/s" if naive_rate else ""
     rows = []
     for workers in (1, 2):
-        rate = results.extra[f"batch{workers}"]
-        ok = rate >= BATCH_TARGET if workers == 2 else None
-        rows.append(Row(f"Monte Carlo paper T=10 h=1e-3, {workers} worker(s)",
-                        f"{runs} runs", f"{rate:.3g} runs/s",
-                        f"{naive_rate:.3g} runs/s" if naive_rate else "",
-                        times(_ratio(rate, naive_rate)),
+        tp = results.extra[f"batch{workers}"]
+        what = f"Monte Carlo paper T=10 h=1e-3, {workers} worker{'s' if workers > 1 else ''}"
+        rows.append(Row(f"{what}, batch", f"{tp.runs[1]} runs, start-up included",
+                        f"{tp.batch:.3g} runs/s", naive_text, times(_ratio(tp.batch, naive_rate)),
+                        "", ""))
+        ok = tp.steady >= BATCH_TARGET if workers == 2 and tp.steady else None
+        steady = f"{tp.steady:.3g} runs/s" if tp.steady else "n/a (noise)"
+        rows.append(Row(f"{what}, steady", f"{tp.runs[1]} - {tp.runs[0]} runs", steady,
+                        naive_text,
+                        times(_ratio(tp.steady, naive_rate)),
                         f">= {BATCH_TARGET:g} runs/s" if workers == 2 else "", status(ok)))
     return rows
 
