@@ -59,10 +59,13 @@ def ours_sampler(name: str, case: Case, budget: Budget) -> Sampler:
     return stepper_sampler(controller_stepper(ctrl, case, signal, capacity), budget)
 
 
-def naive_sampler(name: str, case: Case, budget: Budget, *, plant: bool) -> Sampler:
-    """Sampler of the naive baseline (``plant``: with the Euler plant step)."""
+def naive_sampler(name: str, case: Case, budget: Budget, *, plant: bool,
+                  literal: bool = False) -> Sampler:
+    """Sampler of the naive baseline (``plant``: with the Euler plant step; ``literal``:
+    the scripts' term-by-term loop)."""
     system = random_system(case)
-    return stepper_sampler(naive_stepper(case, system, name, plant=plant), budget)
+    return stepper_sampler(naive_stepper(case, system, name, plant=plant, literal=literal),
+                           budget)
 
 
 def time_naive(name: str, case: Case, budget: Budget, *, plant: bool) -> float:

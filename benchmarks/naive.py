@@ -89,6 +89,20 @@ def power_sum(phi: np.ndarray, b: np.ndarray, window: np.ndarray, exponent: int)
     return power, total
 
 
+def literal_power_sum(phi: np.ndarray, b: np.ndarray, window: np.ndarray, exponent: int):
+    """:func:`power_sum` term by term, one ``matrix_power`` per term, as the scripts do.
+
+    ``Pwr^(i-j)`` for every term of every sum at every step (MATLAB's ``mpower``, i.e.
+    repeated squaring): O(L n^3 log L) flops and one Python iteration per term. Only the
+    reference row "literal" of the table uses it.
+    """
+    L = window.shape[0]
+    total = np.zeros(phi.shape[0])
+    for q in range(L):
+        total += np.linalg.matrix_power(phi, L - 1 - q) @ (b @ window[q])
+    return np.linalg.matrix_power(phi, exponent), total
+
+
 @dataclass(frozen=True)
 class NaiveSetup:
     """Data of one naive controller: modes, gains, grid counts (compat discretisation).
@@ -133,10 +147,13 @@ class NaiveController:
         Length of the control array kept (the scripts keep the whole run).
     A_bar, B_bar, K_bar : array_like, optional
         Average matrices, required for U1.
+    literal : bool
+        Evaluate each sum term by term with :func:`literal_power_sum` (the scripts' own
+        loop) instead of the vectorised :func:`power_sum`.
     """
 
     def __init__(self, A, B, K, modes, *, controller, N, h, dwell_steps, steps,
-                 A_bar=None, B_bar=None, K_bar=None):
+                 A_bar=None, B_bar=None, K_bar=None, literal=False):
         A, B, K = (np.asarray(v, dtype=float) for v in (A, B, K))
         phis = np.stack([expm(a * h) for a in A])
         if controller == "U1":
@@ -150,6 +167,7 @@ class NaiveController:
         self.modes = np.concatenate([modes, np.full(steps + N + 2, modes[-1])])
         self.u = np.zeros((steps, B.shape[2]))
         self.switch = 0
+        self.power_sum = literal_power_sum if literal else power_sum
 
     def fill_history(self, k: int, rng) -> None:
         """Give u_0 .. u_{k-1} random values, so a step at k >= N sees a full window."""
@@ -182,13 +200,13 @@ class NaiveController:
         n_tau = min(max(0, self.switch + st.dwell_steps - k), st.N)
         s = modes[self.switch]
         first = max(0, k - st.N)
-        power, partial = power_sum(st.phis[s], st.B[s], self.window(k, first, k - st.N + n_tau),
-                                   n_tau)
+        window = self.window(k, first, k - st.N + n_tau)
+        power, partial = self.power_sum(st.phis[s], st.B[s], window, n_tau)
         xt = power @ x + st.h * partial
         window = self.window(k, max(0, k + n_tau - st.N), k)
         total = np.zeros(st.K.shape[1])
         for gain, phi, b in st.pred:
-            power, tail = power_sum(phi, b, window, st.N - n_tau)
+            power, tail = self.power_sum(phi, b, window, st.N - n_tau)
             total += gain @ (power @ xt + st.h * tail)
         return total / len(st.pred)
 
@@ -202,7 +220,7 @@ class NaiveController:
         for s, e in zip(starts, ends):
             mq = self.modes[s]
             first = max(0, s - N)
-            power, total = power_sum(st.phis[mq], st.B[mq], self.window(k, first, e - N),
+            power, total = self.power_sum(st.phis[mq], st.B[mq], self.window(k, first, e - N),
                                      e - s)
             parts.append((power, total))
         prediction = x.copy()

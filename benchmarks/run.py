@@ -51,6 +51,7 @@ class Plan:
     batch_samples: tuple = (4, 12)   # Monte Carlo signals of the small and large batch
     batch_controllers: tuple = CONTROLLERS
     memory: tuple = ()                # (case, controllers) pairs
+    literal: tuple = ()               # co-sim (case, controller) also timed vs the literal loop
     budget: Budget = field(default_factory=Budget)
     cosim_budget: Budget = field(default_factory=lambda: Budget(seconds=0.2, repeats=3))
     naive_budget: Budget = field(default_factory=lambda: Budget(seconds=0.2, repeats=5))
@@ -68,6 +69,7 @@ FULL = Plan(
            (c(2, 3, 10000), CONTROLLERS), (c(2, 30, 1000), ("U2",)),
            (c(10, 3, 1000), ("U2",)), (c(50, 3, 1000), ("U2",))),
     memory=((c(50, 3, 100000), CONTROLLERS),),
+    literal=((c(2, 3, 1000), "U1"), (c(2, 3, 1000), "U2")),
 )
 
 QUICK = Plan(
@@ -88,7 +90,7 @@ def measure_cosim(results: Results, plan: Plan) -> None:
     """
     from benchmarks.loop import cosim_sampler
 
-    keys, samplers, ours = [], [], []
+    keys, samplers, ours, literal = [], [], [], []
     try:
         for case, names in plan.cosim:
             for name in names:
@@ -96,15 +98,22 @@ def measure_cosim(results: Results, plan: Plan) -> None:
                 ours.append(cosim_sampler(name, case, plan.budget))
                 samplers += [naive_sampler(name, case, plan.naive_budget, plant=True),
                              ours[-1]]
+                if (case, name) in plan.literal:
+                    literal.append((len(samplers), ("literal", name, case), len(samplers) - 1))
+                    samplers.append(naive_sampler(name, case, plan.naive_budget, plant=True,
+                                                  literal=True))
         values = interleaved(samplers, plan.cosim_budget)
     finally:
         for sampler in ours:
             sampler.close()
+    pairs = [v for i, v in enumerate(values) if i not in {x[0] for x in literal}]
     for i, key in enumerate(keys):
-        results.naive[key], results.ours[key] = values[2 * i], values[2 * i + 1]
+        results.naive[key], results.ours[key] = pairs[2 * i], pairs[2 * i + 1]
         if ours[i].statuses != {"ok"}:
             results.notes.append(f"co-sim {key[1]}, {key[2].label}: run statuses "
                                  f"{sorted(ours[i].statuses)} (timed steps only)")
+    for index, key, ours_index in literal:
+        results.naive[key], results.ours[key] = values[index], values[ours_index]
 
 
 def measure_dostep(results: Results, plan: Plan) -> None:

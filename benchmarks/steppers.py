@@ -18,15 +18,20 @@ NAIVE_CAPACITY = 50_000
 STATE_POOL = 1024
 
 
-def naive_stepper(case: Case, system: System, controller: str, *, plant: bool):
-    """``run(count)`` steps of the naive baseline, with the Euler plant when ``plant``."""
+def naive_stepper(case: Case, system: System, controller: str, *, plant: bool,
+                  literal: bool = False):
+    """``run(count)`` steps of the naive baseline, with the Euler plant when ``plant``.
+
+    ``literal`` evaluates every sum term by term (``benchmarks.naive.literal_power_sum``).
+    """
     k0 = case.N + 1
     steps = k0 + NAIVE_CAPACITY
     signal = random_signal(case, (steps + case.N + 2) * case.h)
     modes = grid_modes(signal, case.h, steps + case.N + 2)
     ctrl = NaiveController(system.A, system.B, system.K, modes, controller=controller,
                            N=case.N, h=case.h, dwell_steps=round(TAU_D / case.h), steps=steps,
-                           A_bar=system.A_bar, B_bar=system.B_bar, K_bar=system.K_bar)
+                           A_bar=system.A_bar, B_bar=system.B_bar, K_bar=system.K_bar,
+                           literal=literal)
     rng = np.random.default_rng(1)
     ctrl.fill_history(k0, rng)
     x0 = rng.standard_normal(case.n)

@@ -26,7 +26,8 @@ def measured_rows(results: Results) -> list[Row]:
     rows = []
     for (what, name, case), ours in results.ours.items():
         naive = results.naive.get((what, name, case))
-        label = f"{name} alone" if what == "alone" else f"co-sim step {name}"
+        label = {"alone": f"{name} alone", "cosim": f"co-sim step {name}",
+                 "literal": f"co-sim step {name} vs literal loop"}[what]
         target, ok = "", None
         if what == "cosim" and case == PAPER:
             speed = _ratio(naive, ours)
@@ -136,6 +137,8 @@ def header_notes() -> list[str]:
         "Times per step: median over repeats of the mean over many steps, after warm-up; "
         "co-sim = (run of K2 steps - run of K1 steps) / (K2 - K1), FMU + controller + "
         "recording.",
+        "literal = the scripts' own loop, one matrix_power per term of every sum "
+        "(benchmarks.naive.literal_power_sum), for scale.",
         "Cases: random modes from a fixed seed (benchmarks/systems.py), LQR gains, "
         "dwell 0.9-2.5 s, h = 1e-3; m = max(1, n // 10). BLAS on one thread.",
     ]

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.naive import power_chunks, power_sum, simulate_naive
+from benchmarks.naive import literal_power_sum, power_chunks, power_sum, simulate_naive
 from orchestrator.published import simulate_published
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -99,3 +99,13 @@ def test_power_sum_weights_the_newest_input_by_the_identity():
     want = sum(np.linalg.matrix_power(phi, 2 - q) @ b @ window[q] for q in range(3))
     np.testing.assert_allclose(total, want, rtol=1e-14)
     np.testing.assert_allclose(power, np.linalg.matrix_power(phi, 5), rtol=1e-14)
+
+
+def test_literal_loop_equals_the_vectorised_sum():
+    rng = np.random.default_rng(3)
+    phi = np.eye(3) + 0.05 * rng.standard_normal((3, 3))
+    b, window = rng.standard_normal((3, 2)), rng.standard_normal((40, 2))
+    want = power_sum(phi, b, window, exponent=7)
+    got = literal_power_sum(phi, b, window, exponent=7)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12)
