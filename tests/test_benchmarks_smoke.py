@@ -13,10 +13,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.naive import literal_power_sum, power_chunks, power_sum, simulate_naive
-from orchestrator.published import simulate_published
-
 ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:   # benchmarks/ is not part of the installed package
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks.naive import (  # noqa: E402
+    literal_power_sum,
+    power_chunks,
+    power_sum,
+    simulate_naive,
+)
+from orchestrator.published import simulate_published  # noqa: E402
+
 RATIO = re.compile(r"^\d[\d,]*(\.\d+)?x$")
 
 
