@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from controllers.errors import ConfigurationError, FMUError
+from orchestrator.results import decay_ratio
 from orchestrator.store import STATUSES, RunStore
 
 log = logging.getLogger(__name__)
@@ -394,22 +395,6 @@ def result_record(task: Task, result, wall_s: float) -> dict:
         record["stable"] = bool(record["decay_ratio"] < 1.0)
     record["wall_s"] = wall_s
     return record
-
-
-def decay_ratio(time: np.ndarray, x: np.ndarray) -> float:
-    """Growth of |x| over the second half of the run: the finite-horizon stability test.
-
-    ``max |x(t)|`` over [3T/4, T] divided by ``max |x(t)|`` over [T/4, T/2] (T the last
-    time): about e^{lambda T/2} once the transient is over, so < 1 for a decaying loop.
-    The same criterion as ``orchestrator.reproduce``; ``inf`` for a non-finite state.
-    """
-    T = float(time[-1])
-    norm = np.linalg.norm(x, axis=1)
-    early = norm[(time >= T / 4) & (time <= T / 2)].max()
-    late = norm[time >= 3 * T / 4].max()
-    if not np.isfinite(late):
-        return math.inf
-    return float(late / early) if early > 0 else 0.0
 
 
 def execute(task: Task, runner, timeout: float | None = None, attempt: int = 1) -> Outcome:

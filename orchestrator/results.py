@@ -324,3 +324,39 @@ def _segment_integral(A, B, x0, v, s) -> float:
     W = _gram_cached(A.tobytes(), B.tobytes(), A.shape[0], B.shape[1], float(s))
     z = np.hstack([x0, v])
     return float(np.einsum("ki,ij,kj->", z, W, z))
+
+
+def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None) -> float:
+    """Growth of the state norm over the second half of the horizon.
+
+    ``max |x(t)|`` over [3T/4, T] divided by ``max |x(t)|`` over [T/4, T/2].
+
+    For the linear closed loop, |x(t)| ~ c e^{lambda t} once the initial transient has
+    passed, so the ratio is about e^{lambda T/2}: below 1 for a decaying and above 1 for a
+    growing state. Taking maxima over windows of T/4 (many switching intervals, longer than
+    the oscillation periods of the loop) keeps oscillations and single switches from
+    deciding it, and skipping [0, T/4] keeps the initial transient out.
+
+    Parameters
+    ----------
+    time : ndarray, shape (K+1,)
+    x : ndarray, shape (K+1, n)
+    T : float, optional
+        The horizon the run was meant to reach (default: the last time).
+
+    Returns
+    -------
+    float
+        The ratio; ``inf`` when the run stopped before T.
+    """
+    if len(time) == 0:
+        return math.inf
+    T = float(time[-1]) if T is None else T
+    if time[-1] < T * (1 - 1e-9):
+        return math.inf
+    norm = np.linalg.norm(x, axis=1)
+    early = norm[(time >= T / 4) & (time <= T / 2)].max()
+    late = norm[time >= 3 * T / 4].max()
+    if not np.isfinite(late):
+        return math.inf
+    return float(late / early) if early > 0 else 0.0
