@@ -156,6 +156,17 @@ int plant_validate_params(PlantInstance *inst, const PlantParams *par, int log)
 
 #undef REJECT
 
+static void buffer_compact(DelayBuffer *b)
+{
+    memmove(b->applied_from, b->applied_from + b->head, b->count * sizeof(double));
+    memmove(b->values, b->values + b->head * PLANT_M, b->count * PLANT_M * sizeof(double));
+    b->head = 0;
+}
+
+/* Room for `need` live samples from head. Compaction happens only when the dead prefix is
+ * at least as long as the live part, and growth goes to twice the need, so every sample is
+ * moved O(1) times on average whatever D/h is (compacting whenever the end was reached
+ * moved the whole buffer at every step when D/h was just below a power of two). */
 static int buffer_reserve(PlantInstance *inst, size_t need)
 {
     DelayBuffer *b = &inst->buf;
@@ -163,14 +174,17 @@ static int buffer_reserve(PlantInstance *inst, size_t need)
     size_t limit = (size_t)inst->par.max_buffer_samples;
     double *t, *v;
 
-    if (b->head > 0 && b->head + b->count >= b->capacity) {
-        memmove(b->applied_from, b->applied_from + b->head, b->count * sizeof(double));
-        memmove(b->values, b->values + b->head * PLANT_M, b->count * PLANT_M * sizeof(double));
-        b->head = 0;
+    if (b->head + need <= b->capacity) return 0;
+    if (need <= b->capacity && b->head >= b->count) {
+        buffer_compact(b);
+        return 0;
     }
-    if (need <= b->capacity) return 0;
     if (need > limit) return -1;
-    while (cap < need) cap = cap > limit / 2 ? limit : 2 * cap;
+    while (cap < 2 * need && cap < limit) cap = cap > limit / 2 ? limit : 2 * cap;
+    if (cap <= b->capacity) {          /* at the cap: compact in place */
+        buffer_compact(b);
+        return 0;
+    }
     t = (double *)plant_alloc(inst, cap, sizeof(double));
     v = (double *)plant_alloc(inst, cap * PLANT_M, sizeof(double));
     if (t == NULL || v == NULL) {
