@@ -469,6 +469,9 @@ class _Slot:
     lost: bool = False
 
 
+MAX_START_UP_DEATHS = 5  # workers that die before saying "ready": a broken set-up
+
+
 class ProcessPool:
     """Long-lived worker processes, one task at a time each, with outside supervision.
 
@@ -482,6 +485,7 @@ class ProcessPool:
         self.timeout, self.retries = timeout, retries
         self.ctx = multiprocessing.get_context("spawn")
         self.slots: list[_Slot] = []
+        self.start_up_deaths = 0
 
     def _spawn(self) -> _Slot:
         parent, child = self.ctx.Pipe()
@@ -573,6 +577,16 @@ class ProcessPool:
             except (EOFError, OSError):
                 slot.ready = False
         if not slot.ready and (slot.proc.sentinel in ready or not slot.proc.is_alive()):
+            slot.proc.join(timeout=5)
+            code = slot.proc.exitcode
+            self.start_up_deaths += 1
+            if self.start_up_deaths > MAX_START_UP_DEATHS:
+                raise RuntimeError(
+                    f"batch workers die while starting ({self.start_up_deaths} times, last "
+                    f"exit code {code}) before running any task: a script that calls "
+                    "run_batch needs an `if __name__ == \"__main__\":` guard (workers are "
+                    "spawned), and the runner must be importable and picklable; finished "
+                    "runs are kept, rerun the same batch to resume")
             self._replace(slot)
 
     def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:

@@ -78,3 +78,10 @@ class FakeRunner:
         return SimulationResult.from_arrays(k * 0.1, x, u, u, np.ones(k.size), np.zeros(k.size),
                                             x, attrs={"h": 0.1}, status=status,
                                             message="fake divergence" if status != "ok" else "")
+
+
+class DiesOnArrival(FakeRunner):
+    """A runner whose worker process dies while unpickling it, before saying "ready"."""
+
+    def __setstate__(self, state):
+        os._exit(4)

@@ -4,7 +4,7 @@ import json
 
 import pandas as pd
 import pytest
-from fake_runner import FakeRunner
+from fake_runner import DiesOnArrival, FakeRunner
 
 from controllers.errors import ConfigurationError
 from orchestrator.batch import RunSpec, montecarlo_specs, run_batch
@@ -106,6 +106,13 @@ def test_retries_zero_records_the_first_death(tmp_path):
     report = run_batch([RunSpec("fake", FAULTS["die_once"])], executor="processes",
                        workers=1, out_dir=tmp_path, runner=runner, rerun=("worker_died",))
     assert report.executed == 1 and report.statuses == {"ok": 1}
+
+
+def test_workers_that_die_while_starting_stop_the_batch_with_a_reason(tmp_path):
+    """A broken set-up (e.g. no __main__ guard) must not respawn workers for ever."""
+    with pytest.raises(RuntimeError, match=r"die while starting \(6 times, last exit code 4\)"):
+        run_batch(_specs(2), executor="processes", workers=1, out_dir=tmp_path,
+                  runner=DiesOnArrival(tmp_path))
 
 
 def test_serial_watchdog_times_out_python_code(tmp_path):
