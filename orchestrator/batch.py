@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from controllers.errors import ConfigurationError, FMUError
+from orchestrator.cosim import sha256_file
 from orchestrator.results import decay_ratio
 from orchestrator.store import STATUSES, RunStore
 
@@ -118,15 +119,6 @@ def package_version() -> str:
 def run_id_of(payload: dict) -> str:
     """sha256 hex digest of :func:`canonical_json` of a run payload."""
     return hashlib.sha256(canonical_json(payload).encode("ascii")).hexdigest()
-
-
-def file_sha256(path) -> str:
-    """sha256 hex digest of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 # -- run specs ------------------------------------------------------------------------
@@ -881,7 +873,7 @@ def plant_fmu(dims: tuple[int, int, int]) -> tuple[str, str]:
         from fmus.build import build_plant_fmu
 
         path = build_plant_fmu(*dims)
-        _FMU_CACHE[dims] = (str(path), file_sha256(path))
+        _FMU_CACHE[dims] = (str(path), sha256_file(path))
     return _FMU_CACHE[dims]
 
 
@@ -892,7 +884,7 @@ def _signal_file_sha(scenario) -> str:
     path = Path(cfg.file)
     if not path.is_absolute() and scenario.base_dir is not None:
         path = Path(scenario.base_dir) / path
-    return file_sha256(path)
+    return sha256_file(path)
 
 
 def load_scenario(spec: RunSpec):
@@ -920,7 +912,7 @@ def prepare_spec(spec: RunSpec) -> Task:
     from orchestrator.scenario import resolve_source
 
     try:
-        scenario_sha = file_sha256(resolve_source(spec.scenario))
+        scenario_sha = sha256_file(resolve_source(spec.scenario))
     except ConfigurationError as exc:
         return _invalid_task(spec, exc)
     try:
@@ -968,7 +960,7 @@ def cosimulation(task: Task):
         from orchestrator.cosim import CoSimulation
 
         path = task.fmu_path
-        if not Path(path).is_file() or file_sha256(path) != task.fmu_sha256:
+        if not Path(path).is_file() or sha256_file(path) != task.fmu_sha256:
             path, sha = plant_fmu(tuple(task.info["dims"]))
             if sha != task.fmu_sha256:
                 raise FMUError(f"plant FMU on {socket.gethostname()} has sha256 {sha}; the "
