@@ -7,11 +7,12 @@ sub-commands and sets ``func`` on each parser; ``func(args)`` returns the exit c
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import sys
 
-COMMAND_MODULES = ("fmu", "simulate", "batch", "reproduce")
+from orchestrator.cli import batch, fmu, reproduce, simulate
+
+COMMAND_MODULES = (fmu, simulate, batch, reproduce)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,13 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(f"orchestrator.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"orchestrator.cli.{name}":
-                raise
-            continue
+    for module in COMMAND_MODULES:
         module.register(sub)
     return parser
 
