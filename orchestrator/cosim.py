@@ -478,38 +478,42 @@ class CoSimulation:
         comp = fmu.component
         get_real, set_real = self._raw(fmu, "fmi2GetReal"), self._raw(fmu, "fmi2SetReal")
         do_step = self._raw(fmu, "fmi2DoStep")
-        xs = _Buffers([self.variables[v].valueReference for v in self.ports.states])
+        n_x = len(self.ports.states)
+        # x and u_delayed are read with one fmi2GetReal per step
+        outs = _Buffers([self.variables[v].valueReference
+                         for v in self.ports.states + self.ports.delayed_inputs])
+        x_view, ud_view = outs.view[:n_x], outs.view[n_x:]
         us = _Buffers([self.variables[v].valueReference for v in self.ports.inputs])
-        uds = _Buffers([self.variables[v].valueReference for v in self.ports.delayed_inputs])
         mode_var = self.variables.get(self.ports.mode) if self.ports.mode else None
         integer_mode = mode_var is not None and mode_var.type != "Real"
         ms = _Buffers([mode_var.valueReference] if mode_var else [],
                       ctypes.c_int if integer_mode else ctypes.c_double)
         set_mode = self._raw(fmu, "fmi2SetInteger") if integer_mode else set_real
         self.log_tail.clear()
-        get_real(comp, xs.vr, xs.n, xs.values)
-        controller.reset(t0, x0=xs.view.copy(), u_history=u_hist.copy())
+        get_real(comp, outs.vr, outs.n, outs.values)
+        controller.reset(t0, x0=x_view.copy(), u_history=u_hist.copy())
         deadline = math.inf if limit is None else time.perf_counter() + limit
         X, U, UD, TAU, P = rec.x, rec.u, rec.ud, rec.tau, rec.p
         isfinite, clock = math.isfinite, time.perf_counter
+        has_ud, mode_set = len(ud_view) > 0, None
         for k in range(n_steps + 1):
             t = t0 + k * h
             rec.t_fail = t
-            get_real(comp, xs.vr, xs.n, xs.values)
-            X[k] = xs.view
-            if uds.n:
-                get_real(comp, uds.vr, uds.n, uds.values)
-                UD[k] = uds.view
+            get_real(comp, outs.vr, outs.n, outs.values)
+            X[k] = x_view
+            if has_ud:
+                UD[k] = ud_view
             rec.rows = k + 1
             sigma = int(sigmas[k])
-            if ms.n:
+            if ms.n and sigma != mode_set:   # an FMU input keeps its value between steps
                 ms.values[0] = sigma
                 set_mode(comp, ms.vr, 1, ms.values)
+                mode_set = sigma
             U[k] = controller(t, X[k], sigma)
             TAU[k] = controller.tau
             P[k] = controller.prediction
             us.view[:] = U[k]
-            if not (isfinite(sum(xs.values)) and isfinite(sum(us.values))):
+            if not (isfinite(sum(outs.values)) and isfinite(sum(us.values))):
                 return "diverged", _non_finite(X[k], U[k], k, t)
             if k == n_steps:
                 break
