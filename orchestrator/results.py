@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 from scipy.linalg import expm
 
+from controllers._tables import zoh
 from controllers.errors import ConfigurationError
 
 STATUSES = ("ok", "diverged", "fmu_error", "timeout")
@@ -289,14 +290,6 @@ def state_gramian(A, B, s: float) -> np.ndarray:
     return 0.5 * (W + W.T)
 
 
-def _zoh(A, B, s: float) -> tuple[np.ndarray, np.ndarray]:
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = A, B
-    E = expm(M * s)
-    return E[:n, :n], E[:n, n:]
-
-
 def _exact_terms(t, x, u, sigma, plant, h) -> tuple[float, float]:
     A, B, D, u_hist = plant
     K = len(t) - 1
@@ -314,7 +307,7 @@ def _exact_terms(t, x, u, sigma, plant, h) -> tuple[float, float]:
         xk = x[rows]
         if delta > 0:
             j_x += _segment_integral(Ai, Bi, xk, early[rows], delta)
-            Phi, Gam = _zoh(Ai, Bi, delta)
+            Phi, Gam = zoh(Ai, Bi, delta)
             xk = xk @ Phi.T + early[rows] @ Gam.T
         j_x += _segment_integral(Ai, Bi, xk, late[rows], h - delta)
     return j_x, j_u
