@@ -9,19 +9,12 @@
 
 import numpy as np
 import pytest
+from oracles import zoh
 from scipy.linalg import expm
 
 from orchestrator.simulate import simulate
 
 CASES = [("U1", True), ("U1", False), ("U2", True), ("U2", False), ("exact", True)]
-
-
-def _zoh(a, b, s):
-    n, m = b.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = a, b
-    E = expm(M * s)
-    return E[:n, :n], E[:n, n:]
 
 
 class Reference:
@@ -38,12 +31,12 @@ class Reference:
         self.signal = scenario.signal()
         self.x0 = np.array(scenario.plant.x0)
         p, N = len(self.A), self.N
-        self.zoh = [_zoh(a, b, self.h) for a, b in zip(self.A, self.B)]
+        self.zoh = [zoh(a, b, self.h) for a, b in zip(self.A, self.B)]
         # E[i][l] = e^{A_i l h}, C[i][l] = e^{A_i l h} Gamma_i(h), l = 0..N
         self.E = np.array([[expm(self.A[i] * l * self.h) for l in range(N + 1)]
                            for i in range(p)])
         self.C = np.einsum("ilrc,icm->ilrm", self.E, np.array([g for _, g in self.zoh]))
-        _, g_bar = _zoh(self.A_bar, self.B_bar, self.h)
+        _, g_bar = zoh(self.A_bar, self.B_bar, self.h)
         self.E_bar = np.array([expm(self.A_bar * l * self.h) for l in range(N + 1)])
         self.C_bar = self.E_bar @ g_bar
 

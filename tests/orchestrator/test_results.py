@@ -4,22 +4,14 @@ import math
 
 import numpy as np
 import pytest
+from oracles import zoh
 from scipy.integrate import simpson
-from scipy.linalg import expm
 
 from controllers.errors import ConfigurationError
 from orchestrator.results import SimulationResult, state_gramian
 
 A = np.array([[[0.0, 1.0], [-2.0, -0.3]], [[0.1, 1.0], [-1.0, 0.2]]])
 B = np.array([[[0.0], [1.0]], [[0.5], [1.0]]])
-
-
-def _zoh(a, b, s):
-    n, m = b.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = a, b
-    E = expm(M * s)
-    return E[:n, :n], E[:n, n:]
 
 
 def _held_run(D, h=0.05, K=60, seed=0):
@@ -45,10 +37,10 @@ def _held_run(D, h=0.05, K=60, seed=0):
             if length <= 1e-12:
                 continue
             for s in np.linspace(0, length, 41):
-                Phi, Gam = _zoh(a, b, s)
+                Phi, Gam = zoh(a, b, s)
                 dense_t.append(t0 + s)
                 dense_y.append(np.sum((Phi @ xs + Gam @ v) ** 2))
-            Phi, Gam = _zoh(a, b, length)
+            Phi, Gam = zoh(a, b, length)
             xs, t0 = Phi @ xs + Gam @ v, t0 + length
         x[k + 1] = xs
     t = np.arange(K + 1) * h
