@@ -1,6 +1,6 @@
 """Validation shared by the controllers: gains, stabilizability, Hurwitz, options.
 
-Each helper records its findings in a :class:`controllers.validation.Problems` collector
+Each helper records its findings in a :class:`swdelay.validation.Problems` collector
 so a constructor can report every mistake at once. Modes are 1-based in messages.
 """
 
@@ -8,10 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.validation import Problems, check_modes
-
-DISCRETIZATIONS = ("exact", "compat")
-HISTORIES = ("own", "published")
+from swdelay.constants import DISCRETIZATIONS, HISTORIES  # noqa: F401 (re-exported)
+from swdelay.validation import Problems, check_modes
 
 
 def modes(A, B) -> tuple[np.ndarray, np.ndarray]:

@@ -10,24 +10,10 @@ recursion.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
 #: Largest table of full n x n matrix powers kept in memory (bytes); above it powers are
 #: applied to vectors through the binary decomposition of the exponent.
 TABLE_BYTES = 4 * 2**20
-
-
-def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Return ``Phi(h) = e^{A h}`` and ``Gamma(h) = int_0^h e^{A r} dr B``.
-
-    Both come from one exponential of the augmented matrix ``[[A, B], [0, 0]] h``.
-    """
-    n, m = B.shape
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n] = A
-    aug[:n, n:] = B
-    ex = expm(aug * h)
-    return ex[:n, :n].copy(), ex[:n, n:].copy()
 
 
 def row_powers(K: np.ndarray, E: np.ndarray, count: int) -> np.ndarray:

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from controllers.errors import ConfigurationError, DimensionError
+from swdelay.errors import ConfigurationError, DimensionError
 
 #: Relative tolerance (in units of h) for recognising t as a grid point t0 + k h.
 GRID_RTOL = 1e-6

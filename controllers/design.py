@@ -18,8 +18,9 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from controllers.errors import ConfigurationError, DimensionError, SolverError
-from controllers.validation import Problems, check_modes
+from swdelay.constants import NORMS
+from swdelay.errors import ConfigurationError, DimensionError, SolverError
+from swdelay.validation import Problems, check_modes
 
 __all__ = [
     "SolverError",
@@ -37,7 +38,6 @@ PBH_RTOL = math.sqrt(np.finfo(float).eps)
 #: Relative tolerance on symmetry of Q, R and on the Lyapunov residual.
 SYMMETRY_RTOL = 1e-10
 LYAPUNOV_RTOL = 1e-9
-NORMS = (2, 1, "inf", "fro")
 
 
 # ----------------------------------------------------------------------------- helpers

@@ -33,11 +33,11 @@ from controllers._tables import (
     column_powers,
     flat_reversed,
     row_powers,
-    zoh,
 )
 from controllers.base import Controller
-from controllers.errors import ConfigurationError
-from controllers.validation import Problems
+from swdelay.errors import ConfigurationError
+from swdelay.linalg import zoh
+from swdelay.validation import Problems
 
 __all__ = ["AveragePredictor", "AveragingPredictor", "ExactPredictor", "StateFeedback",
            "SingleModePredictor"]

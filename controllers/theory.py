@@ -59,8 +59,8 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from controllers import design
-from controllers.errors import ConfigurationError
-from controllers.validation import Problems, check_modes
+from swdelay.errors import ConfigurationError
+from swdelay.validation import Problems, check_modes
 
 __all__ = [
     "NormBounds",

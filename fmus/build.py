@@ -22,8 +22,8 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from controllers.errors import DimensionError, FMUError
 from fmus.spec import INTEGRATORS, MAX_BUFFER_LIMIT, PlantSpec
+from swdelay.errors import DimensionError, FMUError
 
 MODEL_IDENTIFIER = "swdelay_plant"
 BUILDER_VERSION = "1"

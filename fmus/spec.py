@@ -14,11 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.errors import ConfigurationError
-from controllers.validation import Problems, check_modes
+from swdelay.constants import INTEGRATORS, MAX_BUFFER_LIMIT
+from swdelay.errors import ConfigurationError
+from swdelay.validation import Problems, check_modes
 
-INTEGRATORS = {"exact": 1, "euler": 2}
-MAX_BUFFER_LIMIT = 100_000_000  # PLANT_MAX_BUFFER_LIMIT in fmus/plant/plant.h
 PLANT_KEYS = {"D", "x0", "u_history", "integrator", "max_state_norm", "max_buffer_samples",
               "modes"}
 

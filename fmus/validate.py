@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers._tables import zoh
 from fmus.build import MODEL_IDENTIFIER, variables
 from fmus.spec import PlantSpec
+from swdelay.linalg import zoh
 
 REQUIRED_FLAGS = {"canHandleVariableCommunicationStepSize": True, "canGetAndSetFMUstate": True,
                   "canSerializeFMUstate": True, "canInterpolateInputs": False,

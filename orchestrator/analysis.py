@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from controllers.errors import ConfigurationError
 from orchestrator.store import RunStore, atomic_write, summary_frame
+from swdelay.errors import ConfigurationError
 
 #: Quantiles of J reported in the table.
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)

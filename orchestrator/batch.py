@@ -49,10 +49,10 @@ from typing import Any
 
 import numpy as np
 
-from controllers.errors import ConfigurationError, FMUError
 from orchestrator.cosim import sha256_file
 from orchestrator.results import decay_ratio
 from orchestrator.store import STATUSES, RunStore
+from swdelay.errors import ConfigurationError, FMUError
 
 log = logging.getLogger(__name__)
 

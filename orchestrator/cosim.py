@@ -36,8 +36,8 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-from controllers.errors import ConfigurationError, DimensionError, FMUError
 from orchestrator.results import SimulationResult
+from swdelay.errors import ConfigurationError, DimensionError, FMUError
 
 FMU_LOGGER = logging.getLogger("swdelay.fmu")
 

@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.results import decay_ratio
+from swdelay.constants import HISTORIES
 
 log = logging.getLogger(__name__)
 
@@ -51,7 +52,6 @@ STABLE_RATIO = 0.5
 TABLE_COLUMNS = ["controller", "dwell_knowledge", "discretization", "h", "J", "paper_J"]
 MARGIN_COLUMNS = ["controller", "history", "margin_low", "margin_high"]
 MISMATCH_CONTROLLERS = ("U1", "U2", "exact")
-HISTORIES = ("own", "published")
 
 
 # ----------------------------------------------------------------------------- plans

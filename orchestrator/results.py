@@ -23,8 +23,8 @@ import numpy as np
 import pandas as pd
 from scipy.linalg import expm
 
-from controllers._tables import zoh
-from controllers.errors import ConfigurationError
+from swdelay.errors import ConfigurationError
+from swdelay.linalg import zoh
 
 STATUSES = ("ok", "diverged", "fmu_error", "timeout")
 _META_KEY = b"swdelay"
@@ -353,3 +353,31 @@ def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None) -> floa
     if not np.isfinite(late):
         return math.inf
     return float(late / early) if early > 0 else 0.0
+
+
+#: Default threshold of :func:`is_stable`: the state norm must at least halve between the
+#: second quarter and the last quarter of the horizon. A ratio between 0.5 and 1 is a loop
+#: that decays too slowly to be told from a marginal one on that horizon.
+STABLE_DECAY_RATIO = 0.5
+
+
+def is_stable(time: np.ndarray, x: np.ndarray, T: float | None = None,
+              threshold: float = STABLE_DECAY_RATIO) -> bool:
+    """The project's one finite-horizon stability verdict.
+
+    A run is called stable when it reached T and ``decay_ratio(time, x, T) < threshold``
+    (see :func:`decay_ratio`). Every command that prints or stores a verdict (simulate,
+    batches, summarize, reproduce) uses this function and names the threshold.
+
+    Parameters
+    ----------
+    time, x, T
+        As for :func:`decay_ratio`.
+    threshold : float
+        Largest decay ratio still called stable (default :data:`STABLE_DECAY_RATIO`).
+
+    Returns
+    -------
+    bool
+    """
+    return bool(decay_ratio(time, x, T) < threshold)

@@ -20,9 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from controllers.errors import ConfigurationError
-from controllers.validation import Problems
 from orchestrator.signals import SwitchingSignal
+from swdelay.constants import DISCRETIZATIONS, HISTORIES, NORMS
+from swdelay.constants import INTEGRATORS as _INTEGRATOR_CODES
+from swdelay.errors import ConfigurationError
+from swdelay.validation import Problems
 
 try:
     import tomllib
@@ -30,11 +32,8 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 CONTROLLER_TYPES = ("U1", "U2", "exact", "state-feedback", "single-mode")
-DISCRETIZATIONS = ("exact", "compat")
-HISTORIES = ("own", "published")
-INTEGRATORS = ("exact", "euler")
 AVERAGES = ("chebyshev", "mean")
-NORMS = (1, 2, "inf", "fro")
+INTEGRATORS = tuple(_INTEGRATOR_CODES)
 
 #: The schema: a kind per key, a dict for a sub-table, a 1-tuple for an array of tables.
 SCHEMA: dict[str, Any] = {

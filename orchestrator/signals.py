@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.errors import ConfigurationError
+from swdelay.errors import ConfigurationError
 
 #: Relative tolerance used when comparing instants with grid points and durations.
 TIME_RTOL = 1e-9
@@ -197,7 +197,7 @@ class SwitchingSignal:
         >>> SwitchingSignal([0, 1.826, 2.1], [1, 3, 2]).validate(tau_d=0.9)
         Traceback (most recent call last):
         ...
-        controllers.errors.ConfigurationError: interval 2 [1.826, 2.1) lasts 0.274 < tau_d = 0.9
+        swdelay.errors.ConfigurationError: interval 2 [1.826, 2.1) lasts 0.274 < tau_d = 0.9
         """
         problems = self.problems(tau_d, tau_bar_d, n_modes, horizon)
         if problems:

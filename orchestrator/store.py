@@ -30,7 +30,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from controllers.errors import ConfigurationError
+from swdelay.errors import ConfigurationError
 
 #: Every status a record can carry.
 STATUSES = ("ok", "config_invalid", "fmu_error", "diverged", "timeout", "worker_died")

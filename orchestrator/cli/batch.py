@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controllers.errors import ConfigurationError
+from swdelay.errors import ConfigurationError
 
 
 def register(subparsers) -> None:

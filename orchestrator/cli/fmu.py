@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controllers.errors import ConfigurationError, FMUError
+from swdelay.errors import ConfigurationError, FMUError
 
 
 def _build(args: argparse.Namespace) -> int:

@@ -33,8 +33,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the reproduction and print its summary; return the exit code."""
     from dataclasses import replace
 
-    from controllers.errors import ConfigurationError, FMUError
     from orchestrator.reproduce import FAST, FULL, reproduce, summary_lines
+    from swdelay.errors import ConfigurationError, FMUError
 
     plan = FAST if args.fast else FULL
     if args.workers is not None:

@@ -6,8 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from controllers.errors import ConfigurationError, FMUError
 from orchestrator.scenario import CONTROLLER_TYPES, Scenario, check, shipped_names
+from swdelay.errors import ConfigurationError, FMUError
 
 
 def register(subparsers) -> None:

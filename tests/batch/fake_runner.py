@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.errors import ConfigurationError, FMUError
 from orchestrator.batch import RunSpec, Task, run_id_of
 from orchestrator.results import SimulationResult
+from swdelay.errors import ConfigurationError, FMUError
 
 FAKE_SHA = "f" * 64
 

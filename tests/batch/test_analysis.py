@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from controllers.errors import ConfigurationError
 from orchestrator.analysis import markdown_table, summarize, variant_of
 from orchestrator.store import RunStore
+from swdelay.errors import ConfigurationError
 
 
 def _write(store, sample, controller, dwell, J, status="ok", stable=True):

@@ -6,9 +6,9 @@ import pandas as pd
 import pytest
 from fake_runner import DiesOnArrival, FakeRunner
 
-from controllers.errors import ConfigurationError
 from orchestrator.batch import RunSpec, montecarlo_specs, run_batch
 from orchestrator.store import RunStore
+from swdelay.errors import ConfigurationError
 
 FAULTS = {
     "die_once": {"fake.die": "once"},

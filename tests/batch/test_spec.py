@@ -5,7 +5,6 @@ import hashlib
 import numpy as np
 import pytest
 
-from controllers.errors import ConfigurationError
 from orchestrator.batch import (
     RunSpec,
     canonical_json,
@@ -15,6 +14,7 @@ from orchestrator.batch import (
     run_id_of,
     sweep_specs,
 )
+from swdelay.errors import ConfigurationError
 
 SPEC = RunSpec("paper", {"plant.D": 1.05, "controller.type": "U2",
                          "controller.use_dwell_time": False}, seed=7, sample=3)

@@ -9,8 +9,8 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from controllers.errors import ConfigurationError
 from orchestrator.store import SUMMARY_COLUMNS, RunStore, atomic_write, summary_frame
+from swdelay.errors import ConfigurationError
 
 
 def _record(run_id, status="ok", **extra):

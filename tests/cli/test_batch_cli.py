@@ -3,9 +3,9 @@
 import pandas as pd
 import pytest
 
-from controllers.errors import ConfigurationError
 from orchestrator.cli import build_parser, main
 from orchestrator.cli.batch import parse_grid, parse_overrides
+from swdelay.errors import ConfigurationError
 
 FAST = ["--set", "simulation.T=0.5", "--executor", "serial", "--no-progress"]
 

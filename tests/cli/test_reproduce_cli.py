@@ -4,8 +4,8 @@ import pandas as pd
 import pytest
 
 import orchestrator.reproduce as R
-from controllers.errors import ConfigurationError
 from orchestrator.cli import build_parser, main
+from swdelay.errors import ConfigurationError
 
 
 def _fake_reproduction(out, plan):

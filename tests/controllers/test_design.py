@@ -19,7 +19,7 @@ from controllers.design import (
     lyapunov_matrices,
     place_gains,
 )
-from controllers.errors import ConfigurationError, DimensionError
+from swdelay.errors import ConfigurationError, DimensionError
 
 A = np.array([[[1, 1], [1, 2]], [[0.97, 1.15], [1.06, 2.09]], [[1.08, 1.2], [1.14, 2.13]]])
 B = np.array([[[0], [1]], [[0], [1.05]], [[0], [1.1]]])

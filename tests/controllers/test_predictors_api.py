@@ -14,7 +14,7 @@ from controllers import (
     SingleModePredictor,
     StateFeedback,
 )
-from controllers.errors import ConfigurationError
+from swdelay.errors import ConfigurationError
 
 A, B, K = ref.PAPER_A, ref.PAPER_B, ref.PAPER_K
 

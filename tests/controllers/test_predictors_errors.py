@@ -13,7 +13,7 @@ from controllers import (
     SingleModePredictor,
     StateFeedback,
 )
-from controllers.errors import ConfigurationError, DimensionError
+from swdelay.errors import ConfigurationError, DimensionError
 
 A, B, K = ref.PAPER_A, ref.PAPER_B, ref.PAPER_K
 A_BAR, B_BAR, K_BAR = ref.PAPER_A_BAR, ref.PAPER_B_BAR, ref.PAPER_K_BAR

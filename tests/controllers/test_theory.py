@@ -13,8 +13,8 @@ from scipy.signal import place_poles
 
 from controllers import theory
 from controllers.design import average_matrices, place_gains
-from controllers.errors import ConfigurationError, DimensionError
 from controllers.theory import certificate_u1, certificate_u2, epsilon, epsilon_bar, lam
+from swdelay.errors import ConfigurationError, DimensionError
 
 A = np.array([[[1, 1], [1, 2]], [[0.97, 1.15], [1.06, 2.09]], [[1.08, 1.2], [1.14, 2.13]]])
 B = np.array([[[0], [1]], [[0], [1.05]], [[0], [1.1]]])

@@ -17,9 +17,9 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 from plant_helpers import Plant
 
-from controllers.errors import ConfigurationError, DimensionError, FMUError
 from fmus import PlantSpec, build_plant_fmu, plant_fmu, validate_plant_fmu
 from fmus import build as fb
+from swdelay.errors import ConfigurationError, DimensionError, FMUError
 
 FMI2_FUNCTIONS = """fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate
 fmi2FreeInstance fmi2SetupExperiment fmi2EnterInitializationMode fmi2ExitInitializationMode

@@ -6,9 +6,9 @@ import os
 import numpy as np
 import pytest
 
-from controllers.errors import ConfigurationError, DimensionError, FMUError
 from orchestrator.cosim import CoSimulation, PortMap
 from orchestrator.signals import SwitchingSignal
+from swdelay.errors import ConfigurationError, DimensionError, FMUError
 
 H = 1e-3
 

@@ -7,8 +7,8 @@ import pytest
 from oracles import zoh
 from scipy.integrate import simpson
 
-from controllers.errors import ConfigurationError
 from orchestrator.results import SimulationResult, state_gramian
+from swdelay.errors import ConfigurationError
 
 A = np.array([[[0.0, 1.0], [-2.0, -0.3]], [[0.1, 1.0], [-1.0, 0.2]]])
 B = np.array([[[0.0], [1.0]], [[0.5], [1.0]]])

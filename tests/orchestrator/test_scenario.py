@@ -5,9 +5,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from controllers.errors import ConfigurationError, DimensionError
 from orchestrator.scenario import Scenario, apply_overrides, check, parse_override, shipped_names
 from orchestrator.signals import SwitchingSignal
+from swdelay.errors import ConfigurationError, DimensionError
 
 MINIMAL = """
 [plant]

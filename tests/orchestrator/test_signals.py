@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from controllers.errors import ConfigurationError
 from orchestrator.signals import SwitchingSignal
+from swdelay.errors import ConfigurationError
 
 
 def test_mode_at_is_right_continuous_and_vectorised():

@@ -5,9 +5,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from controllers.errors import ConfigurationError
 from orchestrator.cosim import CoSimulation, PortMap
 from orchestrator.signals import SwitchingSignal
+from swdelay.errors import ConfigurationError
 
 pythonfmu = pytest.importorskip("pythonfmu")
 

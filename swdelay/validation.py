@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from controllers.errors import ConfigurationError, DimensionError
+from swdelay.errors import ConfigurationError, DimensionError
 
 
 class Problems:
