@@ -34,15 +34,13 @@ class Results:
 
 def make_controller(name: str, case: Case, system, signal):
     """Our controller ``name`` for ``case`` (exact discretisation, dwell knowledge)."""
-    from controllers.predictors import AveragePredictor, AveragingPredictor, ExactPredictor
+    from controllers import registry
+    from controllers.protocol import ControllerInputs
 
-    common = {"delay": case.delay, "h": case.h}
-    if name == "U1":
-        return AveragePredictor(system.A, system.B, system.A_bar, system.B_bar, system.K_bar,
-                                tau_d=TAU_D, **common)
-    if name == "U2":
-        return AveragingPredictor(system.A, system.B, system.K, tau_d=TAU_D, **common)
-    return ExactPredictor(system.A, system.B, system.K, signal=signal, **common)
+    inputs = ControllerInputs(A=system.A, B=system.B, K=system.K, h=case.h, delay=case.delay,
+                              tau_d=TAU_D, signal=signal,
+                              averages=(system.A_bar, system.B_bar, system.K_bar))
+    return registry.build(name, inputs)
 
 
 def stepper_capacity(budget: Budget) -> int:

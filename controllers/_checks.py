@@ -1,4 +1,4 @@
-"""Validation shared by the controllers: gains, stabilizability, Hurwitz, options.
+"""The one home of the controllers' checks: gains, PBH, Hurwitz, options, number text.
 
 Each helper records its findings in a :class:`swdelay.validation.Problems` collector
 so a constructor can report every mistake at once. Modes are 1-based in messages.
@@ -6,10 +6,15 @@ so a constructor can report every mistake at once. Modes are 1-based in messages
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from swdelay.constants import DISCRETIZATIONS, HISTORIES  # noqa: F401 (re-exported)
 from swdelay.validation import Problems, check_modes
+
+#: Relative rank tolerance of the PBH test (times |[A, B]|_2), see :func:`pbh_failures`.
+PBH_RTOL = math.sqrt(np.finfo(float).eps)
 
 
 def modes(A, B) -> tuple[np.ndarray, np.ndarray]:
@@ -18,7 +23,10 @@ def modes(A, B) -> tuple[np.ndarray, np.ndarray]:
 
 
 def gains(problems: Problems, K, p: int, m: int, n: int, name: str = "K"):
-    """Return K of shape (p, m, n) or None after recording the problems."""
+    """Return K of shape (p, m, n) or None after recording the problems.
+
+    Also used by :mod:`controllers.design` (which first wraps a single gain in a list).
+    """
     try:
         K_list = list(K)
     except TypeError:
@@ -34,41 +42,93 @@ def gains(problems: Problems, K, p: int, m: int, n: int, name: str = "K"):
     return np.stack(Ks)
 
 
-def stabilizable(problems: Problems, A: np.ndarray, B: np.ndarray, label: str) -> None:
-    """PBH test: every eigenvalue with Re >= 0 must satisfy rank [A - lambda I, B] = n.
+def pbh_failures(A: np.ndarray, B: np.ndarray, *, only_unstable: bool) -> list[complex]:
+    """Eigenvalues of A that fail the PBH rank test rank [A - lambda I, B] = n.
 
-    The rank decision uses the smallest singular value against ``1e-10 |[A, B]|_2``, so
-    it does not depend on the units of the model.
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    only_unstable : bool
+        True tests only eigenvalues with Re >= 0 (stabilizability); False tests all of
+        them (controllability).
+
+    Returns
+    -------
+    list of complex
+        The failing eigenvalues; empty when the pair passes.
+
+    Notes
+    -----
+    The rank is decided on the smallest singular value against ``PBH_RTOL |[A, B]|_2``.
+    Relative to the norm, so the verdict does not depend on the model's units; sqrt(eps)
+    rather than a few eps because the test is evaluated at *computed* eigenvalues, which
+    for a defective eigenvalue are only sqrt(eps)-accurate: an uncontrollable Jordan pair
+    in a random basis gives smallest singular values up to about 5e-9 |[A, B]|_2
+    (``tests/controllers/test_checks.py``).
     """
     n = A.shape[0]
-    scale = np.linalg.norm(np.hstack([A, B]), 2)
+    tol = PBH_RTOL * float(np.linalg.norm(np.hstack([A, B]), 2))
+    failures = []
     for lam in np.linalg.eigvals(A):
-        if lam.real < 0:
+        if only_unstable and lam.real < 0:
             continue
-        M = np.hstack([A - lam * np.eye(n), B.astype(complex)])
-        smin = np.linalg.svd(M, compute_uv=False)[-1]
-        if smin <= 1e-10 * scale:
-            problems.add(f"{label} is not stabilizable: eigenvalue {_fmt(lam)} is "
-                         f"uncontrollable (PBH: smallest singular value of "
-                         f"[A - lambda I, B] is {smin:.3g})")
+        sv = np.linalg.svd(np.hstack([A - lam * np.eye(n), B.astype(complex)]),
+                           compute_uv=False)
+        if sv[n - 1] <= tol:
+            failures.append(complex(lam))
+    return failures
 
 
-def hurwitz(problems: Problems, M: np.ndarray, label: str) -> None:
-    """Record a problem naming ``label`` and the first eigenvalue with Re >= 0."""
-    eig = np.linalg.eigvals(M)
-    bad = eig[eig.real >= 0]
-    if bad.size:
-        lam = bad[np.argmax(bad.real)]
-        problems.add(f"{label} is not Hurwitz: eigenvalue {_fmt(lam)} has real part >= 0")
+def pbh(problems: Problems, A: np.ndarray, B: np.ndarray, *, only_unstable: bool = True
+        ) -> None:
+    """Record every mode whose pair (A_i, B_i) fails the PBH test (:func:`pbh_failures`).
 
-
-def mode_gains(problems: Problems, A, B, K) -> None:
-    """Stabilizability of every (A_i, B_i) and Hurwitz A_i + B_i K_i (K may be None)."""
+    ``only_unstable=True`` checks stabilizability, False controllability.
+    """
+    what = "stabilizable" if only_unstable else "controllable"
     for i in range(A.shape[0]):
-        stabilizable(problems, A[i], B[i], f"mode {i + 1}: (A[{i + 1}], B[{i + 1}])")
-        if K is not None:
-            hurwitz(problems, A[i] + B[i] @ K[i],
-                    f"mode {i + 1}: A[{i + 1}] + B[{i + 1}] K[{i + 1}]")
+        bad = pbh_failures(A[i], B[i], only_unstable=only_unstable)
+        if bad:
+            problems.add(f"mode {i + 1}: (A[{i + 1}], B[{i + 1}]) is not {what}: "
+                         f"eigenvalue {plain_numbers(bad)} is uncontrollable (PBH rank test)")
+
+
+def hurwitz(problems: Problems, M: np.ndarray, label: str, hint: str = "") -> None:
+    """Record a problem naming ``label`` and its rightmost eigenvalue unless M is Hurwitz."""
+    eig = np.linalg.eigvals(M)
+    lam = eig[np.argmax(eig.real)]
+    if not lam.real < 0:
+        problems.add(f"{label} is not Hurwitz: eigenvalue {plain(lam)} has real part >= 0"
+                     f"{hint}")
+
+
+def mode_gains(problems: Problems, A, B, K, hint: str = "") -> None:
+    """Stabilizability of every (A_i, B_i) and Hurwitz A_i + B_i K_i (K may be None)."""
+    pbh(problems, A, B, only_unstable=True)
+    closed_loops(problems, A, B, K, hint)
+
+
+def closed_loops(problems: Problems, A, B, K, hint: str = "") -> None:
+    """Record every mode whose closed loop A_i + B_i K_i is not Hurwitz (K may be None)."""
+    if K is None:
+        return
+    for i in range(A.shape[0]):
+        hurwitz(problems, A[i] + B[i] @ K[i],
+                f"mode {i + 1}: A[{i + 1}] + B[{i + 1}] K[{i + 1}]", hint)
+
+
+def plain(x) -> str:
+    """A number as text without NumPy's repr: ``-2``, ``1.5e-09``, ``-1+2j``."""
+    z = complex(x)
+    if abs(z.imag) <= 1e-12 * max(1.0, abs(z.real)):
+        return f"{z.real:.6g}"
+    return f"{z.real:.6g}{z.imag:+.6g}j"
+
+
+def plain_numbers(values) -> str:
+    """Numbers as comma-separated :func:`plain` text."""
+    return ", ".join(plain(v) for v in np.ravel(values))
 
 
 def choice(problems: Problems, value, name: str, allowed: tuple[str, ...]):
@@ -100,9 +160,3 @@ def history(problems: Problems, history_, true_delay, h, N):
     if N_true is None or N is None:
         return None
     return N_true - N
-
-
-def _fmt(lam: complex) -> str:
-    if abs(lam.imag) <= 1e-12 * max(1.0, abs(lam.real)):
-        return f"{lam.real:.6g}"
-    return f"{lam.real:.6g}{lam.imag:+.6g}j"

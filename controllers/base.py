@@ -1,26 +1,58 @@
-"""The :class:`Controller` base class: grid bookkeeping, tau logic and recording fields.
+"""The :class:`Controller` abstract base: grid bookkeeping, tau logic and recording fields.
 
 A controller is called once per communication point t_k = t0 + k h, k = 0, 1, 2, ...,
 with the measured state x(t_k) and the mode sigma(t_k) (see the timing contract in
 ``docs/architecture.md``). It returns u_k, which the plant holds on [t_k, t_{k+1}) and
 applies D later; the controller keeps its own record of the u_k it issued.
+
+:class:`controllers.protocol.ControllerProtocol` is what the co-simulation loop needs;
+:class:`Controller` implements it and leaves a subclass four public extension points:
+:meth:`Controller.step` (the law, required), :meth:`Controller.reset_state`,
+:meth:`Controller.predict` and :meth:`Controller.from_inputs` (how the registry builds it
+from a scenario). ``docs/controllers.md`` has a complete example.
 """
 
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from swdelay.errors import ConfigurationError, DimensionError
+
+if TYPE_CHECKING:
+    from controllers.protocol import ControllerInputs
 
 #: Relative tolerance (in units of h) for recognising t as a grid point t0 + k h.
 GRID_RTOL = 1e-6
 EPS = float(np.finfo(float).eps)
 
 
-class Controller:
-    """Abstract base of every controller in :mod:`controllers.predictors`.
+class Controller(ABC):
+    """Abstract base of the controllers: a subclass defines the law in :meth:`step`.
+
+    A subclass computes its tables in ``__init__`` and ends it with
+    ``super().__init__(n_states=..., n_inputs=..., n_modes=..., h=..., ...)``, which
+    calls :meth:`reset`. The base checks every call (grid point, shape and finiteness of
+    x, range of sigma) and keeps the dwell-time logic of (5)-(6).
+
+    Parameters
+    ----------
+    n_states, n_inputs, n_modes : int
+        n, m and p of the plant (1).
+    h : float
+        The sample time.
+    delay_steps : int
+        N with D_c = N h (0 for a law without delay compensation).
+    dwell_steps : int, optional
+        n_d with tau_d = n_d h; needed for tau.
+    use_dwell_time : bool
+        Whether :attr:`tau` follows (5)-(6) (needs ``dwell_steps``) or stays 0.
+    parameters : mapping, optional
+        The law's parameters for :meth:`describe` (arrays are listed).
 
     Attributes
     ----------
@@ -45,12 +77,32 @@ class Controller:
     D_c)``; the min is the paper's variant for D_c <= tau_d and is inactive otherwise.
     Because tau_d = n_d h, ``tau(t_k) = n_tau h`` with ``n_tau = min(max(0, k_0 + n_d - k),
     N)``.
+
+    The class attributes below are capability flags that :mod:`controllers.registry`
+    reads to build the law from a scenario and to validate the scenario.
     """
 
-    name = "controller"
+    name: ClassVar[str] = "controller"
+    #: tau follows (5)-(6) and ``use_dwell_time`` applies (needs ``signal.tau_d``).
+    uses_dwell_time: ClassVar[bool] = False
+    #: The law looks ahead in the switching signal (``ControllerInputs.signal``).
+    needs_signal: ClassVar[bool] = False
+    #: The law needs the average matrices (8)-(9) (``ControllerInputs.averages``).
+    needs_averages: ClassVar[bool] = False
+    #: The law needs one fixed mode number (``controller.mode``).
+    needs_mode: ClassVar[bool] = False
+    #: The law compensates a delay D_c (it must be a multiple of h).
+    needs_delay: ClassVar[bool] = True
+    #: Supported ``history`` alignments (:data:`swdelay.constants.HISTORIES`).
+    histories: ClassVar[tuple[str, ...]] = ("own",)
+    #: Supported ``discretization`` values (:data:`swdelay.constants.DISCRETIZATIONS`).
+    discretizations: ClassVar[tuple[str, ...]] = ("exact",)
 
-    def _setup(self, *, n_states: int, n_inputs: int, n_modes: int, h: float,
-               N: int = 0, n_d: int | None = None, use_dwell_time: bool = False) -> None:
+    def __init__(self, *, n_states: int, n_inputs: int, n_modes: int, h: float,
+                 delay_steps: int = 0, dwell_steps: int | None = None,
+                 use_dwell_time: bool = False,
+                 parameters: Mapping[str, Any] | None = None) -> None:
+        N, n_d = delay_steps, dwell_steps
         self.n_states = int(n_states)
         self.n_inputs = int(n_inputs)
         self.n_modes = int(n_modes)
@@ -60,7 +112,20 @@ class Controller:
         self._n_d = n_d
         self._use_dwell = bool(use_dwell_time) and n_d is not None
         self._x_shape = (self.n_states,)
+        self._parameters = dict(parameters or {})
         self.reset()
+
+    @classmethod
+    def from_inputs(cls, inputs: ControllerInputs) -> Controller:
+        """Build the law from what a scenario provides (used by :mod:`controllers.registry`).
+
+        Override it to make the class usable as ``controller.type`` in a scenario; read
+        only the fields of :class:`controllers.protocol.ControllerInputs` your flags ask
+        for (``averages`` and ``signal`` are None unless ``needs_averages`` and
+        ``needs_signal``).
+        """
+        raise ConfigurationError(f"controller {cls.name!r}: {cls.__name__} does not define "
+                                 "from_inputs(), so it cannot be built from a scenario")
 
     # -- public API ---------------------------------------------------------------------
 
@@ -86,8 +151,8 @@ class Controller:
         prediction = np.zeros(self.n_states) if x0 is None else self._state_vector(x0, "x0")
         self._t0, self._k, self._k0, self._s0, self._sigma_prev = t0, 0, 0, None, None
         self._n_tau, self.tau = 0, 0.0
-        self._u_hist, self._prediction = u_hist, prediction
-        self._reset_state()
+        self._u_hist, self._prediction, self._x = u_hist, prediction, prediction
+        self.reset_state()
 
     def __call__(self, t: float, x, sigma: int) -> np.ndarray:
         """Return u_k for the grid point ``t = t0 + k h``, state ``x`` and mode ``sigma``.
@@ -120,13 +185,19 @@ class Controller:
             self._sigma_prev = sigma
         self._n_tau = self._tau_steps(k)
         self.tau = self._n_tau * self.h
-        u = self._step(k, x, sigma)
+        self._x, self._prediction = x, None
+        u = self.step(k, x, sigma)
         self._k = k + 1
         return u.copy() if type(u) is np.ndarray else np.array(u, dtype=float)
 
     @property
     def prediction(self) -> np.ndarray:
-        """The prediction of x(t_k + D_c) made at the last call, shape (n,)."""
+        """The prediction of x(t_k + D_c) made at the last call, shape (n,).
+
+        Computed by :meth:`predict` on first access after a call, then kept.
+        """
+        if self._prediction is None:
+            self._prediction = self.predict()
         return self._prediction
 
     def describe(self) -> dict:
@@ -137,25 +208,77 @@ class Controller:
         d = {"name": self.name, "class": type(self).__name__, "n_states": self.n_states,
              "n_inputs": self.n_inputs, "n_modes": self.n_modes, "delay": self.delay,
              "h": self.h}
-        for key, value in getattr(self, "_params", {}).items():
+        for key, value in self.parameters().items():
             d[key] = value.tolist() if isinstance(value, np.ndarray) else value
         return d
 
-    # -- for subclasses -----------------------------------------------------------------
+    def parameters(self) -> dict[str, Any]:
+        """The law's parameters (those given to ``__init__``); override to add more."""
+        return dict(self._parameters)
 
-    def _reset_state(self) -> None:
-        """Clear subclass state (called by :meth:`reset`)."""
+    # -- state a subclass reads ---------------------------------------------------------
 
-    def _step(self, k: int, x: np.ndarray, sigma: int) -> np.ndarray:
-        raise NotImplementedError
+    @property
+    def t0(self) -> float:
+        """The first grid point of the current run (set by :meth:`reset`)."""
+        return self._t0
+
+    @property
+    def delay_steps(self) -> int:
+        """N, with D_c = N h."""
+        return self._N
+
+    @property
+    def tau_steps(self) -> int:
+        """n_tau, with tau(t_k) = n_tau h at the current call, (5)-(6)."""
+        return self._n_tau
+
+    @property
+    def dwell_mode(self) -> int | None:
+        """The 1-based mode at the last switch seen, sigma(tau_0) of (7) (None before a call)."""
+        return self._s0
+
+    @property
+    def u_history(self) -> np.ndarray:
+        """The constant input U_0 the plant saw before t0, shape (m,) (set by :meth:`reset`)."""
+        return self._u_hist
+
+    # -- extension points ---------------------------------------------------------------
+
+    @abstractmethod
+    def step(self, k: int, x: np.ndarray, sigma: int) -> np.ndarray:
+        """Return u_k, shape (m,), for grid point k, state x(t_k) and mode sigma(t_k).
+
+        Called by :meth:`__call__` after its checks: k is the next grid index (0, 1, ...
+        since :meth:`reset`, t_k = t0 + k h), ``x`` a fresh float array of shape (n,) that
+        the method may keep, ``sigma`` an int in 1..p, and :attr:`tau` and
+        :attr:`tau_steps` are already those of t_k.
+        """
+
+    def reset_state(self) -> None:
+        """Clear the law's own state, e.g. its input history (called by :meth:`reset`).
+
+        :attr:`t0` and :attr:`u_history` are already set when it runs. The default
+        does nothing (a law without state of its own).
+        """
+        return None
+
+    def predict(self) -> np.ndarray:
+        """The prediction of x(t_k + D_c) at the last call, for :attr:`prediction`.
+
+        Called at most once per call, and only when :attr:`prediction` is read. The
+        default is the measured x(t_k), right for a law without delay compensation; a
+        predictor overrides it.
+        """
+        return self._x
+
+    # -- internals ----------------------------------------------------------------------
 
     def _tau_steps(self, k: int) -> int:
         """n_tau of (5) at step k, from the last switch k_0 seen."""
         if not self._use_dwell:
             return 0
         return min(max(0, self._k0 + self._n_d - k), self._N)
-
-    # -- internals ----------------------------------------------------------------------
 
     def _grid_tol(self, t: float) -> float:
         """GRID_RTOL h, widened by a few ulps of t so that late grid points still match."""

@@ -12,12 +12,14 @@ Every function accepts the modes stacked, ``A`` of shape (p, n, n), ``B`` (p, n,
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
-import cvxpy as cp
 import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from controllers import _checks
+from controllers._checks import PBH_RTOL, pbh_failures  # noqa: F401 (public here)
 from swdelay.constants import NORMS
 from swdelay.errors import ConfigurationError, DimensionError, SolverError
 from swdelay.validation import Problems, check_modes
@@ -33,11 +35,19 @@ __all__ = [
     "place_gains",
 ]
 
-#: Relative rank tolerance of the PBH test (times max(1, |[A, B]|_2)).
-PBH_RTOL = math.sqrt(np.finfo(float).eps)
 #: Relative tolerance on symmetry of Q, R and on the Lyapunov residual.
 SYMMETRY_RTOL = 1e-10
 LYAPUNOV_RTOL = 1e-9
+
+if TYPE_CHECKING:
+    import cvxpy as cp
+
+
+def _cvxpy():
+    """cvxpy, imported only when a convex averaging (8)-(9) is solved (it takes seconds)."""
+    import cvxpy
+
+    return cvxpy
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -59,13 +69,9 @@ def _stacked_gains(K, p: int, m: int, n: int, single: bool) -> np.ndarray:
     problems = Problems()
     if single and np.ndim(K) == 2:
         K = [K]
-    K = list(K)
-    if len(K) != p:
-        problems.add(f"K: {len(K)} gains for {p} modes", dimension=True)
-        problems.raise_if_any()
-    Ks = [problems.array(k, f"K[{i + 1}]", 2, (m, n)) for i, k in enumerate(K)]
+    Ks = _checks.gains(problems, K, p, m, n)
     problems.raise_if_any()
-    return np.stack(Ks)
+    return Ks
 
 
 def _stacked_square(M, p: int, size: int, name: str) -> np.ndarray:
@@ -96,45 +102,10 @@ def _check_symmetric(M: np.ndarray, name: str, *, definite: bool, problems: Prob
         problems.add(f"{name} is not positive semidefinite: smallest eigenvalue {low:.6g}")
 
 
-def pbh_failures(A: np.ndarray, B: np.ndarray, *, only_unstable: bool) -> list[complex]:
-    """Eigenvalues of A that fail the PBH rank test rank [A - lambda I, B] = n.
-
-    Parameters
-    ----------
-    A : ndarray, shape (n, n)
-    B : ndarray, shape (n, m)
-    only_unstable : bool
-        True tests only eigenvalues with Re >= 0 (stabilizability); False tests all of
-        them (controllability).
-
-    Returns
-    -------
-    list of complex
-        The failing eigenvalues; empty when the pair passes. The rank tolerance is
-        ``PBH_RTOL * max(1, |[A, B]|_2)`` on the smallest singular value.
-    """
-    n = A.shape[0]
-    tol = PBH_RTOL * max(1.0, float(np.linalg.norm(np.hstack([A, B]), 2)))
-    failures = []
-    for lam in np.linalg.eigvals(A):
-        if only_unstable and lam.real < 0:
-            continue
-        sv = np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)
-        if sv[n - 1] <= tol:
-            failures.append(complex(lam))
-    return failures
-
-
 def _require_pbh(A: np.ndarray, B: np.ndarray, *, only_unstable: bool) -> None:
     """Raise ConfigurationError naming every mode whose pair fails the PBH test."""
     problems = Problems()
-    what = "stabilizable" if only_unstable else "controllable"
-    for i, (a, b) in enumerate(zip(A, B)):
-        bad = pbh_failures(a, b, only_unstable=only_unstable)
-        if bad:
-            lams = ", ".join(f"{lam:.6g}" for lam in bad)
-            problems.add(f"mode {i + 1}: (A[{i + 1}], B[{i + 1}]) is not {what} "
-                         f"(PBH rank test fails at eigenvalue(s) {lams})")
+    _checks.pbh(problems, A, B, only_unstable=only_unstable)
     problems.raise_if_any()
 
 
@@ -151,12 +122,8 @@ def check_hurwitz(A, B, K) -> None:
         Naming each mode whose closed loop is not Hurwitz and its rightmost eigenvalue.
     """
     problems = Problems()
-    for i, (a, b, k) in enumerate(zip(A, B, K)):
-        eig = np.linalg.eigvals(a + b @ k)
-        worst = eig[np.argmax(eig.real)]
-        if not worst.real < 0:
-            problems.add(f"mode {i + 1}: A[{i + 1}] + B[{i + 1}] K[{i + 1}] is not Hurwitz "
-                         f"(eigenvalue {worst:.6g}); with u = +K x a scipy gain must be negated")
+    _checks.closed_loops(problems, np.asarray(A), np.asarray(B), np.asarray(K),
+                         "; with u = +K x a scipy gain must be negated")
     problems.raise_if_any()
 
 
@@ -223,13 +190,16 @@ def _place_one(i: int, a: np.ndarray, b: np.ndarray, poles: np.ndarray) -> np.nd
     try:
         result = scipy.signal.place_poles(a, b, want)
     except (ValueError, np.linalg.LinAlgError) as exc:
-        raise ConfigurationError(f"mode {i + 1}: cannot place poles {list(poles)}: {exc}") from None
+        raise ConfigurationError(f"mode {i + 1}: cannot place poles "
+                                 f"[{_checks.plain_numbers(poles)}]: {exc}") from None
     k = -np.asarray(result.gain_matrix, dtype=float)
     got = np.sort_complex(np.linalg.eigvals(a + b @ k))
     err = float(np.max(np.abs(got - np.sort_complex(poles)) / (1 + np.abs(poles))))
     if err > 1e-6:
-        raise ConfigurationError(f"mode {i + 1}: placed poles {got} differ from the requested "
-                                 f"{np.sort_complex(poles)} (relative error {err:.2g})")
+        raise ConfigurationError(f"mode {i + 1}: placed poles [{_checks.plain_numbers(got)}] "
+                                 "differ from the requested "
+                                 f"[{_checks.plain_numbers(np.sort_complex(poles))}] "
+                                 f"(relative error {err:.2g})")
     return k
 
 
@@ -333,6 +303,7 @@ def _norm_key(norm):
 
 def _cvx_norm(expr, key):
     """cvxpy expression of the induced norm (2, 1, inf) or the Frobenius norm."""
+    cp = _cvxpy()
     if key == 2:
         return cp.sigma_max(expr) if min(expr.shape) > 1 else cp.norm(cp.vec(expr, order="C"), 2)
     if key == "fro":
@@ -353,6 +324,7 @@ _TIGHT = {"CLARABEL": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-
 
 def _solve(problem: cp.Problem, solver: str, what: str, tight: bool) -> None:
     """Solve and raise SolverError unless the status is optimal."""
+    cp = _cvxpy()
     options = _TIGHT.get(solver, {}) if tight else {}
     try:
         problem.solve(solver=solver, **options)
@@ -365,7 +337,7 @@ def _solve(problem: cp.Problem, solver: str, what: str, tight: bool) -> None:
 
 def _pick_solver(solver: str | None) -> str:
     """The requested solver, or CLARABEL, else SCS; error if unavailable."""
-    installed = cp.installed_solvers()
+    installed = _cvxpy().installed_solvers()
     if solver is None:
         for name in ("CLARABEL", "SCS"):
             if name in installed:
@@ -445,6 +417,7 @@ def _euclidean(key, shape) -> bool:
 
 def _canonical_center(Y: np.ndarray, key, solver: str) -> np.ndarray:
     """Stage 1 (min radius), then the polish or stage 2 described in average_matrices."""
+    cp = _cvxpy()
     X, R = cp.Variable(Y.shape[1:]), cp.Variable(nonneg=True)
     dist = [_cvx_norm(X - y, key) for y in Y]
     constraints = [d <= R for d in dist]
@@ -461,6 +434,7 @@ def _canonical_center(Y: np.ndarray, key, solver: str) -> np.ndarray:
 
 def _closest_to_mean(X, dist, mean, cap: float, solver: str, tight: bool) -> np.ndarray:
     """Stage 2: argmin |X - mean|_F^2 subject to every distance <= cap."""
+    cp = _cvxpy()
     stage2 = cp.Problem(cp.Minimize(cp.sum_squares(X - mean)), [d <= cap for d in dist])
     _solve(stage2, solver, "average (stage 2)", tight=tight)
     return np.asarray(X.value, dtype=float).reshape(mean.shape)

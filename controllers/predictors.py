@@ -35,6 +35,8 @@ from controllers._tables import (
     row_powers,
 )
 from controllers.base import Controller
+from controllers.protocol import ControllerInputs
+from swdelay.constants import DISCRETIZATIONS, HISTORIES
 from swdelay.errors import ConfigurationError
 from swdelay.linalg import zoh
 from swdelay.validation import Problems
@@ -59,8 +61,7 @@ class _LinearPredictor(Controller):
     def _build(self, *, A, B, averaged, h, N, n_d, use_dwell_time, discretization, shift,
                with_dwell_part=True):
         self._e = 1 if discretization == "exact" else 0
-        self._discretization = discretization
-        self._n_top = n_top = min(n_d, N) if (use_dwell_time and n_d is not None) else 0
+        n_top = min(n_d, N) if (use_dwell_time and n_d is not None) else 0
         self._with_seven = with_dwell_part
         cols_by_mode = self._average_tables(averaged, h, N, n_top)
         self._seven_cols, self._seven_powers, self._seven_sums = [], [], []
@@ -136,7 +137,8 @@ class _LinearPredictor(Controller):
             total += self._pred_direct[0].nbytes + self._pred_direct[1].nbytes
         return total + sum(flats.values())
 
-    def _reset_state(self) -> None:
+    def reset_state(self) -> None:
+        """Refill the input history with u_history and clear the running sums."""
         self._hist.reset(self._u_hist)
         self._S = np.zeros(self.n_states)
         self._S_key = None
@@ -144,7 +146,8 @@ class _LinearPredictor(Controller):
         for S in self._tail_sums + self._seven_sums:
             S.clear()
 
-    def _step(self, k, x, sigma):
+    def step(self, k, x, sigma):
+        """u_k of (4) or (12); the prediction is left to :meth:`predict`."""
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
         hist.begin_step(k)
         nt = self._n_tau
@@ -165,7 +168,6 @@ class _LinearPredictor(Controller):
         if jb >= ja:
             u += np.dot(self._c[:, nt * m:(N - e + 1) * m], hist.window(ja, jb))
         self._last = (k, nt, Xt, x, s)
-        self._prediction = None
         hist.end_step(k, u)
         return u
 
@@ -189,7 +191,15 @@ class _LinearPredictor(Controller):
         self._S_k = k
         return self._S
 
-    def _predict(self):
+    def predict(self) -> np.ndarray:
+        """The prediction of x(t_k + D_c) of the last call: P of (4), or (1/p) sum_i P_i.
+
+        Computed on first read after a call, because u_k itself needs only its projection
+        through the gains. Read after every call (as a co-simulation recording it does),
+        it is kept up to date in Horner form at O(q (n^2 log N + n m)) per read (q
+        averaged triples: 1 for U1, p for U2), with a full O(q N n m) recomputation every
+        512 steps; read only now and then, each read costs O(q N n m).
+        """
         k, nt, Xt, x, s = self._last
         N, e, hist = self._N, self._e, self._hist
         jf = k - 1 + min(self._shift, 0)
@@ -208,19 +218,14 @@ class _LinearPredictor(Controller):
             P = P + S.value(k, k - N + nt, k - e, jf, hist)
         return P / self._q
 
-    @property
-    def prediction(self) -> np.ndarray:
-        """The prediction of x(t_k + D_c) of the last call, shape (n,).
 
-        Computed on first access after a call, because u_k itself needs only its
-        projection through the gains. Read after every call (as a co-simulation recording
-        it does), it is kept up to date in Horner form at O(q (n^2 log N + n m)) per read
-        (q averaged triples: 1 for U1, p for U2), with a full O(q N n m) recomputation
-        every 512 steps; read only now and then, each read costs O(q N n m).
-        """
-        if self._prediction is None:
-            self._prediction = self._predict()
-        return self._prediction
+def _dwell_keywords(inputs: ControllerInputs) -> dict:
+    return {"delay": inputs.delay, "h": inputs.h, "tau_d": inputs.tau_d,
+            "use_dwell_time": inputs.use_dwell_time, "discretization": inputs.discretization}
+
+
+def _history_keywords(inputs: ControllerInputs) -> dict:
+    return {"history": inputs.history, "true_delay": inputs.true_delay}
 
 
 def _validate_common(problems, h, delay, tau_d, use_dwell_time, discretization, history,
@@ -284,6 +289,10 @@ class AveragePredictor(_LinearPredictor):
     """
 
     name = "U1"
+    uses_dwell_time = True
+    needs_averages = True
+    histories = HISTORIES
+    discretizations = DISCRETIZATIONS
 
     def __init__(self, A, B, A_bar, B_bar, K_bar, *, delay, h, tau_d, use_dwell_time=True,
                  discretization="exact", history="own", true_delay=None):
@@ -299,17 +308,24 @@ class AveragePredictor(_LinearPredictor):
         if A_bar is not None and B_bar is not None and K_bar is not None:
             _checks.hurwitz(problems, A_bar + B_bar @ K_bar, "A_bar + B_bar K_bar")
         problems.raise_if_any()
-        self._params = {"A": A, "B": B, "A_bar": A_bar, "B_bar": B_bar, "K_bar": K_bar,
-                        "tau_d": None if n_d is None else n_d * h,
-                        "use_dwell_time": bool(use_dwell_time),
-                        "discretization": discretization, "history": history,
-                        "true_delay": None if true_delay is None else float(true_delay)}
+        params = {"A": A, "B": B, "A_bar": A_bar, "B_bar": B_bar, "K_bar": K_bar,
+                  "tau_d": None if n_d is None else n_d * h,
+                  "use_dwell_time": bool(use_dwell_time),
+                  "discretization": discretization, "history": history,
+                  "true_delay": None if true_delay is None else float(true_delay)}
         self._build(A=A, B=B, averaged=[(K_bar, A_bar, B_bar, None)], h=h, N=N, n_d=n_d,
                     use_dwell_time=use_dwell_time, discretization=discretization,
                     shift=shift)
-        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N, n_d=n_d,
-                    use_dwell_time=use_dwell_time)
+        super().__init__(n_states=n, n_inputs=m, n_modes=p, h=h, delay_steps=N,
+                         dwell_steps=n_d, use_dwell_time=use_dwell_time, parameters=params)
 
+    @classmethod
+    def from_inputs(cls, inputs: ControllerInputs) -> AveragePredictor:
+        """U1 with ``inputs.averages`` = (A_bar, B_bar, K_bar)."""
+        if inputs.averages is None:
+            raise ConfigurationError("U1: needs the average matrices (A_bar, B_bar, K_bar)")
+        return cls(inputs.A, inputs.B, *inputs.averages, **_dwell_keywords(inputs),
+                   **_history_keywords(inputs))
 
 
 class AveragingPredictor(_LinearPredictor):
@@ -342,6 +358,9 @@ class AveragingPredictor(_LinearPredictor):
     """
 
     name = "U2"
+    uses_dwell_time = True
+    histories = HISTORIES
+    discretizations = DISCRETIZATIONS
 
     def __init__(self, A, B, K, *, delay, h, tau_d, use_dwell_time=True,
                  discretization="exact", history="own", true_delay=None):
@@ -353,19 +372,24 @@ class AveragingPredictor(_LinearPredictor):
                                             discretization, history, true_delay)
         _checks.mode_gains(problems, A, B, K)
         problems.raise_if_any()
-        self._params = {"A": A, "B": B, "K": K,
-                        "tau_d": None if n_d is None else n_d * h,
-                        "use_dwell_time": bool(use_dwell_time),
-                        "discretization": discretization, "history": history,
-                        "true_delay": None if true_delay is None else float(true_delay)}
+        params = {"A": A, "B": B, "K": K,
+                  "tau_d": None if n_d is None else n_d * h,
+                  "use_dwell_time": bool(use_dwell_time),
+                  "discretization": discretization, "history": history,
+                  "true_delay": None if true_delay is None else float(true_delay)}
         averaged = [(K[i], A[i], B[i], i) for i in range(p)]
         script_no_dwell = discretization == "compat" and not use_dwell_time
         self._build(A=A, B=B, averaged=averaged, h=h, N=N, n_d=n_d,
                     use_dwell_time=use_dwell_time, discretization=discretization,
                     shift=shift, with_dwell_part=not script_no_dwell)
-        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N, n_d=n_d,
-                    use_dwell_time=use_dwell_time)
+        super().__init__(n_states=n, n_inputs=m, n_modes=p, h=h, delay_steps=N,
+                         dwell_steps=n_d, use_dwell_time=use_dwell_time, parameters=params)
 
+    @classmethod
+    def from_inputs(cls, inputs: ControllerInputs) -> AveragingPredictor:
+        """U2 with the mode gains ``inputs.K``."""
+        return cls(inputs.A, inputs.B, inputs.K, **_dwell_keywords(inputs),
+                   **_history_keywords(inputs))
 
 
 class SingleModePredictor(_LinearPredictor):
@@ -389,6 +413,8 @@ class SingleModePredictor(_LinearPredictor):
     """
 
     name = "single-mode"
+    needs_mode = True
+    discretizations = DISCRETIZATIONS
 
     def __init__(self, A, B, K, *, mode, delay, h, discretization="exact"):
         A, B = _checks.modes(A, B)
@@ -406,12 +432,20 @@ class SingleModePredictor(_LinearPredictor):
         _checks.mode_gains(problems, A, B, K)
         problems.raise_if_any()
         self.mode = j + 1
-        self._params = {"A": A, "B": B, "K": K, "mode": self.mode,
-                        "discretization": discretization}
+        params = {"A": A, "B": B, "K": K, "mode": self.mode, "discretization": discretization}
         self._build(A=A, B=B, averaged=[(K[j], A[j], B[j], None)], h=h, N=N, n_d=None,
                     use_dwell_time=False, discretization=discretization, shift=0,
                     with_dwell_part=False)
-        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N)
+        super().__init__(n_states=n, n_inputs=m, n_modes=p, h=h, delay_steps=N,
+                         parameters=params)
+
+    @classmethod
+    def from_inputs(cls, inputs: ControllerInputs) -> SingleModePredictor:
+        """The predictor of mode ``inputs.mode`` (required)."""
+        if inputs.mode is None:
+            raise ConfigurationError("controller.mode: required for type 'single-mode'")
+        return cls(inputs.A, inputs.B, inputs.K, mode=inputs.mode, delay=inputs.delay,
+                   h=inputs.h, discretization=inputs.discretization)
 
 
 class ExactPredictor(Controller):
@@ -448,6 +482,9 @@ class ExactPredictor(Controller):
     """
 
     name = "exact"
+    needs_signal = True
+    histories = HISTORIES
+    discretizations = DISCRETIZATIONS
 
     def __init__(self, A, B, K, *, delay, h, signal, discretization="exact", history="own",
                  true_delay=None):
@@ -463,9 +500,10 @@ class ExactPredictor(Controller):
         self._K = K
         self._e = 1 if discretization == "exact" else 0
         self._instants, self._modes = instants, modes
-        self._params = {"A": A, "B": B, "K": K, "discretization": discretization,
-                        "history": history,
-                        "true_delay": None if true_delay is None else float(true_delay)}
+        params = {"A": A, "B": B, "K": K, "discretization": discretization,
+                  "history": history,
+                  "true_delay": None if true_delay is None else float(true_delay),
+                  "signal": {"instants": instants.tolist(), "modes": modes.tolist()}}
         self._cols, self._powers, self._first_sums, self._last_sums = [], [], [], []
         for i in range(p):
             E_i, Gam_i = zoh(A[i], B[i], h)
@@ -475,7 +513,15 @@ class ExactPredictor(Controller):
             self._first_sums.append(SlidingSum(E_i, self._cols[-1], m))
             self._last_sums.append(SlidingSum(E_i, self._cols[-1], m))
         self._hist = InputHistory(m, N, shift)
-        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h, N=N)
+        super().__init__(n_states=n, n_inputs=m, n_modes=p, h=h, delay_steps=N,
+                         parameters=params)
+
+    @classmethod
+    def from_inputs(cls, inputs: ControllerInputs) -> ExactPredictor:
+        """The exact predictor looking ahead in ``inputs.signal``."""
+        return cls(inputs.A, inputs.B, inputs.K, signal=inputs.signal, delay=inputs.delay,
+                   h=inputs.h, discretization=inputs.discretization,
+                   **_history_keywords(inputs))
 
     @property
     def nbytes(self) -> int:
@@ -504,7 +550,8 @@ class ExactPredictor(Controller):
                          f"{modes.min()} to {modes.max()}")
         return instants, modes.astype(np.int64)
 
-    def _reset_state(self) -> None:
+    def reset_state(self) -> None:
+        """Place the signal's switches on the grid of t0; refill the input history."""
         h, t0 = self.h, self._t0
         steps = np.rint((self._instants - t0) / h)
         off = np.abs(self._instants - (t0 + steps * h)) > 1e-6 * h
@@ -525,7 +572,8 @@ class ExactPredictor(Controller):
     def _mode_at(self, q: int) -> int:
         return self._sw_modes[bisect_right(self._sw, q) - 1]
 
-    def _step(self, k, x, sigma):
+    def step(self, k, x, sigma):
+        """u_k = K_{sigma(t_k + D_c)} P of (18), walking the true modes over the horizon."""
         sw, modes = self._sw, self._sw_modes
         i0 = bisect_right(sw, k) - 1
         if modes[i0] != sigma:
@@ -558,16 +606,14 @@ class ExactPredictor(Controller):
                 cache[key] = value
             P = P + value
         self._interior = cache
-        self._prediction = P
+        self._P = P
         u = np.dot(self._K[self._mode_at(k + N + 1 - e) - 1], P)
         hist.end_step(k, u)
         return u
 
-    def describe(self) -> dict:
-        """Parameters as plain Python values (matrices as nested lists)."""
-        d = super().describe()
-        d["signal"] = {"instants": self._instants.tolist(), "modes": self._modes.tolist()}
-        return d
+    def predict(self) -> np.ndarray:
+        """P = x(t_k + D_c) of (18), computed by :meth:`step`."""
+        return self._P
 
 
 class StateFeedback(Controller):
@@ -589,6 +635,8 @@ class StateFeedback(Controller):
     """
 
     name = "state-feedback"
+    needs_delay = False
+    discretizations = DISCRETIZATIONS
 
     def __init__(self, A, B, K, *, h):
         A, B = _checks.modes(A, B)
@@ -599,14 +647,19 @@ class StateFeedback(Controller):
         _checks.mode_gains(problems, A, B, K)
         problems.raise_if_any()
         self._K = K
-        self._params = {"A": A, "B": B, "K": K}
-        self._setup(n_states=n, n_inputs=m, n_modes=p, h=h)
+        super().__init__(n_states=n, n_inputs=m, n_modes=p, h=h,
+                         parameters={"A": A, "B": B, "K": K})
+
+    @classmethod
+    def from_inputs(cls, inputs: ControllerInputs) -> StateFeedback:
+        """u = K_sigma x with the mode gains ``inputs.K``."""
+        return cls(inputs.A, inputs.B, inputs.K, h=inputs.h)
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the gains."""
         return self._K.nbytes
 
-    def _step(self, k, x, sigma):
-        self._prediction = x
+    def step(self, k, x, sigma):
+        """u_k = K_{sigma_k} x_k (the prediction is x_k itself)."""
         return np.dot(self._K[sigma - 1], x)

@@ -31,7 +31,6 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-CONTROLLER_TYPES = ("U1", "U2", "exact", "state-feedback", "single-mode")
 AVERAGES = ("chebyshev", "mean")
 INTEGRATORS = tuple(_INTEGRATOR_CODES)
 
@@ -292,59 +291,56 @@ class Scenario:
                 pick(d.K_bar, K, (m, n)))
 
     def controller(self, type: str | None = None, *, use_dwell_time: bool | None = None,
-                        signal: SwitchingSignal | None = None):
-        """Return a :class:`controllers.base.Controller` for this scenario.
+                   signal: SwitchingSignal | None = None):
+        """Return the controller of this scenario, built by :func:`controllers.registry.build`.
 
         Parameters
         ----------
-        type : {"U1", "U2", "exact", "state-feedback", "single-mode"}, optional
-            Overrides ``controller.type``.
+        type : str, optional
+            Overrides ``controller.type``: a built-in law ("U1", "U2", "exact",
+            "state-feedback", "single-mode") or one registered through the entry-point
+            group ``swdelay.controllers``.
         use_dwell_time : bool, optional
             Overrides ``controller.use_dwell_time``.
         signal : SwitchingSignal, optional
-            The signal the exact predictor (18) looks ahead in (default :meth:`signal`).
+            The signal a look-ahead law such as the exact predictor (18) uses (default
+            :meth:`signal`).
+
+        Notes
+        -----
+        Only what the law's registry entry asks for is computed: the averages (8)-(9)
+        (which may solve a convex problem) for ``needs_averages``, the signal for
+        ``needs_signal``.
         """
-        from controllers import predictors
+        from controllers import registry
+        from controllers.protocol import ControllerInputs
 
         c = self.controller_config
-        kind = c.type if type is None else type
-        if kind not in CONTROLLER_TYPES:
-            raise ConfigurationError(f"controller.type: {kind!r} is not one of "
-                                     f"{', '.join(CONTROLLER_TYPES)}")
+        entry = registry.get(c.type if type is None else type)
         dwell = c.use_dwell_time if use_dwell_time is None else use_dwell_time
-        A, B, K, h = self.plant.A, self.plant.B, self.gains(), self.simulation.h
-        common = {"delay": self.controller_delay, "h": h, "discretization": c.discretization}
-        history = {"history": c.history,
-                   "true_delay": self.plant.D if c.history == "published" else None}
-        if kind == "state-feedback":
-            return predictors.StateFeedback(A, B, K, h=h)
-        if kind == "single-mode":
-            if c.mode is None:
-                raise ConfigurationError("controller.mode: required for type 'single-mode'")
-            return predictors.SingleModePredictor(A, B, K, mode=c.mode, **common)
-        if kind == "exact":
-            return predictors.ExactPredictor(A, B, K, signal=signal or self.signal(),
-                                             **common, **history)
-        tau_d = self._tau_d_for(dwell)
-        if kind == "U1":
-            A_bar, B_bar, K_bar = self.averages(K)
-            return predictors.AveragePredictor(A, B, A_bar, B_bar, K_bar, tau_d=tau_d,
-                                               use_dwell_time=dwell, **common, **history)
-        return predictors.AveragingPredictor(A, B, K, tau_d=tau_d, use_dwell_time=dwell,
-                                             **common, **history)
+        K = self.gains()
+        inputs = ControllerInputs(
+            A=self.plant.A, B=self.plant.B, K=K, h=self.simulation.h,
+            delay=self.controller_delay, discretization=c.discretization, history=c.history,
+            true_delay=self.plant.D if c.history == "published" else None,
+            tau_d=self._tau_d_for(dwell) if entry.uses_dwell_time else None,
+            use_dwell_time=dwell, mode=c.mode,
+            signal=(signal or self.signal()) if entry.needs_signal else None,
+            averages=self.averages(K) if entry.needs_averages else None)
+        return registry.build(entry.name, inputs)
 
     def _tau_d_for(self, dwell: bool) -> float:
         tau_d = self.signal_config.tau_d
         if tau_d is None:
             if dwell:
-                raise ConfigurationError("signal.tau_d: required by U1/U2 with use_dwell_time")
+                raise ConfigurationError("signal.tau_d: required by a controller with "
+                                         "use_dwell_time")
             return self.simulation.h
         return tau_d
 
     def start_values(self) -> dict[str, float | int]:
         """FMI start values of the plant FMU (``PlantSpec.start_values()``)."""
-        values = self.plant_spec().start_values
-        return dict(values() if callable(values) else values)
+        return dict(self.plant_spec().start_values())
 
 
 # ----------------------------------------------------------------------------- sources
@@ -812,13 +808,25 @@ def _matrix(value, shape, path: str, problems: Problems, flat_column: bool = Fal
 
 
 def _controller(raw: dict, dims, problems: Problems) -> ControllerConfig | None:
-    kind = _choice(raw.get("type", "U1"), CONTROLLER_TYPES, "controller.type", problems)
+    from controllers import registry
+
+    kind = raw.get("type", "U1")
+    entry = None
+    try:
+        entry = registry.get(kind)
+    except ConfigurationError as exc:
+        for msg in exc.problems:
+            problems.add(msg)
+        kind = None
     disc = _choice(raw.get("discretization", "exact"), DISCRETIZATIONS,
                    "controller.discretization", problems)
     history = _choice(raw.get("history", "own"), HISTORIES, "controller.history", problems)
+    if entry is not None and disc is not None and history is not None:
+        for msg in entry.check(disc, history):
+            problems.add(msg)
     mode = raw.get("mode")
-    if kind == "single-mode" and mode is None:
-        problems.add("controller.mode: required for type 'single-mode'")
+    if entry is not None and entry.needs_mode and mode is None:
+        problems.add(f"controller.mode: required for type {kind!r}")
     if mode is not None and dims is not None and not 1 <= mode <= dims[2]:
         problems.add(f"controller.mode: {mode} is out of range 1..{dims[2]}")
     delay = raw.get("delay")
@@ -859,15 +867,17 @@ def _signal_config(raw: dict, problems: Problems) -> SignalConfig | None:
 def _delay_checks(plant, controller, signal, sim, problems: Problems) -> None:
     h = sim.h
     delay = plant.D if controller.delay is None else controller.delay
-    if controller.type != "state-feedback":
+    from controllers import registry
+
+    entry = registry.get(controller.type)
+    if entry.needs_delay:
         where = "controller.delay" if controller.delay is not None else "plant.D"
         problems.multiple_of(delay, h, f"{where} (the controller's delay D_c)")
-    if signal.tau_d is not None and controller.type in ("U1", "U2"):
+    if signal.tau_d is not None and entry.uses_dwell_time:
         problems.multiple_of(signal.tau_d, h, "signal.tau_d")
-    if controller.type in ("U1", "U2") and controller.use_dwell_time and signal.tau_d is None:
-        problems.add("signal.tau_d: required by U1/U2 with controller.use_dwell_time = true")
-    if controller.history == "published" and controller.type not in ("U1", "U2", "exact"):
-        problems.add("controller.history: 'published' applies to U1, U2 and exact only")
+    if entry.uses_dwell_time and controller.use_dwell_time and signal.tau_d is None:
+        problems.add(f"signal.tau_d: required by {controller.type} with "
+                     "controller.use_dwell_time = true")
 
 
 def _signal_checks(signal, n_modes: int, sim, controller, problems: Problems, base_dir) -> None:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from orchestrator.scenario import CONTROLLER_TYPES, Scenario, check, shipped_names
+from orchestrator.scenario import Scenario, check, shipped_names
 from swdelay.errors import ConfigurationError, FMUError
 
 
@@ -19,8 +19,10 @@ def register(subparsers) -> None:
                     "reached T, 1 when it failed (diverged, fmu_error, timeout), 2 for a "
                     "configuration error.")
     sim.add_argument("scenario", metavar="SCENARIO")
-    sim.add_argument("--controller", choices=CONTROLLER_TYPES,
-                     help="override controller.type")
+    sim.add_argument("--controller", metavar="NAME",
+                     help="override controller.type: U1, U2, exact, state-feedback, "
+                          "single-mode or a law registered under the entry-point group "
+                          "swdelay.controllers")
     sim.add_argument("--no-dwell", action="store_true",
                      help="controller.use_dwell_time = false")
     sim.add_argument("--set", dest="overrides", action="append", default=[],
@@ -69,7 +71,9 @@ def run_simulate(args: argparse.Namespace) -> int:
 
 def _report(scenario: Scenario, result) -> None:
     c = scenario.controller_config
-    label = c.type + ("" if c.use_dwell_time or c.type not in ("U1", "U2") else " (no dwell)")
+    from controllers.registry import uses_dwell_time
+
+    label = c.type + ("" if c.use_dwell_time or not uses_dwell_time(c.type) else " (no dwell)")
     if result.ok and "plant" in result.attrs:
         print(f"J = {result.cost():.6g} (exact), {result.cost('trapezoid'):.6g} (trapezoid)")
     else:

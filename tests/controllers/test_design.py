@@ -66,7 +66,7 @@ def test_place_gains_errors():
         place_gains(A, [B[0], np.zeros((3, 1)), B[2]], [-2, -3])
     with pytest.raises(ConfigurationError, match=r"A\[2\]: entry \[1, 1\] is nan"):
         place_gains([A[0], np.where(np.eye(2) > 0, np.nan, 1.0), A[2]], B, [-2, -3])
-    with pytest.raises(ConfigurationError, match=r"mode 1: .* not controllable .* 2"):
+    with pytest.raises(ConfigurationError, match=r"mode 1: .* not controllable: eigenvalue 2 "):
         place_gains(np.diag([1.0, 2.0]), [[1.0], [0.0]], [-2, -3])
     with pytest.raises(DimensionError, match=r"poles: shape \(3,\); expected \(2,\)"):
         place_gains(A, B, [-1, -2, -3])
@@ -115,7 +115,7 @@ def test_lqr_gains_bad_weights(Qw, Rw, match):
 
 
 def test_lqr_gains_not_stabilizable_or_no_solution():
-    with pytest.raises(ConfigurationError, match=r"mode 1: .* not stabilizable .* 1"):
+    with pytest.raises(ConfigurationError, match=r"mode 1: .* not stabilizable: eigenvalue 1 "):
         lqr_gains(np.diag([1.0, -1.0]), [[0.0], [1.0]], np.eye(2), [[1.0]])
     # (Q, A) not detectable at an eigenvalue on the imaginary axis: no stabilizing solution
     with pytest.raises(ConfigurationError, match="Riccati|Hurwitz"):
@@ -349,7 +349,7 @@ def test_lyapunov_errors(K):
         lyapunov_matrices(A, B, K, [[1.0, 1.0], [0.0, 1.0]])
     with pytest.raises(DimensionError, match=r"K\[2\]: 3 columns, expected 2"):
         lyapunov_matrices(A, B, [K[0], np.zeros((1, 3)), K[2]], Q)
-    with pytest.raises(DimensionError, match="K: 2 gains for 3 modes"):
+    with pytest.raises(DimensionError, match="K: 2 gain matrices for 3 modes"):
         lyapunov_matrices(A, B, K[:2], Q)
     with pytest.raises(ConfigurationError, match=r"K\[1\]: entry \[1, 1\] is nan"):
         lyapunov_matrices(A, B, [[[np.nan, 1.0]], K[1], K[2]], Q)
