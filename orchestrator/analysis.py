@@ -65,8 +65,11 @@ class Summary:
 
 
 def variant_of(controller, use_dwell_time) -> str:
-    """``"U1"``, ``"U1 no dwell"``, ``"exact"``, ... (dwell knowledge only for U1/U2)."""
-    if controller in ("U1", "U2") and not pd.isna(use_dwell_time) and not use_dwell_time:
+    """``"U1"``, ``"U1 no dwell"``, ``"exact"``, ... (dwell knowledge only for the laws
+    with the registry flag ``uses_dwell_time``: U1, U2)."""
+    from controllers.registry import uses_dwell_time
+
+    if uses_dwell_time(controller) and not pd.isna(use_dwell_time) and not use_dwell_time:
         return f"{controller} no dwell"
     return str(controller)
 

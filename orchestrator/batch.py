@@ -199,8 +199,8 @@ def montecarlo_specs(scenario: str, n: int, *, controllers: Sequence[str] = ("U1
     """Specs of an ``n``-sample Monte Carlo over random dwell-admissible signals.
 
     Every controller of sample k runs on the same signal (same ``seed`` and ``sample``).
-    With ``no_dwell_too`` the controllers that use dwell knowledge (U1, U2) also run
-    without it (``controller.use_dwell_time = False``).
+    With ``no_dwell_too`` the controllers that use dwell knowledge (registry flag
+    ``uses_dwell_time``: U1, U2) also run without it (``controller.use_dwell_time = False``).
 
     Returns
     -------
@@ -209,21 +209,20 @@ def montecarlo_specs(scenario: str, n: int, *, controllers: Sequence[str] = ("U1
     """
     if n < 1:
         raise ConfigurationError(f"n: {n!r} is not >= 1")
+    from controllers.registry import uses_dwell_time
+
     base = dict(overrides or {})
+    dwell_switch = {ctrl: uses_dwell_time(ctrl) for ctrl in controllers}
     out = []
     for k in range(n):
         for ctrl in controllers:
-            dwell = (True, False) if no_dwell_too and ctrl in DWELL_CONTROLLERS else (True,)
+            dwell = (True, False) if no_dwell_too and dwell_switch[ctrl] else (True,)
             for use in dwell:
                 extra = {"controller.type": ctrl}
-                if ctrl in DWELL_CONTROLLERS:
+                if dwell_switch[ctrl]:
                     extra["controller.use_dwell_time"] = use
                 out.append(RunSpec(scenario, tuple((base | extra).items()), seed, k))
     return out
-
-
-#: Controllers with a ``use_dwell_time`` switch.
-DWELL_CONTROLLERS = ("U1", "U2")
 
 
 def sweep_specs(scenario: str, grid: dict[str, Sequence], *,
