@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from orchestrator.cosim import sha256_file
-from orchestrator.results import decay_ratio
+from orchestrator.results import decay_ratio, is_stable
 from orchestrator.store import STATUSES, RunStore
 from swdelay.errors import ConfigurationError, FMUError
 
@@ -383,7 +383,7 @@ def result_record(task: Task, result, wall_s: float) -> dict:
     if status == "ok":
         record["J"] = float(result.cost(task.info.get("cost_method", "exact")))
         record["decay_ratio"] = decay_ratio(result.time, x)
-        record["stable"] = bool(record["decay_ratio"] < 1.0)
+        record["stable"] = is_stable(result.time, x)
     record["wall_s"] = wall_s
     return record
 
