@@ -16,7 +16,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from controllers import _checks
 from controllers._checks import PBH_RTOL, pbh_failures  # noqa: F401 (public here)
@@ -186,6 +185,8 @@ def place_gains(A, B, poles) -> np.ndarray:
 
 def _place_one(i: int, a: np.ndarray, b: np.ndarray, poles: np.ndarray) -> np.ndarray:
     """Place the poles of one mode (0-based index i) and verify them."""
+    import scipy.signal  # here, not at the top: it imports scipy.stats (about a second)
+
     want = poles.real if np.all(poles.imag == 0) else poles
     try:
         result = scipy.signal.place_poles(a, b, want)
