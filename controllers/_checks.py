@@ -90,8 +90,10 @@ def pbh(problems: Problems, A: np.ndarray, B: np.ndarray, *, only_unstable: bool
     for i in range(A.shape[0]):
         bad = pbh_failures(A[i], B[i], only_unstable=only_unstable)
         if bad:
-            problems.add(f"mode {i + 1}: (A[{i + 1}], B[{i + 1}]) is not {what}: "
-                         f"eigenvalue {plain_numbers(bad)} is uncontrollable (PBH rank test)")
+            lams = f"eigenvalues {plain_numbers(bad)} are" if len(bad) > 1 else \
+                f"eigenvalue {plain(bad[0])} is"
+            problems.add(f"mode {i + 1}: (A[{i + 1}], B[{i + 1}]) is not {what}: {lams} "
+                         "uncontrollable (PBH rank test)")
 
 
 def hurwitz(problems: Problems, M: np.ndarray, label: str, hint: str = "") -> None:
@@ -124,6 +126,11 @@ def plain(x) -> str:
     if abs(z.imag) <= 1e-12 * max(1.0, abs(z.real)):
         return f"{z.real:.6g}"
     return f"{z.real:.6g}{z.imag:+.6g}j"
+
+
+def shown(value) -> str:
+    """``repr(value)`` with NumPy scalars as Python ones (``1.5``, not ``np.float64(1.5)``)."""
+    return repr(value.item() if isinstance(value, np.generic) else value)
 
 
 def plain_numbers(values) -> str:

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from controllers._checks import shown
 from swdelay.errors import ConfigurationError, DimensionError
 
 if TYPE_CHECKING:
@@ -338,10 +339,10 @@ class Controller(ABC):
         if not ok and isinstance(sigma, (float, np.floating)) and float(sigma).is_integer():
             ok = True
         if not ok:
-            raise ConfigurationError(f"sigma at t = {t!r}: expected an integer mode, "
-                                     f"got {sigma!r}")
+            raise ConfigurationError(f"sigma at t = {shown(t)}: expected an integer mode, "
+                                     f"got {shown(sigma)}")
         s = int(sigma)
         if not 1 <= s <= self.n_modes:
-            raise ConfigurationError(f"sigma = {s} at t = {t!r} is out of range; modes are "
+            raise ConfigurationError(f"sigma = {s} at t = {shown(t)} is out of range; modes are "
                                      f"1..{self.n_modes}")
         return s

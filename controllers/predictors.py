@@ -426,7 +426,7 @@ class SingleModePredictor(_LinearPredictor):
         j = None
         if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) \
                 or not 1 <= int(mode) <= p:
-            problems.add(f"mode: {mode!r} is not a mode number in 1..{p}")
+            problems.add(f"mode: {_checks.shown(mode)} is not a mode number in 1..{p}")
         else:
             j = int(mode) - 1
         _checks.mode_gains(problems, A, B, K)

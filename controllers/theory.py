@@ -58,7 +58,7 @@ import numpy as np
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from controllers import design
+from controllers import _checks, design
 from swdelay.errors import ConfigurationError
 from swdelay.validation import Problems, check_modes
 
@@ -392,7 +392,7 @@ def _validate_scalars(delay, tau_d, tau_d_max, method, epsilon_dwell) -> tuple:
     td = problems.positive(tau_d, "tau_d")
     tdm = None if tau_d_max is None else problems.positive(tau_d_max, "tau_d_max")
     if td is not None and tdm is not None and tdm < td:
-        problems.add(f"tau_d_max: {tdm!r} is below tau_d = {td!r}")
+        problems.add(f"tau_d_max: {_checks.shown(tdm)} is below tau_d = {_checks.shown(td)}")
     if method not in METHODS:
         problems.add(f"method: {method!r} is not one of {', '.join(map(repr, METHODS))}")
     ed = None if epsilon_dwell is None else problems.positive(epsilon_dwell, "epsilon_dwell")
