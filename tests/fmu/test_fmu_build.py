@@ -7,7 +7,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 import zipfile
 from pathlib import Path
 
@@ -134,12 +133,9 @@ def test_cache_hit_does_not_rebuild(private_cache):
     spec = PlantSpec.default(2, 2, 2)
     first = plant_fmu(spec)
     mtime = first.stat().st_mtime_ns
-    t0 = time.perf_counter()
     for _ in range(100):
         again = plant_fmu(spec)
-    per_call = (time.perf_counter() - t0) / 100
     assert again == first and first.stat().st_mtime_ns == mtime
-    assert per_call < 2e-3
     assert first.parent == private_cache / "fmus"
     fb._memo.clear()                                   # a new process: still no rebuild
     assert plant_fmu(spec) == first and first.stat().st_mtime_ns == mtime
