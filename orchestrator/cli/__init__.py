@@ -11,6 +11,7 @@ import logging
 import sys
 
 from orchestrator.cli import batch, fmu, reproduce, simulate
+from swdelay import __version__
 
 COMMAND_MODULES = (fmu, simulate, batch, reproduce)
 
@@ -23,6 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
         "average (U1) and averaging (U2) predictor feedback, batch studies.",
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
+    parser.add_argument("--version", action="version", version=f"swdelay {__version__}",
+                        help="print the installed swdelay version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module in COMMAND_MODULES:
         module.register(sub)
