@@ -351,9 +351,14 @@ class CoSimulation:
 
         Parameters
         ----------
-        controller : controllers.base.Controller
-            Called as ``controller(t_k, x_k, sigma_k)`` at each grid point; ``reset`` is
-            called first with the FMU's x(t0) and ``u_history``.
+        controller : controllers.protocol.ControllerProtocol
+            Any object with what the loop reads (a :class:`controllers.base.Controller`
+            has it all): ``reset(t0, x0=, u_history=)``, called first with the FMU's
+            x(t0) and ``u_history``; ``controller(t_k, x_k, sigma_k) -> u_k`` at each
+            grid point, after which ``tau`` and ``prediction`` are recorded; and
+            ``n_states``, ``n_inputs`` and ``h``, checked against the FMU's ports and
+            the step before the run. Optional: ``n_modes`` (checked against the signal)
+            and ``describe()`` (stored as ``attrs["controller"]``).
         signal : SwitchingSignal
             sigma(t); its instants must lie on the grid (error naming them otherwise).
         h, T : float
