@@ -727,7 +727,7 @@ def _design(raw: dict, dims, problems: Problems) -> DesignConfig | None:
     fields = {"average": average, "norm": norm_key}
     fields["poles"] = _poles(raw.get("poles"), n, p, problems)
     fields["lqr"] = _lqr(raw.get("lqr"), n, m, problems)
-    fields["K"] = _stack(raw.get("K"), (p, m, n), "design.K", problems, per_mode_row=m == 1)
+    fields["K"] = _stack(raw.get("K"), (p, m, n), "design.K", problems)
     fields["Q"] = _stack(raw.get("Q"), (p, n, n), "design.Q", problems)
     if fields["Q"] is not None:
         for i, Q in enumerate(np.array(fields["Q"])):
@@ -786,7 +786,7 @@ def _spd(M: np.ndarray, path: str, problems: Problems, definite: bool) -> None:
         problems.add(f"{path}: not {what} (smallest eigenvalue {low:.3g})")
 
 
-def _stack(value, shape, path: str, problems: Problems, per_mode_row: bool = False):
+def _stack(value, shape, path: str, problems: Problems):
     if value is None:
         return None
     p, r, c = shape
