@@ -8,10 +8,10 @@ cvxpy: :mod:`controllers.design` imports it when a convex averaging (8)-(9) is s
 
 from controllers import design, registry, theory  # noqa: F401
 from controllers.base import Controller  # noqa: F401
+from controllers.exact import ExactPredictor  # noqa: F401
 from controllers.predictors import (  # noqa: F401
     AveragePredictor,
     AveragingPredictor,
-    ExactPredictor,
     SingleModePredictor,
     StateFeedback,
 )

@@ -167,3 +167,20 @@ def history(problems: Problems, history_, true_delay, h, N):
     if N_true is None or N is None:
         return None
     return N_true - N
+
+
+def common_options(problems: Problems, h, delay, tau_d, use_dwell_time, discretization,
+                   history_, true_delay):
+    """Check the options every predictor shares; return (h, N, n_d, history shift).
+
+    N = D_c / h, n_d = tau_d / h (None when neither tau_d nor dwell knowledge is given),
+    the shift as :func:`history`; any of them None after recording a problem.
+    """
+    h = problems.positive(h, "h")
+    N = steps(problems, delay, h, "delay")
+    n_d = None
+    if tau_d is not None or use_dwell_time:
+        n_d = steps(problems, tau_d, h, "tau_d")
+    choice(problems, discretization, "discretization", DISCRETIZATIONS)
+    shift = history(problems, history_, true_delay, h, N)
+    return h, N, n_d, shift

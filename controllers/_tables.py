@@ -1,10 +1,10 @@
 """Precomputed coefficient tables and the input ring buffer shared by the predictors.
 
-Everything here is private to :mod:`controllers.predictors`. Powers of a matrix are built
-by doubling (``X[s:2s] = X[:s] @ E^s`` with ``E^s`` from repeated squaring), so a table of
-``q`` powers costs ``log2(q)`` NumPy calls and each entry is a product of at most
-``log2(q)`` factors, which keeps the rounding error far below that of a step-by-step
-recursion.
+Everything here is private to :mod:`controllers.predictors` and :mod:`controllers.exact`.
+Powers of a matrix are built by doubling (``X[s:2s] = X[:s] @ E^s`` with ``E^s`` from
+repeated squaring), so a table of ``q`` powers costs ``log2(q)`` NumPy calls and each
+entry is a product of at most ``log2(q)`` factors, which keeps the rounding error far
+below that of a step-by-step recursion.
 """
 
 from __future__ import annotations

@@ -1,11 +1,14 @@
-"""Predictor feedbacks: U1 (3)-(7), U2 (10)-(12), the exact predictor (18) and baselines.
+"""Predictor feedbacks U1 (3)-(7) and U2 (10)-(12), and the baselines.
+
+The exact predictor (18), which looks ahead in the switching signal, is
+:class:`controllers.exact.ExactPredictor`.
 
 Every law here is linear in the measured state and in the stored inputs, with
-coefficients that depend only on (n_tau, mode) (U1, U2, single mode) or on the true mode
-pattern over the horizon (exact predictor). All coefficient sequences are built once at
-construction (one augmented-matrix exponential per mode, powers by doubling); a step is a
-few matrix-vector products on contiguous slices of a ring buffer. The formulas, both
-discretisations and both history alignments are those of ``docs/architecture.md``.
+coefficients that depend only on (n_tau, mode) (U1, U2, single mode). All coefficient
+sequences are built once at construction (one augmented-matrix exponential per mode,
+powers by doubling); a step is a few matrix-vector products on contiguous slices of a
+ring buffer. The formulas, both discretisations and both history alignments are those of
+``docs/architecture.md``.
 
 Notation: D_c = N h (``delay``), tau_d = n_d h, tau(t_k) = n_tau h, s = sigma(tau_0) the
 mode at the last switch seen, E_i = e^{A_i h}, Gamma_i = int_0^h e^{A_i r} dr B_i,
@@ -20,8 +23,6 @@ part never tracks switches; in the exact discretisation it is empty whenever tau
 """
 
 from __future__ import annotations
-
-from bisect import bisect_right
 
 import numpy as np
 
@@ -41,8 +42,7 @@ from swdelay.errors import ConfigurationError
 from swdelay.linalg import zoh
 from swdelay.validation import Problems
 
-__all__ = ["AveragePredictor", "AveragingPredictor", "ExactPredictor", "StateFeedback",
-           "SingleModePredictor"]
+__all__ = ["AveragePredictor", "AveragingPredictor", "StateFeedback", "SingleModePredictor"]
 
 
 class _LinearPredictor(Controller):
@@ -228,18 +228,6 @@ def _history_keywords(inputs: ControllerInputs) -> dict:
     return {"history": inputs.history, "true_delay": inputs.true_delay}
 
 
-def _validate_common(problems, h, delay, tau_d, use_dwell_time, discretization, history,
-                     true_delay):
-    h = problems.positive(h, "h")
-    N = _checks.steps(problems, delay, h, "delay")
-    n_d = None
-    if tau_d is not None or use_dwell_time:
-        n_d = _checks.steps(problems, tau_d, h, "tau_d")
-    _checks.choice(problems, discretization, "discretization", _checks.DISCRETIZATIONS)
-    shift = _checks.history(problems, history, true_delay, h, N)
-    return h, N, n_d, shift
-
-
 class AveragePredictor(_LinearPredictor):
     """U1, the average predictor feedback of eqs (3)-(7).
 
@@ -302,7 +290,7 @@ class AveragePredictor(_LinearPredictor):
         A_bar = problems.array(A_bar, "A_bar", 2, (n, n))
         B_bar = problems.array(B_bar, "B_bar", 2, (n, m))
         K_bar = problems.array(K_bar, "K_bar", 2, (m, n))
-        h, N, n_d, shift = _validate_common(problems, h, delay, tau_d, use_dwell_time,
+        h, N, n_d, shift = _checks.common_options(problems, h, delay, tau_d, use_dwell_time,
                                             discretization, history, true_delay)
         _checks.mode_gains(problems, A, B, None)
         if A_bar is not None and B_bar is not None and K_bar is not None:
@@ -368,7 +356,7 @@ class AveragingPredictor(_LinearPredictor):
         p, n, m = B.shape
         problems = Problems()
         K = _checks.gains(problems, K, p, m, n)
-        h, N, n_d, shift = _validate_common(problems, h, delay, tau_d, use_dwell_time,
+        h, N, n_d, shift = _checks.common_options(problems, h, delay, tau_d, use_dwell_time,
                                             discretization, history, true_delay)
         _checks.mode_gains(problems, A, B, K)
         problems.raise_if_any()
@@ -421,7 +409,7 @@ class SingleModePredictor(_LinearPredictor):
         p, n, m = B.shape
         problems = Problems()
         K = _checks.gains(problems, K, p, m, n)
-        h, N, _, _ = _validate_common(problems, h, delay, None, False, discretization,
+        h, N, _, _ = _checks.common_options(problems, h, delay, None, False, discretization,
                                       "own", None)
         j = None
         if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) \
@@ -446,174 +434,6 @@ class SingleModePredictor(_LinearPredictor):
             raise ConfigurationError("controller.mode: required for type 'single-mode'")
         return cls(inputs.A, inputs.B, inputs.K, mode=inputs.mode, delay=inputs.delay,
                    h=inputs.h, discretization=inputs.discretization)
-
-
-class ExactPredictor(Controller):
-    """The (inapplicable) exact predictor feedback U_exact = K_{sigma(t+D_c)} P(t), eq (18).
-
-    P(t) = x(t + D_c) of eq (P1(t)), computed by walking the true future modes given by
-    ``signal`` over [t, t + D_c]: one constant-mode segment at a time,
-    P <- E_m^L P + sum over the segment's inputs (a contiguous slice product).
-
-    Parameters
-    ----------
-    A, B : array_like, shapes (p, n, n) and (p, n, m)
-        The plant's modes (1).
-    K : array_like, shape (p, m, n)
-        Gains with A_i + B_i K_i Hurwitz.
-    delay, h, discretization, history, true_delay
-        As in :class:`AveragePredictor`. The gain is K_{sigma(t_k + D_c)} ("exact") or
-        K_{sigma(t_{k+N+1})} ("compat", one step later, as the published script does).
-    signal : object
-        Any object with ndarray attributes ``instants`` (ascending, on the grid, the
-        first one <= t0) and ``modes`` (1-based), e.g.
-        :class:`orchestrator.signals.SwitchingSignal`. The sigma passed to each call
-        must agree with it.
-
-    Notes
-    -----
-    :attr:`tau` is always 0 (this law needs no dwell-time logic). Step cost, for r
-    switches in the horizon: O(r n^2 log2 N + n m); the first and last segment sums are
-    kept running (:class:`controllers._tables.SlidingSum`, full refresh every 512 steps),
-    an interior segment is summed once, O(L n m), when a switch enters the horizon, and
-    the product of the segment transitions costs O(n^2 log2 N) per segment. Memory (bytes):
-    8 p (N + 1) n m for the input-coefficient tables plus the power tables and the ring
-    buffer as in :class:`AveragePredictor`.
-    """
-
-    name = "exact"
-    needs_signal = True
-    histories = HISTORIES
-    discretizations = DISCRETIZATIONS
-
-    def __init__(self, A, B, K, *, delay, h, signal, discretization="exact", history="own",
-                 true_delay=None):
-        A, B = _checks.modes(A, B)
-        p, n, m = B.shape
-        problems = Problems()
-        K = _checks.gains(problems, K, p, m, n)
-        h, N, _, shift = _validate_common(problems, h, delay, None, False, discretization,
-                                          history, true_delay)
-        instants, modes = self._check_signal(problems, signal, p)
-        _checks.mode_gains(problems, A, B, K)
-        problems.raise_if_any()
-        self._K = K
-        self._e = 1 if discretization == "exact" else 0
-        self._instants, self._modes = instants, modes
-        params = {"A": A, "B": B, "K": K, "discretization": discretization,
-                  "history": history,
-                  "true_delay": None if true_delay is None else float(true_delay),
-                  "signal": {"instants": instants.tolist(), "modes": modes.tolist()}}
-        self._cols, self._powers, self._first_sums, self._last_sums = [], [], [], []
-        for i in range(p):
-            E_i, Gam_i = zoh(A[i], B[i], h)
-            G_i = Gam_i if self._e else h * B[i]
-            self._cols.append(flat_reversed(column_powers(G_i, E_i, N + 1)))
-            self._powers.append(MatrixPowers(E_i, N))
-            self._first_sums.append(SlidingSum(E_i, self._cols[-1], m))
-            self._last_sums.append(SlidingSum(E_i, self._cols[-1], m))
-        self._hist = InputHistory(m, N, shift)
-        super().__init__(n_states=n, n_inputs=m, n_modes=p, h=h, delay_steps=N,
-                         parameters=params)
-
-    @classmethod
-    def from_inputs(cls, inputs: ControllerInputs) -> ExactPredictor:
-        """The exact predictor looking ahead in ``inputs.signal``."""
-        return cls(inputs.A, inputs.B, inputs.K, signal=inputs.signal, delay=inputs.delay,
-                   h=inputs.h, discretization=inputs.discretization,
-                   **_history_keywords(inputs))
-
-    @property
-    def nbytes(self) -> int:
-        """Bytes held by the precomputed tables and the ring buffer."""
-        return (sum(C.nbytes for C in self._cols) + sum(pw.nbytes for pw in self._powers)
-                + self._hist.nbytes)
-
-    @staticmethod
-    def _check_signal(problems, signal, p):
-        try:
-            instants = np.asarray(signal.instants, dtype=float).reshape(-1)
-            modes = np.asarray(signal.modes).reshape(-1)
-        except (AttributeError, TypeError, ValueError):
-            problems.add(f"signal: expected an object with arrays 'instants' and 'modes', "
-                         f"got {signal!r}")
-            return None, None
-        if instants.size == 0 or instants.size != modes.size:
-            problems.add(f"signal: {instants.size} instants and {modes.size} modes; expected "
-                         "the same positive number")
-            return None, None
-        if not np.all(np.isfinite(instants)) or np.any(np.diff(instants) <= 0):
-            problems.add("signal.instants: expected finite, strictly increasing times")
-        if not np.all(np.asarray(modes, dtype=float) % 1 == 0) \
-                or modes.min() < 1 or modes.max() > p:
-            problems.add(f"signal.modes: expected integers in 1..{p}, got values from "
-                         f"{modes.min()} to {modes.max()}")
-        return instants, modes.astype(np.int64)
-
-    def reset_state(self) -> None:
-        """Place the signal's switches on the grid of t0; refill the input history."""
-        h, t0 = self.h, self._t0
-        steps = np.rint((self._instants - t0) / h)
-        off = np.abs(self._instants - (t0 + steps * h)) > 1e-6 * h
-        if np.any(off):
-            raise ConfigurationError(f"signal: switching instant {float(self._instants[off][0])!r} "
-                                     f"is not on the grid t0 + k h (t0 = {t0!r}, h = {h!r})")
-        if steps[0] > 0:
-            raise ConfigurationError(f"signal: first instant {float(self._instants[0])!r} is after "
-                                     f"t0 = {t0!r}; the mode at t0 is undefined")
-        keep = np.concatenate([[True], np.diff(self._modes) != 0])
-        self._sw = steps[keep].astype(np.int64).tolist()
-        self._sw_modes = self._modes[keep].tolist()
-        self._hist.reset(self._u_hist)
-        self._interior = {}
-        for S in self._first_sums + self._last_sums:
-            S.clear()
-
-    def _mode_at(self, q: int) -> int:
-        return self._sw_modes[bisect_right(self._sw, q) - 1]
-
-    def step(self, k, x, sigma):
-        """u_k = K_{sigma(t_k + D_c)} P of (18), walking the true modes over the horizon."""
-        sw, modes = self._sw, self._sw_modes
-        i0 = bisect_right(sw, k) - 1
-        if modes[i0] != sigma:
-            raise ConfigurationError(
-                f"sigma = {sigma} at t = {self._t0 + k * self.h!r} but the signal given to "
-                f"ExactPredictor has mode {modes[i0]} there")
-        hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
-        hist.begin_step(k)
-        i1 = bisect_right(sw, k + N - e, i0)
-        bounds = [k, *sw[i0 + 1:i1], k + N]
-        P = x
-        jf = k - 1 + min(self._hist.shift, 0)
-        last = i1 - i0 - 1
-        cache = {}
-        for seg in range(last + 1):
-            a, b = bounds[seg], bounds[seg + 1]
-            i = modes[i0 + seg] - 1
-            P = self._powers[i].apply(b - a, P)
-            ja, jb = a - N, b - N - e
-            if seg == 0 or seg == last:
-                sums = self._first_sums if seg == 0 else self._last_sums
-                P = P + sums[i].value(k, ja, jb, jf, hist)
-                continue
-            key = (a, b)
-            value = self._interior.get(key)
-            if value is None:
-                first = N - (b - a) + e
-                value = np.dot(self._cols[i][:, first * m:], hist.window(ja, jb))
-            if jb <= jf:
-                cache[key] = value
-            P = P + value
-        self._interior = cache
-        self._P = P
-        u = np.dot(self._K[self._mode_at(k + N + 1 - e) - 1], P)
-        hist.end_step(k, u)
-        return u
-
-    def predict(self) -> np.ndarray:
-        """P = x(t_k + D_c) of (18), computed by :meth:`step`."""
-        return self._P
 
 
 class StateFeedback(Controller):

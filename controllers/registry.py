@@ -23,10 +23,10 @@ import logging
 from dataclasses import dataclass
 
 from controllers.base import Controller
+from controllers.exact import ExactPredictor
 from controllers.predictors import (
     AveragePredictor,
     AveragingPredictor,
-    ExactPredictor,
     SingleModePredictor,
     StateFeedback,
 )
