@@ -169,3 +169,22 @@ def test_in_a_batch(site, tmp_path):
     assert (runs["status"] == "ok").all()
     J = runs.pivot(index="sample", columns="controller", values="J")
     np.testing.assert_allclose(J["mylaw"], J["exact"], rtol=1e-9)
+
+
+def test_bad_entry_points_are_reported_not_trusted(tmp_path, monkeypatch, caplog):
+    info = tmp_path / "badpkg-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: badpkg\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(
+        "[swdelay.controllers]\nU1 = badpkg.laws:Impostor\nbroken = badpkg.missing:Law\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with caplog.at_level("WARNING", logger="controllers.registry"):
+        assert registry.names().count("U1") == 1 and "broken" in registry.names()
+    assert "'U1' is a built-in controller" in caplog.text
+    assert registry.get("U1").cls.__name__ == "AveragePredictor"
+    with pytest.raises(ConfigurationError) as err:
+        registry.get("broken")
+    (msg,) = err.value.problems
+    assert msg.startswith("controller.type: 'broken' (entry point 'badpkg.missing:Law') "
+                          "cannot be loaded: ModuleNotFoundError")
+    assert check("paper", ["controller.type=broken"]) == [msg]
