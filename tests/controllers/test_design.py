@@ -140,7 +140,7 @@ def test_average_matrices_paper(K):
     np.testing.assert_allclose(B_bar, [[0], [1.05]], atol=1e-9)
     assert rB == pytest.approx(0.05, abs=1e-9)
     A_bar, rA = average_matrices(A)
-    assert rA == pytest.approx(0.14051, abs=1e-4)
+    assert rA == pytest.approx(0.14051, abs=1e-4)   # regression pin; oracle: the next line
     assert radius(A_bar, A) == pytest.approx(rA, rel=1e-12)
 
 

@@ -110,6 +110,7 @@ def test_exact_eps_star_is_the_boundary_of_a11p_a22p(design, certs):
     K, Ab, Bb, _ = design
     for thm, ref in ((1, independent(K, Ab, Bb)), (2, independent(K))):
         e = certs[thm, "exact"].epsilon_star
+        # regression pin (this project's exact-mode value; the oracle is the next two lines)
         assert e == pytest.approx(1.98552e-11, rel=1e-5)
         assert ref["conditions"](e * (1 - 1e-9))
         assert not ref["conditions"](e * (1 + 1e-9))
@@ -124,7 +125,7 @@ def test_exact_dwell_constants(design, certs):
     assert c.beta == pytest.approx(ref["beta"](c.epsilon_dwell), rel=1e-10)
     assert c.tau_d_star == pytest.approx(math.log(ref["mu"]) / ref["beta"](c.epsilon_dwell),
                                          rel=1e-10)
-    assert c.tau_d_star == pytest.approx(41.139, abs=5e-3)
+    assert c.tau_d_star == pytest.approx(41.139, abs=5e-3)   # regression pin (exact mode)
     assert c.nu_1 == pytest.approx(ref["nu1"], rel=1e-12)
     assert c.rho == pytest.approx(math.sqrt(2 * c.mu * c.nu_1 * c.nu_2), rel=1e-15)
     assert c.beta_design < 0 and c.tau_d_star_design == math.inf
