@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fmus.build import MODEL_IDENTIFIER, variables
+from fmus.build import model_identifier
+from fmus.description import variables
 from fmus.spec import PlantSpec
 from swdelay.linalg import zoh
 
@@ -59,14 +60,14 @@ def _check_variables(md, dims) -> list[str]:
     return problems
 
 
-def _check_flags(md) -> list[str]:
+def _check_flags(md, dims) -> list[str]:
     cs = md.coSimulation
     if cs is None:
         return ["no CoSimulation element"]
     problems = []
-    if cs.modelIdentifier != MODEL_IDENTIFIER:
+    if cs.modelIdentifier != model_identifier(*dims):
         problems.append(f"modelIdentifier is {cs.modelIdentifier!r}; expected "
-                        f"{MODEL_IDENTIFIER!r}")
+                        f"{model_identifier(*dims)!r}")
     for flag, want in REQUIRED_FLAGS.items():
         if bool(getattr(cs, flag)) != want:
             problems.append(f"CoSimulation {flag} = {getattr(cs, flag)}; expected {want}")
@@ -189,11 +190,12 @@ def validate_plant_fmu(path: str | Path) -> list[str]:
     dims = _dimensions(md)
     if dims is None:
         return problems + ["cannot find x[1..n], u[1..m] and A[i,r,c] among the variables"]
-    problems += _check_flags(md) + _check_variables(md, dims)
+    problems += _check_flags(md, dims) + _check_variables(md, dims)
     with zipfile.ZipFile(path) as zf:
         names = zf.namelist()
-    if f"binaries/linux64/{MODEL_IDENTIFIER}.so" not in names:
-        problems.append(f"binaries/linux64/{MODEL_IDENTIFIER}.so is missing")
+    binary = f"binaries/linux64/{model_identifier(*dims)}.so"
+    if binary not in names:
+        problems.append(f"{binary} is missing")
     if not any(s.startswith("sources/") and s.endswith(".c") for s in names):
         problems.append("sources/ holds no C files")
     if problems:

@@ -1,4 +1,5 @@
-/* The model: parameters and their validation, the delay line, the two integrators. */
+/* The plant: parameters and their validation, the delay line, the two integrators and the
+ * variable table behind the get/set functions of model.h. */
 #include <float.h>
 #include <math.h>
 #include <stdarg.h>
@@ -7,59 +8,14 @@
 
 #include "plant.h"
 
+const VariableInfo model_variables[MODEL_N_VARIABLES] = MODEL_VARIABLE_TABLE;
+
 static const double start_A[PLANT_P * PLANT_N * PLANT_N] = PLANT_START_A;
 static const double start_B[PLANT_P * PLANT_N * PLANT_M] = PLANT_START_B;
 static const double start_x0[PLANT_N] = PLANT_START_X0;
 static const double start_u_history[PLANT_M] = PLANT_START_U_HISTORY;
 
-static const char *category_name(unsigned category)
-{
-    switch (category) {
-    case LOG_EVENTS: return "logEvents";
-    case LOG_STATUS_WARNING: return "logStatusWarning";
-    case LOG_STATUS_DISCARD: return "logStatusDiscard";
-    case LOG_STATUS_FATAL: return "logStatusFatal";
-    default: return "logStatusError";
-    }
-}
-
-/* Error and fatal messages are always delivered, so every non-OK return carries its reason;
- * other messages only when their category is enabled.  A '#' would start a value-reference
- * escape in the FMI logger, so it is doubled. */
-void plant_log(PlantInstance *inst, fmi2Status status, unsigned category, const char *fmt, ...)
-{
-    char raw[512], msg[1024];
-    va_list ap;
-    size_t j = 0;
-    int always = status == fmi2Error || status == fmi2Fatal;
-
-    if (inst == NULL || inst->cb.logger == NULL) return;
-    if (!always && !(inst->log_mask & category)) return;
-    va_start(ap, fmt);
-    vsnprintf(raw, sizeof raw, fmt, ap);
-    va_end(ap);
-    for (size_t i = 0; raw[i] != '\0' && j + 2 < sizeof msg; ++i) {
-        if (raw[i] == '#') msg[j++] = '#';
-        msg[j++] = raw[i];
-    }
-    msg[j] = '\0';
-    inst->cb.logger(inst->cb.componentEnvironment, inst->instance_name, status,
-                    category_name(category), msg);
-}
-
-void *plant_alloc(PlantInstance *inst, size_t nobj, size_t size)
-{
-    if (nobj == 0 || size == 0) return NULL;
-    if (nobj > SIZE_MAX / size) return NULL;
-    return inst->cb.allocateMemory(nobj, size);
-}
-
-void plant_free(PlantInstance *inst, void *p)
-{
-    if (p != NULL) inst->cb.freeMemory(p);
-}
-
-void plant_default_params(PlantParams *par)
+static void default_params(PlantParams *par)
 {
     memset(par, 0, sizeof *par);
     par->D = PLANT_START_D;
@@ -72,35 +28,47 @@ void plant_default_params(PlantParams *par)
     par->max_buffer_samples = PLANT_START_MAX_BUFFER_SAMPLES;
 }
 
-void plant_clear_cache(PlantInstance *inst)
+void plant_clear_cache(Model *inst)
 {
     memset(inst->cache, 0, sizeof inst->cache);
     inst->cache_clock = 0;
 }
 
-void plant_free_buffer(PlantInstance *inst)
+void plant_free_buffer(Model *inst)
 {
-    plant_free(inst, inst->buf.applied_from);
-    plant_free(inst, inst->buf.values);
+    rt_free(inst->rt, inst->buf.applied_from);
+    rt_free(inst->rt, inst->buf.values);
     memset(&inst->buf, 0, sizeof inst->buf);
 }
 
-/* The model part of a fresh instance: start values, no buffer, time 0. */
-void plant_reset_model(PlantInstance *inst)
+void model_reset(Model *inst)
 {
     plant_free_buffer(inst);
-    plant_default_params(&inst->par);
+    default_params(&inst->par);
     plant_clear_cache(inst);
-    inst->start_time = 0.0;
-    inst->stop_time = 0.0;
-    inst->stop_time_defined = 0;
-    inst->time = 0.0;
-    inst->last_step = 0.0;
-    inst->steps = 0;
     inst->sigma = 1;
     memset(inst->u, 0, sizeof inst->u);
     memcpy(inst->x, inst->par.x0, sizeof inst->x);
     memcpy(inst->u_delayed, inst->par.u_history, sizeof inst->u_delayed);
+}
+
+Model *model_new(Runtime *rt)
+{
+    Model *inst = (Model *)rt_alloc(rt, 1, sizeof *inst);
+    if (inst == NULL) return NULL;
+    memset(inst, 0, sizeof *inst);
+    inst->rt = rt;
+    model_reset(inst);
+    rt_log(rt, STATUS_OK, LOG_EVENTS, "instantiated (n = %d, m = %d, p = %d)", PLANT_N, PLANT_M,
+           PLANT_P);
+    return inst;
+}
+
+void model_free(Model *inst)
+{
+    if (inst == NULL) return;
+    plant_free_buffer(inst);
+    rt_free(inst->rt, inst);
 }
 
 static double norm2(const double *v, int len)
@@ -110,10 +78,10 @@ static double norm2(const double *v, int len)
     return sqrt(s);
 }
 
-#define REJECT(...) do { if (log) plant_log(inst, fmi2Error, LOG_STATUS_ERROR, __VA_ARGS__); \
+#define REJECT(...) do { if (log) rt_log(inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, __VA_ARGS__); \
                          ok = 0; } while (0)
 
-static int check_finite(PlantInstance *inst, const double *v, int len, const char *name,
+static int check_finite(const Model *inst, const double *v, int len, const char *name,
                         int dims, int log)
 {
     int ok = 1;
@@ -133,17 +101,18 @@ static int check_finite(PlantInstance *inst, const double *v, int len, const cha
 }
 
 /* Validate the parameter set as a whole; returns 1 if valid.  Every problem is logged. */
-int plant_validate_params(PlantInstance *inst, const PlantParams *par, int log)
+int plant_validate_params(const Model *inst, const PlantParams *par, int log)
 {
     int ok = 1;
     if (!(par->D > 0.0) || !isfinite(par->D)) REJECT("D = %g must be a finite number > 0", par->D);
     if (!(par->max_state_norm > 0.0) || !isfinite(par->max_state_norm))
         REJECT("max_state_norm = %g must be a finite number > 0", par->max_state_norm);
-    if (par->integrator != INTEGRATOR_EXACT && par->integrator != INTEGRATOR_EULER)
+    if (par->integrator != PLANT_INTEGRATOR_EXACT && par->integrator != PLANT_INTEGRATOR_EULER)
         REJECT("integrator = %d must be 1 (exact) or 2 (explicit Euler)", par->integrator);
-    if (par->max_buffer_samples < 2 || par->max_buffer_samples > PLANT_MAX_BUFFER_LIMIT)
-        REJECT("max_buffer_samples = %d must be in [2, %d]", par->max_buffer_samples,
-               PLANT_MAX_BUFFER_LIMIT);
+    if (par->max_buffer_samples < PLANT_MAX_BUFFER_SAMPLES_MIN
+        || par->max_buffer_samples > PLANT_MAX_BUFFER_SAMPLES_MAX)
+        REJECT("max_buffer_samples = %d must be in [%d, %d]", par->max_buffer_samples,
+               PLANT_MAX_BUFFER_SAMPLES_MIN, PLANT_MAX_BUFFER_SAMPLES_MAX);
     ok &= check_finite(inst, &par->A[0][0][0], PLANT_P * PLANT_N * PLANT_N, "A", 3, log);
     ok &= check_finite(inst, &par->B[0][0][0], PLANT_P * PLANT_N * PLANT_M, "B", 4, log);
     ok &= check_finite(inst, par->x0, PLANT_N, "x0", 1, log);
@@ -167,7 +136,7 @@ static void buffer_compact(DelayBuffer *b)
  * at least as long as the live part, and growth goes to twice the need, so every sample is
  * moved O(1) times on average whatever D/h is (compacting whenever the end was reached
  * moved the whole buffer at every step when D/h was just below a power of two). */
-static int buffer_reserve(PlantInstance *inst, size_t need)
+static int buffer_reserve(Model *inst, size_t need)
 {
     DelayBuffer *b = &inst->buf;
     size_t cap = b->capacity ? b->capacity : 16;
@@ -185,19 +154,19 @@ static int buffer_reserve(PlantInstance *inst, size_t need)
         buffer_compact(b);
         return 0;
     }
-    t = (double *)plant_alloc(inst, cap, sizeof(double));
-    v = (double *)plant_alloc(inst, cap * PLANT_M, sizeof(double));
+    t = (double *)rt_alloc(inst->rt, cap, sizeof(double));
+    v = (double *)rt_alloc(inst->rt, cap * PLANT_M, sizeof(double));
     if (t == NULL || v == NULL) {
-        plant_free(inst, t);
-        plant_free(inst, v);
+        rt_free(inst->rt, t);
+        rt_free(inst->rt, v);
         return -2;
     }
     if (b->count > 0) {
         memcpy(t, b->applied_from + b->head, b->count * sizeof(double));
         memcpy(v, b->values + b->head * PLANT_M, b->count * PLANT_M * sizeof(double));
     }
-    plant_free(inst, b->applied_from);
-    plant_free(inst, b->values);
+    rt_free(inst->rt, b->applied_from);
+    rt_free(inst->rt, b->values);
     b->applied_from = t;
     b->values = v;
     b->head = 0;
@@ -213,31 +182,28 @@ static void buffer_push(DelayBuffer *b, double applied_from, const double *u)
     b->count++;
 }
 
-fmi2Status plant_initialize(PlantInstance *inst)
+Status model_initialize(Model *inst, double start_time)
 {
-    if (!plant_validate_params(inst, &inst->par, 1)) return fmi2Error;
+    if (!plant_validate_params(inst, &inst->par, 1)) return STATUS_ERROR;
     plant_free_buffer(inst);
     plant_clear_cache(inst);
     if (buffer_reserve(inst, 16 < (size_t)inst->par.max_buffer_samples
                                  ? 16 : (size_t)inst->par.max_buffer_samples) != 0) {
-        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "out of memory allocating the delay buffer");
-        return fmi2Error;
+        rt_log(inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "out of memory allocating the delay buffer");
+        return STATUS_ERROR;
     }
-    buffer_push(&inst->buf, inst->start_time, inst->par.u_history);
-    inst->time = inst->start_time;
-    inst->last_step = 0.0;
-    inst->steps = 0;
+    buffer_push(&inst->buf, start_time, inst->par.u_history);
     memcpy(inst->x, inst->par.x0, sizeof inst->x);
     memcpy(inst->u_delayed, inst->par.u_history, sizeof inst->u_delayed);
-    plant_log(inst, fmi2OK, LOG_EVENTS, "initialized at t = %.17g: n = %d, m = %d, p = %d, "
-              "D = %.17g, integrator = %d", inst->start_time, PLANT_N, PLANT_M, PLANT_P,
+    rt_log(inst->rt, STATUS_OK, LOG_EVENTS, "initialized at t = %.17g: n = %d, m = %d, p = %d, "
+              "D = %.17g, integrator = %d", start_time, PLANT_N, PLANT_M, PLANT_P,
               inst->par.D, inst->par.integrator);
-    return fmi2OK;
+    return STATUS_OK;
 }
 
 /* Phi = e^{A L}, Gamma = int_0^L e^{A r} dr B from one exponential of [[A, B], [0, 0]] L,
  * cached per mode for the last PLANT_CACHE_SLOTS piece lengths. */
-static const ExpCacheEntry *transition(PlantInstance *inst, int mode, double L)
+static const ExpCacheEntry *transition(Model *inst, int mode, double L)
 {
     ExpCacheEntry *slots = inst->cache[mode], *victim = &slots[0];
     double M[PLANT_K * PLANT_K], E[PLANT_K * PLANT_K];
@@ -266,10 +232,10 @@ static const ExpCacheEntry *transition(PlantInstance *inst, int mode, double L)
 }
 
 /* Advance x over one piece of length L with the input v held and the mode fixed. */
-static int integrate_piece(PlantInstance *inst, int mode, double L, const double *v)
+static int integrate_piece(Model *inst, int mode, double L, const double *v)
 {
     double xn[PLANT_N];
-    if (inst->par.integrator == INTEGRATOR_EULER) {
+    if (inst->par.integrator == PLANT_INTEGRATOR_EULER) {
         for (int r = 0; r < PLANT_N; ++r) {
             double dx = 0.0;
             for (int c = 0; c < PLANT_N; ++c) dx += inst->par.A[mode][r][c] * inst->x[c];
@@ -297,7 +263,7 @@ static double time_tolerance(double t_end, double D, double h)
     return 1e-9 * h + 16.0 * DBL_EPSILON * (fabs(t_end) + D);
 }
 
-static fmi2Status push_input(PlantInstance *inst, double t, double h)
+static Status push_input(Model *inst, double t, double h)
 {
     DelayBuffer *b = &inst->buf;
     double a = t + inst->par.D;
@@ -307,27 +273,27 @@ static fmi2Status push_input(PlantInstance *inst, double t, double h)
      * interval [a_j, a_{j+1}); the new input replaces it. */
     if (b->count > 0 && !(a > b->applied_from[b->head + b->count - 1])) {
         memcpy(b->values + (b->head + b->count - 1) * PLANT_M, inst->u, sizeof inst->u);
-        return fmi2OK;
+        return STATUS_OK;
     }
     rc = buffer_reserve(inst, b->count + 1);
     if (rc == -1) {
-        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: the delay buffer needs more "
+        rt_log(inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "the delay buffer needs more "
                   "than max_buffer_samples = %d samples (D / h = %.6g); raise max_buffer_samples "
                   "or use larger steps", inst->par.max_buffer_samples, inst->par.D / h);
-        return fmi2Error;
+        return STATUS_ERROR;
     }
     if (rc != 0) {
-        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: out of memory growing the "
+        rt_log(inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "out of memory growing the "
                   "delay buffer to %lu samples", (unsigned long)(b->count + 1));
-        return fmi2Error;
+        return STATUS_ERROR;
     }
     buffer_push(b, a, inst->u);
-    return fmi2OK;
+    return STATUS_OK;
 }
 
 /* One communication step [t, t + h] (t already checked against the expected time).  The
  * applied input is piecewise constant with breakpoints a_j = t_j + D inside the step. */
-fmi2Status plant_do_step(PlantInstance *inst, double t, double h)
+Status model_do_step(Model *inst, double t, double h)
 {
     DelayBuffer *b = &inst->buf;
     const int mode = inst->sigma - 1;
@@ -335,7 +301,7 @@ fmi2Status plant_do_step(PlantInstance *inst, double t, double h)
     const double *v;
     double prev = 0.0, nx;
 
-    if (push_input(inst, t, h) != fmi2OK) return fmi2Error;
+    if (push_input(inst, t, h) != STATUS_OK) return STATUS_ERROR;
     v = b->values + b->head * PLANT_M;
     for (size_t j = b->head + 1; j < b->head + b->count; ++j) {
         double a = b->applied_from[j];
@@ -352,19 +318,129 @@ fmi2Status plant_do_step(PlantInstance *inst, double t, double h)
         b->count--;
     }
     memcpy(inst->u_delayed, b->values + b->head * PLANT_M, sizeof inst->u_delayed);
-    inst->time = e;
-    inst->last_step = h;
-    inst->steps++;
     nx = norm2(inst->x, PLANT_N);
     if (!isfinite(nx) || nx > inst->par.max_state_norm) {
-        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: state diverged at t = %.17g: "
+        rt_log(inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "state diverged at t = %.17g: "
                   "|x| = %g exceeds max_state_norm = %g", e, nx, inst->par.max_state_norm);
-        return fmi2Error;
+        return STATUS_ERROR;
     }
-    return fmi2OK;
+    return STATUS_OK;
 
 expm_failed:
-    plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: state diverged at t = %.17g: the "
+    rt_log(inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "state diverged at t = %.17g: the "
               "matrix exponential of mode %d over the step is not finite", e, inst->sigma);
-    return fmi2Error;
+    return STATUS_ERROR;
+}
+
+/* ---------------------------------------------------------------- variables */
+
+static void say(Message *msg, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+static void say(Message *msg, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg->text, sizeof msg->text, fmt, ap);
+    va_end(ap);
+}
+
+/* The storage of a settable Float64 element, NULL for outputs. */
+static double *float64_slot(Model *inst, int var, unsigned e)
+{
+    switch (var) {
+    case VAR_U: return &inst->u[e];
+    case VAR_D: return &inst->par.D;
+    case VAR_MAX_STATE_NORM: return &inst->par.max_state_norm;
+    case VAR_X0: return &inst->par.x0[e];
+    case VAR_U_HISTORY: return &inst->par.u_history[e];
+    case VAR_A: return &inst->par.A[0][0][0] + e;
+    case VAR_B: return &inst->par.B[0][0][0] + e;
+    default: return NULL;
+    }
+}
+
+static int32_t *int32_slot(Model *inst, int var)
+{
+    switch (var) {
+    case VAR_SIGMA: return &inst->sigma;
+    case VAR_INTEGRATOR: return &inst->par.integrator;
+    case VAR_MAX_BUFFER_SAMPLES: return &inst->par.max_buffer_samples;
+    default: return NULL;
+    }
+}
+
+/* Before initialization the outputs show their initial values x0 and u_history. */
+Status model_get_float64(const Model *inst, int var, unsigned e, int initialized,
+                         double *value, Message *msg)
+{
+    const double *slot;
+    if (var == VAR_X) {
+        *value = initialized ? inst->x[e] : inst->par.x0[e];
+        return STATUS_OK;
+    }
+    if (var == VAR_U_DELAYED) {
+        *value = initialized ? inst->u_delayed[e] : inst->par.u_history[e];
+        return STATUS_OK;
+    }
+    slot = float64_slot((Model *)inst, var, e);
+    if (slot == NULL) {
+        say(msg, "%s is not a Float64 variable", model_variables[var].name);
+        return STATUS_ERROR;
+    }
+    *value = *slot;
+    return STATUS_OK;
+}
+
+/* Inputs must be finite; parameters are validated together at initialization. */
+Status model_check_float64(const Model *inst, int var, unsigned e, double value, Message *msg)
+{
+    (void)inst;
+    if (var == VAR_U && !isfinite(value)) {
+        say(msg, "u[%u] = %g rejected: inputs must be finite", e + 1, value);
+        return STATUS_ERROR;
+    }
+    return STATUS_OK;
+}
+
+void model_set_float64(Model *inst, int var, unsigned e, double value)
+{
+    double *slot = float64_slot(inst, var, e);
+    if (slot != NULL) *slot = value;
+}
+
+Status model_get_int32(const Model *inst, int var, unsigned e, int initialized, int32_t *value,
+                       Message *msg)
+{
+    const int32_t *slot = int32_slot((Model *)inst, var);
+    (void)e;
+    (void)initialized;
+    if (slot == NULL) {
+        say(msg, "%s is not an Int32 variable", model_variables[var].name);
+        return STATUS_ERROR;
+    }
+    *value = *slot;
+    return STATUS_OK;
+}
+
+Status model_check_int32(const Model *inst, int var, unsigned e, int32_t value, Message *msg)
+{
+    (void)inst;
+    (void)e;
+    if (var == VAR_SIGMA && (value < PLANT_SIGMA_MIN || value > PLANT_SIGMA_MAX)) {
+        say(msg, "sigma = %d rejected: the mode must be in %d..%d", (int)value, PLANT_SIGMA_MIN,
+            PLANT_SIGMA_MAX);
+        return STATUS_ERROR;
+    }
+    return STATUS_OK;
+}
+
+void model_set_int32(Model *inst, int var, unsigned e, int32_t value)
+{
+    int32_t *slot = int32_slot(inst, var);
+    (void)e;
+    if (slot != NULL) *slot = value;
 }

@@ -60,7 +60,7 @@ def test_validate_reports_each_problem(built, tmp_path):
     proc = swdelay("validate", str(broken), cache=tmp_path)
     assert proc.returncode == 1
     assert "canSerializeFMUstate" in proc.stderr
-    assert "swdelay_plant.so is missing" in proc.stderr
+    assert "swdelay_plant_n2_m1_p3.so is missing" in proc.stderr
     assert "2 problem(s)" in proc.stderr
 
 

@@ -37,7 +37,9 @@ def write_tree(dest: Path) -> Path:
 
 
 def compile_harness(src: Path, out: Path, extra: list[str]) -> None:
-    sources = [str(src / c) for c in ("fmi2Functions.c", "model.c", "linalg.c", "state.c")]
+    from fmus import build
+
+    sources = [str(src / c) for c in build.C_SOURCES]
     cmd = ["gcc", *WARN, "-g", *extra, f"-I{src}", str(HARNESS), *sources, "-o", str(out),
            "-lm"]
     subprocess.run(cmd, check=True)

@@ -16,7 +16,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "plant.h"
+#include "fmi2Functions.h"
+#include "config.h"
 
 static long n_alloc, n_free, n_messages, n_failures, n_calls, fail_at = -1;
 
@@ -116,7 +117,7 @@ static void error_paths(fmi2Component c)
     EXPECT(fmi2Reset(c), fmi2OK);
     initialize(c, 0.05);
     {   /* buffer cap exceeded mid-run */
-        fmi2ValueReference vb = VR_MAX_BUFFER;
+        fmi2ValueReference vb = VR_MAX_BUFFER_SAMPLES;
         fmi2Integer cap = 8;
         fmi2Status s = fmi2OK;
         EXPECT(fmi2Reset(c), fmi2OK);

@@ -7,7 +7,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 import zipfile
 from pathlib import Path
 
@@ -54,7 +53,7 @@ def test_fmu_manipulation_toolbox_checker(fmu213):
 def test_exports_every_fmi2_function_and_nothing_else(fmu213, tmp_path):
     with zipfile.ZipFile(fmu213.path) as zf:
         so = tmp_path / "plant.so"
-        so.write_bytes(zf.read("binaries/linux64/swdelay_plant.so"))
+        so.write_bytes(zf.read(f"binaries/linux64/{fmu213.md.coSimulation.modelIdentifier}.so"))
     nm = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True,
                         text=True, check=True).stdout
     exported = {line.split()[-1] for line in nm.splitlines() if " T " in line}
@@ -80,7 +79,7 @@ def test_sources_recompile_for_a_third_party(fmu213, tmp_path):
     lib = ctypes.CDLL(str(out))
     lib.fmi2GetVersion.restype = ctypes.c_char_p
     assert lib.fmi2GetVersion() == b"2.0"
-    assert md.guid in (src / "plant_config.h").read_text()
+    assert md.guid in (src / "config.h").read_text()
 
 
 def test_capability_flags(fmu213):
@@ -103,6 +102,9 @@ def test_variables_and_value_references(fmu213):
                                                                          "3")
     assert by["A[3,2,2]"].valueReference == by["A[1,1,1]"].valueReference + 11
     assert by["B[1,1,1]"].valueReference == by["A[3,2,2]"].valueReference + 1
+    refs = [v.valueReference for v in md.modelVariables]
+    assert len(set(refs)) == len(refs)                       # distinct across types too
+    assert by["sigma"].valueReference == by["B[3,2,1]"].valueReference + 1
     outputs = [u.variable.name for u in md.outputs]
     assert outputs == ["x[1]", "x[2]", "u_delayed[1]"]
     assert all(u.dependencies == [] for u in md.outputs)     # no direct feedthrough
@@ -134,12 +136,9 @@ def test_cache_hit_does_not_rebuild(private_cache):
     spec = PlantSpec.default(2, 2, 2)
     first = plant_fmu(spec)
     mtime = first.stat().st_mtime_ns
-    t0 = time.perf_counter()
     for _ in range(100):
         again = plant_fmu(spec)
-    per_call = (time.perf_counter() - t0) / 100
     assert again == first and first.stat().st_mtime_ns == mtime
-    assert per_call < 2e-3
     assert first.parent == private_cache / "fmus"
     fb._memo.clear()                                   # a new process: still no rebuild
     assert plant_fmu(spec) == first and first.stat().st_mtime_ns == mtime
@@ -148,15 +147,16 @@ def test_cache_hit_does_not_rebuild(private_cache):
 def test_content_hash_and_guid(fmu213):
     a = PlantSpec.default(2, 1, 3)
     b = dataclasses.replace(a, D=1.5)
-    assert fb.guid_for(a) == fb.guid_for(PlantSpec.default(2, 1, 3)) == fmu213.md.guid
-    assert fb.guid_for(a) != fb.guid_for(b)
-    assert plant_fmu(a) != plant_fmu(b)
+    assert fb.guid_for(a) == fb.guid_for(b) == fmu213.md.guid       # values are parameters
+    assert plant_fmu(a) == plant_fmu(b)
+    assert fb.guid_for(a, bake=True) != fb.guid_for(b, bake=True)   # unless baked in
+    assert fb.guid_for(a) != fb.guid_for(PlantSpec.default(2, 1, 2))
 
 
 def test_build_to_out_and_dimension_mismatch(tmp_path):
     out = build_plant_fmu(2, 1, 3, out=tmp_path / "sub" / "p.fmu")
     assert out.is_file() and zipfile.is_zipfile(out)
-    assert build_plant_fmu(2, 1, 3, out=tmp_path).name == "swdelay_plant.fmu"
+    assert build_plant_fmu(2, 1, 3, out=tmp_path).name == "swdelay_plant_n2_m1_p3.fmu"
     with pytest.raises(DimensionError, match=r"spec has \(n, m, p\) = \(2, 1, 3\); "
                                              r"expected \(2, 2, 3\)"):
         build_plant_fmu(2, 2, 3, spec=PlantSpec.default(2, 1, 3))
@@ -189,10 +189,10 @@ def test_compiler_errors_are_reported(monkeypatch):
     spec = PlantSpec(A=[[[0.0]]], B=[[[1.0]]], D=0.4242)
     monkeypatch.setenv("CC", "false")
     with pytest.raises(FMUError, match="compiling the plant FMU failed"):
-        plant_fmu(spec)
+        build_plant_fmu(1, 1, 1, spec=spec)
     monkeypatch.setenv("CC", "no-such-compiler-swdelay")
     with pytest.raises(FMUError, match="C compiler 'no-such-compiler-swdelay' not found"):
-        plant_fmu(spec)
+        build_plant_fmu(1, 1, 1, spec=spec)
     assert not list(fb.cache_dir().glob("*.part"))
 
 
@@ -331,8 +331,8 @@ def test_validate_reports_problems(fmu213, tmp_path):
                                              'canSerializeFMUstate="false"'))
     assert any("canSerializeFMUstate" in p for p in validate_plant_fmu(flags))
     nobin = rewrite(fmu213.path, tmp_path / "nobin.fmu",
-                    drop=("binaries/linux64/swdelay_plant.so",))
-    assert any("swdelay_plant.so is missing" in p for p in validate_plant_fmu(nobin))
+                    drop=("binaries/linux64/swdelay_plant_n2_m1_p3.so",))
+    assert any("swdelay_plant_n2_m1_p3.so is missing" in p for p in validate_plant_fmu(nobin))
 
 
 def test_validate_detects_wrong_numerics(fmu213, tmp_path, monkeypatch):

@@ -12,9 +12,12 @@ import pytest
 from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CoSimulation, fmi2ModelExchange
 from plant_helpers import ERROR, OK, matrices
 
+from fmus.variables import fmi2_value_references
+
 pytestmark = pytest.mark.timeout(60, method="thread")
 
-HEADER_SIZE = 88
+HEADER_SIZE = 72  # magic 8 + version 4 + byte order 4 + GUID 48 + size 8 (fmu_state.c)
+SIGMA = fmi2_value_references(2, 1, 3)["sigma"]
 NAN, INF = float("nan"), float("inf")
 
 
@@ -219,7 +222,8 @@ def test_unknown_value_references(plant):
                                                                       f"reference {bad}")
     assert plant.call("fmi2Reset") == OK
     running(plant)
-    plant.expect_error("fmi2SetInteger", vrs(3), 1, ints(1), match="unknown value reference 3")
+    plant.expect_error("fmi2SetInteger", vrs(0), 1, ints(1),         # 0 is x[1], a Real
+                       match="unknown value reference 0")
     plant.call("fmi2Reset")
     running(plant)
     plant.expect_error("fmi2GetBoolean", vrs(0), 1, ints(0), match="no such variables")
@@ -242,9 +246,9 @@ def test_outputs_cannot_be_set(plant):
 def test_sigma_out_of_range_rejected(plant, sigma):
     running(plant)
     plant.set_values({"sigma": 2})
-    plant.expect_error("fmi2SetInteger", vrs(0), 1, ints(sigma),
+    plant.expect_error("fmi2SetInteger", vrs(SIGMA), 1, ints(sigma),
                        match=f"sigma = {sigma} rejected: the mode must be in 1..3")
-    assert plant.fmu.getInteger([0]) == [2]
+    assert plant.fmu.getInteger([SIGMA]) == [2]
 
 
 def test_sigma_boundaries_accepted_and_chattering(plant):
@@ -335,7 +339,7 @@ CALLS = {  # function: (args, phases where it is allowed)
                                               "Terminated", "Error"}),
     "fmi2SetReal": ((vrs(3), 1, reals(1.0)), {"Instantiated", "InitializationMode",
                                               "StepComplete"}),
-    "fmi2SetInteger": ((vrs(0), 1, ints(2)), {"Instantiated", "InitializationMode",
+    "fmi2SetInteger": ((vrs(SIGMA), 1, ints(2)), {"Instantiated", "InitializationMode",
                                               "StepComplete"}),
     "fmi2GetRealStatus": ((2, reals(0.0)), {"StepComplete", "Terminated"}),
     "fmi2CancelStep": ((), set()),

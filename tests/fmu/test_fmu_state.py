@@ -9,7 +9,8 @@ import pytest
 from fmpy.fmi2 import fmi2FMUstate
 from plant_helpers import ERROR, OK, matrices
 
-HEADER_SIZE = 88  # magic 8 + 6 u32 + GUID 48 + size 8 (state.c)
+HEADER_SIZE = 72  # magic 8 + version 4 + byte order 4 + GUID 48 + size 8 (fmu_state.c)
+SIGMA_OFFSET = HEADER_SIZE + 48 + 16  # after the frame fields and the plant's n, m, p
 
 
 def configure(plant, D=0.37):
@@ -208,7 +209,7 @@ def test_tampered_blob_with_valid_checksum_rejected(blob_and_plant, fmu213):
         return h
 
     bad = bytearray(blob)
-    struct.pack_into("=i", bad, HEADER_SIZE + 4, 7)        # sigma = 7 > p = 3
+    struct.pack_into("=i", bad, SIGMA_OFFSET, 7)        # sigma = 7 > p = 3
     struct.pack_into("=Q", bad, len(bad) - 8, fnv1a(bytes(bad[:-8])))
     assert deserialize_status(plant, bytes(bad)) == ERROR
     assert any("sigma = 7" in m for m in plant.messages())

@@ -6,9 +6,11 @@
 #include <math.h>
 #include <string.h>
 
-#include "plant.h"
+#include "linalg.h"
 
 #define IDX(i, j) ((i) * k + (j))
+/* The i-th k x k scratch matrix of work. */
+#define WORK(i) (work + (size_t)(i) * (size_t)k * (size_t)k)
 
 static double norm1(const double *A, int k)
 {
@@ -77,10 +79,10 @@ static const double b13[] = {64764752532480000.0, 32382376266240000.0, 777177030
                              960960.0, 16380.0, 182.0, 1.0};
 
 /* U and V of a Pade approximant of degree d <= 9 from the even powers in w[0..3]. */
-static void pade_low(const double *A, int k, int d, const double *b, double work[][PLANT_K * PLANT_K],
+static void pade_low(const double *A, int k, int d, const double *b, double *work,
                      double *U, double *V)
 {
-    double *T = work[8];
+    double *T = WORK(8);
     int kk = k * k;
     memset(T, 0, sizeof(double) * (size_t)kk);
     memset(V, 0, sizeof(double) * (size_t)kk);
@@ -89,7 +91,7 @@ static void pade_low(const double *A, int k, int d, const double *b, double work
         V[IDX(i, i)] = b[0];
     }
     for (int p = 1; 2 * p <= d; ++p) {
-        const double *P = work[p - 1];  /* A^(2p) */
+        const double *P = WORK(p - 1);  /* A^(2p) */
         for (int e = 0; e < kk; ++e) {
             T[e] += b[2 * p + 1] * P[e];
             V[e] += b[2 * p] * P[e];
@@ -98,10 +100,10 @@ static void pade_low(const double *A, int k, int d, const double *b, double work
     matmul(A, T, U, k);
 }
 
-static void pade13(const double *A, int k, double work[][PLANT_K * PLANT_K], double *U, double *V)
+static void pade13(const double *A, int k, double *work, double *U, double *V)
 {
-    const double *A2 = work[0], *A4 = work[1], *A6 = work[2];
-    double *T = work[8];
+    const double *A2 = WORK(0), *A4 = WORK(1), *A6 = WORK(2);
+    double *T = WORK(8);
     int kk = k * k;
     for (int e = 0; e < kk; ++e) T[e] = b13[13] * A6[e] + b13[11] * A4[e] + b13[9] * A2[e];
     matmul(A6, T, V, k);
@@ -114,10 +116,10 @@ static void pade13(const double *A, int k, double work[][PLANT_K * PLANT_K], dou
     for (int i = 0; i < k; ++i) V[IDX(i, i)] += b13[0];
 }
 
-/* E = expm(M) for the k x k row-major matrix M (k <= PLANT_K).  work[0..3] hold A^2, A^4,
- * A^6, A^8, work[4..8] are scratch.  Returns 0, or -1 if M is not finite or the Pade
+/* E = expm(M) for the k x k row-major matrix M.  work holds PLANT_EXPM_WORK k x k matrices:
+ * the first four A^2, A^4, A^6, A^8, the others scratch.  Returns 0, or -1 if M is not finite or the Pade
  * denominator is singular. */
-int plant_expm(const double *M, int k, double *E, double work[][PLANT_K * PLANT_K], int *piv)
+int plant_expm(const double *M, int k, double *E, double *work, int *piv)
 {
     static const double theta[] = {1.495585217958292e-2, 2.539398330063230e-1,
                                    9.504178996162932e-1, 2.097847961257068e0};
@@ -125,18 +127,18 @@ int plant_expm(const double *M, int k, double *E, double work[][PLANT_K * PLANT_
     static const double *const coef[] = {b3, b5, b7, b9};
     const double theta13 = 5.371920351148152e0;
     int kk = k * k, s = 0;
-    double *A = work[4], *U = work[5], *V = work[6], *P = work[7];
+    double *A = WORK(4), *U = WORK(5), *V = WORK(6), *P = WORK(7);
     double nrm = norm1(M, k);
 
     if (!isfinite(nrm)) return -1;
     memcpy(A, M, sizeof(double) * (size_t)kk);
-    matmul(A, A, work[0], k);
-    matmul(work[0], work[0], work[1], k);
-    matmul(work[1], work[0], work[2], k);
+    matmul(A, A, WORK(0), k);
+    matmul(WORK(0), WORK(0), WORK(1), k);
+    matmul(WORK(1), WORK(0), WORK(2), k);
     int done = 0;
     for (int q = 0; q < 4 && !done; ++q) {
         if (nrm <= theta[q]) {
-            if (degree[q] == 9) matmul(work[2], work[0], work[3], k);
+            if (degree[q] == 9) matmul(WORK(2), WORK(0), WORK(3), k);
             pade_low(A, k, degree[q], coef[q], work, U, V);
             done = 1;
         }
@@ -148,9 +150,9 @@ int plant_expm(const double *M, int k, double *E, double work[][PLANT_K * PLANT_
         if (s > 0) {
             double f = ldexp(1.0, -s);
             for (int e = 0; e < kk; ++e) A[e] *= f;
-            matmul(A, A, work[0], k);
-            matmul(work[0], work[0], work[1], k);
-            matmul(work[1], work[0], work[2], k);
+            matmul(A, A, WORK(0), k);
+            matmul(WORK(0), WORK(0), WORK(1), k);
+            matmul(WORK(1), WORK(0), WORK(2), k);
         }
         pade13(A, k, work, U, V);
     }

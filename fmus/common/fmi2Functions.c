@@ -1,4 +1,6 @@
-/* FMI 2.0 Co-Simulation interface of the plant: state machine, argument checks, variables.
+/* Generic FMI 2.0 Co-Simulation glue: state machine, argument checks, value references,
+ * logging set-up and FMU states.  It knows no model: variables go through the table
+ * model_variables and the functions of model.h.
  *
  * Every function first checks its allowed-state mask (FMI 2.0.4 section 4.2.4); an illegal
  * call logs "Illegal call sequence" and returns fmi2Error without touching the instance.
@@ -7,36 +9,40 @@
  */
 #include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "plant.h"
+#include "fmi2Functions.h"
+#include "instance.h"
 
-#define ANY_LIVE (PHASE_INSTANTIATED | PHASE_INIT | PHASE_STEP_COMPLETE | PHASE_STEP_FAILED \
-                  | PHASE_STEP_CANCELED | PHASE_TERMINATED | PHASE_ERROR)
-#define MASK_SetDebugLogging ANY_LIVE
-#define MASK_FreeInstance ANY_LIVE
+#define MASK_SetDebugLogging PHASE_LIVE
+#define MASK_FreeInstance PHASE_LIVE
 #define MASK_SetupExperiment PHASE_INSTANTIATED
 #define MASK_EnterInitializationMode PHASE_INSTANTIATED
 #define MASK_ExitInitializationMode PHASE_INIT
-#define MASK_Terminate (PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | PHASE_STEP_CANCELED)
-#define MASK_Reset ANY_LIVE
-#define MASK_Get (PHASE_INIT | PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | PHASE_STEP_CANCELED \
-                  | PHASE_TERMINATED | PHASE_ERROR)
-#define MASK_Set (PHASE_INSTANTIATED | PHASE_INIT | PHASE_STEP_COMPLETE)
-#define MASK_FMUstate ANY_LIVE
-#define MASK_DoStep PHASE_STEP_COMPLETE
+#define MASK_Terminate (PHASE_STEP | PHASE_STEP_FAILED | PHASE_STEP_CANCELED)
+#define MASK_Reset PHASE_LIVE
+#define MASK_Get (PHASE_INIT | PHASE_RUNNING | PHASE_ERROR)
+#define MASK_Set (PHASE_INSTANTIATED | PHASE_INIT | PHASE_STEP)
+#define MASK_FMUstate PHASE_LIVE
+#define MASK_DoStep PHASE_STEP
 #define MASK_CancelStep PHASE_STEP_IN_PROGRESS
-#define MASK_Status (PHASE_STEP_COMPLETE | PHASE_STEP_IN_PROGRESS | PHASE_STEP_FAILED \
+#define MASK_Status (PHASE_STEP | PHASE_STEP_IN_PROGRESS | PHASE_STEP_FAILED \
                      | PHASE_STEP_CANCELED | PHASE_TERMINATED)
-#define MASK_Derivatives (PHASE_INSTANTIATED | PHASE_INIT | PHASE_STEP_COMPLETE)
+#define MASK_Derivatives (PHASE_INSTANTIATED | PHASE_INIT | PHASE_STEP)
+
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2ComponentEnvironment environment;
+} Callbacks;
 
 static const char *phase_name(int phase)
 {
     switch (phase) {
     case PHASE_INSTANTIATED: return "Instantiated";
     case PHASE_INIT: return "InitializationMode";
-    case PHASE_STEP_COMPLETE: return "StepComplete";
+    case PHASE_STEP: return "StepComplete";
     case PHASE_STEP_FAILED: return "StepFailed";
     case PHASE_STEP_CANCELED: return "StepCanceled";
     case PHASE_TERMINATED: return "Terminated";
@@ -46,27 +52,35 @@ static const char *phase_name(int phase)
 }
 
 /* NULL-checks the component and its mask; returns the instance or NULL (caller: Error). */
-static PlantInstance *begin(fmi2Component c, int mask, const char *f)
+static Instance *begin(fmi2Component c, int mask, const char *f)
 {
-    PlantInstance *inst = (PlantInstance *)c;
+    Instance *inst = (Instance *)c;
     if (inst == NULL) return NULL;
+    inst->rt.caller = f;
     if (!(inst->phase & mask)) {
-        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "%s: Illegal call sequence (the instance "
-                  "is in state %s)", f, phase_name(inst->phase));
+        rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "Illegal call sequence (the instance "
+               "is in state %s)", phase_name(inst->phase));
         return NULL;
     }
     return inst;
 }
 
-static fmi2Status fail(PlantInstance *inst)
+static fmi2Status fail(Instance *inst)
 {
     inst->phase = PHASE_ERROR;
     return fmi2Error;
 }
 
-#define BEGIN(mask, name) PlantInstance *inst = begin(c, (mask), (name)); \
+/* The status of a model function as an fmi2Status; an Error moves to the error state. */
+static fmi2Status check(Instance *inst, Status s)
+{
+    if (s == STATUS_ERROR || s == STATUS_FATAL) return fail(inst);
+    return (fmi2Status)s;
+}
+
+#define BEGIN(mask, name) Instance *inst = begin(c, (mask), (name)); \
                           if (inst == NULL) return fmi2Error
-#define FAIL(...) do { plant_log(inst, fmi2Error, LOG_STATUS_ERROR, __VA_ARGS__); \
+#define FAIL(...) do { rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, __VA_ARGS__); \
                        return fail(inst); } while (0)
 
 /* ---------------------------------------------------------------- common functions */
@@ -91,27 +105,26 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     unsigned mask = 0;
     BEGIN(MASK_SetDebugLogging, "fmi2SetDebugLogging");
     if (nCategories == 0) {
-        inst->log_mask = loggingOn ? LOG_ALL : 0u;
+        inst->rt.log_mask = loggingOn ? LOG_ALL : 0u;
         return fmi2OK;
     }
-    if (categories == NULL) FAIL("fmi2SetDebugLogging: categories is NULL but nCategories = %lu",
+    if (categories == NULL) FAIL("categories is NULL but nCategories = %lu",
                                  (unsigned long)nCategories);
     for (size_t i = 0; i < nCategories; ++i) {
         unsigned bit = category_bit(categories[i]);
-        if (bit == 0) FAIL("fmi2SetDebugLogging: unknown log category '%s'",
+        if (bit == 0) FAIL("unknown log category '%s'",
                            categories[i] ? categories[i] : "(NULL)");
         mask |= bit;
     }
-    inst->log_mask = loggingOn ? (inst->log_mask | mask) : (inst->log_mask & ~mask);
+    inst->rt.log_mask = loggingOn ? (inst->rt.log_mask | mask) : (inst->rt.log_mask & ~mask);
     return fmi2OK;
 }
 
-static char *copy_string(PlantInstance *inst, const char *s)
+/* Delivers a finished message through the importer's logger (see runtime.h). */
+static void deliver(const Runtime *rt, Status status, const char *category, const char *message)
 {
-    size_t n = strlen(s) + 1;
-    char *d = (char *)plant_alloc(inst, n, 1);
-    if (d != NULL) memcpy(d, s, n);
-    return d;
+    const Callbacks *cb = (const Callbacks *)((const Instance *)rt->owner)->fmi;
+    cb->logger(cb->environment, rt->instance_name, (fmi2Status)status, category, message);
 }
 
 static fmi2Component instantiate_fail(const fmi2CallbackFunctions *f, fmi2String name,
@@ -122,12 +135,34 @@ static fmi2Component instantiate_fail(const fmi2CallbackFunctions *f, fmi2String
     return NULL;
 }
 
+static void release_instance(Instance *inst)
+{
+    void (*release)(void *) = inst->rt.release;
+    fmu_state_free_all(inst);
+    model_free(inst->model);
+    rt_free(&inst->rt, inst->rt.instance_name);
+    rt_free(&inst->rt, inst->resource_location);
+    rt_free(&inst->rt, inst->fmi);
+    release(inst);
+}
+
+static void reset_time(Instance *inst)
+{
+    inst->start_time = 0.0;
+    inst->stop_time = 0.0;
+    inst->stop_time_defined = 0;
+    inst->time = 0.0;
+    inst->last_step = 0.0;
+    inst->steps = 0;
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn)
 {
-    PlantInstance *inst;
+    Instance *inst;
+    Callbacks *cb;
     (void)visible;
     if (functions == NULL || functions->logger == NULL) return NULL;
     if (functions->allocateMemory == NULL || functions->freeMemory == NULL)
@@ -138,42 +173,42 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (fmuType != fmi2CoSimulation)
         return instantiate_fail(functions, instanceName, "fmi2Instantiate: this FMU supports "
                                 "Co-Simulation only");
-    if (fmuGUID == NULL || strcmp(fmuGUID, PLANT_GUID) != 0)
+    if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0)
         return instantiate_fail(functions, instanceName, "fmi2Instantiate: wrong GUID; expected "
-                                PLANT_GUID);
-    inst = (PlantInstance *)functions->allocateMemory(1, sizeof *inst);
+                                MODEL_GUID);
+    inst = (Instance *)functions->allocateMemory(1, sizeof *inst);
     if (inst == NULL)
         return instantiate_fail(functions, instanceName, "fmi2Instantiate: out of memory");
     memset(inst, 0, sizeof *inst);
-    inst->cb = *functions;
-    inst->instance_name = copy_string(inst, instanceName);
-    inst->resource_location = copy_string(inst, fmuResourceLocation ? fmuResourceLocation : "");
-    if (inst->instance_name == NULL || inst->resource_location == NULL) {
-        plant_free(inst, inst->instance_name);
-        plant_free(inst, inst->resource_location);
-        functions->freeMemory(inst);
+    inst->rt.allocate = functions->allocateMemory;
+    inst->rt.release = functions->freeMemory;
+    inst->rt.owner = inst;
+    inst->rt.escape_hash = 1;
+    inst->rt.caller = "fmi2Instantiate";
+    inst->rt.instance_name = rt_strdup(&inst->rt, instanceName);
+    inst->resource_location = rt_strdup(&inst->rt, fmuResourceLocation ? fmuResourceLocation : "");
+    inst->fmi = cb = (Callbacks *)rt_alloc(&inst->rt, 1, sizeof *cb);
+    if (inst->rt.instance_name == NULL || inst->resource_location == NULL || cb == NULL) {
+        release_instance(inst);
         return instantiate_fail(functions, instanceName, "fmi2Instantiate: out of memory");
     }
+    cb->logger = functions->logger;
+    cb->environment = functions->componentEnvironment;
+    inst->rt.logger = deliver;
     inst->log_mask_initial = loggingOn ? LOG_ALL : 0u;
-    inst->log_mask = inst->log_mask_initial;
+    inst->rt.log_mask = inst->log_mask_initial;
     inst->phase = PHASE_INSTANTIATED;
-    plant_reset_model(inst);
-    plant_log(inst, fmi2OK, LOG_EVENTS, "instantiated (n = %d, m = %d, p = %d)", PLANT_N,
-              PLANT_M, PLANT_P);
+    inst->model = model_new(&inst->rt);
+    if (inst->model == NULL) {
+        release_instance(inst);
+        return instantiate_fail(functions, instanceName, "fmi2Instantiate: out of memory");
+    }
     return inst;
 }
 
 void fmi2FreeInstance(fmi2Component c)
 {
-    PlantInstance *inst = (PlantInstance *)c;
-    fmi2CallbackFreeMemory release;
-    if (inst == NULL) return;
-    release = inst->cb.freeMemory;
-    plant_free_all_states(inst);
-    plant_free_buffer(inst);
-    plant_free(inst, inst->instance_name);
-    plant_free(inst, inst->resource_location);
-    release(inst);
+    if (c != NULL) release_instance((Instance *)c);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
@@ -182,9 +217,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     BEGIN(MASK_SetupExperiment, "fmi2SetupExperiment");
     (void)toleranceDefined;
     (void)tolerance;
-    if (!isfinite(startTime)) FAIL("fmi2SetupExperiment: startTime = %g must be finite", startTime);
+    if (!isfinite(startTime)) FAIL("startTime = %g must be finite", startTime);
     if (stopTimeDefined && !(stopTime >= startTime))
-        FAIL("fmi2SetupExperiment: stopTime = %g must be >= startTime = %g", stopTime, startTime);
+        FAIL("stopTime = %g must be >= startTime = %g", stopTime, startTime);
     inst->start_time = startTime;
     inst->time = startTime;
     inst->stop_time_defined = stopTimeDefined ? 1 : 0;
@@ -202,12 +237,12 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     BEGIN(MASK_ExitInitializationMode, "fmi2ExitInitializationMode");
-    if (plant_initialize(inst) != fmi2OK) {
-        plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "fmi2ExitInitializationMode: invalid "
-                  "parameters (see the messages above)");
-        return fail(inst);
-    }
-    inst->phase = PHASE_STEP_COMPLETE;
+    if (model_initialize(inst->model, inst->start_time) != STATUS_OK)
+        FAIL("invalid parameters (see the messages above)");
+    inst->time = inst->start_time;
+    inst->last_step = 0.0;
+    inst->steps = 0;
+    inst->phase = PHASE_STEP;
     return fmi2OK;
 }
 
@@ -221,114 +256,152 @@ fmi2Status fmi2Terminate(fmi2Component c)
 fmi2Status fmi2Reset(fmi2Component c)
 {
     BEGIN(MASK_Reset, "fmi2Reset");
-    plant_reset_model(inst);
-    inst->log_mask = inst->log_mask_initial;
+    model_reset(inst->model);
+    reset_time(inst);
+    inst->rt.log_mask = inst->log_mask_initial;
     inst->phase = PHASE_INSTANTIATED;
     return fmi2OK;
 }
 
 /* ---------------------------------------------------------------- variables */
 
-static int initialized(const PlantInstance *inst)
+static int initialized(const Instance *inst)
 {
     return (inst->phase & (PHASE_INSTANTIATED | PHASE_INIT)) == 0;
 }
 
-/* The address of a Real parameter or input, NULL for outputs and unknown references. */
-static double *real_slot(PlantInstance *inst, fmi2ValueReference vr)
+/* The variable of `type` whose elements hold value reference vr, or -1. */
+static int lookup(VariableType type, fmi2ValueReference vr, unsigned *element)
 {
-    if (vr >= VR_U && vr < VR_U + PLANT_M) return &inst->u[vr - VR_U];
-    if (vr == VR_D) return &inst->par.D;
-    if (vr == VR_MAX_NORM) return &inst->par.max_state_norm;
-    if (vr >= VR_X0 && vr < VR_X0 + PLANT_N) return &inst->par.x0[vr - VR_X0];
-    if (vr >= VR_U_HISTORY && vr < VR_U_HISTORY + PLANT_M)
-        return &inst->par.u_history[vr - VR_U_HISTORY];
-    if (vr >= VR_A && vr < VR_B) return &inst->par.A[0][0][0] + (vr - VR_A);
-    if (vr >= VR_B && vr < VR_REAL_END) return &inst->par.B[0][0][0] + (vr - VR_B);
-    return NULL;
+    for (int v = 0; v < MODEL_N_VARIABLES; ++v) {
+        const VariableInfo *info = &model_variables[v];
+        if (info->type == type && vr >= info->vr2 && vr - info->vr2 < info->size) {
+            *element = vr - info->vr2;
+            return v;
+        }
+    }
+    return -1;
 }
 
-static double get_real(PlantInstance *inst, fmi2ValueReference vr)
+/* "A[2,1,3]": the FMI 2 name of an element (1-based indices, row-major). */
+static const char *element_name(const VariableInfo *info, unsigned e, char *buf, size_t size)
 {
-    if (vr < VR_U_DELAYED)
-        return initialized(inst) ? inst->x[vr - VR_X] : inst->par.x0[vr - VR_X];
-    if (vr < VR_U)
-        return initialized(inst) ? inst->u_delayed[vr - VR_U_DELAYED]
-                                 : inst->par.u_history[vr - VR_U_DELAYED];
-    return *real_slot(inst, vr);
+    unsigned idx[3] = {0, 0, 0};
+    if (info->ndims == 0) return info->name;
+    for (unsigned d = info->ndims; d-- > 0;) {
+        idx[d] = e % info->dims[d] + 1;
+        e /= info->dims[d];
+    }
+    if (info->ndims == 1) snprintf(buf, size, "%s[%u]", info->name, idx[0]);
+    else if (info->ndims == 2) snprintf(buf, size, "%s[%u,%u]", info->name, idx[0], idx[1]);
+    else snprintf(buf, size, "%s[%u,%u,%u]", info->name, idx[0], idx[1], idx[2]);
+    return buf;
 }
 
-#define CHECK_ARRAYS(name) do { \
+/* Generic checks of a Set: the variable exists, is not an output, and a fixed parameter
+ * is set only before ExitInitializationMode.  Returns the variable or -1 (logged). */
+static int settable(Instance *inst, VariableType type, const char *type_name,
+                    fmi2ValueReference vr, unsigned *element)
+{
+    char name[96];
+    int v = lookup(type, vr, element);
+    const VariableInfo *info;
+    if (v < 0) {
+        rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "unknown value reference %u (no %s "
+               "variable has it)", vr, type_name);
+        return -1;
+    }
+    info = &model_variables[v];
+    if (info->causality == CAUSALITY_OUTPUT) {
+        rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "value reference %u is an output (%s) "
+               "and cannot be set", vr, element_name(info, *element, name, sizeof name));
+        return -1;
+    }
+    if (info->variability == VARIABILITY_FIXED && initialized(inst)) {
+        rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "%s is a fixed parameter (value "
+               "reference %u); it can only be set before fmi2ExitInitializationMode",
+               element_name(info, *element, name, sizeof name), vr);
+        return -1;
+    }
+    return v;
+}
+
+#define CHECK_ARRAYS() do { \
     if (nvr > 0 && (vr == NULL || value == NULL)) \
-        FAIL("%s: vr or value is NULL with nvr = %lu", name, (unsigned long)nvr); } while (0)
+        FAIL("vr or value is NULL with nvr = %lu", (unsigned long)nvr); } while (0)
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[])
 {
+    Message msg;
     BEGIN(MASK_Get, "fmi2GetReal");
-    CHECK_ARRAYS("fmi2GetReal");
-    for (size_t i = 0; i < nvr; ++i)
-        if (vr[i] >= VR_REAL_END) FAIL("fmi2GetReal: unknown value reference %u", vr[i]);
-    for (size_t i = 0; i < nvr; ++i) value[i] = get_real(inst, vr[i]);
+    CHECK_ARRAYS();
+    for (size_t i = 0; i < nvr; ++i) {
+        unsigned e = 0;
+        int v = lookup(TYPE_FLOAT64, vr[i], &e);
+        if (v < 0) FAIL("unknown value reference %u (no Real variable has it)", vr[i]);
+        if (model_get_float64(inst->model, v, e, initialized(inst), &value[i], &msg) != STATUS_OK)
+            FAIL("%s", msg.text);
+    }
     return fmi2OK;
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[])
 {
+    Message msg;
     BEGIN(MASK_Set, "fmi2SetReal");
-    CHECK_ARRAYS("fmi2SetReal");
+    CHECK_ARRAYS();
     for (size_t i = 0; i < nvr; ++i) {
-        fmi2ValueReference r = vr[i];
-        if (r >= VR_REAL_END) FAIL("fmi2SetReal: unknown value reference %u", r);
-        if (r < VR_U) FAIL("fmi2SetReal: value reference %u is an output (%s[%u]) and cannot "
-                           "be set", r, r < VR_U_DELAYED ? "x" : "u_delayed",
-                           r < VR_U_DELAYED ? r - VR_X + 1 : r - VR_U_DELAYED + 1);
-        if (r < VR_D) {
-            if (!isfinite(value[i]))
-                FAIL("fmi2SetReal: u[%u] = %g rejected: inputs must be finite", r - VR_U + 1,
-                     value[i]);
-        } else if (initialized(inst)) {
-            FAIL("fmi2SetReal: value reference %u is a fixed parameter; it can only be set "
-                 "before fmi2ExitInitializationMode", r);
-        }
+        unsigned e = 0;
+        int v = settable(inst, TYPE_FLOAT64, "Real", vr[i], &e);
+        if (v < 0) return fail(inst);
+        if (model_check_float64(inst->model, v, e, value[i], &msg) != STATUS_OK)
+            FAIL("%s", msg.text);
     }
-    for (size_t i = 0; i < nvr; ++i) *real_slot(inst, vr[i]) = value[i];
+    for (size_t i = 0; i < nvr; ++i) {
+        unsigned e = 0;
+        int v = lookup(TYPE_FLOAT64, vr[i], &e);
+        model_set_float64(inst->model, v, e, value[i]);
+    }
     return fmi2OK;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[])
 {
+    Message msg;
     BEGIN(MASK_Get, "fmi2GetInteger");
-    CHECK_ARRAYS("fmi2GetInteger");
-    for (size_t i = 0; i < nvr; ++i)
-        if (vr[i] >= VR_INTEGER_END) FAIL("fmi2GetInteger: unknown value reference %u", vr[i]);
-    for (size_t i = 0; i < nvr; ++i)
-        value[i] = vr[i] == VR_SIGMA ? inst->sigma
-                 : vr[i] == VR_INTEGRATOR ? inst->par.integrator : inst->par.max_buffer_samples;
+    CHECK_ARRAYS();
+    for (size_t i = 0; i < nvr; ++i) {
+        unsigned e = 0;
+        int32_t got;
+        int v = lookup(TYPE_INT32, vr[i], &e);
+        if (v < 0) FAIL("unknown value reference %u (no Integer variable has it)", vr[i]);
+        if (model_get_int32(inst->model, v, e, initialized(inst), &got, &msg) != STATUS_OK)
+            FAIL("%s", msg.text);
+        value[i] = (fmi2Integer)got;
+    }
     return fmi2OK;
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[])
 {
+    Message msg;
     BEGIN(MASK_Set, "fmi2SetInteger");
-    CHECK_ARRAYS("fmi2SetInteger");
+    CHECK_ARRAYS();
     for (size_t i = 0; i < nvr; ++i) {
-        if (vr[i] >= VR_INTEGER_END) FAIL("fmi2SetInteger: unknown value reference %u", vr[i]);
-        if (vr[i] == VR_SIGMA && (value[i] < 1 || value[i] > PLANT_P))
-            FAIL("fmi2SetInteger: sigma = %d rejected: the mode must be in 1..%d", value[i],
-                 PLANT_P);
-        if (vr[i] != VR_SIGMA && initialized(inst))
-            FAIL("fmi2SetInteger: %s is a fixed parameter; it can only be set before "
-                 "fmi2ExitInitializationMode",
-                 vr[i] == VR_INTEGRATOR ? "integrator" : "max_buffer_samples");
+        unsigned e = 0;
+        int v = settable(inst, TYPE_INT32, "Integer", vr[i], &e);
+        if (v < 0) return fail(inst);
+        if (model_check_int32(inst->model, v, e, (int32_t)value[i], &msg) != STATUS_OK)
+            FAIL("%s", msg.text);
     }
     for (size_t i = 0; i < nvr; ++i) {
-        if (vr[i] == VR_SIGMA) inst->sigma = value[i];
-        else if (vr[i] == VR_INTEGRATOR) inst->par.integrator = value[i];
-        else inst->par.max_buffer_samples = value[i];
+        unsigned e = 0;
+        int v = lookup(TYPE_INT32, vr[i], &e);
+        model_set_int32(inst->model, v, e, (int32_t)value[i]);
     }
     return fmi2OK;
 }
@@ -337,8 +410,8 @@ static fmi2Status no_variables(fmi2Component c, int mask, const char *f,
                                const fmi2ValueReference vr[], size_t nvr)
 {
     BEGIN(mask, f);
-    if (nvr > 0 && vr == NULL) FAIL("%s: vr is NULL with nvr = %lu", f, (unsigned long)nvr);
-    if (nvr > 0) FAIL("%s: unknown value reference %u (this FMU has no such variables)", f, vr[0]);
+    if (nvr > 0 && vr == NULL) FAIL("vr is NULL with nvr = %lu", (unsigned long)nvr);
+    if (nvr > 0) FAIL("unknown value reference %u (this FMU has no such variables)", vr[0]);
     return fmi2OK;
 }
 
@@ -375,47 +448,45 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     BEGIN(MASK_FMUstate, "fmi2GetFMUstate");
-    if (FMUstate == NULL) FAIL("fmi2GetFMUstate: FMUstate is NULL");
-    if (plant_state_get(inst, (PlantState **)FMUstate) != fmi2OK) return fail(inst);
-    return fmi2OK;
+    if (FMUstate == NULL) FAIL("FMUstate is NULL");
+    return check(inst, fmu_state_get(inst, (FmuState **)FMUstate));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     BEGIN(MASK_FMUstate, "fmi2SetFMUstate");
-    if (plant_state_set(inst, (PlantState *)FMUstate) != fmi2OK) return fail(inst);
-    return fmi2OK;
+    return check(inst, fmu_state_set(inst, (FmuState *)FMUstate));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     BEGIN(MASK_FMUstate, "fmi2FreeFMUstate");
     if (FMUstate == NULL) return fmi2OK;
-    if (plant_state_free(inst, (PlantState **)FMUstate) != fmi2OK) return fail(inst);
-    return fmi2OK;
+    return check(inst, fmu_state_free(inst, (FmuState **)FMUstate));
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     BEGIN(MASK_FMUstate, "fmi2SerializedFMUstateSize");
-    if (size == NULL) FAIL("fmi2SerializedFMUstateSize: size is NULL");
-    if (!plant_state_check(inst, (PlantState *)FMUstate, "fmi2SerializedFMUstateSize"))
-        return fail(inst);
-    *size = ((PlantState *)FMUstate)->size;
+    if (size == NULL) FAIL("size is NULL");
+    if (!fmu_state_check(inst, (FmuState *)FMUstate)) return fail(inst);
+    fmu_state_bytes((FmuState *)FMUstate, size);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serialized[],
                                  size_t size)
 {
-    PlantState *s = (PlantState *)FMUstate;
+    const unsigned char *bytes;
+    size_t need;
     BEGIN(MASK_FMUstate, "fmi2SerializeFMUstate");
-    if (!plant_state_check(inst, s, "fmi2SerializeFMUstate")) return fail(inst);
-    if (serialized == NULL) FAIL("fmi2SerializeFMUstate: the byte array is NULL");
-    if (size != s->size) FAIL("fmi2SerializeFMUstate: size = %lu, but the state needs %lu bytes "
-                              "(fmi2SerializedFMUstateSize)", (unsigned long)size,
-                              (unsigned long)s->size);
-    memcpy(serialized, s->blob, s->size);
+    if (!fmu_state_check(inst, (FmuState *)FMUstate)) return fail(inst);
+    if (serialized == NULL) FAIL("the byte array is NULL");
+    bytes = fmu_state_bytes((FmuState *)FMUstate, &need);
+    if (size != need) FAIL("size = %lu, but the state needs %lu bytes "
+                           "(fmi2SerializedFMUstateSize)", (unsigned long)size,
+                           (unsigned long)need);
+    memcpy(serialized, bytes, need);
     return fmi2OK;
 }
 
@@ -423,11 +494,9 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                    fmi2FMUstate *FMUstate)
 {
     BEGIN(MASK_FMUstate, "fmi2DeSerializeFMUstate");
-    if (FMUstate == NULL) FAIL("fmi2DeSerializeFMUstate: FMUstate is NULL");
-    if (plant_state_from_bytes(inst, (const unsigned char *)serializedState, size,
-                               (PlantState **)FMUstate) != fmi2OK)
-        return fail(inst);
-    return fmi2OK;
+    if (FMUstate == NULL) FAIL("FMUstate is NULL");
+    return check(inst, fmu_state_from_bytes(inst, (const unsigned char *)serializedState, size,
+                                            (FmuState **)FMUstate));
 }
 
 /* ---------------------------------------------------------------- unsupported features */
@@ -440,7 +509,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     BEGIN(MASK_Get, "fmi2GetDirectionalDerivative");
     (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown;
     (void)dvUnknown;
-    FAIL("fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative = false)");
+    FAIL("not supported (providesDirectionalDerivative = false)");
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -448,7 +517,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
 {
     BEGIN(MASK_Derivatives, "fmi2SetRealInputDerivatives");
     (void)vr; (void)nvr; (void)order; (void)value;
-    FAIL("fmi2SetRealInputDerivatives: not supported (canInterpolateInputs = false)");
+    FAIL("not supported (canInterpolateInputs = false)");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
@@ -456,16 +525,17 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 {
     BEGIN(MASK_Get, "fmi2GetRealOutputDerivatives");
     (void)vr; (void)nvr; (void)order; (void)value;
-    FAIL("fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0)");
+    FAIL("not supported (maxOutputDerivativeOrder = 0)");
 }
 
 /* Model Exchange functions: present, as the standard asks, but this is a CS-only FMU. */
 static fmi2Status me_only(fmi2Component c, const char *f)
 {
-    PlantInstance *inst = (PlantInstance *)c;
+    Instance *inst = (Instance *)c;
     if (inst == NULL) return fmi2Error;
-    plant_log(inst, fmi2Error, LOG_STATUS_ERROR, "%s: Illegal call sequence (Model Exchange is "
-              "not supported; this FMU is Co-Simulation only)", f);
+    inst->rt.caller = f;
+    rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "Illegal call sequence (Model Exchange is "
+              "not supported; this FMU is Co-Simulation only)");
     return fmi2Error;
 }
 
@@ -527,7 +597,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 
 /* ---------------------------------------------------------------- simulating */
 
-static double comm_tolerance(const PlantInstance *inst, double h)
+static double comm_tolerance(const Instance *inst, double h)
 {
     return 1e-9 * fmax(h, inst->last_step) + 16.0 * DBL_EPSILON * fabs(inst->time);
 }
@@ -539,31 +609,34 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     BEGIN(MASK_DoStep, "fmi2DoStep");
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!(h > 0.0) || !isfinite(h))
-        FAIL("fmi2DoStep: communicationStepSize = %g must be a finite number > 0", h);
+        FAIL("communicationStepSize = %g must be a finite number > 0", h);
     if (!isfinite(t) || fabs(t - inst->time) > comm_tolerance(inst, h))
-        FAIL("fmi2DoStep: currentCommunicationPoint = %.17g, expected %.17g (the end of the "
+        FAIL("currentCommunicationPoint = %.17g, expected %.17g (the end of the "
              "previous step)", t, inst->time);
     if (!(t + h > t) || !(t + h > inst->time))
-        FAIL("fmi2DoStep: communicationStepSize = %g is too small to advance the time %.17g", h,
+        FAIL("communicationStepSize = %g is too small to advance the time %.17g", h,
              t);
-    if (!isfinite(t + h)) FAIL("fmi2DoStep: t + h = %g is not finite", t + h);
+    if (!isfinite(t + h)) FAIL("t + h = %g is not finite", t + h);
     if (inst->stop_time_defined && t + h > inst->stop_time + comm_tolerance(inst, h))
-        FAIL("fmi2DoStep: the step to %.17g passes stopTime = %.17g", t + h, inst->stop_time);
-    if (plant_do_step(inst, t, h) != fmi2OK) return fail(inst);
+        FAIL("the step to %.17g passes stopTime = %.17g", t + h, inst->stop_time);
+    if (model_do_step(inst->model, t, h) != STATUS_OK) return fail(inst);
+    inst->time = t + h;
+    inst->last_step = h;
+    inst->steps++;
     return fmi2OK;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
     BEGIN(MASK_CancelStep, "fmi2CancelStep");
-    FAIL("fmi2CancelStep: no step is in progress (fmi2DoStep never returns fmi2Pending)");
+    FAIL("no step is in progress (fmi2DoStep never returns fmi2Pending)");
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
     BEGIN(MASK_Status, "fmi2GetStatus");
-    if (value == NULL) FAIL("fmi2GetStatus: value is NULL");
-    if (s != fmi2DoStepStatus) FAIL("fmi2GetStatus: status kind %d not supported", (int)s);
+    if (value == NULL) FAIL("value is NULL");
+    if (s != fmi2DoStepStatus) FAIL("status kind %d not supported", (int)s);
     *value = fmi2OK;
     return fmi2OK;
 }
@@ -571,8 +644,8 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
     BEGIN(MASK_Status, "fmi2GetRealStatus");
-    if (value == NULL) FAIL("fmi2GetRealStatus: value is NULL");
-    if (s != fmi2LastSuccessfulTime) FAIL("fmi2GetRealStatus: status kind %d not supported",
+    if (value == NULL) FAIL("value is NULL");
+    if (s != fmi2LastSuccessfulTime) FAIL("status kind %d not supported",
                                           (int)s);
     *value = inst->time;
     return fmi2OK;
@@ -582,14 +655,14 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 {
     BEGIN(MASK_Status, "fmi2GetIntegerStatus");
     (void)value;
-    FAIL("fmi2GetIntegerStatus: status kind %d not supported", (int)s);
+    FAIL("status kind %d not supported", (int)s);
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
     BEGIN(MASK_Status, "fmi2GetBooleanStatus");
-    if (value == NULL) FAIL("fmi2GetBooleanStatus: value is NULL");
-    if (s != fmi2Terminated) FAIL("fmi2GetBooleanStatus: status kind %d not supported", (int)s);
+    if (value == NULL) FAIL("value is NULL");
+    if (s != fmi2Terminated) FAIL("status kind %d not supported", (int)s);
     *value = fmi2False;
     return fmi2OK;
 }
@@ -598,5 +671,5 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 {
     BEGIN(MASK_Status, "fmi2GetStringStatus");
     (void)value;
-    FAIL("fmi2GetStringStatus: status kind %d not supported", (int)s);
+    FAIL("status kind %d not supported", (int)s);
 }

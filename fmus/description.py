@@ -1,0 +1,210 @@
+"""What the plant FMU says about itself: modelDescription.xml and documentation/.
+
+Everything here is generated from :mod:`fmus.variables` (names, value references, limits)
+and the :class:`~fmus.spec.PlantSpec` whose values are the start values.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from fmus.spec import PlantSpec
+from fmus.variables import FMI2_TYPES, plant_variables
+from swdelay.linalg import zoh
+
+BUILDER_VERSION = "2"
+#: The date BUILDER_VERSION was set. It is the modelDescription's generationDateAndTime
+#: (not the time of the build), so that two builds of the same sources give the same
+#: bytes; ``SOURCE_DATE_EPOCH`` (reproducible-builds.org) overrides it.
+BUILDER_DATE = "2026-12-15T00:00:00Z"
+VERSION = "2.0.0"
+AUTHOR = "the swdelay authors"
+LICENSE = "BSD-3-Clause"
+COPYRIGHT = "Copyright (c) 2026 the swdelay authors"
+LOG_CATEGORIES = (
+    ("logEvents", "instantiation, initialization and buffer events"),
+    ("logStatusWarning", "messages with status Warning"),
+    ("logStatusDiscard", "messages with status Discard"),
+    ("logStatusError", "messages with status Error (always delivered)"),
+    ("logStatusFatal", "messages with status Fatal (always delivered)"),
+    ("logAll", "every category"),
+)
+#: The DefaultExperiment: 0 .. 10 s with h = 1 ms, shortened for a plant whose free
+#: response would trip the divergence guard (see :func:`default_stop_time`).
+DEFAULT_STOP_TIME = 10.0
+DEFAULT_STEP = 1e-3
+GUARD_MARGIN = 0.5
+
+
+def generation_date() -> str:
+    """``SOURCE_DATE_EPOCH`` as an ISO 8601 UTC time if set, else :data:`BUILDER_DATE`."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch and epoch.isdigit():
+        return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(int(epoch)))
+    return BUILDER_DATE
+
+
+def default_stop_time(spec: PlantSpec, grid: float = 0.01) -> float:
+    """Stop time of the DefaultExperiment: 10 s, or less if the free response diverges.
+
+    The default inputs are u = 0 and sigma = 1, so a tool that runs the FMU with its
+    defaults sees X(t) = e^{A_1 t} x0 + (the response to u_history on [0, D)). For an
+    open-loop unstable A_1 that can exceed ``max_state_norm`` before 10 s, and the FMU
+    then stops with "diverged". The experiment ends at the last multiple of ``grid``
+    before |X| reaches GUARD_MARGIN * max_state_norm (at least one grid step).
+    """
+    A, B = spec.A[0], spec.B[0]
+    steps = round(DEFAULT_STOP_TIME / grid)
+    Phi, Gamma = zoh(A, B, grid)
+    x, limit = spec.x0.copy(), GUARD_MARGIN * spec.max_state_norm
+    for k in range(steps):
+        t0, t1 = k * grid, (k + 1) * grid
+        if t1 <= spec.D:
+            x = Phi @ x + Gamma @ spec.u_history
+        elif t0 < spec.D:
+            P1, G1 = zoh(A, B, spec.D - t0)
+            P2, _ = zoh(A, B, t1 - spec.D)
+            x = P2 @ (P1 @ x + G1 @ spec.u_history)
+        else:
+            x = Phi @ x
+        if not np.all(np.isfinite(x)) or np.linalg.norm(x) > limit:
+            return max(k, 1) * grid
+    return DEFAULT_STOP_TIME
+
+
+def variables(spec: PlantSpec) -> list[dict]:
+    """Every FMI 2 scalar variable in modelDescription order, with its value reference.
+
+    Built from :func:`fmus.variables.plant_variables`: the Real elements are numbered
+    first, the Integer ones after them.
+    """
+    start = spec.start_values()
+    out: list[dict] = []
+    for var in plant_variables(spec.n_states, spec.n_inputs, spec.n_modes):
+        attrs = {}
+        if var.minimum is not None:
+            attrs = {"min": var.minimum, "max": var.maximum}
+        default = 0.0 if var.causality == "input" and var.type == "Float64" else None
+        if var.name == "sigma":
+            default = 1
+        for name, vr, description in var.elements():
+            out.append(dict(name=name, type=FMI2_TYPES[var.type], vr=vr,
+                            causality=var.causality, variability=var.variability,
+                            initial=var.initial if var.causality != "input" else None,
+                            description=description, start=start.get(name, default),
+                            attrs=attrs))
+    return out
+
+
+def _fmt(value) -> str:
+    return str(value) if isinstance(value, (int, np.integer)) else repr(float(value))
+
+
+def _variable_xml(v: dict) -> str:
+    attrs = (f'name={quoteattr(v["name"])} valueReference="{v["vr"]}" '
+             f'description={quoteattr(v["description"])} causality="{v["causality"]}" '
+             f'variability="{v["variability"]}"')
+    if v["initial"]:
+        attrs += f' initial="{v["initial"]}"'
+    inner = " ".join(f'{k}="{_fmt(val)}"' for k, val in v["attrs"].items())
+    if v["start"] is not None and v["initial"] != "calculated":
+        inner = (inner + " " if inner else "") + f'start="{_fmt(v["start"])}"'
+    return f'    <ScalarVariable {attrs}>\n      <{v["type"]} {inner}/>\n    </ScalarVariable>'
+
+
+def model_description(spec: PlantSpec, guid: str, model_identifier: str,
+                      sources: tuple[str, ...]) -> str:
+    """Return the FMI 2.0 modelDescription.xml for the given spec, GUID and identifier."""
+    vs = variables(spec)
+    index = {v["name"]: i for i, v in enumerate(vs, start=1)}
+    outputs = [v for v in vs if v["causality"] == "output"]
+    unknown_out = "\n".join(f'      <Unknown index="{index[v["name"]]}" dependencies=""/>'
+                            for v in outputs)
+
+    def initial_dep(v):
+        name, k = v["name"].rstrip("]").split("[")
+        return index[f"x0[{k}]" if name == "x" else f"u_history[{k}]"]
+
+    unknown_init = "\n".join(
+        f'      <Unknown index="{index[v["name"]]}" dependencies="{initial_dep(v)}"/>'
+        for v in outputs)
+    files = "\n".join(f'        <File name="{name}"/>' for name in sources)
+    cats = "\n".join(f'    <Category name="{n}" description={quoteattr(d)}/>'
+                     for n, d in LOG_CATEGORIES)
+    stop = _fmt(default_stop_time(spec))
+    desc = (f"Switched linear plant dX/dt = A_sigma X + B_sigma u(t - D) with n = "
+            f"{spec.n_states} states, m = {spec.n_inputs} inputs, p = {spec.n_modes} modes")
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="2.0"
+  modelName="{model_identifier}"
+  guid="{guid}"
+  description={quoteattr(desc)}
+  author={quoteattr(AUTHOR)}
+  version="{VERSION}"
+  copyright={quoteattr(COPYRIGHT)}
+  license="{LICENSE}"
+  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
+  generationDateAndTime="{generation_date()}"
+  variableNamingConvention="structured"
+  numberOfEventIndicators="0">
+  <CoSimulation
+    modelIdentifier="{model_identifier}"
+    needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="true"
+    canInterpolateInputs="false"
+    maxOutputDerivativeOrder="0"
+    canRunAsynchronuously="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="false"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="false">
+    <SourceFiles>
+{files}
+    </SourceFiles>
+  </CoSimulation>
+  <LogCategories>
+{cats}
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{_fmt(DEFAULT_STEP)}"/>
+  <ModelVariables>
+{chr(10).join(_variable_xml(v) for v in vs)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{unknown_out}
+    </Outputs>
+    <InitialUnknowns>
+{unknown_init}
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_txt(model_identifier: str) -> str:
+    """``documentation/build.txt``: how to compile ``sources/`` by hand."""
+    return f"""Build the binary from these sources (C99, any FMI 2 importer platform):
+
+    gcc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -I. *.c -o {model_identifier}.so -lm
+
+config.h fixes the GUID, the dimensions, the start values and the variable table of this
+FMU; the official FMI 2.0 headers are included. To link several FMUs into one program,
+compile each one's sources with -DFMI2_FUNCTION_PREFIX={model_identifier}_ (every
+internal symbol takes the prefix too). See readme.md for the equations and the timing
+contract.
+"""
+
+
+def index_html(readme: str, model_identifier: str) -> str:
+    """``documentation/index.html``: the readme rendered by markdown-it-py."""
+    from markdown_it import MarkdownIt
+
+    body = MarkdownIt("commonmark").enable("table").render(readme)
+    return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+            f"<title>{model_identifier}</title>\n</head>\n<body>\n{body}</body>\n</html>\n")
