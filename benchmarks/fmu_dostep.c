@@ -19,7 +19,8 @@
 #include <string.h>
 #include <time.h>
 
-#include "plant.h"
+#include "fmi2Functions.h"
+#include "config.h"
 
 #define MAX_REPEATS 101
 
