@@ -16,6 +16,7 @@ import numpy as np
 
 from swdelay.constants import INTEGRATORS, MAX_BUFFER_LIMIT
 from swdelay.errors import ConfigurationError
+from swdelay.modes import parse_modes
 from swdelay.validation import Problems, check_modes
 
 PLANT_KEYS = {"D", "x0", "u_history", "integrator", "max_state_norm", "max_buffer_samples",
@@ -223,15 +224,17 @@ class PlantSpec:
             problems.add(f"{source}: unknown key(s) in [plant]: {', '.join(unknown)}; "
                          f"allowed: {', '.join(sorted(PLANT_KEYS))}")
         modes = plant.get("modes")
+        parsed = None
         if not isinstance(modes, list) or not modes:
             problems.add(f"{source}: [plant] needs at least one [[plant.modes]] table with A and B")
         else:
             for i, mode in enumerate(modes, start=1):
-                if not isinstance(mode, dict) or set(mode) != {"A", "B"}:
+                if isinstance(mode, dict) and set(mode) - {"A", "B"}:
                     problems.add(f"{source}: plant.modes[{i}] must have exactly the keys A and B")
+            parsed, _ = parse_modes(modes, problems, where=f"{source}: plant.modes")
         if "D" not in plant:
             problems.add(f"{source}: [plant] needs D (the input delay)")
         problems.raise_if_any()
         kwargs = {k: plant[k] for k in ("x0", "u_history", "integrator", "max_state_norm",
                                         "max_buffer_samples") if k in plant}
-        return cls(A=[m["A"] for m in modes], B=[m["B"] for m in modes], D=plant["D"], **kwargs)
+        return cls(A=[A for A, _ in parsed], B=[B for _, B in parsed], D=plant["D"], **kwargs)

@@ -277,7 +277,9 @@ def test_from_toml(tmp_path):
     ("[plant]\n[[plant.modes]]\nA = [[0.0]]\nB = [[1.0]]\n", "needs D"),
     ("[plant]\nD = 1\nfoo = 2\n[[plant.modes]]\nA = [[0.0]]\nB = [[1.0]]\n",
      "unknown key\\(s\\) in \\[plant\\]: foo"),
-    ("[plant]\nD = 1\n[[plant.modes]]\nA = [[0.0]]\n", "exactly the keys A and B"),
+    ("[plant]\nD = 1\n[[plant.modes]]\nA = [[0.0]]\n", "plant.modes\\[1\\].B: required"),
+    ("[plant]\nD = 1\n[[plant.modes]]\nA = [[0.0]]\nB = [[1.0]]\nC = 1\n",
+     "exactly the keys A and B"),
     ("[plant\n", "invalid TOML"),
 ])
 def test_from_toml_errors(tmp_path, text, match):
@@ -287,11 +289,30 @@ def test_from_toml_errors(tmp_path, text, match):
         PlantSpec.from_toml(path)
 
 
-def test_from_toml_reads_the_project_scenarios():
-    root = Path(__file__).resolve().parents[2] / "orchestrator" / "scenarios"
-    for path in sorted(root.glob("*.toml")):
-        spec = PlantSpec.from_toml(path)
-        assert spec.n_modes >= 1 and spec.D > 0, path
+SCENARIOS = sorted((Path(__file__).resolve().parents[2] / "orchestrator" / "scenarios")
+                   .glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_shipped_scenarios_mean_the_same_plant_on_both_paths(path):
+    """PlantSpec.from_toml and the scenario loader share swdelay.modes.parse_modes."""
+    from orchestrator.scenario import Scenario
+
+    spec = PlantSpec.from_toml(path)
+    assert spec.n_modes >= 1 and spec.D > 0
+    via_scenario = Scenario.load(path).plant_spec()
+    assert spec == via_scenario, (spec, via_scenario)      # equal bit patterns (digest)
+
+
+def test_flat_column_b_reads_as_a_column():
+    """``B = [0, 1]`` for n = 2 is the column [[0], [1]] on both paths (it used to fail)."""
+    plant = {"D": 1.0, "x0": [1.0, 0.0],
+             "modes": [{"A": [[0.0, 1.0], [0.0, 0.0]], "B": [0.0, 1.0]}]}
+    spec = PlantSpec.from_mapping(plant)
+    np.testing.assert_array_equal(spec.B, [[[0.0], [1.0]]])
+    with pytest.raises(ConfigurationError, match=r"plant.modes\[1\].B: 3 rows, expected 2"):
+        PlantSpec.from_mapping({**plant, "modes": [{"A": [[0.0, 1.0], [0.0, 0.0]],
+                                                    "B": [[0.0], [1.0], [2.0]]}]})
 
 
 def test_from_toml_missing_file(tmp_path):
