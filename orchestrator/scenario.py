@@ -24,6 +24,7 @@ from orchestrator.signals import SwitchingSignal
 from swdelay.constants import DISCRETIZATIONS, HISTORIES, NORMS
 from swdelay.constants import INTEGRATORS as _INTEGRATOR_CODES
 from swdelay.errors import ConfigurationError
+from swdelay.modes import column_if_flat, parse_modes
 from swdelay.validation import Problems
 
 try:
@@ -672,47 +673,11 @@ def _vector(value, size: int, path: str, problems: Problems, required=False):
     return None if arr is None else _tup(arr)
 
 
-def _column_if_flat(value, n: int):
-    """A flat list of n numbers given for an n x 1 matrix (e.g. B = [0, 1])."""
-    if isinstance(value, list) and len(value) == n and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-        return [[v] for v in value]
-    return value
-
-
 def _modes(modes_raw: list, problems: Problems):
-    """Return (modes or None, (n, m) or None); n and m come from the first mode."""
-    first = modes_raw[0]
-    if "A" not in first or "B" not in first:
-        for key in ("A", "B"):
-            if key not in first:
-                problems.add(f"plant.modes[1].{key}: required")
-        return None, None
-    A1 = problems.array(first["A"], "plant.modes[1].A", 2)
-    if A1 is None:
-        return None, None
-    n = A1.shape[0]
-    if A1.shape != (n, n):
-        problems.add(f"plant.modes[1].A: shape {A1.shape}, expected a square matrix",
-                     dimension=True)
-        return None, None
-    B1 = problems.array(_column_if_flat(first["B"], n), "plant.modes[1].B", 2, (n, None))
-    if B1 is None:
-        return None, None
-    m = B1.shape[1]
-    out, ok = [], True
-    for i, table in enumerate(modes_raw):
-        where = f"plant.modes[{i + 1}]"
-        for key in ("A", "B"):
-            if key not in table:
-                problems.add(f"{where}.{key}: required")
-        A = problems.array(table.get("A"), f"{where}.A", 2, (n, n)) if "A" in table else None
-        B = (problems.array(_column_if_flat(table["B"], n), f"{where}.B", 2, (n, m))
-             if "B" in table else None)
-        ok = ok and A is not None and B is not None
-        if ok:
-            out.append(Mode(_tup(A), _tup(B)))
-    return (tuple(out) if ok else None), (n, m)
+    """Return (modes or None, (n, m) or None), parsed by :func:`swdelay.modes.parse_modes`."""
+    parsed, nm = parse_modes(modes_raw, problems)
+    modes = None if parsed is None else tuple(Mode(_tup(A), _tup(B)) for A, B in parsed)
+    return modes, nm
 
 
 def _design(raw: dict, dims, problems: Problems) -> DesignConfig | None:
@@ -806,7 +771,7 @@ def _matrix(value, shape, path: str, problems: Problems, flat_column: bool = Fal
     if value is None:
         return None
     if flat_column:
-        value = _column_if_flat(value, shape[0])
+        value = column_if_flat(value, shape[0])
     M = problems.array(value, path, 2, shape)
     return None if M is None else _tup(M)
 
