@@ -27,13 +27,15 @@ from pathlib import Path
 
 from fmus.description import (
     BUILDER_VERSION,
+    VERSION,
     build_txt,
+    generation_date,
     index_html,
     model_description,
 )
 from fmus.spec import INTEGRATORS, PlantSpec
 from fmus.variables import c_table, plant_variables
-from swdelay.errors import DimensionError, FMUError
+from swdelay.errors import ConfigurationError, DimensionError, FMUError
 
 FMUS_DIR = Path(__file__).resolve().parent
 PLANT_DIR = FMUS_DIR / "plant"
@@ -105,7 +107,8 @@ def content_hash(spec: PlantSpec, bake: bool = False) -> str:
     An FMU that is not baked carries the default start values (``PlantSpec.default``) and
     gets every value at run time, so one FMU serves every plant of its size.
     """
-    h = hashlib.sha256(f"swdelay-plant/{BUILDER_VERSION}/{' '.join(CFLAGS)}/".encode())
+    h = hashlib.sha256(f"swdelay-plant/{BUILDER_VERSION}/{VERSION}/{generation_date()}/"
+                       f"{' '.join(CFLAGS)}/".encode())
     for name, data in sorted(source_files().items()):
         h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     h.update(repr(_dims(spec)).encode())
@@ -225,7 +228,7 @@ def cache_dir() -> Path:
 
 
 def _writable_cache() -> Path:
-    """The cache directory, created if needed; FMUError naming it if it is not usable."""
+    """The cache directory, created if needed; ConfigurationError naming it if unusable."""
     path = cache_dir()
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -233,8 +236,8 @@ def _writable_cache() -> Path:
         probe.touch()
         probe.unlink()
     except OSError as exc:
-        raise FMUError(f"FMU cache {path}: not writable ({exc.strerror or exc}); set "
-                       "SWDELAY_CACHE to a writable directory") from exc
+        raise ConfigurationError(f"FMU cache {path}: not writable ({exc.strerror or exc}); "
+                                 "set SWDELAY_CACHE to a writable directory") from exc
     return path
 
 
@@ -297,8 +300,10 @@ def plant_fmu(spec: PlantSpec) -> Path:
 
     Raises
     ------
+    ConfigurationError
+        If the cache directory is not writable.
     FMUError
-        If the cache is not writable, no C compiler is found or compilation fails.
+        If no C compiler is found or compilation fails.
     """
     return _cached(spec, bake=False)
 
@@ -340,9 +345,11 @@ def build_plant_fmu(n_states: int, n_inputs: int, n_modes: int, out: str | Path 
     ------
     DimensionError
         If ``spec`` has other dimensions than requested.
+    ConfigurationError
+        If ``out`` exists and is not an FMU of this builder (without ``force``) or the
+        cache is not writable.
     FMUError
-        If ``out`` exists and is not an FMU of this builder (without ``force``), the cache
-        is not writable, no C compiler is found or compilation fails.
+        If no C compiler is found or compilation fails.
     """
     bake = spec is not None
     if spec is None:
@@ -355,8 +362,8 @@ def build_plant_fmu(n_states: int, n_inputs: int, n_modes: int, out: str | Path 
     if out is not None and out.is_dir():
         out = out / f"{model_identifier(*got)}.fmu"
     if out is not None and out.exists() and not force and not _made_by_us(out):
-        raise FMUError(f"{out}: exists and is not an FMU written by swdelay; refusing to "
-                       "overwrite it (use --force)")
+        raise ConfigurationError(f"{out}: exists and is not an FMU written by swdelay; "
+                                 "refusing to overwrite it (use --force)")
     cached = _cached(spec, bake)
     if out is None:
         return cached

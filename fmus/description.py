@@ -21,7 +21,18 @@ BUILDER_VERSION = "2"
 #: (not the time of the build), so that two builds of the same sources give the same
 #: bytes; ``SOURCE_DATE_EPOCH`` (reproducible-builds.org) overrides it.
 BUILDER_DATE = "2026-12-15T00:00:00Z"
-VERSION = "2.0.0"
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+        return version("swdelay")
+    except PackageNotFoundError:   # running from a source tree that is not installed
+        return "0+unknown"
+
+
+#: The modelDescription's version: the swdelay release that built the FMU.
+VERSION = _version()
 AUTHOR = "the swdelay authors"
 LICENSE = "BSD-3-Clause"
 COPYRIGHT = "Copyright (c) 2026 the swdelay authors"
@@ -72,7 +83,7 @@ def default_stop_time(spec: PlantSpec, grid: float = 0.01) -> float:
         else:
             x = Phi @ x
         if not np.all(np.isfinite(x)) or np.linalg.norm(x) > limit:
-            return max(k, 1) * grid
+            return round(max(k, 1) * grid, 12)
     return DEFAULT_STOP_TIME
 
 

@@ -94,5 +94,49 @@ def test_build_fmu_errors(tmp_path, args, match):
     extra = ("--spec", str(scenario)) if match else ()
     proc = swdelay("build-fmu", *args, *extra, "-o", str(tmp_path / "x.fmu"),
                    cache=tmp_path / "cache")
-    assert proc.returncode == 1
+    assert proc.returncode == 2
     assert (match or "n_states: 0 is not an integer >= 1") in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_build_fmu_spec_by_shipped_name_and_sizes_from_it(tmp_path):
+    out = tmp_path / "paper.fmu"
+    proc = swdelay("build-fmu", "--spec", "paper", "-o", str(out), cache=tmp_path / "cache")
+    assert proc.returncode == 0, proc.stderr
+    from fmpy import read_model_description
+    md = read_model_description(str(out))
+    assert md.coSimulation.modelIdentifier == "swdelay_plant_n2_m1_p3"
+    start = {v.name: v.start for v in md.modelVariables}
+    assert float(start["A[1,2,2]"]) == 2.0 and float(start["x0[2]"]) == -1.0
+
+
+def test_build_fmu_refuses_to_overwrite_a_foreign_file(tmp_path):
+    out = tmp_path / "notes.fmu"
+    out.write_text("my notes")
+    args = ("build-fmu", "-n", "1", "-m", "1", "-p", "1", "-o", str(out))
+    proc = swdelay(*args, cache=tmp_path / "cache")
+    assert proc.returncode == 2 and out.read_text() == "my notes"
+    assert proc.stderr.strip() == (f"swdelay build-fmu: {out}: exists and is not an FMU "
+                                   "written by swdelay; refusing to overwrite it (use --force)")
+    assert swdelay(*args, "--force", cache=tmp_path / "cache").returncode == 0
+    assert zipfile.is_zipfile(out)
+
+
+def test_unwritable_cache_is_one_line_rc_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    proc = swdelay("build-fmu", "-n", "1", "-m", "1", "-p", "1", "-o", str(tmp_path / "x.fmu"),
+                   cache=blocker)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"swdelay build-fmu: FMU cache {blocker}/fmus: not writable (Not a directory); set "
+        "SWDELAY_CACHE to a writable directory"]
+
+
+def test_cache_list_and_clear(built):
+    tmp, _, _ = built
+    listed = swdelay("cache", "list", cache=tmp / "cache")
+    assert listed.returncode == 0 and listed.stdout.count(".fmu") == 1
+    cleared = swdelay("cache", "clear", cache=tmp / "cache")
+    assert cleared.stdout.strip() == f"{tmp / 'cache' / 'fmus'}: removed 1 FMU(s)"
+    assert swdelay("cache", "list", cache=tmp / "cache").stdout == ""
