@@ -28,10 +28,12 @@ from pathlib import Path
 from fmus.description import (
     BUILDER_VERSION,
     VERSION,
+    build_description_fmi3,
     build_txt,
     generation_date,
     index_html,
     model_description,
+    model_description_fmi3,
 )
 from fmus.spec import INTEGRATORS, PlantSpec
 from fmus.variables import c_table, plant_variables
@@ -40,17 +42,28 @@ from swdelay.errors import ConfigurationError, DimensionError, FMUError
 FMUS_DIR = Path(__file__).resolve().parent
 PLANT_DIR = FMUS_DIR / "plant"
 COMMON_DIR = FMUS_DIR / "common"
-#: Every C source of the FMU, in the flat ``sources/`` tree.
-C_SOURCES = ("fmi2Functions.c", "fmu_state.c", "runtime.c", "linalg.c", "model.c", "state.c")
-#: Where each shipped file lives in this package.
+FMI_VERSIONS = (2, 3)
+#: The C sources of an FMU besides its FMI glue (fmi2Functions.c or fmi3Functions.c).
+MODEL_SOURCES = ("fmu_state.c", "runtime.c", "linalg.c", "model.c", "state.c")
+#: Where each shipped file lives in this package (the official FMI headers in include/).
 SOURCE_LOCATIONS = {
-    "fmi2Functions.c": COMMON_DIR, "fmu_state.c": COMMON_DIR, "runtime.c": COMMON_DIR,
-    "linalg.c": COMMON_DIR, "runtime.h": COMMON_DIR, "model.h": COMMON_DIR,
-    "instance.h": COMMON_DIR, "linalg.h": COMMON_DIR,
-    "fmi2Functions.h": COMMON_DIR / "include", "fmi2FunctionTypes.h": COMMON_DIR / "include",
-    "fmi2TypesPlatform.h": COMMON_DIR / "include",
-    "model.c": PLANT_DIR, "state.c": PLANT_DIR, "plant.h": PLANT_DIR, "readme.md": PLANT_DIR,
+    **{name: COMMON_DIR for name in ("fmi2Functions.c", "fmi3Functions.c", "fmu_state.c",
+                                     "runtime.c", "linalg.c", "runtime.h", "model.h",
+                                     "instance.h", "linalg.h")},
+    **{name: COMMON_DIR / "include" for name in (
+        "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "fmi3Functions.h",
+        "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")},
+    **{name: PLANT_DIR for name in ("model.c", "state.c", "plant.h", "readme.md")},
 }
+
+
+def c_sources(fmi_version: int = 2) -> tuple[str, ...]:
+    """Every C source of an FMI 2 or FMI 3 FMU, in its flat ``sources/`` tree."""
+    return (f"fmi{fmi_version}Functions.c", *MODEL_SOURCES)
+
+
+#: The C sources of the FMI 2 FMU (what C harnesses link).
+C_SOURCES = c_sources(2)
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Wpedantic", "-Werror")
 _memo: dict[tuple[str, str], Path] = {}
@@ -67,9 +80,11 @@ def _dims(spec: PlantSpec) -> tuple[int, int, int]:
 
 # ---------------------------------------------------------------------- file contents
 @functools.cache
-def source_files() -> dict[str, bytes]:
+def source_files(fmi_version: int = 2) -> dict[str, bytes]:
     """The C sources, headers and readme shipped in ``sources/``, by name (read once)."""
-    return {name: (where / name).read_bytes() for name, where in SOURCE_LOCATIONS.items()}
+    other = "fmi3" if fmi_version == 2 else "fmi2"
+    return {name: (where / name).read_bytes() for name, where in SOURCE_LOCATIONS.items()
+            if not name.startswith(other)}
 
 
 def _c_list(values) -> str:
@@ -101,7 +116,7 @@ def config_header(spec: PlantSpec, guid: str) -> str:
         "#endif", ""])
 
 
-def content_hash(spec: PlantSpec, bake: bool = False) -> str:
+def content_hash(spec: PlantSpec, bake: bool = False, fmi_version: int = 2) -> str:
     """SHA-256 over the sources, the builder, the dimensions and, if baked, the values.
 
     An FMU that is not baked carries the default start values (``PlantSpec.default``) and
@@ -109,7 +124,8 @@ def content_hash(spec: PlantSpec, bake: bool = False) -> str:
     """
     h = hashlib.sha256(f"swdelay-plant/{BUILDER_VERSION}/{VERSION}/{generation_date()}/"
                        f"{' '.join(CFLAGS)}/".encode())
-    for name, data in sorted(source_files().items()):
+    h.update(f"fmi{fmi_version}/".encode())
+    for name, data in sorted(source_files(fmi_version).items()):
         h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     h.update(repr(_dims(spec)).encode())
     if bake:
@@ -117,10 +133,10 @@ def content_hash(spec: PlantSpec, bake: bool = False) -> str:
     return h.hexdigest()
 
 
-def guid_for(spec: PlantSpec, bake: bool = False) -> str:
-    """The FMU's GUID, derived from :func:`content_hash`."""
-    return "{" + str(uuid.UUID(bytes=bytes.fromhex(content_hash(spec, bake))[:16],
-                               version=4)) + "}"
+def guid_for(spec: PlantSpec, bake: bool = False, fmi_version: int = 2) -> str:
+    """The FMU's GUID (FMI 3: instantiationToken), derived from :func:`content_hash`."""
+    digest = bytes.fromhex(content_hash(spec, bake, fmi_version))[:16]
+    return "{" + str(uuid.UUID(bytes=digest, version=4)) + "}"
 
 
 # ---------------------------------------------------------------------- compile and zip
@@ -131,7 +147,7 @@ def _compiler() -> str:
     return cc
 
 
-def compile_binary(src_dir: Path, out: Path) -> None:
+def compile_binary(src_dir: Path, out: Path, fmi_version: int = 2) -> None:
     """Compile every C source in ``src_dir`` (which holds config.h) into ``out``.
 
     Raises
@@ -139,16 +155,17 @@ def compile_binary(src_dir: Path, out: Path) -> None:
     FMUError
         With the compiler's messages if compilation fails.
     """
-    cmd = [_compiler(), *CFLAGS, "-I.", *C_SOURCES, "-o", str(out.resolve()), "-lm"]
+    cmd = [_compiler(), *CFLAGS, "-I.", *c_sources(fmi_version), "-o", str(out.resolve()),
+           "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=src_dir)
     if proc.returncode != 0:
         raise FMUError(f"compiling the plant FMU failed ({' '.join(cmd)}):\n{proc.stderr}")
 
 
-def write_sources(spec: PlantSpec, guid: str, dest: Path) -> None:
+def write_sources(spec: PlantSpec, guid: str, dest: Path, fmi_version: int = 2) -> None:
     """Write the flat source tree (C files, headers, config.h) into ``dest``."""
     dest.mkdir(parents=True, exist_ok=True)
-    for name, data in source_files().items():
+    for name, data in source_files(fmi_version).items():
         (dest / name).write_bytes(data)
     (dest / "config.h").write_text(config_header(spec, guid), encoding="utf-8")
 
@@ -180,23 +197,30 @@ def write_zip(root: Path, target: Path) -> None:
             partial.unlink()
 
 
-def _build(spec: PlantSpec, target: Path, bake: bool) -> None:
-    guid = guid_for(spec, bake)
+def _build(spec: PlantSpec, target: Path, bake: bool, fmi_version: int) -> None:
+    guid = guid_for(spec, bake, fmi_version)
     ident = model_identifier(*_dims(spec))
+    sources = c_sources(fmi_version)
     with tempfile.TemporaryDirectory(prefix="swdelay-build-") as tmp:
         root = Path(tmp)
-        write_sources(spec, guid, root / "sources")
-        binary = root / "binaries" / "linux64" / f"{ident}.so"
+        write_sources(spec, guid, root / "sources", fmi_version)
+        platform = "linux64" if fmi_version == 2 else "x86_64-linux"
+        binary = root / "binaries" / platform / f"{ident}.so"
         binary.parent.mkdir(parents=True)
-        compile_binary(root / "sources", binary)
+        compile_binary(root / "sources", binary, fmi_version)
         docs = root / "documentation"
         docs.mkdir()
         readme = (PLANT_DIR / "readme.md").read_text(encoding="utf-8")
         (docs / "readme.md").write_text(readme, encoding="utf-8")
         (docs / "index.html").write_text(index_html(readme, ident), encoding="utf-8")
-        (docs / "build.txt").write_text(build_txt(ident), encoding="utf-8")
-        (root / "modelDescription.xml").write_text(
-            model_description(spec, guid, ident, C_SOURCES), encoding="utf-8")
+        (docs / "build.txt").write_text(build_txt(ident, fmi_version), encoding="utf-8")
+        if fmi_version == 2:
+            xml = model_description(spec, guid, ident, sources)
+        else:
+            xml = model_description_fmi3(spec, guid, ident)
+            (root / "sources" / "buildDescription.xml").write_text(
+                build_description_fmi3(ident, sources), encoding="utf-8")
+        (root / "modelDescription.xml").write_text(xml, encoding="utf-8")
         write_zip(root, target)
 
 
@@ -269,28 +293,31 @@ def clear_cache() -> int:
     return removed
 
 
-def _cached(spec: PlantSpec, bake: bool) -> Path:
-    key = (str(cache_dir()), spec.digest if bake else repr(_dims(spec)))
+def _cached(spec: PlantSpec, bake: bool, fmi_version: int = 2) -> Path:
+    if fmi_version not in FMI_VERSIONS:
+        raise ConfigurationError(f"fmi_version: {fmi_version!r} is not one of {FMI_VERSIONS}")
+    key = (str(cache_dir()), spec.digest if bake else repr(_dims(spec)), str(fmi_version))
     path = _memo.get(key)
     if path is not None and path.is_file():
         return path
     root = _writable_cache()
     n, m, p = _dims(spec)
-    kind = "baked" if bake else "fmu"
-    path = root / f"{model_identifier(n, m, p)}-{kind}-{content_hash(spec, bake)[:20]}.fmu"
+    kind = ("baked-" if bake else "") + f"fmi{fmi_version}"
+    digest = content_hash(spec, bake, fmi_version)[:20]
+    path = root / f"{model_identifier(n, m, p)}-{kind}-{digest}.fmu"
     with _build_lock(path):
         if path.is_file() and not _intact(path):
             warnings.warn(f"cached FMU {path} is damaged; rebuilding it", RuntimeWarning,
                           stacklevel=3)
             path.unlink()
         if not path.is_file():      # another process may have built it meanwhile
-            _build(spec if bake else PlantSpec.default(n, m, p), path, bake)
+            _build(spec if bake else PlantSpec.default(n, m, p), path, bake, fmi_version)
     _memo[key] = path
     return path
 
 
 # ---------------------------------------------------------------------- public API
-def plant_fmu(spec: PlantSpec) -> Path:
+def plant_fmu(spec: PlantSpec, fmi_version: int = 2) -> Path:
     """Return the cached FMU for the size (n, m, p) of ``spec``, building it on first use.
 
     The FMU does not carry ``spec``'s values: set them at run time
@@ -305,7 +332,7 @@ def plant_fmu(spec: PlantSpec) -> Path:
     FMUError
         If no C compiler is found or compilation fails.
     """
-    return _cached(spec, bake=False)
+    return _cached(spec, bake=False, fmi_version=fmi_version)
 
 
 def _made_by_us(path: Path) -> bool:
@@ -319,7 +346,8 @@ def _made_by_us(path: Path) -> bool:
 
 
 def build_plant_fmu(n_states: int, n_inputs: int, n_modes: int, out: str | Path | None = None,
-                    spec: PlantSpec | None = None, force: bool = False) -> Path:
+                    spec: PlantSpec | None = None, force: bool = False,
+                    fmi_version: int = 2) -> Path:
     """Build (or fetch from the cache) the plant FMU with n states, m inputs, p modes.
 
     Parameters
@@ -335,11 +363,15 @@ def build_plant_fmu(n_states: int, n_inputs: int, n_modes: int, out: str | Path 
         one every run of this size uses.
     force : bool
         Replace an existing ``out`` that this builder did not write.
+    fmi_version : {2, 3}
+        FMI 2.0 (scalar variables) or FMI 3.0 (arrays) Co-Simulation, from the same
+        model.c.
 
     Returns
     -------
     pathlib.Path
-        The ``.fmu`` file (FMI 2.0 Co-Simulation with ``binaries/linux64`` and ``sources``).
+        The ``.fmu`` file (Co-Simulation, with its binary, ``sources`` and
+        ``documentation``).
 
     Raises
     ------
@@ -364,7 +396,7 @@ def build_plant_fmu(n_states: int, n_inputs: int, n_modes: int, out: str | Path 
     if out is not None and out.exists() and not force and not _made_by_us(out):
         raise ConfigurationError(f"{out}: exists and is not an FMU written by swdelay; "
                                  "refusing to overwrite it (use --force)")
-    cached = _cached(spec, bake)
+    cached = _cached(spec, bake, fmi_version)
     if out is None:
         return cached
     out.parent.mkdir(parents=True, exist_ok=True)

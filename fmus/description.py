@@ -198,17 +198,121 @@ def model_description(spec: PlantSpec, guid: str, model_identifier: str,
 """
 
 
-def build_txt(model_identifier: str) -> str:
+def _fmi3_start(var, start: dict) -> str | None:
+    """The FMI 3 start attribute of a variable: its elements' start values, row-major."""
+    if var.causality == "output":
+        return None
+    if var.causality == "input":
+        return "1" if var.name == "sigma" else " ".join(["0.0"] * var.size)
+    return " ".join(_fmt(start[name]) for name, _, _ in var.elements())
+
+
+def _fmi3_variable_xml(var, start: dict) -> str:
+    desc = var.description.format(i="i", r="r", c="c") if var.dims else var.description
+    attrs = (f'name="{var.name}" valueReference="{var.vr3}" description={quoteattr(desc)} '
+             f'causality="{var.causality}" variability="{var.variability}"')
+    if var.initial and var.causality != "input":
+        attrs += f' initial="{var.initial}"'
+    if var.minimum is not None:
+        attrs += f' min="{var.minimum}" max="{var.maximum}"'
+    value = _fmi3_start(var, start)
+    if value is not None:
+        attrs += f' start="{value}"'
+    if not var.dims:
+        return f"    <{var.type} {attrs}/>"
+    dims = "".join(f'<Dimension start="{d}"/>' for d in var.dims)
+    return f"    <{var.type} {attrs}>{dims}</{var.type}>"
+
+
+def model_description_fmi3(spec: PlantSpec, token: str, model_identifier: str) -> str:
+    """Return the FMI 3.0 modelDescription.xml: the same variables as arrays.
+
+    ``A`` is a p x n x n Float64 array with dimensions, ``x``, ``u``, ``u_delayed`` are
+    vectors, ``sigma`` is Int32, and ``time`` (value reference 0) is the independent
+    variable; the value references come from :func:`fmus.variables.plant_variables`.
+    """
+    table = plant_variables(spec.n_states, spec.n_inputs, spec.n_modes)
+    by = {v.name: v for v in table}
+    start = spec.start_values()
+    rows = ['    <Float64 name="time" valueReference="0" causality="independent" '
+            'variability="continuous" description="simulation time"/>']
+    rows += [_fmi3_variable_xml(v, start) for v in table]
+    outputs = [v for v in table if v.causality == "output"]
+    structure = [f'    <Output valueReference="{v.vr3}" dependencies=""/>' for v in outputs]
+    structure += [f'    <InitialUnknown valueReference="{v.vr3}" dependencies="'
+                  f'{by["x0" if v.name == "x" else "u_history"].vr3}"/>' for v in outputs]
+    cats = "\n".join(f'    <Category name="{n}" description={quoteattr(d)}/>'
+                     for n, d in LOG_CATEGORIES)
+    stop = _fmt(default_stop_time(spec))
+    desc = (f"Switched linear plant dX/dt = A_sigma X + B_sigma u(t - D) with n = "
+            f"{spec.n_states} states, m = {spec.n_inputs} inputs, p = {spec.n_modes} modes")
+    nl = "\n"
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="3.0"
+  modelName="{model_identifier}"
+  instantiationToken="{token}"
+  description={quoteattr(desc)}
+  author={quoteattr(AUTHOR)}
+  version="{VERSION}"
+  copyright={quoteattr(COPYRIGHT)}
+  license="{LICENSE}"
+  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
+  generationDateAndTime="{generation_date()}"
+  variableNamingConvention="structured">
+  <CoSimulation
+    modelIdentifier="{model_identifier}"
+    needsExecutionTool="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canGetAndSetFMUState="true"
+    canSerializeFMUState="true"
+    providesDirectionalDerivatives="false"
+    providesAdjointDerivatives="false"
+    providesPerElementDependencies="false"
+    canHandleVariableCommunicationStepSize="true"
+    maxOutputDerivativeOrder="0"
+    providesIntermediateUpdate="false"
+    canReturnEarlyAfterIntermediateUpdate="false"
+    hasEventMode="false"/>
+  <LogCategories>
+{cats}
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{_fmt(DEFAULT_STEP)}"/>
+  <ModelVariables>
+{nl.join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{nl.join(structure)}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_description_fmi3(model_identifier: str, sources: tuple[str, ...]) -> str:
+    """``sources/buildDescription.xml`` of the FMI 3 FMU."""
+    files = "\n".join(f'      <SourceFile name="{name}"/>' for name in sources)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiBuildDescription fmiVersion="3.0">
+  <BuildConfiguration modelIdentifier="{model_identifier}">
+    <SourceFileSet language="C99">
+{files}
+    </SourceFileSet>
+  </BuildConfiguration>
+</fmiBuildDescription>
+"""
+
+
+def build_txt(model_identifier: str, fmi_version: int = 2) -> str:
     """``documentation/build.txt``: how to compile ``sources/`` by hand."""
-    return f"""Build the binary from these sources (C99, any FMI 2 importer platform):
+    return f"""Build the binary from these sources (C99, any FMI {fmi_version} importer platform):
 
     gcc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -I. *.c -o {model_identifier}.so -lm
 
 config.h fixes the GUID, the dimensions, the start values and the variable table of this
-FMU; the official FMI 2.0 headers are included. To link several FMUs into one program,
-compile each one's sources with -DFMI2_FUNCTION_PREFIX={model_identifier}_ (every
-internal symbol takes the prefix too). See readme.md for the equations and the timing
-contract.
+FMU; the official FMI {fmi_version}.0 headers are included. To link several FMUs into one
+program, compile each one's sources with
+-DFMI{fmi_version}_FUNCTION_PREFIX={model_identifier}_ (every internal symbol takes the
+prefix too). See readme.md for the equations and the timing contract.
 """
 
 
