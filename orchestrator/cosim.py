@@ -1,6 +1,8 @@
-"""The closed-loop co-simulation master: one FMI 2 Co-Simulation FMU, one controller.
+"""The closed-loop co-simulation master: one FMI 2 or FMI 3 Co-Simulation FMU, one controller.
 
-:class:`CoSimulation` drives the FMU through :class:`fmpy.fmi2.FMU2Slave` and follows the
+:class:`CoSimulation` drives the FMU through :class:`fmpy.fmi2.FMU2Slave` (FMI 3:
+:class:`fmpy.fmi3.FMU3Slave`, its arrays seen element by element as ``x[1]``, ``A[1,2,1]``
+so that ports and start values have the same names) and follows the
 timing contract of ``docs/architecture.md``: on the grid t_k = t0 + k h (integer k) it
 (1) reads x(t_k), (2) sets sigma(t_k), (3) calls the controller, (4) sets u = u_k and
 (5) calls doStep(t_k, h). The FMU is extracted once and one instance is reused across runs
@@ -35,6 +37,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+from fmpy.fmi3 import FMU3Slave
 
 from orchestrator.results import SimulationResult
 from swdelay.errors import ConfigurationError, DimensionError, FMUError
@@ -139,13 +142,54 @@ def package_versions() -> dict[str, str]:
 
 
 class _Buffers:
-    """ctypes value-reference and value arrays allocated once, with NumPy views."""
+    """ctypes value-reference and value arrays allocated once, with NumPy views.
 
-    def __init__(self, vrs: Sequence[int], ctype=ctypes.c_double):
+    ``size`` is the number of values (FMI 3: a value reference of an array takes all
+    its elements); by default one per value reference.
+    """
+
+    def __init__(self, vrs: Sequence[int], ctype=ctypes.c_double, size: int | None = None):
         self.n = len(vrs)
+        size = self.n if size is None else size
         self.vr = (ctypes.c_uint * max(self.n, 1))(*vrs)
-        self.values = (ctype * max(self.n, 1))()
-        self.view = np.ctypeslib.as_array(self.values)[: self.n]
+        self.values = (ctype * max(size, 1))()
+        self.view = np.ctypeslib.as_array(self.values)[:size]
+
+
+@dataclass(frozen=True)
+class _Element:
+    """One element of an FMI 3 variable, named and typed like an FMI 2 scalar."""
+
+    name: str
+    type: str
+    causality: str
+    variability: str
+    initial: str | None
+    start: str | None
+    valueReference: int
+    index: int
+    size: int
+
+
+_FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer"}
+
+
+def _elements(md) -> dict[str, _Element]:
+    """Every element of an FMI 3 model's variables by FMI 2 style name (``A[1,2,1]``)."""
+    out = {}
+    for var in md.modelVariables:
+        dims = [int(d.start) for d in var.dimensions]
+        size = int(np.prod(dims)) if dims else 1
+        starts = str(var.start).split() if var.start is not None else [None] * size
+        names = ([var.name] if not dims else
+                 [f"{var.name}[{','.join(str(i + 1) for i in idx)}]"
+                  for idx in np.ndindex(*dims)])
+        for k, name in enumerate(names):
+            out[name] = _Element(name, _FMI3_TYPES.get(var.type, var.type), var.causality,
+                                 var.variability, var.initial,
+                                 starts[k] if k < len(starts) else None,
+                                 var.valueReference, k, size)
+    return out
 
 
 class CoSimulation:
@@ -189,10 +233,12 @@ class CoSimulation:
         md = self.model_description
         if md.coSimulation is None:
             raise ConfigurationError(f"{self.fmu_path.name}: not a Co-Simulation FMU")
-        if not md.fmiVersion.startswith("2."):
+        if md.fmiVersion[:2] not in ("2.", "3."):
             raise ConfigurationError(f"{self.fmu_path.name}: FMI {md.fmiVersion}; "
-                                     "CoSimulation drives FMI 2.0 FMUs")
-        self.variables = {v.name: v for v in md.modelVariables}
+                                     "CoSimulation drives FMI 2.0 and 3.0 FMUs")
+        self.fmi_version = int(md.fmiVersion[0])
+        self.variables = (_elements(md) if self.fmi_version == 3
+                          else {v.name: v for v in md.modelVariables})
         self.ports = self._resolve_ports(ports or PortMap())
         self.sha256 = sha256_file(self.fmu_path)
         self._unzipdir: str | None = None
@@ -231,6 +277,11 @@ class CoSimulation:
         if not states:
             problems.append(f"{self.fmu_path.name}: no state outputs (x[i]); pass "
                             "ports=PortMap(states=[...])")
+        if self.fmi_version == 3 and not problems:
+            for group in (states, inputs, delayed):
+                if self._arrays(group) is None:
+                    problems.append(f"ports {list(group)}: an FMI 3 port group must be whole "
+                                    "arrays, element by element in order")
         if problems:
             raise ConfigurationError(problems)
         return PortMap(tuple(states), tuple(inputs), mode, tuple(delayed))
@@ -240,6 +291,24 @@ class CoSimulation:
         self.log_tail.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
         FMU_LOGGER.log(_LEVELS.get(status, logging.ERROR), "%s [%s] %s",
                        self.fmu_path.stem, category, text)
+
+    def _arrays(self, names) -> list[int] | None:
+        """FMI 3: the value references of the whole arrays ``names`` are, or None."""
+        vrs, k = [], 0
+        while k < len(names):
+            first = self.variables[names[k]]
+            run = [v.name for v in self.variables.values()
+                   if v.valueReference == first.valueReference]
+            if first.index != 0 or list(names[k:k + first.size]) != run:
+                return None
+            vrs.append(first.valueReference)
+            k += first.size
+        return vrs
+
+    def _buffers(self, names, ctype=ctypes.c_double) -> _Buffers:
+        if self.fmi_version == 3:
+            return _Buffers(self._arrays(names), ctype, size=len(names))
+        return _Buffers([self.variables[v].valueReference for v in names], ctype)
 
     def _instance(self) -> FMU2Slave:
         """Return a ready instance: instantiate once, fmi2Reset between runs."""
@@ -255,11 +324,23 @@ class CoSimulation:
             if self._unzipdir is None:
                 self._unzipdir = extract(str(self.fmu_path))
             md = self.model_description
-            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
-                                  modelIdentifier=md.coSimulation.modelIdentifier,
-                                  instanceName=self._instance_name,
-                                  fmiCallLogger=self.fmi_call_logger)
-            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self.debug_logging)
+            slave = FMU3Slave if self.fmi_version == 3 else FMU2Slave
+            self._fmu = slave(guid=md.guid, unzipDirectory=self._unzipdir,
+                              modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName=self._instance_name,
+                              fmiCallLogger=self.fmi_call_logger)
+            if self.fmi_version == 3:
+                ref = weakref.ref(self)
+
+                def log3(env, status, category, message, _ref=ref):
+                    sim = _ref()
+                    if sim is not None:
+                        sim._log(status, (category or b"").decode("utf-8", "replace"),
+                                 (message or b"").decode("utf-8", "replace"))
+
+                self._fmu.instantiate(loggingOn=self.debug_logging, logMessage=log3)
+            else:
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self.debug_logging)
             self._state = "fresh"
         return self._fmu
 
@@ -318,6 +399,9 @@ class CoSimulation:
             raise ConfigurationError(problems)
 
     def _apply_start_values(self, fmu: FMU2Slave, start_values: Mapping[str, object]) -> None:
+        if self.fmi_version == 3:
+            self._apply_start_values_fmi3(fmu, start_values)
+            return
         groups: dict[str, tuple[list[int], list]] = {}
         for name, value in start_values.items():
             var = self.variables[name]
@@ -333,6 +417,23 @@ class CoSimulation:
             elif kind in ("Integer", "Enumeration"):
                 vals = [int(v) for v in vals]
             setters[kind](vrs, vals)
+
+    def _apply_start_values_fmi3(self, fmu: FMU3Slave, start_values) -> None:
+        """Set whole arrays: the given elements over the start values of the others."""
+        arrays: dict[int, list] = {}
+        for name, value in start_values.items():
+            var = self.variables[name]
+            if var.valueReference not in arrays:
+                arrays[var.valueReference] = [
+                    _parse_start(v) for v in self.variables.values()
+                    if v.valueReference == var.valueReference]
+            arrays[var.valueReference][var.index] = value
+        for vr, values in arrays.items():
+            kind = next(v.type for v in self.variables.values() if v.valueReference == vr)
+            if kind == "Real":
+                fmu.setFloat64([vr], [float(v) for v in values])
+            else:
+                fmu.setInt32([vr], [int(v) for v in values])
 
     def default_start_values(self) -> dict[str, object]:
         """Start values declared in the model description (parameters and inputs)."""
@@ -423,9 +524,13 @@ class CoSimulation:
         fmu = self._instance()
         initialized = False
         try:
-            fmu.setupExperiment(startTime=t0, stopTime=t0 + n_steps * h)
-            self._apply_start_values(fmu, start_values)
-            fmu.enterInitializationMode()
+            if self.fmi_version == 3:
+                self._apply_start_values(fmu, start_values)
+                fmu.enterInitializationMode(startTime=t0, stopTime=t0 + n_steps * h)
+            else:
+                fmu.setupExperiment(startTime=t0, stopTime=t0 + n_steps * h)
+                self._apply_start_values(fmu, start_values)
+                fmu.enterInitializationMode()
             fmu.exitInitializationMode()
             initialized = True
             status, message = self._steps(fmu, controller, sigmas, h, t0, n_steps, u_hist,
@@ -476,19 +581,21 @@ class CoSimulation:
     def _steps(self, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, rec):
         """The loop of the timing contract; one preallocated ctypes array per port group."""
         comp = fmu.component
-        get_real, set_real = self._raw(fmu, "fmi2GetReal"), self._raw(fmu, "fmi2SetReal")
-        do_step = self._raw(fmu, "fmi2DoStep")
+        if self.fmi_version == 3:
+            get_real, set_real, set_int, do_step = self._fmi3_calls(fmu)
+        else:
+            get_real, set_real = self._raw(fmu, "fmi2GetReal"), self._raw(fmu, "fmi2SetReal")
+            set_int, do_step = self._raw(fmu, "fmi2SetInteger"), self._raw(fmu, "fmi2DoStep")
         n_x = len(self.ports.states)
         # x and u_delayed are read with one fmi2GetReal per step
-        outs = _Buffers([self.variables[v].valueReference
-                         for v in self.ports.states + self.ports.delayed_inputs])
+        outs = self._buffers(self.ports.states + self.ports.delayed_inputs)
         x_view, ud_view = outs.view[:n_x], outs.view[n_x:]
-        us = _Buffers([self.variables[v].valueReference for v in self.ports.inputs])
+        us = self._buffers(self.ports.inputs)
         mode_var = self.variables.get(self.ports.mode) if self.ports.mode else None
         integer_mode = mode_var is not None and mode_var.type != "Real"
-        ms = _Buffers([mode_var.valueReference] if mode_var else [],
-                      ctypes.c_int if integer_mode else ctypes.c_double)
-        set_mode = self._raw(fmu, "fmi2SetInteger") if integer_mode else set_real
+        ms = self._buffers([self.ports.mode] if mode_var else [],
+                           ctypes.c_int if integer_mode else ctypes.c_double)
+        set_mode = set_int if integer_mode else set_real
         self.log_tail.clear()
         get_real(comp, outs.vr, outs.n, outs.values)
         controller.reset(t0, x0=x_view.copy(), u_history=u_hist.copy())
@@ -522,6 +629,25 @@ class CoSimulation:
             if clock() > deadline:
                 return "timeout", f"wall-clock limit {limit:g} s reached at t = {t + h:g}"
         return "ok", ""
+
+    def _fmi3_calls(self, fmu: FMU3Slave):
+        """fmi3GetFloat64, fmi3SetFloat64, fmi3SetInt32, fmi3DoStep called like their FMI 2
+        counterparts (a buffer holds whole arrays, so nValues is its length)."""
+        get, set_, set_int = (self._raw(fmu, name) for name in (
+            "fmi3GetFloat64", "fmi3SetFloat64", "fmi3SetInt32"))
+        step = self._raw(fmu, "fmi3DoStep")
+        flags = [ctypes.c_bool() for _ in range(3)]
+        last = ctypes.c_double()
+        refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
+
+        def sized(func):
+            return lambda comp, vr, nvr, values: func(comp, vr, nvr, values,
+                                                      len(values) if nvr else 0)
+
+        def do_step(comp, t, h, no_set):
+            return step(comp, t, h, bool(no_set), *refs)
+
+        return sized(get), sized(set_), sized(set_int), do_step
 
     def _attrs(self, controller, h, T, t0, merged, start_values, u_hist, wall) -> dict:
         describe = getattr(controller, "describe", None)
