@@ -1,4 +1,8 @@
-"""Build tests/fmu/leak_harness.c with the plant sources and run it for leaks.
+"""Build the leak harnesses with the plant sources (FMI 2 and FMI 3 glue) and run them.
+
+``leak_harness.c`` drives the FMI 2 glue (and counts every block through the FMI 2
+memory callbacks, failing each allocation in turn); ``leak_harness3.c`` drives the FMI 3
+glue, which allocates with calloc/free, so its leaks are found by valgrind and ASan.
 
 Usage (from the repository root)::
 
@@ -21,27 +25,28 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-HARNESS = Path(__file__).resolve().parent / "leak_harness.c"
+HARNESSES = {2: Path(__file__).resolve().parent / "leak_harness.c",
+             3: Path(__file__).resolve().parent / "leak_harness3.c"}
 SKIP = 77
 WARN = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 
 
-def write_tree(dest: Path) -> Path:
+def write_tree(dest: Path, fmi_version: int) -> Path:
     """Write the FMU's flat source tree for a 2x1x3 plant into ``dest``."""
     sys.path.insert(0, str(ROOT))
     from fmus import build, spec
 
     s = spec.PlantSpec.default(2, 1, 3)
-    build.write_sources(s, build.guid_for(s), dest)
+    build.write_sources(s, build.guid_for(s, fmi_version=fmi_version), dest, fmi_version)
     return dest
 
 
-def compile_harness(src: Path, out: Path, extra: list[str]) -> None:
+def compile_harness(src: Path, out: Path, extra: list[str], fmi_version: int) -> None:
     from fmus import build
 
-    sources = [str(src / c) for c in build.C_SOURCES]
-    cmd = ["gcc", *WARN, "-g", *extra, f"-I{src}", str(HARNESS), *sources, "-o", str(out),
-           "-lm"]
+    sources = [str(src / c) for c in build.c_sources(fmi_version)]
+    cmd = ["gcc", *WARN, "-g", *extra, f"-I{src}", str(HARNESSES[fmi_version]), *sources,
+           "-o", str(out), "-lm"]
     subprocess.run(cmd, check=True)
 
 
@@ -67,9 +72,9 @@ def available(tool: str, tmp: Path) -> bool:
     return asan_works(tmp)
 
 
-def run_valgrind(src: Path, tmp: Path, cycles: int) -> int:
-    exe = tmp / "harness_valgrind"
-    compile_harness(src, exe, ["-O1"])
+def run_valgrind(src: Path, tmp: Path, cycles: int, fmi_version: int) -> int:
+    exe = tmp / f"harness{fmi_version}_valgrind"
+    compile_harness(src, exe, ["-O1"], fmi_version)
     cmd = ["valgrind", "--leak-check=full", "--show-leak-kinds=definite,indirect",
            "--errors-for-leak-kinds=definite,indirect", "--error-exitcode=99", "-q",
            str(exe), str(cycles)]
@@ -77,10 +82,11 @@ def run_valgrind(src: Path, tmp: Path, cycles: int) -> int:
     return subprocess.run(cmd).returncode
 
 
-def run_asan(src: Path, tmp: Path, cycles: int) -> int:
-    exe = tmp / "harness_asan"
+def run_asan(src: Path, tmp: Path, cycles: int, fmi_version: int) -> int:
+    exe = tmp / f"harness{fmi_version}_asan"
     compile_harness(src, exe, ["-O1", "-fsanitize=address,undefined",
-                               "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"])
+                               "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"],
+                    fmi_version)
     env = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1:halt_on_error=1",
            "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
     print("+", exe, cycles, "(ASan + UBSan)", flush=True)
@@ -95,16 +101,18 @@ def main(argv: list[str] | None = None) -> int:
     tools = ("valgrind", "asan") if args.tool == "all" else (args.tool,)
     with tempfile.TemporaryDirectory(prefix="swdelay-leaks-") as tmp_name:
         tmp = Path(tmp_name)
-        src = write_tree(tmp / "sources")
         ran, worst = 0, 0
         for tool in tools:
             if not available(tool, tmp):
                 print(f"{tool}: not available, skipped", flush=True)
                 continue
-            rc = (run_valgrind if tool == "valgrind" else run_asan)(src, tmp, args.cycles)
-            print(f"{tool}: exit code {rc}", flush=True)
+            for version in (2, 3):
+                src = write_tree(tmp / f"sources{version}", version)
+                rc = (run_valgrind if tool == "valgrind" else run_asan)(src, tmp, args.cycles,
+                                                                        version)
+                print(f"{tool} FMI {version}: exit code {rc}", flush=True)
+                worst = worst or rc
             ran += 1
-            worst = worst or rc
         return worst if ran else SKIP
 
 

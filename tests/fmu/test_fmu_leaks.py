@@ -1,4 +1,4 @@
-"""Zero leaks over 1000 instantiate/initialize/step/state/free cycles (checklist D).
+"""Zero leaks over 1000 instantiate/initialize/step/state/free cycles, FMI 2 and FMI 3 glue.
 
 Runs tests/fmu/leak_check.py (valgrind memcheck and ASan + UBSan on a C harness linked
 with the FMU sources); skipped when neither tool works on this machine.
@@ -24,5 +24,9 @@ def test_no_leaks_valgrind_and_asan():
     if proc.returncode == 77:
         pytest.skip(f"neither valgrind nor ASan is usable here:\n{out}")
     assert proc.returncode == 0, out
-    assert "allocs" in out and "failures 0" in out, out
-    assert "exit code 0" in out, out
+    assert "allocs" in out and "fmi3 cycles 1000" in out, out
+    assert "failures 1" not in out and out.count("failures 0") >= 2, out
+    for tool in ("valgrind", "asan"):
+        if f"{tool}: not available" not in out:
+            for version in (2, 3):
+                assert f"{tool} FMI {version}: exit code 0" in out, out
