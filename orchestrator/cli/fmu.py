@@ -28,7 +28,8 @@ def _build(args: argparse.Namespace) -> int:
         if spec is not None:             # sizes given next to --spec must match it
             own = (spec.n_states, spec.n_inputs, spec.n_modes)
             dims = tuple(s if g is None else g for g, s in zip(given, own))
-        path = build_plant_fmu(*dims, out=args.output, spec=spec, force=args.force)
+        path = build_plant_fmu(*dims, out=args.output, spec=spec, force=args.force,
+                               fmi_version=args.fmi_version)
     except ConfigurationError as exc:
         print(f"swdelay build-fmu: {'; '.join(exc.problems)}", file=sys.stderr)
         return 2
@@ -66,9 +67,10 @@ def _cache(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add the ``build-fmu``, ``validate`` and ``cache`` sub-commands."""
     build = subparsers.add_parser(
-        "build-fmu", help="build the plant FMU (FMI 2.0 Co-Simulation, C99)",
+        "build-fmu", help="build the plant FMU (FMI 2.0 or 3.0 Co-Simulation, C99)",
         description="Build the switched linear plant with a delayed input as an FMI 2.0 "
-        "Co-Simulation FMU with n states, m inputs and p modes. Every plant value is a "
+        "(or, with --fmi-version 3, FMI 3.0) Co-Simulation FMU with n states, m inputs and "
+        "p modes. Every plant value is a "
         "parameter; --spec bakes a scenario's values in as start values.")
     build.add_argument("--states", "-n", type=int, metavar="N",
                        help="number of states n (default: from --spec)")
@@ -82,6 +84,8 @@ def register(subparsers) -> None:
     build.add_argument("-o", "--output", required=True, metavar="PLANT.fmu",
                        help="where to write the .fmu (a directory gets "
                        "<modelIdentifier>.fmu)")
+    build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                       help="FMI 2.0 (default) or FMI 3.0 Co-Simulation, from the same model")
     build.add_argument("--force", action="store_true",
                        help="overwrite an existing file that swdelay did not write")
     build.set_defaults(func=_build)

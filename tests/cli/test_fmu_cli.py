@@ -140,3 +140,16 @@ def test_cache_list_and_clear(built):
     cleared = swdelay("cache", "clear", cache=tmp / "cache")
     assert cleared.stdout.strip() == f"{tmp / 'cache' / 'fmus'}: removed 1 FMU(s)"
     assert swdelay("cache", "list", cache=tmp / "cache").stdout == ""
+
+
+def test_build_fmu_fmi_version_3(tmp_path):
+    out = tmp_path / "p3.fmu"
+    proc = swdelay("build-fmu", "--spec", "paper", "--fmi-version", "3", "-o", str(out),
+                   cache=tmp_path / "cache")
+    assert proc.returncode == 0, proc.stderr
+    from fmpy import read_model_description
+    md = read_model_description(str(out))
+    assert md.fmiVersion == "3.0" and validate_fmu(str(out)) == []
+    bad = swdelay("build-fmu", "-n", "1", "-m", "1", "-p", "1", "--fmi-version", "4", "-o",
+                  str(tmp_path / "x.fmu"), cache=tmp_path / "cache")
+    assert bad.returncode == 2 and "invalid choice: 4" in bad.stderr
