@@ -87,6 +87,13 @@ def source_files(fmi_version: int = 2) -> dict[str, bytes]:
             if not name.startswith(other)}
 
 
+@functools.cache
+def _builder_files() -> dict[str, bytes]:
+    """The Python that writes the FMU's bytes: a change to it is a new FMU too."""
+    return {f"builder/{name}": (FMUS_DIR / name).read_bytes()
+            for name in ("build.py", "description.py", "variables.py", "spec.py")}
+
+
 def _c_list(values) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
@@ -117,7 +124,8 @@ def config_header(spec: PlantSpec, guid: str) -> str:
 
 
 def content_hash(spec: PlantSpec, bake: bool = False, fmi_version: int = 2) -> str:
-    """SHA-256 over the sources, the builder, the dimensions and, if baked, the values.
+    """SHA-256 over the sources (C and the Python builder), the dimensions and, if baked,
+    the values.
 
     An FMU that is not baked carries the default start values (``PlantSpec.default``) and
     gets every value at run time, so one FMU serves every plant of its size.
@@ -125,7 +133,7 @@ def content_hash(spec: PlantSpec, bake: bool = False, fmi_version: int = 2) -> s
     h = hashlib.sha256(f"swdelay-plant/{BUILDER_VERSION}/{VERSION}/{generation_date()}/"
                        f"{' '.join(CFLAGS)}/".encode())
     h.update(f"fmi{fmi_version}/".encode())
-    for name, data in sorted(source_files(fmi_version).items()):
+    for name, data in sorted({**source_files(fmi_version), **_builder_files()}.items()):
         h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     h.update(repr(_dims(spec)).encode())
     if bake:
