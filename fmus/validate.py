@@ -1,10 +1,10 @@
-"""Check a plant FMU: fmpy's static validation plus this FMU's own contract.
+"""Check a plant FMU (FMI 2.0 or 3.0): fmpy's static validation plus this FMU's contract.
 
 :func:`validate_plant_fmu` returns a list of problems (empty when the FMU is fine):
 
 1. ``fmpy.validation.validate_fmu`` (XML schema, names, ModelStructure, start values);
 2. the variables of the plant with the right type, causality, variability and value
-   reference, the capability flags, a Linux binary;
+   reference (FMI 3: and dimensions), the capability flags, a Linux binary;
 3. a short co-simulation through fmpy with a fixed test system (D not a multiple of h,
    mode switches, variable steps) compared with an independent scipy.linalg.expm
    integration, and the timing contract (a step set at t_k appears in ``u_delayed``
@@ -23,7 +23,8 @@ import numpy as np
 
 from fmus.build import model_identifier
 from fmus.description import variables
-from fmus.spec import PlantSpec
+from fmus.spec import INTEGRATORS, PlantSpec
+from fmus.variables import plant_variables
 from swdelay.linalg import zoh
 
 REQUIRED_FLAGS = {"canHandleVariableCommunicationStepSize": True, "canGetAndSetFMUstate": True,
@@ -33,6 +34,11 @@ EXACT_RTOL = 1e-10
 
 
 def _dimensions(md) -> tuple[int, int, int] | None:
+    if md.fmiVersion.startswith("3."):
+        dims = {v.name: [int(d.start) for d in v.dimensions] for v in md.modelVariables}
+        if len(dims.get("A", ())) != 3 or len(dims.get("u", ())) != 1:
+            return None
+        return dims["A"][1], dims["u"][0], dims["A"][0]
     names = [v.name for v in md.modelVariables]
     n = sum(bool(re.fullmatch(r"x\[\d+\]", s)) for s in names)
     m = sum(bool(re.fullmatch(r"u\[\d+\]", s)) for s in names)
@@ -40,7 +46,29 @@ def _dimensions(md) -> tuple[int, int, int] | None:
     return (n, m, p) if n and m and p else None
 
 
+def _check_variables_fmi3(md, dims) -> list[str]:
+    problems = []
+    actual = {v.name: v for v in md.modelVariables}
+    for e in plant_variables(*dims):
+        v = actual.get(e.name)
+        if v is None:
+            problems.append(f"variable {e.name} is missing")
+            continue
+        got = (v.type, v.causality, v.variability, v.valueReference,
+               tuple(int(d.start) for d in v.dimensions))
+        want = (e.type, e.causality, e.variability, e.vr3, e.dims)
+        if got != want:
+            problems.append(f"variable {e.name}: (type, causality, variability, "
+                            f"valueReference, dimensions) = {got}; expected {want}")
+    extra = sorted(set(actual) - {e.name for e in plant_variables(*dims)} - {"time"})
+    if extra:
+        problems.append(f"unexpected variables: {', '.join(extra[:5])}")
+    return problems
+
+
 def _check_variables(md, dims) -> list[str]:
+    if md.fmiVersion.startswith("3."):
+        return _check_variables_fmi3(md, dims)
     problems = []
     expected = variables(PlantSpec.default(*dims))
     actual = {v.name: v for v in md.modelVariables}
@@ -68,7 +96,7 @@ def _check_flags(md, dims) -> list[str]:
     if cs.modelIdentifier != model_identifier(*dims):
         problems.append(f"modelIdentifier is {cs.modelIdentifier!r}; expected "
                         f"{model_identifier(*dims)!r}")
-    for flag, want in REQUIRED_FLAGS.items():
+    for flag, want in REQUIRED_FLAGS.items():      # fmpy's names, for FMI 2 and FMI 3
         if bool(getattr(cs, flag)) != want:
             problems.append(f"CoSimulation {flag} = {getattr(cs, flag)}; expected {want}")
     return problems
@@ -98,6 +126,8 @@ def _reference(spec: PlantSpec, times, us, sigmas) -> np.ndarray:
 
 
 def _simulate(path: Path, unzipdir: str, md, spec: PlantSpec, times, us, sigmas):
+    if md.fmiVersion.startswith("3."):
+        return _simulate_fmi3(unzipdir, md, spec, times, us, sigmas)
     from fmpy.fmi2 import FMU2Slave
 
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -124,6 +154,35 @@ def _simulate(path: Path, unzipdir: str, md, spec: PlantSpec, times, us, sigmas)
             if k + 1 < len(times):
                 fmu.setInteger([vr["sigma"]], [int(sigmas[k])])
                 fmu.setReal(u_vr, list(us[k]))
+                fmu.doStep(times[k], times[k + 1] - times[k])
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+    return np.array(xs), np.array(uds)
+
+
+def _simulate_fmi3(unzipdir: str, md, spec: PlantSpec, times, us, sigmas):
+    from fmpy.fmi3 import FMU3Slave
+
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    n, m = spec.n_states, spec.n_inputs
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="validate")
+    fmu.instantiate()
+    try:
+        fmu.enterInitializationMode(startTime=times[0])
+        for name in ("D", "max_state_norm", "x0", "u_history", "A", "B"):
+            fmu.setFloat64([vr[name]], [float(v) for v in np.ravel(getattr(spec, name))])
+        fmu.setInt32([vr["integrator"], vr["max_buffer_samples"]],
+                     [INTEGRATORS[spec.integrator], spec.max_buffer_samples])
+        fmu.exitInitializationMode()
+        xs, uds = [], []
+        for k in range(len(times)):
+            xs.append(fmu.getFloat64([vr["x"]], nValues=n))
+            uds.append(fmu.getFloat64([vr["u_delayed"]], nValues=m))
+            if k + 1 < len(times):
+                fmu.setInt32([vr["sigma"]], [int(sigmas[k])])
+                fmu.setFloat64([vr["u"]], [float(v) for v in us[k]])
                 fmu.doStep(times[k], times[k + 1] - times[k])
         fmu.terminate()
     finally:
@@ -193,7 +252,8 @@ def validate_plant_fmu(path: str | Path) -> list[str]:
     problems += _check_flags(md, dims) + _check_variables(md, dims)
     with zipfile.ZipFile(path) as zf:
         names = zf.namelist()
-    binary = f"binaries/linux64/{model_identifier(*dims)}.so"
+    platform = "x86_64-linux" if md.fmiVersion.startswith("3.") else "linux64"
+    binary = f"binaries/{platform}/{model_identifier(*dims)}.so"
     if binary not in names:
         problems.append(f"{binary} is missing")
     if not any(s.startswith("sources/") and s.endswith(".c") for s in names):

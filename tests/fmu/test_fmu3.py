@@ -130,7 +130,16 @@ def test_fmpy_validation_fmutool_and_own_contract_on_fmi3(pair):
     by = {v.name: v for v in md.modelVariables}
     assert [int(d.start) for d in by["A"].dimensions] == [4, 3, 3]
     assert by["sigma"].type == "Int32" and by["time"].causality == "independent"
-    assert validate_plant_fmu(pair[2][0]) == []
+    assert validate_plant_fmu(path) == [] and validate_plant_fmu(pair[2][0]) == []
+
+
+def test_own_validator_can_fail_on_fmi3(pair, monkeypatch):
+    from fmus import validate as fv
+
+    real = fv._reference
+    monkeypatch.setattr(fv, "_reference", lambda *a: real(*a) * (1 + 1e-8))
+    problems = validate_plant_fmu(pair[3][0])
+    assert any("differs from scipy.linalg.expm" in p for p in problems), problems
 
 
 def test_exports_every_fmi3_function_and_nothing_else(pair, tmp_path):
