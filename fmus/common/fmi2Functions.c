@@ -270,9 +270,18 @@ static int initialized(const Instance *inst)
     return (inst->phase & (PHASE_INSTANTIATED | PHASE_INIT)) == 0;
 }
 
-/* The variable of `type` whose elements hold value reference vr, or -1. */
-static int lookup(VariableType type, fmi2ValueReference vr, unsigned *element)
+/* The variable of `type` whose elements hold value reference vr, or -1.  The search
+ * starts at `hint` (the previous result), as consecutive references are usually
+ * elements of one variable. */
+static int lookup_from(VariableType type, fmi2ValueReference vr, unsigned *element, int hint)
 {
+    if (hint >= 0) {
+        const VariableInfo *info = &model_variables[hint];
+        if (info->type == type && vr >= info->vr2 && vr - info->vr2 < info->size) {
+            *element = vr - info->vr2;
+            return hint;
+        }
+    }
     for (int v = 0; v < MODEL_N_VARIABLES; ++v) {
         const VariableInfo *info = &model_variables[v];
         if (info->type == type && vr >= info->vr2 && vr - info->vr2 < info->size) {
@@ -281,6 +290,11 @@ static int lookup(VariableType type, fmi2ValueReference vr, unsigned *element)
         }
     }
     return -1;
+}
+
+static int lookup(VariableType type, fmi2ValueReference vr, unsigned *element)
+{
+    return lookup_from(type, vr, element, -1);
 }
 
 /* "A[2,1,3]": the FMI 2 name of an element (1-based indices, row-major). */
@@ -334,11 +348,12 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        fmi2Real value[])
 {
     Message msg;
+    int v = -1;
     BEGIN(MASK_Get, "fmi2GetReal");
     CHECK_ARRAYS();
     for (size_t i = 0; i < nvr; ++i) {
         unsigned e = 0;
-        int v = lookup(TYPE_FLOAT64, vr[i], &e);
+        v = lookup_from(TYPE_FLOAT64, vr[i], &e, v);
         if (v < 0) FAIL("unknown value reference %u (no Real variable has it)", vr[i]);
         if (model_get_float64(inst->model, v, e, initialized(inst), &value[i], &msg) != STATUS_OK)
             FAIL("%s", msg.text);
@@ -350,18 +365,20 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        const fmi2Real value[])
 {
     Message msg;
+    int v;
     BEGIN(MASK_Set, "fmi2SetReal");
     CHECK_ARRAYS();
     for (size_t i = 0; i < nvr; ++i) {
         unsigned e = 0;
-        int v = settable(inst, TYPE_FLOAT64, "Real", vr[i], &e);
-        if (v < 0) return fail(inst);
-        if (model_check_float64(inst->model, v, e, value[i], &msg) != STATUS_OK)
+        int var = settable(inst, TYPE_FLOAT64, "Real", vr[i], &e);
+        if (var < 0) return fail(inst);
+        if (model_check_float64(inst->model, var, e, value[i], &msg) != STATUS_OK)
             FAIL("%s", msg.text);
     }
+    v = -1;
     for (size_t i = 0; i < nvr; ++i) {
         unsigned e = 0;
-        int v = lookup(TYPE_FLOAT64, vr[i], &e);
+        v = lookup_from(TYPE_FLOAT64, vr[i], &e, v);
         model_set_float64(inst->model, v, e, value[i]);
     }
     return fmi2OK;
