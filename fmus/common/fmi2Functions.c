@@ -65,23 +65,15 @@ static Instance *begin(fmi2Component c, int mask, const char *f)
     return inst;
 }
 
-static fmi2Status fail(Instance *inst)
-{
-    inst->phase = PHASE_ERROR;
-    return fmi2Error;
-}
-
 /* The status of a model function as an fmi2Status; an Error moves to the error state. */
 static fmi2Status check(Instance *inst, Status s)
 {
-    if (s == STATUS_ERROR || s == STATUS_FATAL) return fail(inst);
+    if (s == STATUS_ERROR || s == STATUS_FATAL) return instance_fail(inst);
     return (fmi2Status)s;
 }
 
 #define BEGIN(mask, name) Instance *inst = begin(c, (mask), (name)); \
                           if (inst == NULL) return fmi2Error
-#define FAIL(...) do { rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, __VA_ARGS__); \
-                       return fail(inst); } while (0)
 
 /* ---------------------------------------------------------------- common functions */
 
@@ -371,7 +363,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (size_t i = 0; i < nvr; ++i) {
         unsigned e = 0;
         int var = settable(inst, TYPE_FLOAT64, "Real", vr[i], &e);
-        if (var < 0) return fail(inst);
+        if (var < 0) return instance_fail(inst);
         if (model_check_float64(inst->model, var, e, value[i], &msg) != STATUS_OK)
             FAIL("%s", msg.text);
     }
@@ -411,7 +403,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (size_t i = 0; i < nvr; ++i) {
         unsigned e = 0;
         int v = settable(inst, TYPE_INT32, "Integer", vr[i], &e);
-        if (v < 0) return fail(inst);
+        if (v < 0) return instance_fail(inst);
         if (model_check_int32(inst->model, v, e, (int32_t)value[i], &msg) != STATUS_OK)
             FAIL("%s", msg.text);
     }
@@ -486,7 +478,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 {
     BEGIN(MASK_FMUstate, "fmi2SerializedFMUstateSize");
     if (size == NULL) FAIL("size is NULL");
-    if (!fmu_state_check(inst, (FmuState *)FMUstate)) return fail(inst);
+    if (!fmu_state_check(inst, (FmuState *)FMUstate)) return instance_fail(inst);
     fmu_state_bytes((FmuState *)FMUstate, size);
     return fmi2OK;
 }
@@ -497,7 +489,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     const unsigned char *bytes;
     size_t need;
     BEGIN(MASK_FMUstate, "fmi2SerializeFMUstate");
-    if (!fmu_state_check(inst, (FmuState *)FMUstate)) return fail(inst);
+    if (!fmu_state_check(inst, (FmuState *)FMUstate)) return instance_fail(inst);
     if (serialized == NULL) FAIL("the byte array is NULL");
     bytes = fmu_state_bytes((FmuState *)FMUstate, &need);
     if (size != need) FAIL("size = %lu, but the state needs %lu bytes "
@@ -569,8 +561,10 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
     return me_only(c, "fmi2EnterContinuousTimeMode");
 }
 
-fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
+                                       fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode,
+                                       fmi2Boolean *terminateSimulation)
 {
     (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
     return me_only(c, "fmi2CompletedIntegratorStep");
@@ -636,7 +630,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (!isfinite(t + h)) FAIL("t + h = %g is not finite", t + h);
     if (inst->stop_time_defined && t + h > inst->stop_time + comm_tolerance(inst, h))
         FAIL("the step to %.17g passes stopTime = %.17g", t + h, inst->stop_time);
-    if (model_do_step(inst->model, t, h) != STATUS_OK) return fail(inst);
+    if (model_do_step(inst->model, t, h) != STATUS_OK) return instance_fail(inst);
     inst->time = t + h;
     inst->last_step = h;
     inst->steps++;

@@ -57,22 +57,14 @@ static Instance *begin(fmi3Instance c, int mask, const char *f)
     return inst;
 }
 
-static fmi3Status fail(Instance *inst)
-{
-    inst->phase = PHASE_ERROR;
-    return fmi3Error;
-}
-
 static fmi3Status check(Instance *inst, Status s)
 {
-    if (s == STATUS_ERROR || s == STATUS_FATAL) return fail(inst);
+    if (s == STATUS_ERROR || s == STATUS_FATAL) return instance_fail(inst);
     return (fmi3Status)s;
 }
 
 #define BEGIN(mask, name) Instance *inst = begin(c, (mask), (name)); \
                           if (inst == NULL) return fmi3Error
-#define FAIL(...) do { rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, __VA_ARGS__); \
-                       return fail(inst); } while (0)
 
 /* ---------------------------------------------------------------- common functions */
 
@@ -356,7 +348,8 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     size_t k = 0;
     BEGIN(MASK_Get, "fmi3GetFloat64");
     CHECK_VALUES();
-    if (resolve(inst, TYPE_FLOAT64, "Float64", vr, nvr, nValues, 1, 0) != 0) return fail(inst);
+    if (resolve(inst, TYPE_FLOAT64, "Float64", vr, nvr, nValues, 1, 0) != 0)
+        return instance_fail(inst);
     for (size_t i = 0; i < nvr; ++i) {
         int v;
         if (vr[i] == VR_TIME) {
@@ -379,7 +372,8 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     size_t k = 0;
     BEGIN(MASK_Set, "fmi3SetFloat64");
     CHECK_VALUES();
-    if (resolve(inst, TYPE_FLOAT64, "Float64", vr, nvr, nValues, 1, 1) != 0) return fail(inst);
+    if (resolve(inst, TYPE_FLOAT64, "Float64", vr, nvr, nValues, 1, 1) != 0)
+        return instance_fail(inst);
     for (size_t i = 0; i < nvr; ++i) {
         int v = lookup(TYPE_FLOAT64, vr[i]);
         for (unsigned e = 0; e < model_variables[v].size; ++e, ++k)
@@ -402,7 +396,7 @@ fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
     size_t k = 0;
     BEGIN(MASK_Get, "fmi3GetInt32");
     CHECK_VALUES();
-    if (resolve(inst, TYPE_INT32, "Int32", vr, nvr, nValues, 0, 0) != 0) return fail(inst);
+    if (resolve(inst, TYPE_INT32, "Int32", vr, nvr, nValues, 0, 0) != 0) return instance_fail(inst);
     for (size_t i = 0; i < nvr; ++i) {
         int v = lookup(TYPE_INT32, vr[i]);
         for (unsigned e = 0; e < model_variables[v].size; ++e)
@@ -420,7 +414,7 @@ fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
     size_t k = 0;
     BEGIN(MASK_Set, "fmi3SetInt32");
     CHECK_VALUES();
-    if (resolve(inst, TYPE_INT32, "Int32", vr, nvr, nValues, 0, 1) != 0) return fail(inst);
+    if (resolve(inst, TYPE_INT32, "Int32", vr, nvr, nValues, 0, 1) != 0) return instance_fail(inst);
     for (size_t i = 0; i < nvr; ++i) {
         int v = lookup(TYPE_INT32, vr[i]);
         for (unsigned e = 0; e < model_variables[v].size; ++e, ++k)
@@ -526,7 +520,7 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, siz
 {
     BEGIN(PHASE_LIVE, "fmi3SerializedFMUStateSize");
     if (size == NULL) FAIL("size is NULL");
-    if (!fmu_state_check(inst, (FmuState *)FMUState)) return fail(inst);
+    if (!fmu_state_check(inst, (FmuState *)FMUState)) return instance_fail(inst);
     fmu_state_bytes((FmuState *)FMUState, size);
     return fmi3OK;
 }
@@ -537,7 +531,7 @@ fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState,
     const unsigned char *bytes;
     size_t need;
     BEGIN(PHASE_LIVE, "fmi3SerializeFMUState");
-    if (!fmu_state_check(inst, (FmuState *)FMUState)) return fail(inst);
+    if (!fmu_state_check(inst, (FmuState *)FMUState)) return instance_fail(inst);
     if (serializedState == NULL) FAIL("the byte array is NULL");
     bytes = fmu_state_bytes((FmuState *)FMUState, &need);
     if (size != need) FAIL("size = %lu, but the state needs %lu bytes "
@@ -590,7 +584,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint,
     if (!isfinite(t + h)) FAIL("t + h = %g is not finite", t + h);
     if (inst->stop_time_defined && t + h > inst->stop_time + comm_tolerance(inst, h))
         FAIL("the step to %.17g passes stopTime = %.17g", t + h, inst->stop_time);
-    if (model_do_step(inst->model, t, h) != STATUS_OK) return fail(inst);
+    if (model_do_step(inst->model, t, h) != STATUS_OK) return instance_fail(inst);
     inst->time = t + h;
     inst->last_step = h;
     inst->steps++;

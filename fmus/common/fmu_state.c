@@ -80,9 +80,6 @@ static void serialize(const Instance *inst, unsigned char *out, size_t size)
     blob_put(&w, &sum, 8);
 }
 
-#define FAIL(...) do { rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, __VA_ARGS__); \
-                       return STATUS_ERROR; } while (0)
-
 /* The frame's fields, read before anything is committed. */
 typedef struct {
     int32_t phase;
@@ -101,22 +98,27 @@ static Status deserialize(Instance *inst, const unsigned char *blob, size_t size
     Frame f;
     RestoreContext ctx;
 
-    if (blob == NULL) FAIL("serialized state is NULL");
+    if (blob == NULL) return rt_error(&inst->rt, "serialized state is NULL");
     if (size < HEADER_SIZE + FRAME_FIXED + 8)
-        FAIL("serialized state of %lu bytes is too short", (unsigned long)size);
+        return rt_error(&inst->rt, "serialized state of %lu bytes is too short",
+                        (unsigned long)size);
     memcpy(&sum, blob + size - 8, 8);
     blob_get(&r, magic, 8);
-    if (memcmp(magic, blob_magic, 8) != 0) FAIL("not a swdelay FMU state (bad magic)");
+    if (memcmp(magic, blob_magic, 8) != 0)
+        return rt_error(&inst->rt, "not a swdelay FMU state (bad magic)");
     blob_get(&r, &version, 4);
     blob_get(&r, &bom, 4);
-    if (version != BLOB_VERSION) FAIL("state format version %u, expected %u",
-                                      (unsigned)version, BLOB_VERSION);
-    if (bom != BYTE_ORDER_MARK) FAIL("state written with another byte order");
+    if (version != BLOB_VERSION)
+        return rt_error(&inst->rt, "state format version %u, expected %u", (unsigned)version,
+                        BLOB_VERSION);
+    if (bom != BYTE_ORDER_MARK)
+        return rt_error(&inst->rt, "state written with another byte order");
     blob_get(&r, guid, GUID_FIELD);
     blob_get(&r, &total, 8);
-    if (total != (uint64_t)size) FAIL("state declares %lu bytes but %lu were given",
-                                      (unsigned long)total, (unsigned long)size);
-    if (fnv1a(blob, size - 8) != sum) FAIL("state checksum mismatch");
+    if (total != (uint64_t)size)
+        return rt_error(&inst->rt, "state declares %lu bytes but %lu were given",
+                        (unsigned long)total, (unsigned long)size);
+    if (fnv1a(blob, size - 8) != sum) return rt_error(&inst->rt, "state checksum mismatch");
     r.end = blob + size - 8;
     blob_get(&r, &f.phase, 4);
     blob_get(&r, &f.stop_time_defined, 4);
@@ -124,15 +126,16 @@ static Status deserialize(Instance *inst, const unsigned char *blob, size_t size
     blob_get(&r, &f.steps, 8);
     if ((f.phase & PHASE_LIVE) == 0 || (f.phase & (f.phase - 1)) != 0
         || (f.phase & PHASE_STEP_IN_PROGRESS))
-        FAIL("serialized state has an invalid phase %d", (int)f.phase);
+        return rt_error(&inst->rt, "serialized state has an invalid phase %d", (int)f.phase);
     if (!isfinite(f.times[0]) || !isfinite(f.times[2]) || !isfinite(f.times[3]))
-        FAIL("serialized state has a non-finite time");
+        return rt_error(&inst->rt, "serialized state has a non-finite time");
     ctx.initialized = (f.phase & PHASE_RUNNING) != 0;
     ctx.failed = f.phase == PHASE_ERROR;
     ctx.time = f.times[2];
     if (model_deserialize(inst->model, &r, &ctx, 0) != STATUS_OK) return STATUS_ERROR;
     guid_field(want);
-    if (memcmp(guid, want, GUID_FIELD) != 0) FAIL("state belongs to another FMU (GUID)");
+    if (memcmp(guid, want, GUID_FIELD) != 0)
+        return rt_error(&inst->rt, "state belongs to another FMU (GUID)");
     if (!apply) return STATUS_OK;
     r.p = blob + HEADER_SIZE + FRAME_FIXED;
     if (model_deserialize(inst->model, &r, &ctx, 1) != STATUS_OK) return STATUS_ERROR;
@@ -145,8 +148,6 @@ static Status deserialize(Instance *inst, const unsigned char *blob, size_t size
     inst->steps = f.steps;
     return STATUS_OK;
 }
-
-#undef FAIL
 
 int fmu_state_check(Instance *inst, const FmuState *state)
 {

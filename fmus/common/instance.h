@@ -41,7 +41,18 @@ typedef struct {
     void *fmi;                  /* the FMI version's own data (e.g. a copy of the callbacks) */
 } Instance;
 
-#define instance_reset SWD_NAME(instance_reset)
+/* An FMI call that fails: the instance enters the error state; returns the error status
+ * (3, the value of both fmi2Error and fmi3Error). */
+static inline int instance_fail(Instance *inst)
+{
+    inst->phase = PHASE_ERROR;
+    return STATUS_ERROR;
+}
+
+/* Log the reason, then fail (inside a glue function that has `inst`). */
+#define FAIL(...) do { rt_error(&inst->rt, __VA_ARGS__); return instance_fail(inst); } \
+                  while (0)
+
 #define fmu_state_get SWD_NAME(fmu_state_get)
 #define fmu_state_set SWD_NAME(fmu_state_set)
 #define fmu_state_free SWD_NAME(fmu_state_free)

@@ -116,9 +116,9 @@ static void pade13(const double *A, int k, double *work, double *U, double *V)
     for (int i = 0; i < k; ++i) V[IDX(i, i)] += b13[0];
 }
 
-/* E = expm(M) for the k x k row-major matrix M.  work holds PLANT_EXPM_WORK k x k matrices:
- * the first four A^2, A^4, A^6, A^8, the others scratch.  Returns 0, or -1 if M is not finite or the Pade
- * denominator is singular. */
+/* E = expm(M) for the k x k row-major matrix M.  work holds PLANT_EXPM_WORK k x k
+ * matrices: the first four A^2, A^4, A^6, A^8, the others scratch.  Returns 0, or -1 if M
+ * is not finite or the Pade denominator is singular. */
 int plant_expm(const double *M, int k, double *E, double *work, int *piv)
 {
     static const double theta[] = {1.495585217958292e-2, 2.539398330063230e-1,

@@ -17,10 +17,10 @@ static const char *category_name(unsigned category)
     }
 }
 
-void rt_log(const Runtime *rt, Status status, unsigned category, const char *fmt, ...)
+static void deliver(const Runtime *rt, Status status, unsigned category, const char *fmt,
+                    va_list ap)
 {
     char raw[640], msg[1280];
-    va_list ap;
     size_t j = 0;
     int used = 0;
     int always = status == STATUS_ERROR || status == STATUS_FATAL;
@@ -29,15 +29,30 @@ void rt_log(const Runtime *rt, Status status, unsigned category, const char *fmt
     if (!always && !(rt->log_mask & category)) return;
     if (rt->caller != NULL) used = snprintf(raw, sizeof raw, "%s: ", rt->caller);
     if (used < 0 || (size_t)used >= sizeof raw) used = 0;
-    va_start(ap, fmt);
     vsnprintf(raw + used, sizeof raw - (size_t)used, fmt, ap);
-    va_end(ap);
     for (size_t i = 0; raw[i] != '\0' && j + 2 < sizeof msg; ++i) {
         if (raw[i] == '#' && rt->escape_hash) msg[j++] = '#';
         msg[j++] = raw[i];
     }
     msg[j] = '\0';
     rt->logger(rt, status, category_name(category), msg);
+}
+
+void rt_log(const Runtime *rt, Status status, unsigned category, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    deliver(rt, status, category, fmt, ap);
+    va_end(ap);
+}
+
+Status rt_error(const Runtime *rt, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    deliver(rt, STATUS_ERROR, LOG_STATUS_ERROR, fmt, ap);
+    va_end(ap);
+    return STATUS_ERROR;
 }
 
 void *rt_alloc(const Runtime *rt, size_t nobj, size_t size)

@@ -28,6 +28,7 @@
 #define rt_alloc SWD_NAME(rt_alloc)
 #define rt_free SWD_NAME(rt_free)
 #define rt_strdup SWD_NAME(rt_strdup)
+#define rt_error SWD_NAME(rt_error)
 
 /* The same numbers as fmi2Status and fmi3Status (OK .. Fatal). */
 typedef enum { STATUS_OK, STATUS_WARNING, STATUS_DISCARD, STATUS_ERROR, STATUS_FATAL } Status;
@@ -64,6 +65,12 @@ struct Runtime {
 void rt_log(const Runtime *rt, Status status, unsigned category, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+/* rt_log of an error (category logStatusError); returns STATUS_ERROR. */
+Status rt_error(const Runtime *rt, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
 #endif
     ;
 void *rt_alloc(const Runtime *rt, size_t nobj, size_t size);

@@ -189,8 +189,7 @@ Status model_initialize(Model *inst, double start_time)
     plant_clear_cache(inst);
     if (buffer_reserve(inst, 16 < (size_t)inst->par.max_buffer_samples
                                  ? 16 : (size_t)inst->par.max_buffer_samples) != 0) {
-        rt_log(inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "out of memory allocating the delay buffer");
-        return STATUS_ERROR;
+        return rt_error(inst->rt, "out of memory allocating the delay buffer");
     }
     buffer_push(&inst->buf, start_time, inst->par.u_history);
     memcpy(inst->x, inst->par.x0, sizeof inst->x);

@@ -63,20 +63,17 @@ typedef struct {
     const unsigned char *samples;
 } Decoded;
 
-#define FAIL(...) do { rt_log(inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, __VA_ARGS__); \
-                       return STATUS_ERROR; } while (0)
-
 static int read_f64s(Reader *r, double *v, size_t n) { return blob_get(r, v, 8 * n); }
 
 static Status read_payload(const Model *inst, Reader *r, Decoded *d)
 {
     int bad = 0;
     for (int i = 0; i < 4; ++i) bad |= blob_get(r, &d->dims[i], 4);
-    if (bad) FAIL("serialized state is truncated");
+    if (bad) return rt_error(inst->rt, "serialized state is truncated");
     if (d->dims[0] != PLANT_N || d->dims[1] != PLANT_M || d->dims[2] != PLANT_P)
-        FAIL("state has n = %u, m = %u, p = %u; this FMU has n = %d, m = %d, p = %d",
-             (unsigned)d->dims[0], (unsigned)d->dims[1], (unsigned)d->dims[2], PLANT_N, PLANT_M,
-             PLANT_P);
+        return rt_error(inst->rt, "state has n = %u, m = %u, p = %u; this FMU has n = %d, "
+                        "m = %d, p = %d", (unsigned)d->dims[0], (unsigned)d->dims[1],
+                        (unsigned)d->dims[2], PLANT_N, PLANT_M, PLANT_P);
     for (int i = 0; i < 4; ++i) bad |= blob_get(r, &d->ints[i], 4);
     bad |= read_f64s(r, &d->par.D, 1);
     bad |= read_f64s(r, &d->par.max_state_norm, 1);
@@ -88,12 +85,12 @@ static Status read_payload(const Model *inst, Reader *r, Decoded *d)
     bad |= read_f64s(r, d->x, PLANT_N);
     bad |= read_f64s(r, d->u_delayed, PLANT_M);
     bad |= blob_get(r, &d->count, 8);
-    if (bad) FAIL("serialized state is truncated");
+    if (bad) return rt_error(inst->rt, "serialized state is truncated");
     d->par.integrator = d->ints[1];
     d->par.max_buffer_samples = d->ints[2];
     if (d->count > (uint64_t)PLANT_MAX_BUFFER_SAMPLES_MAX
         || (size_t)(r->end - r->p) != (size_t)d->count * 8 * (1 + PLANT_M))
-        FAIL("serialized state has an inconsistent delay-buffer length");
+        return rt_error(inst->rt, "serialized state has an inconsistent delay-buffer length");
     d->samples = r->p;
     return STATUS_OK;
 }
@@ -103,31 +100,35 @@ static Status check_decoded(const Model *inst, const Decoded *d, const RestoreCo
     double prev = -INFINITY;
 
     if (d->ints[0] < PLANT_SIGMA_MIN || d->ints[0] > PLANT_SIGMA_MAX)
-        FAIL("serialized state has sigma = %d outside %d..%d", (int)d->ints[0], PLANT_SIGMA_MIN,
-             PLANT_SIGMA_MAX);
+        return rt_error(inst->rt, "serialized state has sigma = %d outside %d..%d",
+                        (int)d->ints[0], PLANT_SIGMA_MIN, PLANT_SIGMA_MAX);
     for (int i = 0; i < PLANT_M; ++i)
-        if (!isfinite(d->u[i])) FAIL("serialized state has a non-finite input");
+        if (!isfinite(d->u[i]))
+            return rt_error(inst->rt, "serialized state has a non-finite input");
     if (!ctx->initialized && d->count == 0) return STATUS_OK;
-    if (!ctx->initialized && !ctx->failed) FAIL("uninitialized state with a delay buffer");
+    if (!ctx->initialized && !ctx->failed)
+        return rt_error(inst->rt, "uninitialized state with a delay buffer");
     if (!plant_validate_params(inst, &d->par, 0))
-        FAIL("serialized state has invalid parameters");
+        return rt_error(inst->rt, "serialized state has invalid parameters");
     if (d->count < 1 || d->count > (uint64_t)d->par.max_buffer_samples)
-        FAIL("serialized state has %lu buffer samples, expected 1..%d", (unsigned long)d->count,
-             (int)d->par.max_buffer_samples);
+        return rt_error(inst->rt, "serialized state has %lu buffer samples, expected 1..%d",
+                        (unsigned long)d->count, (int)d->par.max_buffer_samples);
     for (int i = 0; i < PLANT_N && ctx->initialized; ++i)
-        if (!isfinite(d->x[i])) FAIL("serialized state has a non-finite x");
+        if (!isfinite(d->x[i])) return rt_error(inst->rt, "serialized state has a non-finite x");
     for (int i = 0; i < PLANT_M; ++i)
-        if (!isfinite(d->u_delayed[i])) FAIL("serialized state has a non-finite u_delayed");
+        if (!isfinite(d->u_delayed[i]))
+            return rt_error(inst->rt, "serialized state has a non-finite u_delayed");
     for (uint64_t j = 0; j < d->count; ++j) {
         double a, v[PLANT_M];
         memcpy(&a, d->samples + 8 * j, 8);
         memcpy(v, d->samples + 8 * d->count + 8 * PLANT_M * j, 8 * PLANT_M);
         if (!isfinite(a) || !(a > prev))
-            FAIL("serialized delay buffer time stamps are not increasing");
+            return rt_error(inst->rt, "serialized delay buffer time stamps are not increasing");
         for (int i = 0; i < PLANT_M; ++i)
-            if (!isfinite(v[i])) FAIL("serialized delay buffer holds a non-finite input");
+            if (!isfinite(v[i]))
+                return rt_error(inst->rt, "serialized delay buffer holds a non-finite input");
         if (j == 0 && !(a <= ctx->time + 1e-6 * (1.0 + fabs(ctx->time))))
-            FAIL("serialized delay buffer does not cover the current time");
+            return rt_error(inst->rt, "serialized delay buffer does not cover the current time");
         prev = a;
     }
     return STATUS_OK;
@@ -144,7 +145,7 @@ static Status commit(Model *inst, const Decoded *d)
         if (t == NULL || v == NULL) {
             rt_free(inst->rt, t);
             rt_free(inst->rt, v);
-            FAIL("out of memory restoring a state");
+            return rt_error(inst->rt, "out of memory restoring a state");
         }
         memcpy(t, d->samples, 8 * count);
         memcpy(v, d->samples + 8 * count, 8 * PLANT_M * count);
@@ -162,8 +163,6 @@ static Status commit(Model *inst, const Decoded *d)
     plant_clear_cache(inst);
     return STATUS_OK;
 }
-
-#undef FAIL
 
 Status model_deserialize(Model *inst, Reader *r, const RestoreContext *ctx, int apply)
 {
