@@ -1,11 +1,14 @@
-"""Build the plant FMU: model description, compiled binary, sources, zip; cached by content.
+"""Build the plant FMU: compiled binary, sources, documentation, zip; cached by content.
 
-The C sources in ``fmus/plant`` are generic in the dimensions; a generated header,
-``plant_config.h``, fixes n, m, p, the GUID and the start values.  The GUID is derived
-from everything that goes into the FMU (sources, dimensions, start values), and the
-same hash names the cached file, so a second request for the same FMU costs one
-``stat``.  Builds go to a temporary file that is renamed into place with ``os.replace``,
-so concurrent builders of the same FMU never see a partial file.
+The C sources (``fmus/common``: the generic FMI glue and runtime; ``fmus/plant``: the
+model) are generic in the dimensions; a generated header, ``config.h``, fixes the GUID,
+n, m, p, the start values and the variable table.  One FMU serves every plant of a size
+(n, m, p): its values are parameters set at run time, so the cache key is the sources and
+the size only (``build-fmu --spec`` bakes a spec's values in as start values: a separate
+FMU).  The same hash names the cached file, so a second request costs one ``stat``.
+The ``.fmu`` bytes are reproducible (fixed zip timestamps, order and modes), and builds
+go to a temporary file renamed into place with ``os.replace``, so concurrent builders of
+the same FMU never see a partial file.
 """
 
 from __future__ import annotations
@@ -18,40 +21,77 @@ import shutil
 import subprocess
 import tempfile
 import uuid
+import warnings
 import zipfile
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
-from fmus.spec import INTEGRATORS, MAX_BUFFER_LIMIT, PlantSpec
-from swdelay.errors import DimensionError, FMUError
+from fmus.description import (
+    BUILDER_VERSION,
+    VERSION,
+    build_description_fmi3,
+    build_txt,
+    generation_date,
+    index_html,
+    model_description,
+    model_description_fmi3,
+)
+from fmus.spec import INTEGRATORS, PlantSpec
+from fmus.variables import c_table, plant_variables
+from swdelay.errors import ConfigurationError, DimensionError, FMUError
 
-MODEL_IDENTIFIER = "swdelay_plant"
-BUILDER_VERSION = "1"
-PLANT_DIR = Path(__file__).resolve().parent / "plant"
-C_SOURCES = ("fmi2Functions.c", "model.c", "linalg.c", "state.c")
-HEADERS = ("plant.h", "readme.md")
-FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+FMUS_DIR = Path(__file__).resolve().parent
+PLANT_DIR = FMUS_DIR / "plant"
+COMMON_DIR = FMUS_DIR / "common"
+FMI_VERSIONS = (2, 3)
+#: The C sources of an FMU besides its FMI glue (fmi2Functions.c or fmi3Functions.c).
+MODEL_SOURCES = ("fmu_state.c", "runtime.c", "linalg.c", "model.c", "state.c")
+#: Where each shipped file lives in this package (the official FMI headers in include/).
+SOURCE_LOCATIONS = {
+    **{name: COMMON_DIR for name in ("fmi2Functions.c", "fmi3Functions.c", "fmu_state.c",
+                                     "runtime.c", "linalg.c", "runtime.h", "model.h",
+                                     "instance.h", "linalg.h")},
+    **{name: COMMON_DIR / "include" for name in (
+        "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "fmi3Functions.h",
+        "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")},
+    **{name: PLANT_DIR for name in ("model.c", "state.c", "plant.h", "readme.md")},
+}
+
+
+def c_sources(fmi_version: int = 2) -> tuple[str, ...]:
+    """Every C source of an FMI 2 or FMI 3 FMU, in its flat ``sources/`` tree."""
+    return (f"fmi{fmi_version}Functions.c", *MODEL_SOURCES)
+
+
+#: The C sources of the FMI 2 FMU (what C harnesses link).
+C_SOURCES = c_sources(2)
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Wpedantic", "-Werror")
-LOG_CATEGORIES = (
-    ("logEvents", "instantiation, initialization and buffer events"),
-    ("logStatusWarning", "messages with status Warning"),
-    ("logStatusDiscard", "messages with status Discard"),
-    ("logStatusError", "messages with status Error (always delivered)"),
-    ("logStatusFatal", "messages with status Fatal (always delivered)"),
-    ("logAll", "every category"),
-)
-
 _memo: dict[tuple[str, str], Path] = {}
+
+
+def model_identifier(n_states: int, n_inputs: int, n_modes: int) -> str:
+    """``swdelay_plant_n2_m1_p3``: unique per size, so plants load and link side by side."""
+    return f"swdelay_plant_n{n_states}_m{n_inputs}_p{n_modes}"
+
+
+def _dims(spec: PlantSpec) -> tuple[int, int, int]:
+    return spec.n_states, spec.n_inputs, spec.n_modes
 
 
 # ---------------------------------------------------------------------- file contents
 @functools.cache
-def source_files() -> dict[str, bytes]:
+def source_files(fmi_version: int = 2) -> dict[str, bytes]:
     """The C sources, headers and readme shipped in ``sources/``, by name (read once)."""
-    files = {name: (PLANT_DIR / name).read_bytes() for name in C_SOURCES + HEADERS}
-    files.update({name: (PLANT_DIR / "include" / name).read_bytes() for name in FMI_HEADERS})
-    return files
+    other = "fmi3" if fmi_version == 2 else "fmi2"
+    return {name: (where / name).read_bytes() for name, where in SOURCE_LOCATIONS.items()
+            if not name.startswith(other)}
+
+
+@functools.cache
+def _builder_files() -> dict[str, bytes]:
+    """The Python that writes the FMU's bytes: a change to it is a new FMU too."""
+    return {f"builder/{name}": (FMUS_DIR / name).read_bytes()
+            for name in ("build.py", "description.py", "variables.py", "spec.py")}
 
 
 def _c_list(values) -> str:
@@ -59,15 +99,16 @@ def _c_list(values) -> str:
 
 
 def config_header(spec: PlantSpec, guid: str) -> str:
-    """Return ``plant_config.h``: dimensions, GUID and start values for the C sources."""
+    """Return ``config.h``: GUID, dimensions, start values and the variable table."""
     return "\n".join([
-        "/* Generated by fmus/build.py: dimensions, GUID and start values of this FMU. */",
-        "#ifndef SWDELAY_PLANT_CONFIG_H",
-        "#define SWDELAY_PLANT_CONFIG_H",
+        "/* Generated by fmus/build.py: GUID, dimensions, start values and variable table. */",
+        "#ifndef SWDELAY_CONFIG_H",
+        "#define SWDELAY_CONFIG_H",
+        f'#define MODEL_GUID "{guid}"',
+        "#define PLANT_GUID MODEL_GUID",
         f"#define PLANT_N {spec.n_states}",
         f"#define PLANT_M {spec.n_inputs}",
         f"#define PLANT_P {spec.n_modes}",
-        f'#define PLANT_GUID "{guid}"',
         f"#define PLANT_START_D {float(spec.D)!r}",
         f"#define PLANT_START_MAX_STATE_NORM {float(spec.max_state_norm)!r}",
         f"#define PLANT_START_A {_c_list(spec.A.ravel())}",
@@ -76,166 +117,34 @@ def config_header(spec: PlantSpec, guid: str) -> str:
         f"#define PLANT_START_U_HISTORY {_c_list(spec.u_history)}",
         f"#define PLANT_START_INTEGRATOR {INTEGRATORS[spec.integrator]}",
         f"#define PLANT_START_MAX_BUFFER_SAMPLES {spec.max_buffer_samples}",
+        *(f"#define PLANT_INTEGRATOR_{name.upper()} {code}"
+          for name, code in INTEGRATORS.items()),
+        c_table(plant_variables(*_dims(spec))),
         "#endif", ""])
 
 
-def content_hash(spec: PlantSpec) -> str:
-    """SHA-256 over the sources, the builder version, the dimensions and the spec."""
-    h = hashlib.sha256(f"swdelay-plant/{BUILDER_VERSION}/{' '.join(CFLAGS)}/".encode())
-    for name, data in sorted(source_files().items()):
+def content_hash(spec: PlantSpec, bake: bool = False, fmi_version: int = 2) -> str:
+    """SHA-256 over the sources (C and the Python builder), the dimensions and, if baked,
+    the values.
+
+    An FMU that is not baked carries the default start values (``PlantSpec.default``) and
+    gets every value at run time, so one FMU serves every plant of its size.
+    """
+    h = hashlib.sha256(f"swdelay-plant/{BUILDER_VERSION}/{VERSION}/{generation_date()}/"
+                       f"{' '.join(CFLAGS)}/".encode())
+    h.update(f"fmi{fmi_version}/".encode())
+    for name, data in sorted({**source_files(fmi_version), **_builder_files()}.items()):
         h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
-    h.update(spec.digest.encode())
+    h.update(repr(_dims(spec)).encode())
+    if bake:
+        h.update(spec.digest.encode())
     return h.hexdigest()
 
 
-def guid_for(spec: PlantSpec) -> str:
-    """The FMU's GUID, derived from :func:`content_hash`."""
-    return "{" + str(uuid.UUID(bytes=bytes.fromhex(content_hash(spec))[:16], version=4)) + "}"
-
-
-# ---------------------------------------------------------------------- model description
-def variables(spec: PlantSpec) -> list[dict]:
-    """Every model variable in modelDescription order, with its value reference.
-
-    Real value references: x[1..n], u_delayed[1..m], u[1..m], D, max_state_norm,
-    x0[1..n], u_history[1..m], A[i,r,c] (row-major over i, r, c), B[i,r,c]; Integer:
-    sigma = 0, integrator = 1, max_buffer_samples = 2 (plant.h, VR_*).
-    """
-    n, m, p = spec.n_states, spec.n_inputs, spec.n_modes
-    start = spec.start_values()
-    out: list[dict] = []
-
-    def add(name, type_, vr, causality, variability, initial=None, description="", **attrs):
-        out.append(dict(name=name, type=type_, vr=vr, causality=causality,
-                        variability=variability, initial=initial, description=description,
-                        start=start.get(name, attrs.pop("start", None)), attrs=attrs))
-
-    vr = 0
-    for r in range(1, n + 1):
-        add(f"x[{r}]", "Real", vr, "output", "continuous", "calculated", f"state x_{r}")
-        vr += 1
-    for c in range(1, m + 1):
-        add(f"u_delayed[{c}]", "Real", vr, "output", "discrete", "calculated",
-            f"input acting on the plant now, u_{c}(t - D)")
-        vr += 1
-    for c in range(1, m + 1):
-        add(f"u[{c}]", "Real", vr, "input", "continuous", None,
-            f"commanded input u_{c}, held over the coming step", start=0.0)
-        vr += 1
-    add("sigma", "Integer", 0, "input", "discrete", None, "mode on the coming step (1-based)",
-        start=1, min=1, max=p)
-    add("D", "Real", vr, "parameter", "fixed", "exact", "input delay (> 0)", min=0.0)
-    add("max_state_norm", "Real", vr + 1, "parameter", "fixed", "exact",
-        "divergence guard on |x|_2 (> 0)", min=0.0)
-    vr += 2
-    for r in range(1, n + 1):
-        add(f"x0[{r}]", "Real", vr, "parameter", "fixed", "exact", f"initial state x_{r}(t0)")
-        vr += 1
-    for c in range(1, m + 1):
-        add(f"u_history[{c}]", "Real", vr, "parameter", "fixed", "exact",
-            f"input u_{c} acting on [t0, t0 + D)")
-        vr += 1
-    for name, cols in (("A", n), ("B", m)):
-        for i in range(1, p + 1):
-            for r in range(1, n + 1):
-                for c in range(1, cols + 1):
-                    add(f"{name}[{i},{r},{c}]", "Real", vr, "parameter", "fixed", "exact",
-                        f"{name}_{i} row {r} column {c}")
-                    vr += 1
-    add("integrator", "Integer", 1, "parameter", "fixed", "exact",
-        "1 = exact (matrix exponential), 2 = explicit Euler", min=1, max=2)
-    add("max_buffer_samples", "Integer", 2, "parameter", "fixed", "exact",
-        "cap on the delay-buffer length", min=2, max=MAX_BUFFER_LIMIT)
-    return out
-
-
-def _fmt(value) -> str:
-    return str(value) if isinstance(value, int) else repr(float(value))
-
-
-def _variable_xml(v: dict) -> str:
-    attrs = (f'name={quoteattr(v["name"])} valueReference="{v["vr"]}" '
-             f'description={quoteattr(v["description"])} causality="{v["causality"]}" '
-             f'variability="{v["variability"]}"')
-    if v["initial"]:
-        attrs += f' initial="{v["initial"]}"'
-    inner = " ".join(f'{k}="{_fmt(val)}"' for k, val in v["attrs"].items())
-    if v["start"] is not None and v["initial"] != "calculated":
-        inner = (inner + " " if inner else "") + f'start="{_fmt(v["start"])}"'
-    return f'    <ScalarVariable {attrs}>\n      <{v["type"]} {inner}/>\n    </ScalarVariable>'
-
-
-def model_description(spec: PlantSpec, guid: str) -> str:
-    """Return modelDescription.xml for the given spec and GUID."""
-    vs = variables(spec)
-    index = {v["name"]: i for i, v in enumerate(vs, start=1)}
-    outputs = [v for v in vs if v["causality"] == "output"]
-    unknown_out = "\n".join(f'      <Unknown index="{index[v["name"]]}" dependencies=""/>'
-                            for v in outputs)
-
-    def initial_dep(v):
-        name, k = v["name"].rstrip("]").split("[")
-        return index[f"x0[{k}]" if name == "x" else f"u_history[{k}]"]
-
-    unknown_init = "\n".join(
-        f'      <Unknown index="{index[v["name"]]}" dependencies="{initial_dep(v)}"/>'
-        for v in outputs)
-    sources = "\n".join(f'        <File name="{name}"/>' for name in C_SOURCES)
-    cats = "\n".join(f'    <Category name="{n}" description={quoteattr(d)}/>'
-                     for n, d in LOG_CATEGORIES)
-    desc = (f"Switched linear plant dX/dt = A_sigma X + B_sigma u(t - D) with n = "
-            f"{spec.n_states} states, m = {spec.n_inputs} inputs, p = {spec.n_modes} modes")
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription
-  fmiVersion="2.0"
-  modelName="{MODEL_IDENTIFIER}"
-  guid="{guid}"
-  description={quoteattr(desc)}
-  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
-  variableNamingConvention="structured"
-  numberOfEventIndicators="0">
-  <CoSimulation
-    modelIdentifier="{MODEL_IDENTIFIER}"
-    needsExecutionTool="false"
-    canHandleVariableCommunicationStepSize="true"
-    canInterpolateInputs="false"
-    maxOutputDerivativeOrder="0"
-    canRunAsynchronuously="false"
-    canBeInstantiatedOnlyOncePerProcess="false"
-    canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="true"
-    canSerializeFMUstate="true"
-    providesDirectionalDerivative="false">
-    <SourceFiles>
-{sources}
-    </SourceFiles>
-  </CoSimulation>
-  <LogCategories>
-{cats}
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.001"/>
-  <ModelVariables>
-{chr(10).join(_variable_xml(v) for v in vs)}
-  </ModelVariables>
-  <ModelStructure>
-    <Outputs>
-{unknown_out}
-    </Outputs>
-    <InitialUnknowns>
-{unknown_init}
-    </InitialUnknowns>
-  </ModelStructure>
-</fmiModelDescription>
-"""
-
-
-BUILD_TXT = """Build the binary from these sources (C99, any FMI 2 importer platform):
-
-    gcc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -I. *.c -o swdelay_plant.so -lm
-
-plant_config.h fixes the dimensions, the GUID and the start values of this FMU; the FMI 2
-headers are included.  See readme.md for the equations and the timing contract.
-"""
+def guid_for(spec: PlantSpec, bake: bool = False, fmi_version: int = 2) -> str:
+    """The FMU's GUID (FMI 3: instantiationToken), derived from :func:`content_hash`."""
+    digest = bytes.fromhex(content_hash(spec, bake, fmi_version))[:16]
+    return "{" + str(uuid.UUID(bytes=digest, version=4)) + "}"
 
 
 # ---------------------------------------------------------------------- compile and zip
@@ -246,56 +155,81 @@ def _compiler() -> str:
     return cc
 
 
-def compile_binary(src_dir: Path, out: Path) -> None:
-    """Compile every ``*.c`` in ``src_dir`` (which holds plant_config.h) into ``out``.
+def compile_binary(src_dir: Path, out: Path, fmi_version: int = 2) -> None:
+    """Compile every C source in ``src_dir`` (which holds config.h) into ``out``.
 
     Raises
     ------
     FMUError
         With the compiler's messages if compilation fails.
     """
-    cmd = [_compiler(), *CFLAGS, f"-I{src_dir}", *(str(src_dir / c) for c in C_SOURCES),
-           "-o", str(out), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    cmd = [_compiler(), *CFLAGS, "-I.", *c_sources(fmi_version), "-o", str(out.resolve()),
+           "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=src_dir)
     if proc.returncode != 0:
         raise FMUError(f"compiling the plant FMU failed ({' '.join(cmd)}):\n{proc.stderr}")
 
 
-def write_sources(spec: PlantSpec, guid: str, dest: Path) -> None:
-    """Write the flat source tree (C files, headers, plant_config.h) into ``dest``."""
+def write_sources(spec: PlantSpec, guid: str, dest: Path, fmi_version: int = 2) -> None:
+    """Write the flat source tree (C files, headers, config.h) into ``dest``."""
     dest.mkdir(parents=True, exist_ok=True)
-    for name, data in source_files().items():
+    for name, data in source_files(fmi_version).items():
         (dest / name).write_bytes(data)
-    (dest / "plant_config.h").write_text(config_header(spec, guid), encoding="utf-8")
+    (dest / "config.h").write_text(config_header(spec, guid), encoding="utf-8")
 
 
-def _build(spec: PlantSpec, target: Path) -> None:
-    guid = guid_for(spec)
-    target.parent.mkdir(parents=True, exist_ok=True)
+#: Every entry gets this time stamp (the zip epoch) and these permissions.
+ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
+
+
+def write_zip(root: Path, target: Path) -> None:
+    """Zip the tree under ``root`` into ``target`` reproducibly, created with the umask.
+
+    Entries are sorted, stamped ZIP_EPOCH with mode 0644 and deflated, so the same tree
+    gives the same bytes.  ``target`` is written through a temporary file in its folder
+    (opened with mode 0666 minus the umask) and renamed into place.
+    """
+    partial = target.parent / f".{target.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.part"
+    fd = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
+            for path in sorted(p for p in root.rglob("*") if p.is_file()):
+                info = zipfile.ZipInfo(path.relative_to(root).as_posix(), ZIP_EPOCH)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o100644 << 16
+                info.create_system = 3
+                zf.writestr(info, path.read_bytes())
+        os.replace(partial, target)
+    finally:
+        if partial.exists():
+            partial.unlink()
+
+
+def _build(spec: PlantSpec, target: Path, bake: bool, fmi_version: int) -> None:
+    guid = guid_for(spec, bake, fmi_version)
+    ident = model_identifier(*_dims(spec))
+    sources = c_sources(fmi_version)
     with tempfile.TemporaryDirectory(prefix="swdelay-build-") as tmp:
         root = Path(tmp)
-        write_sources(spec, guid, root / "sources")
-        binary = root / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so"
+        write_sources(spec, guid, root / "sources", fmi_version)
+        platform = "linux64" if fmi_version == 2 else "x86_64-linux"
+        binary = root / "binaries" / platform / f"{ident}.so"
         binary.parent.mkdir(parents=True)
-        compile_binary(root / "sources", binary)
+        compile_binary(root / "sources", binary, fmi_version)
         docs = root / "documentation"
         docs.mkdir()
-        (docs / "readme.md").write_bytes((PLANT_DIR / "readme.md").read_bytes())
-        (docs / "build.txt").write_text(BUILD_TXT, encoding="utf-8")
-        (root / "modelDescription.xml").write_text(model_description(spec, guid),
-                                                    encoding="utf-8")
-        fd, partial = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part",
-                                       dir=target.parent)
-        os.close(fd)
-        try:
-            with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
-                for path in sorted(root.rglob("*")):
-                    if path.is_file():
-                        zf.write(path, path.relative_to(root).as_posix())
-            os.replace(partial, target)
-        finally:
-            if os.path.exists(partial):
-                os.unlink(partial)
+        readme = (PLANT_DIR / "readme.md").read_text(encoding="utf-8")
+        (docs / "readme.md").write_text(readme, encoding="utf-8")
+        (docs / "index.html").write_text(index_html(readme, ident), encoding="utf-8")
+        (docs / "build.txt").write_text(build_txt(ident, fmi_version), encoding="utf-8")
+        if fmi_version == 2:
+            xml = model_description(spec, guid, ident, sources)
+        else:
+            xml = model_description_fmi3(spec, guid, ident)
+            (root / "sources" / "buildDescription.xml").write_text(
+                build_description_fmi3(ident, sources), encoding="utf-8")
+        (root / "modelDescription.xml").write_text(xml, encoding="utf-8")
+        write_zip(root, target)
 
 
 @contextlib.contextmanager
@@ -305,7 +239,6 @@ def _build_lock(path: Path):
     Correctness does not depend on it (the FMU is renamed into place atomically); it only
     stops concurrent workers from all compiling the same FMU.
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
     try:
         import fcntl
     except ImportError:  # not POSIX: every builder compiles, the last rename wins
@@ -319,36 +252,110 @@ def _build_lock(path: Path):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-# ---------------------------------------------------------------------- public API
+# ---------------------------------------------------------------------- the cache
 def cache_dir() -> Path:
     """``$SWDELAY_CACHE`` if set, else ``~/.cache/swdelay``; FMUs live in its ``fmus/``."""
     root = os.environ.get("SWDELAY_CACHE")
     return (Path(root) if root else Path.home() / ".cache" / "swdelay") / "fmus"
 
 
-def plant_fmu(spec: PlantSpec) -> Path:
-    """Return the path of the cached FMU for ``spec``, building it on first use.
+def _writable_cache() -> Path:
+    """The cache directory, created if needed; ConfigurationError naming it if unusable."""
+    path = cache_dir()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".probe.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigurationError(f"FMU cache {path}: not writable ({exc.strerror or exc}); "
+                                 "set SWDELAY_CACHE to a writable directory") from exc
+    return path
 
-    Cheap when cached (a dictionary look-up and one ``stat`` per call), so the
-    orchestrator may call it for every run.  Safe with concurrent processes.
-    """
-    key = (str(cache_dir()), spec.digest)
+
+def _intact(path: Path) -> bool:
+    """True if ``path`` is a readable zip whose members pass their CRC check."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return zf.testzip() is None and "modelDescription.xml" in zf.namelist()
+    except (OSError, zipfile.BadZipFile, EOFError, ValueError):
+        return False
+
+
+def cached_fmus() -> list[Path]:
+    """The ``.fmu`` files in the cache."""
+    root = cache_dir()
+    return sorted(root.glob("*.fmu")) if root.is_dir() else []
+
+
+def clear_cache() -> int:
+    """Delete every cached FMU (and its lock file); return how many FMUs were removed."""
+    removed = 0
+    for path in cached_fmus():
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+            removed += 1
+        with contextlib.suppress(FileNotFoundError):
+            path.with_suffix(".lock").unlink()
+    _memo.clear()
+    return removed
+
+
+def _cached(spec: PlantSpec, bake: bool, fmi_version: int = 2) -> Path:
+    if fmi_version not in FMI_VERSIONS:
+        raise ConfigurationError(f"fmi_version: {fmi_version!r} is not one of {FMI_VERSIONS}")
+    key = (str(cache_dir()), spec.digest if bake else repr(_dims(spec)), str(fmi_version))
     path = _memo.get(key)
     if path is not None and path.is_file():
         return path
-    h = content_hash(spec)
-    path = cache_dir() / (f"{MODEL_IDENTIFIER}-{spec.n_states}x{spec.n_inputs}x"
-                          f"{spec.n_modes}-{h[:20]}.fmu")
-    if not path.is_file():
-        with _build_lock(path):
-            if not path.is_file():      # another process may have built it meanwhile
-                _build(spec, path)
+    root = _writable_cache()
+    n, m, p = _dims(spec)
+    kind = ("baked-" if bake else "") + f"fmi{fmi_version}"
+    digest = content_hash(spec, bake, fmi_version)[:20]
+    path = root / f"{model_identifier(n, m, p)}-{kind}-{digest}.fmu"
+    with _build_lock(path):
+        if path.is_file() and not _intact(path):
+            warnings.warn(f"cached FMU {path} is damaged; rebuilding it", RuntimeWarning,
+                          stacklevel=3)
+            path.unlink()
+        if not path.is_file():      # another process may have built it meanwhile
+            _build(spec if bake else PlantSpec.default(n, m, p), path, bake, fmi_version)
     _memo[key] = path
     return path
 
 
+# ---------------------------------------------------------------------- public API
+def plant_fmu(spec: PlantSpec, fmi_version: int = 2) -> Path:
+    """Return the cached FMU for the size (n, m, p) of ``spec``, building it on first use.
+
+    The FMU does not carry ``spec``'s values: set them at run time
+    (``spec.start_values()``, as :class:`orchestrator.cosim.CoSimulation` does), so every
+    plant of one size shares one FMU and a new value never compiles anything.  Cheap
+    when cached (a dictionary look-up and one ``stat``).  Safe with concurrent processes.
+
+    Raises
+    ------
+    ConfigurationError
+        If the cache directory is not writable.
+    FMUError
+        If no C compiler is found or compilation fails.
+    """
+    return _cached(spec, bake=False, fmi_version=fmi_version)
+
+
+def _made_by_us(path: Path) -> bool:
+    """True if ``path`` is an FMU written by this builder (safe to replace)."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            head = zf.read("modelDescription.xml")[:2000]
+    except (OSError, KeyError, zipfile.BadZipFile, EOFError, ValueError):
+        return False
+    return b'generationTool="swdelay fmus/build.py' in head
+
+
 def build_plant_fmu(n_states: int, n_inputs: int, n_modes: int, out: str | Path | None = None,
-                    spec: PlantSpec | None = None) -> Path:
+                    spec: PlantSpec | None = None, force: bool = False,
+                    fmi_version: int = 2) -> Path:
     """Build (or fetch from the cache) the plant FMU with n states, m inputs, p modes.
 
     Parameters
@@ -357,41 +364,57 @@ def build_plant_fmu(n_states: int, n_inputs: int, n_modes: int, out: str | Path 
         The dimensions n, m, p, fixed in the binary.
     out : path, optional
         Where to write the ``.fmu``; by default the cached file itself is returned (do not
-        modify it).
+        modify it).  A directory gets ``<modelIdentifier>.fmu``.
     spec : PlantSpec, optional
-        Start values of the parameters; :meth:`PlantSpec.default` when omitted.
+        Values to bake in as start values, for tools that run the FMU with its defaults;
+        without it the FMU has the start values of :meth:`PlantSpec.default` and is the
+        one every run of this size uses.
+    force : bool
+        Replace an existing ``out`` that this builder did not write.
+    fmi_version : {2, 3}
+        FMI 2.0 (scalar variables) or FMI 3.0 (arrays) Co-Simulation, from the same
+        model.c.
 
     Returns
     -------
     pathlib.Path
-        The ``.fmu`` file (FMI 2.0 Co-Simulation with ``binaries/linux64`` and ``sources``).
+        The ``.fmu`` file (Co-Simulation, with its binary, ``sources`` and
+        ``documentation``).
 
     Raises
     ------
     DimensionError
         If ``spec`` has other dimensions than requested.
+    ConfigurationError
+        If ``out`` exists and is not an FMU of this builder (without ``force``) or the
+        cache is not writable.
     FMUError
         If no C compiler is found or compilation fails.
     """
+    bake = spec is not None
     if spec is None:
         spec = PlantSpec.default(n_states, n_inputs, n_modes)
-    got = (spec.n_states, spec.n_inputs, spec.n_modes)
+    got = _dims(spec)
     if got != (n_states, n_inputs, n_modes):
         raise DimensionError(f"spec has (n, m, p) = {got}; expected "
                              f"{(n_states, n_inputs, n_modes)}")
-    cached = plant_fmu(spec)
+    out = None if out is None else Path(out)
+    if out is not None and out.is_dir():
+        out = out / f"{model_identifier(*got)}.fmu"
+    if out is not None and out.exists() and not force and not _made_by_us(out):
+        raise ConfigurationError(f"{out}: exists and is not an FMU written by swdelay; "
+                                 "refusing to overwrite it (use --force)")
+    cached = _cached(spec, bake, fmi_version)
     if out is None:
         return cached
-    out = Path(out)
-    if out.is_dir():
-        out = out / f"{MODEL_IDENTIFIER}.fmu"
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, partial = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent)
-    os.close(fd)
+    partial = out.parent / f".{out.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.part"
+    fd = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
-        shutil.copyfile(cached, partial)
+        with os.fdopen(fd, "wb") as dst, open(cached, "rb") as src:
+            shutil.copyfileobj(src, dst)
         os.replace(partial, out)
     finally:
-        if os.path.exists(partial):
-            os.unlink(partial)
+        if partial.exists():
+            partial.unlink()
     return out

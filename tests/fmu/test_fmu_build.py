@@ -53,7 +53,7 @@ def test_fmu_manipulation_toolbox_checker(fmu213):
 def test_exports_every_fmi2_function_and_nothing_else(fmu213, tmp_path):
     with zipfile.ZipFile(fmu213.path) as zf:
         so = tmp_path / "plant.so"
-        so.write_bytes(zf.read("binaries/linux64/swdelay_plant.so"))
+        so.write_bytes(zf.read(f"binaries/linux64/{fmu213.md.coSimulation.modelIdentifier}.so"))
     nm = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True,
                         text=True, check=True).stdout
     exported = {line.split()[-1] for line in nm.splitlines() if " T " in line}
@@ -79,7 +79,7 @@ def test_sources_recompile_for_a_third_party(fmu213, tmp_path):
     lib = ctypes.CDLL(str(out))
     lib.fmi2GetVersion.restype = ctypes.c_char_p
     assert lib.fmi2GetVersion() == b"2.0"
-    assert md.guid in (src / "plant_config.h").read_text()
+    assert md.guid in (src / "config.h").read_text()
 
 
 def test_capability_flags(fmu213):
@@ -102,6 +102,9 @@ def test_variables_and_value_references(fmu213):
                                                                          "3")
     assert by["A[3,2,2]"].valueReference == by["A[1,1,1]"].valueReference + 11
     assert by["B[1,1,1]"].valueReference == by["A[3,2,2]"].valueReference + 1
+    refs = [v.valueReference for v in md.modelVariables]
+    assert len(set(refs)) == len(refs)                       # distinct across types too
+    assert by["sigma"].valueReference == by["B[3,2,1]"].valueReference + 1
     outputs = [u.variable.name for u in md.outputs]
     assert outputs == ["x[1]", "x[2]", "u_delayed[1]"]
     assert all(u.dependencies == [] for u in md.outputs)     # no direct feedthrough
@@ -144,15 +147,16 @@ def test_cache_hit_does_not_rebuild(private_cache):
 def test_content_hash_and_guid(fmu213):
     a = PlantSpec.default(2, 1, 3)
     b = dataclasses.replace(a, D=1.5)
-    assert fb.guid_for(a) == fb.guid_for(PlantSpec.default(2, 1, 3)) == fmu213.md.guid
-    assert fb.guid_for(a) != fb.guid_for(b)
-    assert plant_fmu(a) != plant_fmu(b)
+    assert fb.guid_for(a) == fb.guid_for(b) == fmu213.md.guid       # values are parameters
+    assert plant_fmu(a) == plant_fmu(b)
+    assert fb.guid_for(a, bake=True) != fb.guid_for(b, bake=True)   # unless baked in
+    assert fb.guid_for(a) != fb.guid_for(PlantSpec.default(2, 1, 2))
 
 
 def test_build_to_out_and_dimension_mismatch(tmp_path):
     out = build_plant_fmu(2, 1, 3, out=tmp_path / "sub" / "p.fmu")
     assert out.is_file() and zipfile.is_zipfile(out)
-    assert build_plant_fmu(2, 1, 3, out=tmp_path).name == "swdelay_plant.fmu"
+    assert build_plant_fmu(2, 1, 3, out=tmp_path).name == "swdelay_plant_n2_m1_p3.fmu"
     with pytest.raises(DimensionError, match=r"spec has \(n, m, p\) = \(2, 1, 3\); "
                                              r"expected \(2, 2, 3\)"):
         build_plant_fmu(2, 2, 3, spec=PlantSpec.default(2, 1, 3))
@@ -185,10 +189,10 @@ def test_compiler_errors_are_reported(monkeypatch):
     spec = PlantSpec(A=[[[0.0]]], B=[[[1.0]]], D=0.4242)
     monkeypatch.setenv("CC", "false")
     with pytest.raises(FMUError, match="compiling the plant FMU failed"):
-        plant_fmu(spec)
+        build_plant_fmu(1, 1, 1, spec=spec)
     monkeypatch.setenv("CC", "no-such-compiler-swdelay")
     with pytest.raises(FMUError, match="C compiler 'no-such-compiler-swdelay' not found"):
-        plant_fmu(spec)
+        build_plant_fmu(1, 1, 1, spec=spec)
     assert not list(fb.cache_dir().glob("*.part"))
 
 
@@ -273,7 +277,9 @@ def test_from_toml(tmp_path):
     ("[plant]\n[[plant.modes]]\nA = [[0.0]]\nB = [[1.0]]\n", "needs D"),
     ("[plant]\nD = 1\nfoo = 2\n[[plant.modes]]\nA = [[0.0]]\nB = [[1.0]]\n",
      "unknown key\\(s\\) in \\[plant\\]: foo"),
-    ("[plant]\nD = 1\n[[plant.modes]]\nA = [[0.0]]\n", "exactly the keys A and B"),
+    ("[plant]\nD = 1\n[[plant.modes]]\nA = [[0.0]]\n", "plant.modes\\[1\\].B: required"),
+    ("[plant]\nD = 1\n[[plant.modes]]\nA = [[0.0]]\nB = [[1.0]]\nC = 1\n",
+     "exactly the keys A and B"),
     ("[plant\n", "invalid TOML"),
 ])
 def test_from_toml_errors(tmp_path, text, match):
@@ -283,11 +289,30 @@ def test_from_toml_errors(tmp_path, text, match):
         PlantSpec.from_toml(path)
 
 
-def test_from_toml_reads_the_project_scenarios():
-    root = Path(__file__).resolve().parents[2] / "orchestrator" / "scenarios"
-    for path in sorted(root.glob("*.toml")):
-        spec = PlantSpec.from_toml(path)
-        assert spec.n_modes >= 1 and spec.D > 0, path
+SCENARIOS = sorted((Path(__file__).resolve().parents[2] / "orchestrator" / "scenarios")
+                   .glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_shipped_scenarios_mean_the_same_plant_on_both_paths(path):
+    """PlantSpec.from_toml and the scenario loader share swdelay.modes.parse_modes."""
+    from orchestrator.scenario import Scenario
+
+    spec = PlantSpec.from_toml(path)
+    assert spec.n_modes >= 1 and spec.D > 0
+    via_scenario = Scenario.load(path).plant_spec()
+    assert spec == via_scenario, (spec, via_scenario)      # equal bit patterns (digest)
+
+
+def test_flat_column_b_reads_as_a_column():
+    """``B = [0, 1]`` for n = 2 is the column [[0], [1]] on both paths (it used to fail)."""
+    plant = {"D": 1.0, "x0": [1.0, 0.0],
+             "modes": [{"A": [[0.0, 1.0], [0.0, 0.0]], "B": [0.0, 1.0]}]}
+    spec = PlantSpec.from_mapping(plant)
+    np.testing.assert_array_equal(spec.B, [[[0.0], [1.0]]])
+    with pytest.raises(ConfigurationError, match=r"plant.modes\[1\].B: 3 rows, expected 2"):
+        PlantSpec.from_mapping({**plant, "modes": [{"A": [[0.0, 1.0], [0.0, 0.0]],
+                                                    "B": [[0.0], [1.0], [2.0]]}]})
 
 
 def test_from_toml_missing_file(tmp_path):
@@ -327,8 +352,8 @@ def test_validate_reports_problems(fmu213, tmp_path):
                                              'canSerializeFMUstate="false"'))
     assert any("canSerializeFMUstate" in p for p in validate_plant_fmu(flags))
     nobin = rewrite(fmu213.path, tmp_path / "nobin.fmu",
-                    drop=("binaries/linux64/swdelay_plant.so",))
-    assert any("swdelay_plant.so is missing" in p for p in validate_plant_fmu(nobin))
+                    drop=("binaries/linux64/swdelay_plant_n2_m1_p3.so",))
+    assert any("swdelay_plant_n2_m1_p3.so is missing" in p for p in validate_plant_fmu(nobin))
 
 
 def test_validate_detects_wrong_numerics(fmu213, tmp_path, monkeypatch):
