@@ -1,0 +1,109 @@
+/* Internal layout of a controller, shared by predictor.c, params.c and state.c. */
+#ifndef SWDELAY_CTRL_CORE_H
+#define SWDELAY_CTRL_CORE_H
+
+#include <stdarg.h>
+
+#include "predictor.h"
+
+/* Largest table of all powers E^0..E^qmax kept (bytes), as controllers._tables.TABLE_BYTES;
+ * above it E^q v is applied through the squares E^(2^b). */
+#define CTRL_POWER_TABLE_BYTES (4u << 20)
+
+/* E^q for 0 <= q <= qmax: a table of every power, or the squares E^(2^b). */
+typedef struct {
+    int64_t qmax;
+    int n;
+    int nsq;
+    double *table;    /* (qmax + 1) n n, or NULL */
+    double *squares;  /* nsq n n, or NULL */
+} Powers;
+
+/* Validated, normalised parameters. */
+typedef struct {
+    int kind, n, m, p;
+    double h;
+    int64_t N;        /* D_c / h (0 for state feedback) */
+    int64_t n_d;      /* tau_d / h, or -1 when tau_d is not given */
+    int use_dwell;    /* dwell logic active: use_dwell_time and tau_d given */
+    int e;            /* 1 exact, 0 compat */
+    int history;
+    int64_t shift;    /* N_true - N for history "published", else 0 */
+    int mode;         /* single-mode: 0-based */
+    int64_t n_signal;
+    uint64_t digest;  /* FNV-1a over every parameter, checked by ctrl_deserialize */
+} Config;
+
+struct ctrl_controller {
+    Config cfg;
+    /* parameter copies */
+    double *K;              /* (p, m, n): exact predictor and state feedback gains */
+    double *instants;       /* exact: the signal table */
+    int32_t *modes;
+    /* linear engine (U1, U2, single mode) */
+    int q;                  /* averaged triples: 1 (U1, single mode) or p (U2) */
+    int64_t n_top;          /* largest n_tau: min(n_d, N) with dwell logic, else 0 */
+    int with_seven;         /* the (7) part X(t + tau) is used */
+    int full;               /* n_top == N: (7) projected through M(N) */
+    double *M;              /* (n_top + 1, m, n): M(nt) = (1/q) sum K_i E_i^(N - nt) */
+    /* "flat" tables: (rows, Q m), column block b holds the coefficient of age Q - 1 - b */
+    double *c;              /* m x (N + 1) m: c(l) = (1/q) sum K_i F_i(l) */
+    double *avg_cols;       /* n x (N + 1) m: (1/q) sum E_i^r G_i, for the prediction */
+    Powers *avg_pw;         /* q entries, qmax N */
+    double **seven_cols;    /* p entries n x (n_top + 1) m: C_s(r) = E_s^r G_s */
+    Powers *seven_pw;       /* p entries, qmax n_top */
+    double **full_G;        /* p entries (m, n): M(N) E_s^N */
+    double **full_D;        /* p entries m x (N + 1) m: M(N) C_s(r) */
+    /* exact predictor */
+    double **cols;          /* p entries n x (N + 1) m: E_i^r G_i */
+    Powers *pw;             /* p entries, qmax N */
+    int64_t *sw;            /* switching steps relative to t0 (after reset), deduplicated */
+    int32_t *sw_modes;
+    int64_t n_sw;
+    /* input history: formula index j at slot j mod L, written twice (i and i + L) */
+    int64_t L;
+    double *buf;            /* 2 L m */
+    double *pending;        /* m: u_k, committed at the next step */
+    int has_pending;
+    int64_t pending_k;
+    double *u_hist;         /* m */
+    /* step state */
+    double t0;
+    int64_t k;              /* next step index */
+    int64_t k0;             /* step of the last switch seen */
+    int s0;                 /* mode at the last switch, 1-based; 0 before the first step */
+    int sigma_prev;         /* 0 before the first step */
+    int64_t n_tau;
+    double *S;              /* n: running input part of (7) */
+    int S_key_valid;
+    int64_t S_key_kn;       /* k + n_tau of the dwell window S belongs to */
+    int S_key_s;
+    int S_final;
+    int64_t S_k;
+    int has_last;
+    int64_t last_k, last_nt;
+    int last_s;             /* 0-based mode of the (7) part */
+    int Xt_valid;
+    double *Xt;             /* n */
+    double *x_last;         /* n */
+    double *P;              /* n: the prediction, valid when pred_valid */
+    int pred_valid;
+    /* scratch */
+    double *v1, *v2, *v3;   /* n each */
+    double *um;             /* m */
+};
+
+/* params.c */
+int ctrl_fail(char *msg, size_t msg_size, int status, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg_size);
+
+/* predictor.c */
+int ctrl_prepare_signal(ctrl_controller *c, double t0, int64_t **sw, int32_t **sw_modes,
+                        int64_t *n_sw, char *msg, size_t msg_size);
+void ctrl_clear_dynamic(ctrl_controller *c);
+
+#endif

@@ -1,0 +1,228 @@
+/* Parameter validation: sizes first, then pointers, then values; every message names the
+ * parameter (1-based indices, as in the FMU's variable names). */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "core.h"
+
+int ctrl_fail(char *msg, size_t msg_size, int status, const char *fmt, ...)
+{
+    if (msg != NULL && msg_size > 0) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(msg, msg_size, fmt, ap);
+        va_end(ap);
+    }
+    return status;
+}
+
+#define FAIL(status, ...) return ctrl_fail(msg, msg_size, (status), __VA_ARGS__)
+
+static const char *const kind_names[] = {"state-feedback", "U1", "U2", "exact", "single-mode"};
+
+/* The integer N with value == N h to 1e-9 relative (swdelay.validation.multiple_of), or -1. */
+static int64_t steps_of(double value, double h)
+{
+    double r = value / h;
+    if (!isfinite(r) || r > (double)CTRL_MAX_STEPS + 0.5) return -1;
+    int64_t N = (int64_t)llround(r);
+    double ref = fabs(value) > h ? fabs(value) : h;
+    if (N < 1 || fabs((double)N * h - value) > 1e-9 * ref) return -1;
+    return N;
+}
+
+static int check_steps(double value, double h, const char *name, int64_t *out, char *msg,
+                       size_t msg_size)
+{
+    if (!isfinite(value) || !(value > 0))
+        FAIL(CTRL_ERR_VALUE, "%s = %.17g must be a finite number > 0", name, value);
+    if (value / h > (double)CTRL_MAX_STEPS + 0.5)
+        FAIL(CTRL_ERR_DIMENSION, "%s = %.17g is %.6g steps of h = %.17g; at most %lld are "
+             "supported", name, value, value / h, h, (long long)CTRL_MAX_STEPS);
+    *out = steps_of(value, h);
+    if (*out < 0)
+        FAIL(CTRL_ERR_VALUE, "%s = %.17g is not a multiple of the step h = %.17g", name, value,
+             h);
+    return CTRL_OK;
+}
+
+/* NULL pointer and non-finite entries of an array of p blocks of r x c, named name[i,r,c]. */
+static int check_array(const double *a, int blocks, int rows, int cols, const char *name,
+                       char *msg, size_t msg_size)
+{
+    if (a == NULL) FAIL(CTRL_ERR_VALUE, "%s: missing (NULL pointer)", name);
+    for (int b = 0; b < blocks; ++b)
+        for (int r = 0; r < rows; ++r)
+            for (int col = 0; col < cols; ++col) {
+                double v = a[((size_t)b * rows + r) * cols + col];
+                if (isfinite(v)) continue;
+                if (blocks > 1 || strcmp(name, "A") == 0 || strcmp(name, "B") == 0
+                    || strcmp(name, "K") == 0)
+                    FAIL(CTRL_ERR_VALUE, "%s[%d,%d,%d] = %g must be a finite number", name,
+                         b + 1, r + 1, col + 1, v);
+                FAIL(CTRL_ERR_VALUE, "%s[%d,%d] = %g must be a finite number", name, r + 1,
+                     col + 1, v);
+            }
+    return CTRL_OK;
+}
+
+static uint64_t fnv(uint64_t h, const void *data, size_t n)
+{
+    const unsigned char *p = (const unsigned char *)data;
+    for (size_t i = 0; i < n; ++i) {
+        h ^= p[i];
+        h *= 1099511628211ull;
+    }
+    return h;
+}
+
+static uint64_t digest(const ctrl_params *par, const Config *cfg)
+{
+    int n = cfg->n, m = cfg->m, p = cfg->p;
+    int32_t ints[] = {cfg->kind, n, m, p, cfg->use_dwell, cfg->e, cfg->history, cfg->mode};
+    int64_t longs[] = {cfg->N, cfg->n_d, cfg->shift, cfg->n_signal};
+    uint64_t h = fnv(1469598103934665603ull, "swdelay-ctrl/1", 13);
+    h = fnv(h, ints, sizeof ints);
+    h = fnv(h, longs, sizeof longs);
+    h = fnv(h, &cfg->h, sizeof cfg->h);
+    h = fnv(h, par->A, sizeof(double) * (size_t)(p * n * n));
+    h = fnv(h, par->B, sizeof(double) * (size_t)(p * n * m));
+    if (cfg->kind == CTRL_U1) {
+        h = fnv(h, par->A_bar, sizeof(double) * (size_t)(n * n));
+        h = fnv(h, par->B_bar, sizeof(double) * (size_t)(n * m));
+        h = fnv(h, par->K_bar, sizeof(double) * (size_t)(m * n));
+    } else {
+        h = fnv(h, par->K, sizeof(double) * (size_t)(p * m * n));
+    }
+    if (cfg->kind == CTRL_EXACT) {
+        h = fnv(h, par->signal_instants, sizeof(double) * (size_t)cfg->n_signal);
+        h = fnv(h, par->signal_modes, sizeof(int32_t) * (size_t)cfg->n_signal);
+    }
+    return h;
+}
+
+static double powers_bytes(int n, double qmax)
+{
+    double table = 8.0 * (qmax + 1) * n * n;
+    return table <= CTRL_POWER_TABLE_BYTES ? table : 8.0 * n * n * (log2(qmax + 1) + 1);
+}
+
+/* Bytes the tables of this configuration will take (checked against the cap first). */
+static double table_bytes(const Config *cfg)
+{
+    double n = cfg->n, m = cfg->m, p = cfg->p, N = (double)cfg->N;
+    double L = N + (cfg->shift > 0 ? (double)cfg->shift : 0) + 2;
+    double total = 16.0 * L * m;
+    if (cfg->kind == CTRL_EXACT) return total + p * (8.0 * (N + 1) * n * m + powers_bytes(cfg->n, N));
+    if (cfg->kind == CTRL_STATE_FEEDBACK) return 8.0 * p * m * n;
+    double top = cfg->use_dwell ? (cfg->n_d < cfg->N ? (double)cfg->n_d : N) : 0;
+    double q = cfg->kind == CTRL_U2 ? p : 1;
+    total += 8.0 * ((top + 1) * m * n + (N + 1) * (m * m + n * m)) + q * powers_bytes(cfg->n, N);
+    total += p * (8.0 * (top + 1) * n * m + powers_bytes(cfg->n, top));
+    if (top == N) total += p * 8.0 * ((N + 1) * m * m + m * n);
+    return total;
+}
+
+int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg_size)
+{
+    int st;
+    memset(cfg, 0, sizeof *cfg);
+    if (par == NULL) FAIL(CTRL_ERR_VALUE, "params: missing (NULL pointer)");
+    if (par->kind < CTRL_STATE_FEEDBACK || par->kind > CTRL_SINGLE_MODE)
+        FAIL(CTRL_ERR_VALUE, "kind = %d is not one of 0 (state-feedback), 1 (U1), 2 (U2), "
+             "3 (exact), 4 (single-mode)", par->kind);
+    cfg->kind = par->kind;
+    if (par->n < 1 || par->n > CTRL_MAX_N)
+        FAIL(CTRL_ERR_DIMENSION, "n = %d states is outside 1..%d", par->n, CTRL_MAX_N);
+    if (par->m < 1 || par->m > CTRL_MAX_M)
+        FAIL(CTRL_ERR_DIMENSION, "m = %d inputs is outside 1..%d", par->m, CTRL_MAX_M);
+    if (par->p < 1 || par->p > CTRL_MAX_P)
+        FAIL(CTRL_ERR_DIMENSION, "p = %d modes is outside 1..%d", par->p, CTRL_MAX_P);
+    int n = par->n, m = par->m, p = par->p, kind = par->kind;
+    cfg->n = n;
+    cfg->m = m;
+    cfg->p = p;
+    if (kind == CTRL_EXACT) {
+        if (par->signal_length < 1 || par->signal_length > CTRL_MAX_SIGNAL)
+            FAIL(CTRL_ERR_DIMENSION, "signal: %lld entries; expected 1..%lld",
+                 (long long)par->signal_length, (long long)CTRL_MAX_SIGNAL);
+        if (par->signal_instants == NULL || par->signal_modes == NULL)
+            FAIL(CTRL_ERR_VALUE, "signal: missing instants or modes (NULL pointer)");
+        cfg->n_signal = par->signal_length;
+    }
+    if ((st = check_array(par->A, p, n, n, "A", msg, msg_size)) != CTRL_OK) return st;
+    if ((st = check_array(par->B, p, n, m, "B", msg, msg_size)) != CTRL_OK) return st;
+    if (kind == CTRL_U1) {
+        if ((st = check_array(par->A_bar, 1, n, n, "A_bar", msg, msg_size)) != CTRL_OK) return st;
+        if ((st = check_array(par->B_bar, 1, n, m, "B_bar", msg, msg_size)) != CTRL_OK) return st;
+        if ((st = check_array(par->K_bar, 1, m, n, "K_bar", msg, msg_size)) != CTRL_OK) return st;
+    } else if ((st = check_array(par->K, p, m, n, "K", msg, msg_size)) != CTRL_OK) {
+        return st;
+    }
+    if (!isfinite(par->h) || !(par->h > 0))
+        FAIL(CTRL_ERR_VALUE, "h = %.17g must be a finite number > 0", par->h);
+    cfg->h = par->h;
+    cfg->n_d = -1;
+    cfg->mode = 0;
+    if (kind == CTRL_STATE_FEEDBACK) {
+        cfg->digest = digest(par, cfg);
+        return CTRL_OK;
+    }
+    if ((st = check_steps(par->delay, par->h, "delay", &cfg->N, msg, msg_size)) != CTRL_OK)
+        return st;
+    if (par->discretization != CTRL_DISC_EXACT && par->discretization != CTRL_DISC_COMPAT)
+        FAIL(CTRL_ERR_VALUE, "discretization = %d is not 0 (exact) or 1 (compat)",
+             par->discretization);
+    cfg->e = par->discretization == CTRL_DISC_EXACT;
+    if (kind == CTRL_U1 || kind == CTRL_U2) {
+        if (par->use_dwell_time && !par->has_tau_d)
+            FAIL(CTRL_ERR_VALUE, "tau_d: required by %s with use_dwell_time", kind_names[kind]);
+        if (par->has_tau_d
+            && (st = check_steps(par->tau_d, par->h, "tau_d", &cfg->n_d, msg, msg_size))
+                   != CTRL_OK)
+            return st;
+        cfg->use_dwell = par->use_dwell_time != 0 && cfg->n_d >= 0;
+    }
+    if (kind == CTRL_SINGLE_MODE) {
+        if (par->mode < 1 || par->mode > p)
+            FAIL(CTRL_ERR_VALUE, "mode = %d is not a mode number in 1..%d", par->mode, p);
+        cfg->mode = par->mode - 1;
+    } else {
+        if (par->history != CTRL_HISTORY_OWN && par->history != CTRL_HISTORY_PUBLISHED)
+            FAIL(CTRL_ERR_VALUE, "history = %d is not 0 (own) or 1 (published)", par->history);
+        cfg->history = par->history;
+        if (par->history == CTRL_HISTORY_PUBLISHED) {
+            int64_t N_true = 0;
+            if (!par->has_true_delay)
+                FAIL(CTRL_ERR_VALUE, "true_delay: required by history = published (the "
+                     "plant's delay D)");
+            if ((st = check_steps(par->true_delay, par->h, "true_delay", &N_true, msg,
+                                  msg_size)) != CTRL_OK)
+                return st;
+            cfg->shift = N_true - cfg->N;
+        }
+    }
+    if (kind == CTRL_EXACT) {
+        for (int64_t i = 0; i < par->signal_length; ++i) {
+            double t = par->signal_instants[i];
+            int32_t md = par->signal_modes[i];
+            if (!isfinite(t))
+                FAIL(CTRL_ERR_VALUE, "signal.instants[%lld] = %g must be finite",
+                     (long long)i + 1, t);
+            if (i > 0 && !(t > par->signal_instants[i - 1]))
+                FAIL(CTRL_ERR_VALUE, "signal.instants[%lld] = %.17g is not after the previous "
+                     "instant %.17g", (long long)i + 1, t, par->signal_instants[i - 1]);
+            if (md < 1 || md > p)
+                FAIL(CTRL_ERR_VALUE, "signal.modes[%lld] = %d is outside 1..%d",
+                     (long long)i + 1, (int)md, p);
+        }
+    }
+    double bytes = table_bytes(cfg);
+    if (bytes > (double)CTRL_MAX_TABLE_BYTES)
+        FAIL(CTRL_ERR_DIMENSION, "delay = %.17g (N = %lld steps) needs %.3g bytes of tables; "
+             "the limit is %.3g", par->delay, (long long)cfg->N, bytes,
+             (double)CTRL_MAX_TABLE_BYTES);
+    cfg->digest = digest(par, cfg);
+    return CTRL_OK;
+}

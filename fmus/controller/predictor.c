@@ -1,0 +1,633 @@
+/* The controllers' step: dwell logic (5)-(6), the linear engine of U1 (4), U2 (10)-(12) and
+ * the single-mode predictor, the exact predictor (18) and state feedback.  The formulas
+ * and their indices are those of docs/architecture.md and controllers/predictors.py;
+ * e = 1 ("exact") or 0 ("compat"), D_c = N h, n_tau = tau / h, s the mode of the last
+ * switch seen. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tables.h"
+
+#define FAIL(status, ...) return ctrl_fail(msg, msg_size, (status), __VA_ARGS__)
+
+static int64_t imod(int64_t j, int64_t L)
+{
+    int64_t r = j % L;
+    return r < 0 ? r + L : r;
+}
+
+/* ---------------------------------------------------------------- input history */
+/* Formula index j holds u_{j - shift} (history "published") or u_j ("own"); a value not yet
+ * computed is 0; j < 0 reads u_history.  u_k is committed at the start of step k + 1 so
+ * that the prediction read after a step sees the window the step saw. */
+static void hist_write(ctrl_controller *c, int64_t j, const double *v)
+{
+    int m = c->cfg.m;
+    int64_t i = imod(j, c->L);
+    for (int r = 0; r < m; ++r) {
+        double x = v ? v[r] : 0.0;
+        c->buf[i * m + r] = x;
+        c->buf[(i + c->L) * m + r] = x;
+    }
+}
+
+static const double *hist_at(const ctrl_controller *c, int64_t j)
+{
+    return c->buf + imod(j, c->L) * c->cfg.m;
+}
+
+static void hist_begin(ctrl_controller *c, int64_t k)
+{
+    if (c->has_pending) {
+        hist_write(c, c->pending_k + c->cfg.shift, c->pending);
+        c->has_pending = 0;
+    }
+    if (c->cfg.shift <= 0) hist_write(c, k, NULL);
+}
+
+static void hist_end(ctrl_controller *c, int64_t k, const double *u)
+{
+    if (k + c->cfg.shift >= 0) {
+        memcpy(c->pending, u, sizeof(double) * (size_t)c->cfg.m);
+        c->has_pending = 1;
+        c->pending_k = k;
+    }
+}
+
+/* out (+)= sum_{j=ja}^{jb} X(age) u_j from a flat table with Q blocks, where the first
+ * window entry meets block b0 (ages fall by one per block). */
+static void window_dot(const ctrl_controller *c, const double *flat, int rows, int64_t Q,
+                       int64_t b0, int64_t ja, int64_t jb, double *out, int accumulate)
+{
+    int m = c->cfg.m;
+    tbl_flat_dot(flat, rows, Q * m, b0 * m, hist_at(c, ja), (jb - ja + 1) * m, out, accumulate);
+}
+
+/* ---------------------------------------------------------------- construction */
+static void free_tables(ctrl_controller *c)
+{
+    int p = c->cfg.p;
+    for (int i = 0; i < p; ++i) {
+        if (c->seven_cols) free(c->seven_cols[i]);
+        if (c->full_G) free(c->full_G[i]);
+        if (c->full_D) free(c->full_D[i]);
+        if (c->cols) free(c->cols[i]);
+        if (c->seven_pw) tbl_powers_free(&c->seven_pw[i]);
+        if (c->pw) tbl_powers_free(&c->pw[i]);
+    }
+    for (int a = 0; a < c->q && c->avg_pw; ++a) tbl_powers_free(&c->avg_pw[a]);
+    free(c->seven_cols);
+    free(c->full_G);
+    free(c->full_D);
+    free(c->cols);
+    free(c->seven_pw);
+    free(c->pw);
+    free(c->avg_pw);
+    free(c->M);
+    free(c->c);
+    free(c->avg_cols);
+}
+
+void ctrl_free(ctrl_controller *c)
+{
+    if (c == NULL) return;
+    free_tables(c);
+    free(c->K);
+    free(c->instants);
+    free(c->modes);
+    free(c->sw);
+    free(c->sw_modes);
+    free(c->buf);
+    free(c->pending);
+    free(c->u_hist);
+    free(c->S);
+    free(c->Xt);
+    free(c->x_last);
+    free(c->P);
+    free(c->v1);
+    free(c->v2);
+    free(c->v3);
+    free(c->um);
+    free(c);
+}
+
+#define NEW(ptr, count) (((ptr) = calloc((size_t)(count) > 0 ? (size_t)(count) : 1, \
+                                         sizeof *(ptr))) == NULL)
+
+static int zoh_or_fail(const double *A, const double *B, const Config *cfg, double *E,
+                       double *Gam, const char *what, int index, char *msg, size_t msg_size)
+{
+    int st = tbl_zoh(A, B, cfg->n, cfg->m, cfg->h, E, Gam);
+    if (st == -2) FAIL(CTRL_ERR_MEMORY, "out of memory computing the exponential of %s", what);
+    if (st != 0)
+        FAIL(CTRL_ERR_VALUE, "the matrix exponential of %s%.0d h failed (overflow or "
+             "singular Pade denominator); reduce h", what, index);
+    return CTRL_OK;
+}
+
+/* U1, U2 and the single-mode predictor: M(n_tau), c(l) of (4)/(12) averaged over q triples
+ * (K_i, A_i, B_i), the (7) tables of every plant mode and the averaged prediction tables. */
+static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, size_t msg_size)
+{
+    const Config *cfg = &c->cfg;
+    int n = cfg->n, m = cfg->m, p = cfg->p, e = cfg->e, kind = cfg->kind;
+    int64_t N = cfg->N, top;
+    size_t nn = (size_t)n * n, nm = (size_t)n * m, mn = (size_t)m * n;
+    double *E = NULL, *Gam = NULL, *R = NULL, *C = NULL, *stackc = NULL, *avg = NULL;
+    int st = CTRL_ERR_MEMORY;
+
+    c->q = kind == CTRL_U2 ? p : 1;
+    c->n_top = top = cfg->use_dwell ? (cfg->n_d < N ? cfg->n_d : N) : 0;
+    c->with_seven = !(kind == CTRL_SINGLE_MODE || (kind == CTRL_U2 && !e && !cfg->use_dwell));
+    if (NEW(E, nn) || NEW(Gam, nm) || NEW(R, (size_t)(N + 1) * mn) || NEW(C, (size_t)(N + 1) * nm)
+        || NEW(stackc, (size_t)(N + 1) * m * m) || NEW(avg, (size_t)(N + 1) * nm)
+        || NEW(c->M, (size_t)(top + 1) * mn) || NEW(c->avg_pw, c->q)
+        || NEW(c->seven_cols, p) || NEW(c->seven_pw, p) || NEW(c->full_G, p)
+        || NEW(c->full_D, p))
+        goto done;
+    for (int a = 0; a < c->q; ++a) {
+        int i = kind == CTRL_U2 ? a : cfg->mode;
+        const double *Ka = kind == CTRL_U1 ? par->K_bar : par->K + (size_t)i * mn;
+        const double *Aa = kind == CTRL_U1 ? par->A_bar : par->A + (size_t)i * nn;
+        const double *Ba = kind == CTRL_U1 ? par->B_bar : par->B + (size_t)i * nm;
+        double q = (double)c->q;
+        if ((st = zoh_or_fail(Aa, Ba, cfg, E, Gam, kind == CTRL_U1 ? "A_bar" : "mode ", kind
+                              == CTRL_U1 ? 0 : i + 1, msg, msg_size)) != CTRL_OK)
+            goto done;
+        st = CTRL_ERR_MEMORY;
+        if (!e)
+            for (size_t t = 0; t < nm; ++t) Gam[t] = cfg->h * Ba[t];
+        if (tbl_row_powers(Ka, E, m, n, N + 1, R) != 0) goto done;
+        for (int64_t t = 0; t <= top; ++t)
+            for (size_t z = 0; z < mn; ++z) c->M[(size_t)t * mn + z] += R[(size_t)(N - t) * mn + z] / q;
+        for (int64_t l = e; l <= N; ++l) {   /* exact: K_i E_i^(l-1) Gamma_i; compat: K_i E_i^l h B_i */
+            double blk[CTRL_MAX_M * CTRL_MAX_M];
+            tbl_matmul(R + (size_t)(l - e) * mn, Gam, blk, m, n, m);
+            for (int z = 0; z < m * m; ++z) stackc[(size_t)l * m * m + z] += blk[z] / q;
+        }
+        if (tbl_column_powers(Gam, E, n, m, N + 1, C) != 0) goto done;
+        for (size_t z = 0; z < (size_t)(N + 1) * nm; ++z) avg[z] += C[z];
+        if (kind == CTRL_U2 && c->with_seven
+            && (c->seven_cols[a] = tbl_flat_reversed(C, top + 1, n, m, 1.0)) == NULL)
+            goto done;
+        if (tbl_powers_init(&c->avg_pw[a], E, n, N) != 0) goto done;
+    }
+    if ((c->c = tbl_flat_reversed(stackc, N + 1, m, m, 1.0)) == NULL) goto done;
+    if ((c->avg_cols = tbl_flat_reversed(avg, N + 1, n, m, 1.0 / c->q)) == NULL) goto done;
+    for (int s = 0; s < p && c->with_seven; ++s) {
+        const double *As = par->A + (size_t)s * nn, *Bs = par->B + (size_t)s * nm;
+        if ((st = zoh_or_fail(As, Bs, cfg, E, Gam, "mode ", s + 1, msg, msg_size)) != CTRL_OK)
+            goto done;
+        st = CTRL_ERR_MEMORY;
+        if (!e)
+            for (size_t t = 0; t < nm; ++t) Gam[t] = cfg->h * Bs[t];
+        if (c->seven_cols[s] == NULL) {
+            if (tbl_column_powers(Gam, E, n, m, top + 1, C) != 0) goto done;
+            if ((c->seven_cols[s] = tbl_flat_reversed(C, top + 1, n, m, 1.0)) == NULL) goto done;
+        }
+        if (tbl_powers_init(&c->seven_pw[s], E, n, top) != 0) goto done;
+        if (top == N) {
+            /* tau = D_c: k + n_tau moves with k, so (7) is projected through M(N) once */
+            double *I = R, *EN = R + nn, *tmp = R + 2 * nn;   /* R is free scratch now */
+            const double *MN = c->M + (size_t)N * mn;
+            int64_t W = (N + 1) * m;
+            if ((size_t)(N + 1) * mn < 3 * nn) {
+                free(R);
+                if (NEW(R, 3 * nn)) goto done;
+                I = R, EN = R + nn, tmp = R + 2 * nn;
+            }
+            memset(I, 0, sizeof(double) * nn);
+            for (int d = 0; d < n; ++d) I[d * n + d] = 1.0;
+            tbl_powers_apply(&c->seven_pw[s], N, I, n, EN, tmp);
+            if (NEW(c->full_G[s], mn) || NEW(c->full_D[s], (size_t)m * W)) goto done;
+            tbl_matmul(MN, EN, c->full_G[s], m, n, n);
+            for (int r = 0; r < m; ++r)
+                for (int64_t b = 0; b < N + 1; ++b)
+                    for (int col = 0; col < m; ++col) {
+                        double acc = 0.0;
+                        for (int l = 0; l < n; ++l)
+                            acc += MN[r * n + l] * c->seven_cols[s][l * W + b * m + col];
+                        c->full_D[s][r * W + b * m + col] = acc;
+                    }
+            c->full = 1;
+        }
+    }
+    st = CTRL_OK;
+done:
+    if (st == CTRL_ERR_MEMORY)
+        ctrl_fail(msg, msg_size, st, "out of memory building the tables (N = %lld)",
+                  (long long)N);
+    free(E);
+    free(Gam);
+    free(R);
+    free(C);
+    free(stackc);
+    free(avg);
+    return st;
+}
+
+/* Exact predictor: every mode's input columns E_i^r G_i, r <= N, and powers E_i^q. */
+static int build_exact(ctrl_controller *c, const ctrl_params *par, char *msg, size_t msg_size)
+{
+    const Config *cfg = &c->cfg;
+    int n = cfg->n, m = cfg->m, p = cfg->p;
+    int64_t N = cfg->N;
+    size_t nn = (size_t)n * n, nm = (size_t)n * m;
+    double *E = NULL, *Gam = NULL, *C = NULL;
+    int st = CTRL_ERR_MEMORY;
+
+    if (NEW(E, nn) || NEW(Gam, nm) || NEW(C, (size_t)(N + 1) * nm) || NEW(c->cols, p)
+        || NEW(c->pw, p))
+        goto done;
+    for (int i = 0; i < p; ++i) {
+        const double *Ai = par->A + (size_t)i * nn, *Bi = par->B + (size_t)i * nm;
+        if ((st = zoh_or_fail(Ai, Bi, cfg, E, Gam, "mode ", i + 1, msg, msg_size)) != CTRL_OK)
+            goto done;
+        st = CTRL_ERR_MEMORY;
+        if (!cfg->e)
+            for (size_t t = 0; t < nm; ++t) Gam[t] = cfg->h * Bi[t];
+        if (tbl_column_powers(Gam, E, n, m, N + 1, C) != 0) goto done;
+        if ((c->cols[i] = tbl_flat_reversed(C, N + 1, n, m, 1.0)) == NULL) goto done;
+        if (tbl_powers_init(&c->pw[i], E, n, N) != 0) goto done;
+    }
+    st = CTRL_OK;
+done:
+    if (st == CTRL_ERR_MEMORY)
+        ctrl_fail(msg, msg_size, st, "out of memory building the tables (N = %lld)",
+                  (long long)N);
+    free(E);
+    free(Gam);
+    free(C);
+    return st;
+}
+
+int ctrl_create(const ctrl_params *par, ctrl_controller **out, char *msg, size_t msg_size)
+{
+    Config cfg;
+    ctrl_controller *c;
+    int st;
+
+    if (out == NULL) FAIL(CTRL_ERR_VALUE, "out: missing (NULL pointer)");
+    *out = NULL;
+    if ((st = ctrl_check_params(par, &cfg, msg, msg_size)) != CTRL_OK) return st;
+    if ((c = calloc(1, sizeof *c)) == NULL) FAIL(CTRL_ERR_MEMORY, "out of memory");
+    c->cfg = cfg;
+    c->L = cfg.N + (cfg.shift > 0 ? cfg.shift : 0) + 2;
+    int n = cfg.n, m = cfg.m, p = cfg.p;
+    if (NEW(c->buf, 2 * c->L * m) || NEW(c->pending, m) || NEW(c->u_hist, m) || NEW(c->S, n)
+        || NEW(c->Xt, n) || NEW(c->x_last, n) || NEW(c->P, n) || NEW(c->v1, n * n)
+        || NEW(c->v2, n * n) || NEW(c->v3, n * n) || NEW(c->um, m)) {
+        ctrl_free(c);
+        FAIL(CTRL_ERR_MEMORY, "out of memory");
+    }
+    if (cfg.kind == CTRL_EXACT || cfg.kind == CTRL_STATE_FEEDBACK) {
+        if (NEW(c->K, (size_t)p * m * n)) {
+            ctrl_free(c);
+            FAIL(CTRL_ERR_MEMORY, "out of memory");
+        }
+        memcpy(c->K, par->K, sizeof(double) * (size_t)p * m * n);
+    }
+    if (cfg.kind == CTRL_EXACT) {
+        if (NEW(c->instants, cfg.n_signal) || NEW(c->modes, cfg.n_signal)) {
+            ctrl_free(c);
+            FAIL(CTRL_ERR_MEMORY, "out of memory");
+        }
+        memcpy(c->instants, par->signal_instants, sizeof(double) * (size_t)cfg.n_signal);
+        memcpy(c->modes, par->signal_modes, sizeof(int32_t) * (size_t)cfg.n_signal);
+        st = build_exact(c, par, msg, msg_size);
+    } else if (cfg.kind != CTRL_STATE_FEEDBACK) {
+        st = build_linear(c, par, msg, msg_size);
+    }
+    if (st == CTRL_OK) st = ctrl_reset(c, 0.0, NULL, NULL, msg, msg_size);
+    if (st != CTRL_OK) {
+        ctrl_free(c);
+        return st;
+    }
+    *out = c;
+    return CTRL_OK;
+}
+
+/* ---------------------------------------------------------------- reset */
+int ctrl_prepare_signal(ctrl_controller *c, double t0, int64_t **sw, int32_t **sw_modes,
+                        int64_t *n_sw, char *msg, size_t msg_size)
+{
+    double h = c->cfg.h;
+    int64_t count = 0, len = c->cfg.n_signal;
+    *sw = NULL;
+    *sw_modes = NULL;
+    *n_sw = 0;
+    if (c->cfg.kind != CTRL_EXACT) return CTRL_OK;
+    for (int64_t i = 0; i < len; ++i) {
+        double steps = rint((c->instants[i] - t0) / h);
+        if (!(fabs(c->instants[i] - (t0 + steps * h)) <= 1e-6 * h) || fabs(steps) > 9e15)
+            FAIL(CTRL_ERR_VALUE, "signal: switching instant %.17g is not on the grid t0 + k h "
+                 "(t0 = %.17g, h = %.17g)", c->instants[i], t0, h);
+        if (i == 0 && steps > 0)
+            FAIL(CTRL_ERR_VALUE, "signal: first instant %.17g is after t0 = %.17g; the mode "
+                 "at t0 is undefined", c->instants[0], t0);
+    }
+    if (NEW(*sw, len) || NEW(*sw_modes, len)) {
+        free(*sw);
+        *sw = NULL;
+        FAIL(CTRL_ERR_MEMORY, "out of memory");
+    }
+    for (int64_t i = 0; i < len; ++i) {
+        if (i > 0 && c->modes[i] == c->modes[i - 1]) continue;
+        (*sw)[count] = (int64_t)rint((c->instants[i] - t0) / h);
+        (*sw_modes)[count] = c->modes[i];
+        ++count;
+    }
+    *n_sw = count;
+    return CTRL_OK;
+}
+
+void ctrl_clear_dynamic(ctrl_controller *c)
+{
+    int n = c->cfg.n;
+    c->has_pending = 0;
+    c->pending_k = -1;
+    memset(c->S, 0, sizeof(double) * (size_t)n);
+    c->S_key_valid = 0;
+    c->S_key_kn = 0;
+    c->S_key_s = 0;
+    c->S_final = 0;
+    c->S_k = -1;
+    c->has_last = 0;
+    c->last_k = c->last_nt = 0;
+    c->last_s = 0;
+    c->Xt_valid = 0;
+    memset(c->Xt, 0, sizeof(double) * (size_t)n);
+    memset(c->x_last, 0, sizeof(double) * (size_t)n);
+}
+
+int ctrl_reset(ctrl_controller *c, double t0, const double *x0, const double *u_history,
+               char *msg, size_t msg_size)
+{
+    int n, m, st;
+    int64_t *sw, n_sw;
+    int32_t *sw_modes;
+
+    if (c == NULL) FAIL(CTRL_ERR_VALUE, "controller: missing (NULL pointer)");
+    n = c->cfg.n;
+    m = c->cfg.m;
+    if (!isfinite(t0)) FAIL(CTRL_ERR_VALUE, "t0 = %g is not finite", t0);
+    for (int i = 0; x0 && i < n; ++i)
+        if (!isfinite(x0[i]))
+            FAIL(CTRL_ERR_VALUE, "x0[%d] = %g must be a finite number", i + 1, x0[i]);
+    for (int i = 0; u_history && i < m; ++i)
+        if (!isfinite(u_history[i]))
+            FAIL(CTRL_ERR_VALUE, "u_history[%d] = %g must be a finite number", i + 1,
+                 u_history[i]);
+    if ((st = ctrl_prepare_signal(c, t0, &sw, &sw_modes, &n_sw, msg, msg_size)) != CTRL_OK)
+        return st;
+    free(c->sw);
+    free(c->sw_modes);
+    c->sw = sw;
+    c->sw_modes = sw_modes;
+    c->n_sw = n_sw;
+    c->t0 = t0;
+    c->k = c->k0 = 0;
+    c->s0 = c->sigma_prev = 0;
+    c->n_tau = 0;
+    for (int i = 0; i < m; ++i) c->u_hist[i] = u_history ? u_history[i] : 0.0;
+    for (int i = 0; i < n; ++i) c->P[i] = x0 ? x0[i] : 0.0;
+    c->pred_valid = 1;
+    for (int64_t j = 0; j < 2 * c->L; ++j)
+        memcpy(c->buf + j * m, c->u_hist, sizeof(double) * (size_t)m);
+    ctrl_clear_dynamic(c);
+    return CTRL_OK;
+}
+
+/* ---------------------------------------------------------------- the linear engine */
+/* S_k of (7): sum_{j=k-N}^{k-N+n_tau-e} C_s(k - N + n_tau - e - j) u_j, kept up to date in
+ * O(n m) per step inside a dwell window (k + n_tau constant) by removing the term that
+ * leaves, recomputed in full when the window changes. */
+static const double *dwell_sum(ctrl_controller *c, int64_t k, int64_t nt, int s)
+{
+    int64_t N = c->cfg.N, e = c->cfg.e, Q = c->n_top + 1;
+    int64_t ja = k - N, jb = k - N + nt - e;
+    int n = c->cfg.n, m = c->cfg.m;
+    const double *flat = c->seven_cols[s];
+    if (jb < ja) {
+        c->S_key_valid = 0;
+        return NULL;
+    }
+    if (c->S_key_valid && c->S_key_kn == k + nt && c->S_key_s == s && c->S_final
+        && c->S_k == k - 1) {
+        int64_t blk = Q - 1 - (nt + 1 - e), W = Q * m;
+        const double *u = hist_at(c, k - 1 - N);
+        for (int r = 0; r < n; ++r) {
+            double acc = 0.0;
+            for (int col = 0; col < m; ++col) acc += flat[r * W + blk * m + col] * u[col];
+            c->S[r] = c->S[r] - acc;
+        }
+    } else {
+        window_dot(c, flat, n, Q, Q - 1 - nt + e, ja, jb, c->S, 0);
+        c->S_key_valid = 1;
+        c->S_key_kn = k + nt;
+        c->S_key_s = s;
+        c->S_final = jb <= k - 1 + (c->cfg.shift < 0 ? c->cfg.shift : 0);
+    }
+    c->S_k = k;
+    return c->S;
+}
+
+static void step_linear(ctrl_controller *c, int64_t k, const double *x, double *u)
+{
+    int n = c->cfg.n, m = c->cfg.m, e = c->cfg.e;
+    int64_t N = c->cfg.N, nt = c->n_tau;
+    int s = c->s0 - 1;
+    const double *Xt;
+
+    if (nt == N && c->full && c->with_seven) {
+        tbl_matmul(c->full_G[s], x, u, m, n, 1);
+        window_dot(c, c->full_D[s], m, N + 1, e, k - N, k - e, u, 1);
+        c->Xt_valid = 0;
+        c->S_key_valid = 0;
+    } else {
+        if (c->with_seven) {
+            const double *S;
+            tbl_powers_apply(&c->seven_pw[s], nt, x, 1, c->Xt, c->v3);
+            if ((S = dwell_sum(c, k, nt, s)) != NULL)
+                for (int i = 0; i < n; ++i) c->Xt[i] += S[i];
+            c->Xt_valid = 1;
+            Xt = c->Xt;
+        } else {
+            memcpy(c->Xt, x, sizeof(double) * (size_t)n);
+            c->Xt_valid = 1;
+            Xt = c->Xt;
+        }
+        tbl_matmul(c->M + (size_t)nt * m * n, Xt, u, m, n, 1);
+    }
+    if (k - e >= k - N + nt) window_dot(c, c->c, m, N + 1, nt, k - N + nt, k - e, u, 1);
+    c->has_last = 1;
+    c->last_k = k;
+    c->last_nt = nt;
+    c->last_s = s;
+    memcpy(c->x_last, x, sizeof(double) * (size_t)n);
+}
+
+/* (1/q) sum_i [E_i^{N - n_tau} X(t + tau) + sum_{j=k-N+n_tau}^{k-e} E_i^{k-e-j} G_i u_j]. */
+static void predict_linear(ctrl_controller *c)
+{
+    int n = c->cfg.n, e = c->cfg.e;
+    int64_t N = c->cfg.N, k = c->last_k, nt = c->last_nt;
+    double *Xt = c->Xt;
+    if (!c->Xt_valid) {
+        int s = c->last_s;
+        tbl_powers_apply(&c->seven_pw[s], N, c->x_last, 1, Xt, c->v3);
+        window_dot(c, c->seven_cols[s], n, N + 1, e, k - N, k - e, Xt, 1);
+        c->Xt_valid = 1;
+    }
+    memset(c->P, 0, sizeof(double) * (size_t)n);
+    for (int a = 0; a < c->q; ++a) {
+        tbl_powers_apply(&c->avg_pw[a], N - nt, Xt, 1, c->v1, c->v3);
+        for (int i = 0; i < n; ++i) c->P[i] += c->v1[i];
+    }
+    for (int i = 0; i < n; ++i) c->P[i] /= c->q;
+    if (nt <= N - e) window_dot(c, c->avg_cols, n, N + 1, nt + e, k - N + nt, k - e, c->P, 1);
+}
+
+/* ---------------------------------------------------------------- exact predictor (18) */
+static int64_t upper_bound(const int64_t *a, int64_t lo, int64_t len, int64_t value)
+{
+    int64_t hi = len;
+    while (lo < hi) {
+        int64_t mid = lo + (hi - lo) / 2;
+        if (a[mid] <= value) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo;
+}
+
+static int mode_at(const ctrl_controller *c, int64_t q)
+{
+    return c->sw_modes[upper_bound(c->sw, 0, c->n_sw, q) - 1];
+}
+
+/* P <- E_m^{b-a} P + sum_{j=a-N}^{b-N-e} E_m^{b-N-e-j} G_m u_j over the constant-mode
+ * segments [a, b) of [k, k + N], then u_k = K_{sigma(t_{k+N+1-e})} P. */
+static void step_exact(ctrl_controller *c, int64_t k, const double *x, double *u)
+{
+    int n = c->cfg.n, m = c->cfg.m, e = c->cfg.e;
+    int64_t N = c->cfg.N;
+    int64_t i0 = upper_bound(c->sw, 0, c->n_sw, k) - 1;
+    int64_t i1 = upper_bound(c->sw, i0, c->n_sw, k + N - e);
+    int64_t last = i1 - i0 - 1;
+    memcpy(c->P, x, sizeof(double) * (size_t)n);
+    for (int64_t seg = 0; seg <= last; ++seg) {
+        int64_t a = seg == 0 ? k : c->sw[i0 + seg];
+        int64_t b = seg == last ? k + N : c->sw[i0 + seg + 1];
+        int i = c->sw_modes[i0 + seg] - 1;
+        int64_t ja = a - N, jb = b - N - e;
+        tbl_powers_apply(&c->pw[i], b - a, c->P, 1, c->v1, c->v3);
+        memcpy(c->P, c->v1, sizeof(double) * (size_t)n);
+        if (jb >= ja) window_dot(c, c->cols[i], n, N + 1, N - (jb - ja), ja, jb, c->P, 1);
+    }
+    c->pred_valid = 1;
+    tbl_matmul(c->K + (size_t)(mode_at(c, k + N + 1 - e) - 1) * m * n, c->P, u, m, n, 1);
+}
+
+/* ---------------------------------------------------------------- public step */
+int ctrl_step(ctrl_controller *c, int64_t k, const double *x, int sigma, double *u, char *msg,
+              size_t msg_size)
+{
+    if (c == NULL || x == NULL || u == NULL)
+        FAIL(CTRL_ERR_VALUE, "ctrl_step: controller, x and u must not be NULL");
+    const Config *cfg = &c->cfg;
+    if (k != c->k)
+        FAIL(CTRL_ERR_SEQUENCE, "k = %lld but the next call must be at k = %lld (t = %.17g); "
+             "calls must follow the grid in order without repeats or gaps (reset to start "
+             "over)", (long long)k, (long long)c->k, c->t0 + (double)c->k * cfg->h);
+    for (int i = 0; i < cfg->n; ++i)
+        if (!isfinite(x[i]))
+            FAIL(CTRL_ERR_VALUE, "x at t = %.17g: entry [%d] is %g; expected a finite number",
+                 c->t0 + (double)k * cfg->h, i + 1, x[i]);
+    if (sigma < 1 || sigma > cfg->p)
+        FAIL(CTRL_ERR_VALUE, "sigma = %d at t = %.17g is out of range; modes are 1..%d", sigma,
+             c->t0 + (double)k * cfg->h, cfg->p);
+    if (cfg->kind == CTRL_EXACT && mode_at(c, k) != sigma)
+        FAIL(CTRL_ERR_VALUE, "sigma = %d at t = %.17g but the signal given to the exact "
+             "predictor has mode %d there", sigma, c->t0 + (double)k * cfg->h, mode_at(c, k));
+    if (sigma != c->sigma_prev) {
+        /* without dwell knowledge the (7) part keeps the mode of t0 */
+        if (cfg->use_dwell || c->s0 == 0) {
+            c->k0 = k;
+            c->s0 = sigma;
+        }
+        c->sigma_prev = sigma;
+    }
+    if (cfg->use_dwell) {
+        int64_t nt = c->k0 + cfg->n_d - k;
+        c->n_tau = nt < 0 ? 0 : (nt > cfg->N ? cfg->N : nt);
+    } else {
+        c->n_tau = 0;
+    }
+    switch (cfg->kind) {
+    case CTRL_STATE_FEEDBACK:
+        tbl_matmul(c->K + (size_t)(sigma - 1) * cfg->m * cfg->n, x, u, cfg->m, cfg->n, 1);
+        memcpy(c->P, x, sizeof(double) * (size_t)cfg->n);
+        c->pred_valid = 1;
+        break;
+    case CTRL_EXACT:
+        hist_begin(c, k);
+        step_exact(c, k, x, u);
+        hist_end(c, k, u);
+        break;
+    default:
+        hist_begin(c, k);
+        step_linear(c, k, x, u);
+        c->pred_valid = 0;
+        hist_end(c, k, u);
+        break;
+    }
+    c->k = k + 1;
+    return CTRL_OK;
+}
+
+double ctrl_tau(const ctrl_controller *c)
+{
+    return (double)c->n_tau * c->cfg.h;
+}
+
+double ctrl_t0(const ctrl_controller *c)
+{
+    return c->t0;
+}
+
+void ctrl_prediction(ctrl_controller *c, double *P)
+{
+    if (!c->pred_valid) {
+        predict_linear(c);
+        c->pred_valid = 1;
+    }
+    memcpy(P, c->P, sizeof(double) * (size_t)c->cfg.n);
+}
+
+void ctrl_dims(const ctrl_controller *c, int *n, int *m, int *p, int64_t *N, int64_t *k_next)
+{
+    if (n) *n = c->cfg.n;
+    if (m) *m = c->cfg.m;
+    if (p) *p = c->cfg.p;
+    if (N) *N = c->cfg.N;
+    if (k_next) *k_next = c->k;
+}
+
+size_t ctrl_nbytes(const ctrl_controller *c)
+{
+    const Config *cfg = &c->cfg;
+    size_t n = (size_t)cfg->n, m = (size_t)cfg->m, N1 = (size_t)cfg->N + 1, top1 = (size_t)c->n_top + 1;
+    size_t total = sizeof(double) * (2 * (size_t)c->L * m + 4 * n + 3 * n * n);
+    for (int i = 0; i < cfg->p; ++i) {
+        if (c->seven_cols && c->seven_cols[i]) total += sizeof(double) * top1 * n * m;
+        if (c->full_G && c->full_G[i]) total += sizeof(double) * (m * n + N1 * m * m);
+        if (c->cols && c->cols[i]) total += sizeof(double) * N1 * n * m;
+        if (c->seven_pw) total += tbl_powers_bytes(&c->seven_pw[i]);
+        if (c->pw) total += tbl_powers_bytes(&c->pw[i]);
+    }
+    for (int a = 0; a < c->q && c->avg_pw; ++a) total += tbl_powers_bytes(&c->avg_pw[a]);
+    if (c->M) total += sizeof(double) * (top1 * m * n + N1 * (m * m + n * m));
+    if (c->K) total += sizeof(double) * (size_t)cfg->p * m * n;
+    return total;
+}

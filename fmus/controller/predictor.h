@@ -1,0 +1,120 @@
+/* The predictor controllers of swdelay in C: U1 (3)-(7), U2 (10)-(12), the exact
+ * predictor (18), state feedback and the single-mode predictor.
+ *
+ * A controller is created from plain parameters (ctrl_params), builds its coefficient
+ * tables once with the plant's matrix exponential (plant_expm, fmus/plant/linalg.c), and
+ * is then stepped once per grid point t_k = t0 + k h:
+ *
+ *     ctrl_step(c, k, x_k, sigma_k, u_k)      u_k = the control held on [t_k, t_{k+1})
+ *     ctrl_tau(c)                             tau(t_k) of (5)-(6), seconds
+ *     ctrl_prediction(c, P)                   the prediction of x(t_k + D_c), (n)
+ *
+ * The numerics are those of controllers/predictors.py and docs/architecture.md, in both
+ * discretisations ("exact": e = 1, "compat": e = 0) and both history alignments.  See
+ * readme.md in this directory.
+ *
+ * Every function that can fail returns a ctrl_status and writes a one-line message naming
+ * the parameter or argument into the caller's buffer (msg, msg_size; msg may be NULL).
+ * A failed call leaves the controller unchanged.  There is no global mutable state.
+ */
+#ifndef SWDELAY_CTRL_PREDICTOR_H
+#define SWDELAY_CTRL_PREDICTOR_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* Size limits (validated by ctrl_create; the matrix exponential's scratch is sized for
+ * CTRL_MAX_N + CTRL_MAX_M). */
+#define CTRL_MAX_N 64
+#define CTRL_MAX_M 16
+#define CTRL_MAX_P 64
+#define CTRL_MAX_STEPS 10000000LL        /* D_c / h and tau_d / h */
+#define CTRL_MAX_SIGNAL 10000000LL       /* entries of the exact predictor's signal table */
+#define CTRL_MAX_TABLE_BYTES (4ULL << 30) /* all coefficient tables together */
+#define CTRL_EXPM_K (CTRL_MAX_N + CTRL_MAX_M)
+#define CTRL_EXPM_WORK 9
+
+typedef enum {
+    CTRL_OK = 0,
+    CTRL_ERR_VALUE = 1,      /* a parameter or argument has an invalid value */
+    CTRL_ERR_DIMENSION = 2,  /* a size is out of range or inconsistent */
+    CTRL_ERR_MEMORY = 3,     /* allocation failed */
+    CTRL_ERR_SEQUENCE = 4,   /* call out of order (wrong k, step before reset, ...) */
+    CTRL_ERR_BLOB = 5        /* a serialized state is damaged or does not fit */
+} ctrl_status;
+
+typedef enum {
+    CTRL_STATE_FEEDBACK = 0,
+    CTRL_U1 = 1,
+    CTRL_U2 = 2,
+    CTRL_EXACT = 3,
+    CTRL_SINGLE_MODE = 4
+} ctrl_kind;
+
+enum { CTRL_DISC_EXACT = 0, CTRL_DISC_COMPAT = 1 };
+enum { CTRL_HISTORY_OWN = 0, CTRL_HISTORY_PUBLISHED = 1 };
+
+/* Plain parameters; arrays are row-major and only read during ctrl_create.
+ * A (p, n, n) and B (p, n, m) always; K (p, m, n) for every kind but U1; A_bar (n, n),
+ * B_bar (n, m), K_bar (m, n) for U1 only.  Unused pointers may be NULL. */
+typedef struct {
+    int kind;               /* ctrl_kind */
+    int n, m, p;
+    const double *A, *B, *K;
+    const double *A_bar, *B_bar, *K_bar;
+    double h;               /* sample time, > 0 */
+    double delay;           /* D_c, a positive multiple of h (ignored by state feedback) */
+    double tau_d;           /* minimum dwell time, a positive multiple of h (U1, U2) */
+    int has_tau_d;          /* 0: tau_d not given (then use_dwell_time must be 0) */
+    int use_dwell_time;     /* 0: tau = 0 for ever (the no-dwell designs) */
+    int discretization;     /* CTRL_DISC_* */
+    int history;            /* CTRL_HISTORY_*; published needs true_delay */
+    double true_delay;      /* the plant's D, a positive multiple of h */
+    int has_true_delay;
+    int mode;               /* single-mode: the fixed mode j, 1-based */
+    const double *signal_instants;   /* exact predictor: ascending switching instants */
+    const int32_t *signal_modes;     /* and the 1-based mode from each instant on */
+    int64_t signal_length;
+} ctrl_params;
+
+typedef struct ctrl_controller ctrl_controller;
+
+/* Create a controller (tables built, then reset to t0 = 0, x0 = 0, u_history = 0). */
+int ctrl_create(const ctrl_params *par, ctrl_controller **out, char *msg, size_t msg_size);
+void ctrl_free(ctrl_controller *c);
+
+/* Forget every call; the next step must be k = 0 at t0.  x0 (n) is the prediction until
+ * the first step (NULL: zeros); u_history (m) the input before t0 (NULL: zeros). */
+int ctrl_reset(ctrl_controller *c, double t0, const double *x0, const double *u_history,
+               char *msg, size_t msg_size);
+
+/* One grid point: k must be the next index (0 after a reset), x finite, sigma in 1..p. */
+int ctrl_step(ctrl_controller *c, int64_t k, const double *x, int sigma, double *u,
+              char *msg, size_t msg_size);
+
+double ctrl_tau(const ctrl_controller *c);
+/* t0 of the last reset (or of the restored state). */
+double ctrl_t0(const ctrl_controller *c);
+/* The prediction of x(t_k + D_c) of the last step (x0 before the first one). */
+void ctrl_prediction(ctrl_controller *c, double *P);
+
+/* Sizes: n, m, p, N = D_c / h, next step index; any pointer may be NULL. */
+void ctrl_dims(const ctrl_controller *c, int *n, int *m, int *p, int64_t *N, int64_t *k_next);
+/* Bytes held by the tables, the history and the scratch. */
+size_t ctrl_nbytes(const ctrl_controller *c);
+
+/* The whole dynamic state (time, counters, dwell logic, input history, running sums) as a
+ * pointer-free, versioned, checksummed blob.  It can be restored into any controller
+ * created from the same parameters (checked by a parameter digest). */
+size_t ctrl_state_size(const ctrl_controller *c);
+int ctrl_serialize(const ctrl_controller *c, unsigned char *out, size_t size, char *msg,
+                   size_t msg_size);
+int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size, char *msg,
+                     size_t msg_size);
+
+/* The plant's matrix exponential (fmus/plant/linalg.c, compiled with PLANT_K equal to
+ * CTRL_EXPM_K by the builder). */
+int plant_expm(const double *M, int k, double *E, double work[][CTRL_EXPM_K * CTRL_EXPM_K],
+               int *piv);
+
+#endif

@@ -1,0 +1,182 @@
+/* Coefficient tables: the zero-order hold through the plant's expm, powers by doubling (as
+ * controllers/_tables.py: each entry is a product of at most log2(q) factors), the
+ * "flat reversed" layout that turns a window of the input history into one contiguous dot
+ * product, and E^q v from a table or from repeated squares. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "tables.h"
+
+/* Z (r x c) = X (r x s) Y (s x c), row-major. */
+void tbl_matmul(const double *X, const double *Y, double *Z, int r, int s, int c)
+{
+    for (int i = 0; i < r; ++i)
+        for (int j = 0; j < c; ++j) {
+            double acc = 0.0;
+            for (int l = 0; l < s; ++l) acc += X[i * s + l] * Y[l * c + j];
+            Z[i * c + j] = acc;
+        }
+}
+
+int tbl_zoh(const double *A, const double *B, int n, int m, double h, double *E, double *G)
+{
+    int k = n + m;
+    double (*work)[CTRL_EXPM_K * CTRL_EXPM_K] = malloc(CTRL_EXPM_WORK * sizeof *work);
+    double *aug = calloc((size_t)k * k, sizeof(double));
+    double *ex = calloc((size_t)k * k, sizeof(double));
+    int piv[CTRL_EXPM_K];
+    int st = -2;
+
+    if (work != NULL && aug != NULL && ex != NULL) {
+        for (int i = 0; i < n; ++i) {
+            for (int j = 0; j < n; ++j) aug[i * k + j] = A[i * n + j] * h;
+            for (int j = 0; j < m; ++j) aug[i * k + n + j] = B[i * m + j] * h;
+        }
+        st = plant_expm(aug, k, ex, work, piv);
+        for (int i = 0; i < n && st == 0; ++i) {
+            memcpy(E + (size_t)i * n, ex + (size_t)i * k, sizeof(double) * (size_t)n);
+            memcpy(G + (size_t)i * m, ex + (size_t)i * k + n, sizeof(double) * (size_t)m);
+        }
+    }
+    free(work);
+    free(aug);
+    free(ex);
+    return st;
+}
+
+int tbl_row_powers(const double *K, const double *E, int m, int n, int64_t count, double *R)
+{
+    size_t blk = (size_t)m * n;
+    double *P = malloc(sizeof(double) * (size_t)n * n), *T = malloc(sizeof(double) * (size_t)n * n);
+    int64_t size = 1;
+    if (P == NULL || T == NULL) {
+        free(P);
+        free(T);
+        return -1;
+    }
+    memcpy(R, K, sizeof(double) * blk);
+    memcpy(P, E, sizeof(double) * (size_t)n * n);
+    while (size < count) {
+        int64_t take = size < count - size ? size : count - size;
+        for (int64_t i = 0; i < take; ++i)
+            tbl_matmul(R + (size_t)i * blk, P, R + (size_t)(size + i) * blk, m, n, n);
+        size += take;
+        if (size < count) {
+            tbl_matmul(P, P, T, n, n, n);
+            memcpy(P, T, sizeof(double) * (size_t)n * n);
+        }
+    }
+    free(P);
+    free(T);
+    return 0;
+}
+
+int tbl_column_powers(const double *G, const double *E, int n, int c, int64_t count, double *C)
+{
+    size_t blk = (size_t)n * c;
+    double *P = malloc(sizeof(double) * (size_t)n * n), *T = malloc(sizeof(double) * (size_t)n * n);
+    int64_t size = 1;
+    if (P == NULL || T == NULL) {
+        free(P);
+        free(T);
+        return -1;
+    }
+    memcpy(C, G, sizeof(double) * blk);
+    memcpy(P, E, sizeof(double) * (size_t)n * n);
+    while (size < count) {
+        int64_t take = size < count - size ? size : count - size;
+        for (int64_t i = 0; i < take; ++i)
+            tbl_matmul(P, C + (size_t)i * blk, C + (size_t)(size + i) * blk, n, n, c);
+        size += take;
+        if (size < count) {
+            tbl_matmul(P, P, T, n, n, n);
+            memcpy(P, T, sizeof(double) * (size_t)n * n);
+        }
+    }
+    free(P);
+    free(T);
+    return 0;
+}
+
+double *tbl_flat_reversed(const double *X, int64_t Q, int r, int c, double scale)
+{
+    int64_t W = Q * c;
+    double *flat = malloc(sizeof(double) * (size_t)(r * W > 0 ? r * W : 1));
+    if (flat == NULL) return NULL;
+    for (int64_t q = 0; q < Q; ++q)
+        for (int i = 0; i < r; ++i)
+            for (int j = 0; j < c; ++j)
+                flat[i * W + (Q - 1 - q) * c + j] = X[((size_t)q * r + i) * c + j] * scale;
+    return flat;
+}
+
+void tbl_flat_dot(const double *flat, int rows, int64_t W, int64_t offset, const double *w,
+                  int64_t len, double *out, int accumulate)
+{
+    for (int r = 0; r < rows; ++r) {
+        const double *a = flat + r * W + offset;
+        double acc = 0.0;
+        for (int64_t t = 0; t < len; ++t) acc += a[t] * w[t];
+        out[r] = accumulate ? out[r] + acc : acc;
+    }
+}
+
+int tbl_powers_init(Powers *pw, const double *E, int n, int64_t qmax)
+{
+    size_t nn = (size_t)n * n;
+    memset(pw, 0, sizeof *pw);
+    pw->qmax = qmax;
+    pw->n = n;
+    if (8.0 * (double)(qmax + 1) * (double)nn <= (double)CTRL_POWER_TABLE_BYTES) {
+        double *I = calloc(nn, sizeof(double));
+        pw->table = malloc(sizeof(double) * nn * (size_t)(qmax + 1));
+        if (I == NULL || pw->table == NULL) {
+            free(I);
+            return -1;
+        }
+        for (int i = 0; i < n; ++i) I[i * n + i] = 1.0;
+        int st = tbl_column_powers(I, E, n, n, qmax + 1, pw->table);
+        free(I);
+        return st;
+    }
+    int nsq = 1;
+    while ((1LL << nsq) <= qmax) ++nsq;
+    pw->squares = malloc(sizeof(double) * nn * (size_t)nsq);
+    if (pw->squares == NULL) return -1;
+    pw->nsq = nsq;
+    memcpy(pw->squares, E, sizeof(double) * nn);
+    for (int b = 1; b < nsq; ++b)
+        tbl_matmul(pw->squares + (size_t)(b - 1) * nn, pw->squares + (size_t)(b - 1) * nn,
+                   pw->squares + (size_t)b * nn, n, n, n);
+    return 0;
+}
+
+void tbl_powers_free(Powers *pw)
+{
+    free(pw->table);
+    free(pw->squares);
+    pw->table = pw->squares = NULL;
+}
+
+size_t tbl_powers_bytes(const Powers *pw)
+{
+    size_t nn = (size_t)pw->n * pw->n;
+    return sizeof(double) * nn * (pw->table ? (size_t)(pw->qmax + 1) : (size_t)pw->nsq);
+}
+
+void tbl_powers_apply(const Powers *pw, int64_t q, const double *V, int c, double *out,
+                      double *tmp)
+{
+    int n = pw->n;
+    size_t nn = (size_t)n * n, nc = (size_t)n * c;
+    if (pw->table != NULL) {
+        tbl_matmul(pw->table + (size_t)q * nn, V, out, n, n, c);
+        return;
+    }
+    memcpy(out, V, sizeof(double) * nc);
+    for (int bit = 0; q; ++bit, q >>= 1) {
+        if (!(q & 1)) continue;
+        tbl_matmul(pw->squares + (size_t)bit * nn, out, tmp, n, n, c);
+        memcpy(out, tmp, sizeof(double) * nc);
+    }
+}
