@@ -6,6 +6,6 @@
 """
 
 from fmus.controller.build import library_path
-from fmus.controller.compiled import KINDS, CompiledController
+from fmus.controller.compiled import KINDS, CompiledController, zoh
 
-__all__ = ["KINDS", "CompiledController", "library_path"]
+__all__ = ["KINDS", "CompiledController", "library_path", "zoh"]

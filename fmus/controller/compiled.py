@@ -64,6 +64,8 @@ def _library(path: str) -> ctypes.CDLL:
         "ctrl_state_size": ([vp], sz),
         "ctrl_serialize": ([vp, vp, sz, msg, sz], ctypes.c_int),
         "ctrl_deserialize": ([vp, vp, sz, msg, sz], ctypes.c_int),
+        "ctrl_zoh": ([vp, vp, ctypes.c_int, ctypes.c_int, ctypes.c_double, vp, vp, msg, sz],
+                     ctypes.c_int),
     }
     for name, (args, res) in sigs.items():
         fn = getattr(lib, name)
@@ -89,6 +91,26 @@ def _array(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
     if arr.shape != shape:
         raise DimensionError(f"{name}: shape {arr.shape}; expected {shape}")
     return np.ascontiguousarray(arr)
+
+
+def zoh(A, B, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """``e^{A h}`` and ``int_0^h e^{A r} dr B`` computed by the core with the plant's expm.
+
+    The same pair as :func:`swdelay.linalg.zoh` (scipy's expm), to within a few ulps; the
+    core builds every coefficient table from it.
+    """
+    A = np.ascontiguousarray(A, dtype=np.float64)
+    B = np.ascontiguousarray(B, dtype=np.float64)
+    if A.ndim != 2 or B.ndim != 2 or A.shape[0] != A.shape[1] or B.shape[0] != A.shape[0]:
+        raise DimensionError(f"A, B: shapes {A.shape} and {B.shape}; expected (n, n), (n, m)")
+    n, m = B.shape
+    E, G = np.zeros((n, n)), np.zeros((n, m))
+    lib, buf = _library(str(library_path())), ctypes.create_string_buffer(_MSG)
+    status = lib.ctrl_zoh(A.ctypes.data, B.ctypes.data, n, m, float(h), E.ctypes.data,
+                          G.ctypes.data, buf, _MSG)
+    if status != 0:
+        _raise(status, buf)
+    return E, G
 
 
 class CompiledController:

@@ -65,6 +65,25 @@ static void window_dot(const ctrl_controller *c, const double *flat, int rows, i
 }
 
 /* ---------------------------------------------------------------- construction */
+int ctrl_zoh(const double *A, const double *B, int n, int m, double h, double *E, double *G,
+             char *msg, size_t msg_size)
+{
+    if (n < 1 || n > CTRL_MAX_N || m < 1 || m > CTRL_MAX_M)
+        FAIL(CTRL_ERR_DIMENSION, "ctrl_zoh: n = %d, m = %d outside 1..%d, 1..%d", n, m,
+             CTRL_MAX_N, CTRL_MAX_M);
+    if (A == NULL || B == NULL || E == NULL || G == NULL)
+        FAIL(CTRL_ERR_VALUE, "ctrl_zoh: NULL argument");
+    if (!isfinite(h) || !(h > 0)) FAIL(CTRL_ERR_VALUE, "h = %.17g must be a finite number > 0", h);
+    for (int i = 0; i < n * n; ++i)
+        if (!isfinite(A[i])) FAIL(CTRL_ERR_VALUE, "A[%d,%d] = %g must be finite", i / n + 1, i % n + 1, A[i]);
+    for (int i = 0; i < n * m; ++i)
+        if (!isfinite(B[i])) FAIL(CTRL_ERR_VALUE, "B[%d,%d] = %g must be finite", i / m + 1, i % m + 1, B[i]);
+    int st = tbl_zoh(A, B, n, m, h, E, G);
+    if (st == -2) FAIL(CTRL_ERR_MEMORY, "out of memory");
+    if (st != 0) FAIL(CTRL_ERR_VALUE, "the matrix exponential of [[A, B], [0, 0]] h failed");
+    return CTRL_OK;
+}
+
 static void free_tables(ctrl_controller *c)
 {
     int p = c->cfg.p;

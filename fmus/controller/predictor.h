@@ -112,6 +112,11 @@ int ctrl_serialize(const ctrl_controller *c, unsigned char *out, size_t size, ch
 int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size, char *msg,
                      size_t msg_size);
 
+/* The exact zero-order hold with the plant's expm: E = e^{A h}, G = int_0^h e^{A r} dr B
+ * (A n x n, B n x m, row-major; sizes and values checked). */
+int ctrl_zoh(const double *A, const double *B, int n, int m, double h, double *E, double *G,
+             char *msg, size_t msg_size);
+
 /* The plant's matrix exponential (fmus/plant/linalg.c, compiled with PLANT_K equal to
  * CTRL_EXPM_K by the builder). */
 int plant_expm(const double *M, int k, double *E, double work[][CTRL_EXPM_K * CTRL_EXPM_K],
