@@ -99,6 +99,10 @@ int ctrl_fail(char *msg, size_t msg_size, int status, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)))
 #endif
     ;
+/* The shortest of %.15g, %.16g, %.17g that reads back as v (Python's repr for most values);
+ * buf has 32 bytes.  NUM(v) gives each use its own buffer. */
+const char *ctrl_num(char *buf, double v);
+#define NUM(v) ctrl_num((char[32]){0}, (v))
 int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg_size);
 
 /* predictor.c */

@@ -2,6 +2,7 @@
  * parameter (1-based indices, as in the FMU's variable names). */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "core.h"
@@ -18,6 +19,15 @@ int ctrl_fail(char *msg, size_t msg_size, int status, const char *fmt, ...)
 }
 
 #define FAIL(status, ...) return ctrl_fail(msg, msg_size, (status), __VA_ARGS__)
+
+const char *ctrl_num(char *buf, double v)
+{
+    for (int digits = 15; digits <= 17; ++digits) {
+        snprintf(buf, 32, "%.*g", digits, v);
+        if (strtod(buf, NULL) == v || v != v) break;
+    }
+    return buf;
+}
 
 static const char *const kind_names[] = {"state-feedback", "U1", "U2", "exact", "single-mode"};
 
@@ -36,14 +46,14 @@ static int check_steps(double value, double h, const char *name, int64_t *out, c
                        size_t msg_size)
 {
     if (!isfinite(value) || !(value > 0))
-        FAIL(CTRL_ERR_VALUE, "%s = %.17g must be a finite number > 0", name, value);
+        FAIL(CTRL_ERR_VALUE, "%s = %s must be a finite number > 0", name, NUM(value));
     if (value / h > (double)CTRL_MAX_STEPS + 0.5)
-        FAIL(CTRL_ERR_DIMENSION, "%s = %.17g is %.6g steps of h = %.17g; at most %lld are "
-             "supported", name, value, value / h, h, (long long)CTRL_MAX_STEPS);
+        FAIL(CTRL_ERR_DIMENSION, "%s = %s is %.6g steps of h = %s; at most %lld are "
+             "supported", name, NUM(value), value / h, NUM(h), (long long)CTRL_MAX_STEPS);
     *out = steps_of(value, h);
     if (*out < 0)
-        FAIL(CTRL_ERR_VALUE, "%s = %.17g is not a multiple of the step h = %.17g", name, value,
-             h);
+        FAIL(CTRL_ERR_VALUE, "%s = %s is not a multiple of the step h = %s", name, NUM(value),
+             NUM(h));
     return CTRL_OK;
 }
 
@@ -161,7 +171,7 @@ int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg
         return st;
     }
     if (!isfinite(par->h) || !(par->h > 0))
-        FAIL(CTRL_ERR_VALUE, "h = %.17g must be a finite number > 0", par->h);
+        FAIL(CTRL_ERR_VALUE, "h = %s must be a finite number > 0", NUM(par->h));
     cfg->h = par->h;
     cfg->n_d = -1;
     cfg->mode = 0;
@@ -211,8 +221,8 @@ int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg
                 FAIL(CTRL_ERR_VALUE, "signal.instants[%lld] = %g must be finite",
                      (long long)i + 1, t);
             if (i > 0 && !(t > par->signal_instants[i - 1]))
-                FAIL(CTRL_ERR_VALUE, "signal.instants[%lld] = %.17g is not after the previous "
-                     "instant %.17g", (long long)i + 1, t, par->signal_instants[i - 1]);
+                FAIL(CTRL_ERR_VALUE, "signal.instants[%lld] = %s is not after the previous "
+                     "instant %s", (long long)i + 1, NUM(t), NUM(par->signal_instants[i - 1]));
             if (md < 1 || md > p)
                 FAIL(CTRL_ERR_VALUE, "signal.modes[%lld] = %d is outside 1..%d",
                      (long long)i + 1, (int)md, p);
@@ -220,8 +230,8 @@ int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg
     }
     double bytes = table_bytes(cfg);
     if (bytes > (double)CTRL_MAX_TABLE_BYTES)
-        FAIL(CTRL_ERR_DIMENSION, "delay = %.17g (N = %lld steps) needs %.3g bytes of tables; "
-             "the limit is %.3g", par->delay, (long long)cfg->N, bytes,
+        FAIL(CTRL_ERR_DIMENSION, "delay = %s (N = %lld steps) needs %.3g bytes of tables; "
+             "the limit is %.3g", NUM(par->delay), (long long)cfg->N, bytes,
              (double)CTRL_MAX_TABLE_BYTES);
     cfg->digest = digest(par, cfg);
     return CTRL_OK;

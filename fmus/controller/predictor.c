@@ -73,7 +73,7 @@ int ctrl_zoh(const double *A, const double *B, int n, int m, double h, double *E
              CTRL_MAX_N, CTRL_MAX_M);
     if (A == NULL || B == NULL || E == NULL || G == NULL)
         FAIL(CTRL_ERR_VALUE, "ctrl_zoh: NULL argument");
-    if (!isfinite(h) || !(h > 0)) FAIL(CTRL_ERR_VALUE, "h = %.17g must be a finite number > 0", h);
+    if (!isfinite(h) || !(h > 0)) FAIL(CTRL_ERR_VALUE, "h = %s must be a finite number > 0", NUM(h));
     for (int i = 0; i < n * n; ++i)
         if (!isfinite(A[i])) FAIL(CTRL_ERR_VALUE, "A[%d,%d] = %g must be finite", i / n + 1, i % n + 1, A[i]);
     for (int i = 0; i < n * m; ++i)
@@ -340,11 +340,11 @@ int ctrl_prepare_signal(ctrl_controller *c, double t0, int64_t **sw, int32_t **s
     for (int64_t i = 0; i < len; ++i) {
         double steps = rint((c->instants[i] - t0) / h);
         if (!(fabs(c->instants[i] - (t0 + steps * h)) <= 1e-6 * h) || fabs(steps) > 9e15)
-            FAIL(CTRL_ERR_VALUE, "signal: switching instant %.17g is not on the grid t0 + k h "
-                 "(t0 = %.17g, h = %.17g)", c->instants[i], t0, h);
+            FAIL(CTRL_ERR_VALUE, "signal: switching instant %s is not on the grid t0 + k h "
+                 "(t0 = %s, h = %s)", NUM(c->instants[i]), NUM(t0), NUM(h));
         if (i == 0 && steps > 0)
-            FAIL(CTRL_ERR_VALUE, "signal: first instant %.17g is after t0 = %.17g; the mode "
-                 "at t0 is undefined", c->instants[0], t0);
+            FAIL(CTRL_ERR_VALUE, "signal: first instant %s is after t0 = %s; the mode "
+                 "at t0 is undefined", NUM(c->instants[0]), NUM(t0));
     }
     if (NEW(*sw, len) || NEW(*sw_modes, len)) {
         free(*sw);
@@ -556,19 +556,19 @@ int ctrl_step(ctrl_controller *c, int64_t k, const double *x, int sigma, double 
         FAIL(CTRL_ERR_VALUE, "ctrl_step: controller, x and u must not be NULL");
     const Config *cfg = &c->cfg;
     if (k != c->k)
-        FAIL(CTRL_ERR_SEQUENCE, "k = %lld but the next call must be at k = %lld (t = %.17g); "
+        FAIL(CTRL_ERR_SEQUENCE, "k = %lld but the next call must be at k = %lld (t = %s); "
              "calls must follow the grid in order without repeats or gaps (reset to start "
-             "over)", (long long)k, (long long)c->k, c->t0 + (double)c->k * cfg->h);
+             "over)", (long long)k, (long long)c->k, NUM(c->t0 + (double)c->k * cfg->h));
     for (int i = 0; i < cfg->n; ++i)
         if (!isfinite(x[i]))
-            FAIL(CTRL_ERR_VALUE, "x at t = %.17g: entry [%d] is %g; expected a finite number",
-                 c->t0 + (double)k * cfg->h, i + 1, x[i]);
+            FAIL(CTRL_ERR_VALUE, "x at t = %s: entry [%d] is %g; expected a finite number",
+                 NUM(c->t0 + (double)k * cfg->h), i + 1, x[i]);
     if (sigma < 1 || sigma > cfg->p)
-        FAIL(CTRL_ERR_VALUE, "sigma = %d at t = %.17g is out of range; modes are 1..%d", sigma,
-             c->t0 + (double)k * cfg->h, cfg->p);
+        FAIL(CTRL_ERR_VALUE, "sigma = %d at t = %s is out of range; modes are 1..%d", sigma,
+             NUM(c->t0 + (double)k * cfg->h), cfg->p);
     if (cfg->kind == CTRL_EXACT && mode_at(c, k) != sigma)
-        FAIL(CTRL_ERR_VALUE, "sigma = %d at t = %.17g but the signal given to the exact "
-             "predictor has mode %d there", sigma, c->t0 + (double)k * cfg->h, mode_at(c, k));
+        FAIL(CTRL_ERR_VALUE, "sigma = %d at t = %s but the signal given to the exact "
+             "predictor has mode %d there", sigma, NUM(c->t0 + (double)k * cfg->h), mode_at(c, k));
     if (sigma != c->sigma_prev) {
         /* without dwell knowledge the (7) part keeps the mode of t0 */
         if (cfg->use_dwell || c->s0 == 0) {
