@@ -30,7 +30,7 @@ CORE_DIR = Path(__file__).resolve().parent
 #: The plant's matrix exponential and the include directories it needs (one place).
 EXPM_SOURCE = CORE_DIR.parent / "plant" / "linalg.c"
 EXPM_INCLUDES = (CORE_DIR.parent / "plant", CORE_DIR.parent / "plant" / "include")
-C_SOURCES = ("predictor.c", "params.c", "tables.c", "state.c")
+C_SOURCES = ("predictor.c", "params.c", "tables.c", "sums.c", "state.c")
 HEADERS = ("predictor.h", "core.h", "tables.h")
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 BUILDER_VERSION = "1"

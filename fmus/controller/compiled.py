@@ -43,7 +43,7 @@ class _Params(ctypes.Structure):
                 ("true_delay", ctypes.c_double), ("has_true_delay", ctypes.c_int),
                 ("mode", ctypes.c_int), ("signal_instants", _dp),
                 ("signal_modes", ctypes.POINTER(ctypes.c_int32)),
-                ("signal_length", ctypes.c_int64)]
+                ("signal_length", ctypes.c_int64), ("direct_max", ctypes.c_int64)]
 
 
 @functools.cache
@@ -55,6 +55,8 @@ def _library(path: str) -> ctypes.CDLL:
         "ctrl_free": ([vp], None),
         "ctrl_reset": ([vp, ctypes.c_double, vp, vp, msg, sz], ctypes.c_int),
         "ctrl_step": ([vp, ctypes.c_int64, vp, ctypes.c_int, vp, msg, sz], ctypes.c_int),
+        "ctrl_step_many": ([vp, ctypes.c_int64, ctypes.c_int64, vp, vp, vp, vp, vp, msg, sz],
+                           ctypes.c_int),
         "ctrl_tau": ([vp], ctypes.c_double),
         "ctrl_t0": ([vp], ctypes.c_double),
         "ctrl_prediction": ([vp, vp], None),
@@ -145,6 +147,10 @@ class CompiledController:
     signal : object, optional
         For the exact predictor: ndarray attributes ``instants`` and ``modes`` (1-based),
         e.g. ``orchestrator.signals.SwitchingSignal``.
+    direct_max : int
+        Windows of at most this many coefficients (terms x n x m) are summed directly,
+        longer ones in running (Horner) form; 0 is the default 16384 of
+        ``controllers._tables.SlidingSum.direct_size``, -1 the running form everywhere.
 
     Raises
     ------
@@ -163,7 +169,7 @@ class CompiledController:
     def __init__(self, kind: str, A, B, K=None, *, A_bar=None, B_bar=None, K_bar=None,
                  delay=None, h, tau_d=None, use_dwell_time: bool = True,
                  discretization: str = "exact", history: str = "own", true_delay=None,
-                 mode=None, signal=None):
+                 mode=None, signal=None, direct_max: int = 0):
         self._handle = None
         if kind not in KINDS:
             raise ConfigurationError(f"kind: {kind!r} is not one of {', '.join(KINDS)}")
@@ -213,6 +219,9 @@ class CompiledController:
             par.signal_instants = instants.ctypes.data_as(_dp)
             par.signal_modes = modes.ctypes.data_as(ctypes.POINTER(ctypes.c_int32))
             par.signal_length = instants.size
+        if isinstance(direct_max, bool) or not isinstance(direct_max, (int, np.integer)):
+            raise ConfigurationError(f"direct_max: expected an integer, got {direct_max!r}")
+        par.direct_max = int(direct_max)
         self._lib = _library(str(library_path()))
         self._msg = ctypes.create_string_buffer(_MSG)
         handle = ctypes.c_void_p()
@@ -271,7 +280,7 @@ class CompiledController:
         return instants, np.ascontiguousarray(raw.astype(np.int32))
 
     @classmethod
-    def like(cls, description: Mapping, signal=None) -> CompiledController:
+    def like(cls, description: Mapping, signal=None, **options) -> CompiledController:
         """The compiled twin of a Python controller, from its ``describe()`` dictionary.
 
         Parameters
@@ -280,6 +289,8 @@ class CompiledController:
             ``controller.describe()`` of a :mod:`controllers.predictors` controller.
         signal : object, optional
             The exact predictor's signal (default: ``description["signal"]``).
+        **options
+            Passed on (``direct_max``).
         """
         d = dict(description)
         kind = d.get("name")
@@ -292,7 +303,7 @@ class CompiledController:
         kwargs = {k: d[k] for k in keys if k in d and d[k] is not None}
         if kind != "state-feedback":
             kwargs["delay"] = d["delay"]
-        return cls(kind, d["A"], d["B"], h=d["h"], signal=signal, **kwargs)
+        return cls(kind, d["A"], d["B"], h=d["h"], signal=signal, **kwargs, **options)
 
     def __del__(self):
         handle, self._handle = getattr(self, "_handle", None), None
@@ -346,6 +357,45 @@ class CompiledController:
             _raise(status, self._msg)
         self._k = k + 1
         return self._u.copy()
+
+    def step_many(self, xs, sigmas, *, record: bool = True):
+        """Step the next ``len(xs)`` grid points in one call into the core (open loop).
+
+        Parameters
+        ----------
+        xs : array_like, shape (count, n)
+            The states x_k of consecutive grid points, starting at the next one.
+        sigmas : array_like of int, shape (count,)
+            The modes sigma_k.
+        record : bool
+            Also return the prediction and tau after every step.
+
+        Returns
+        -------
+        u : ndarray, shape (count, m)
+        P, tau : ndarray, shapes (count, n) and (count,)
+            Only with ``record``.
+        """
+        xs = _array(xs, "xs", (len(xs), self.n_states))
+        sig = np.asarray(sigmas)
+        if sig.shape != (xs.shape[0],) or (sig.size and not np.all(sig == np.round(sig))):
+            raise DimensionError(f"sigmas: shape {sig.shape}; expected ({xs.shape[0]},) "
+                                 "integers")
+        sig = np.ascontiguousarray(sig, dtype=np.int32)
+        count = xs.shape[0]
+        us = np.zeros((count, self.n_inputs))
+        Ps = np.zeros((count, self.n_states)) if record else None
+        taus = np.zeros(count) if record else None
+        status = self._lib.ctrl_step_many(
+            self._handle, self._k, count, xs.ctypes.data, sig.ctypes.data, us.ctypes.data,
+            None if Ps is None else Ps.ctypes.data, None if taus is None else taus.ctypes.data,
+            self._msg, _MSG)
+        k = ctypes.c_int64()
+        self._lib.ctrl_dims(self._handle, None, None, None, None, ctypes.byref(k))
+        self._k = int(k.value)
+        if status != 0:
+            _raise(status, self._msg)
+        return (us, Ps, taus) if record else us
 
     @property
     def tau(self) -> float:

@@ -19,6 +19,24 @@ typedef struct {
     double *squares;  /* nsq n n, or NULL */
 } Powers;
 
+/* Default of ctrl_params.direct_max (controllers._tables.SlidingSum.direct_size): windows
+ * of at most this many coefficients (terms n m) are summed directly. */
+#define CTRL_DIRECT_SIZE 16384
+/* Full recomputation of a running sum every this many steps (SlidingSum.refresh). */
+#define CTRL_REFRESH 512
+
+/* Running value of sum_{j=ja}^{jb} E^{jb-j} G u_j over a window that slides with k, as
+ * controllers._tables.SlidingSum: the part over final inputs (index <= jf) in Horner
+ * form H, moved on by H <- E H + G u_jf minus the terms leaving. */
+typedef struct {
+    const double *flat;     /* n x Q m: block b holds E^(Q-1-b) G */
+    int64_t Q;
+    const Powers *pw;       /* powers of E */
+    int valid;
+    int64_t k, ja, jf, age;
+    double *H;              /* n */
+} Sliding;
+
 /* Validated, normalised parameters. */
 typedef struct {
     int kind, n, m, p;
@@ -31,6 +49,7 @@ typedef struct {
     int64_t shift;    /* N_true - N for history "published", else 0 */
     int mode;         /* single-mode: 0-based */
     int64_t n_signal;
+    int64_t direct_max; /* see CTRL_DIRECT_SIZE */
     uint64_t digest;  /* FNV-1a over every parameter, checked by ctrl_deserialize */
 } Config;
 
@@ -48,15 +67,28 @@ struct ctrl_controller {
     double *M;              /* (n_top + 1, m, n): M(nt) = (1/q) sum K_i E_i^(N - nt) */
     /* "flat" tables: (rows, Q m), column block b holds the coefficient of age Q - 1 - b */
     double *c;              /* m x (N + 1) m: c(l) = (1/q) sum K_i F_i(l) */
-    double *avg_cols;       /* n x (N + 1) m: (1/q) sum E_i^r G_i, for the prediction */
+    int pred_direct;        /* small problem: the prediction is two products on avg_cols */
+    double *avg_cols;       /* n x (N + 1) m: (1/q) sum E_i^r G_i, when pred_direct */
     Powers *avg_pw;         /* q entries, qmax N */
-    double **seven_cols;    /* p entries n x (n_top + 1) m: C_s(r) = E_s^r G_s */
+    Sliding *tail;          /* q entries over cols[a] (the prediction's input part) */
+    double **seven_cols;    /* p entries n x seven_Q m: C_s(r) = E_s^r G_s (U2: = cols[s]) */
+    int64_t seven_Q;
+    int seven_shared;
     Powers *seven_pw;       /* p entries, qmax n_top */
+    Sliding *seven_sums;    /* p entries (the tau = D_c prediction) */
     double **full_G;        /* p entries (m, n): M(N) E_s^N */
     double **full_D;        /* p entries m x (N + 1) m: M(N) C_s(r) */
+    /* per averaged triple (linear engine, q entries) or per mode (exact, p entries) */
+    double **cols;          /* n x (N + 1) m: E_i^r G_i */
+    int n_cols;
     /* exact predictor */
-    double **cols;          /* p entries n x (N + 1) m: E_i^r G_i */
     Powers *pw;             /* p entries, qmax N */
+    Sliding *first, *last;  /* p entries: first and last segment of the horizon */
+    int64_t int_cap, int_count;
+    int64_t *int_ab;        /* int_cap (a, b) pairs: interior segment sums over final inputs */
+    double *int_v;          /* int_cap n */
+    int64_t *new_ab;
+    double *new_v;
     int64_t *sw;            /* switching steps relative to t0 (after reset), deduplicated */
     int32_t *sw_modes;
     int64_t n_sw;
@@ -89,7 +121,8 @@ struct ctrl_controller {
     double *P;              /* n: the prediction, valid when pred_valid */
     int pred_valid;
     /* scratch */
-    double *v1, *v2, *v3;   /* n each */
+    double *v1, *v2, *v3;   /* n n each */
+    double *w1, *w2;        /* n each, for the running sums */
     double *um;             /* m */
 };
 
@@ -105,7 +138,13 @@ const char *ctrl_num(char *buf, double v);
 #define NUM(v) ctrl_num((char[32]){0}, (v))
 int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg_size);
 
+/* sums.c */
+void sums_init(Sliding *S, const double *flat, int64_t Q, const Powers *pw, double *H);
+void sums_value(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int64_t jb, int64_t jf,
+                double *out);
+
 /* predictor.c */
+const double *ctrl_hist_at(const ctrl_controller *c, int64_t j);
 int ctrl_prepare_signal(ctrl_controller *c, double t0, int64_t **sw, int32_t **sw_modes,
                         int64_t *n_sw, char *msg, size_t msg_size);
 void ctrl_clear_dynamic(ctrl_controller *c);

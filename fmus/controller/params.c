@@ -91,7 +91,7 @@ static uint64_t digest(const ctrl_params *par, const Config *cfg)
 {
     int n = cfg->n, m = cfg->m, p = cfg->p;
     int32_t ints[] = {cfg->kind, n, m, p, cfg->use_dwell, cfg->e, cfg->history, cfg->mode};
-    int64_t longs[] = {cfg->N, cfg->n_d, cfg->shift, cfg->n_signal};
+    int64_t longs[] = {cfg->N, cfg->n_d, cfg->shift, cfg->n_signal, cfg->direct_max};
     uint64_t h = fnv(1469598103934665603ull, "swdelay-ctrl/1", 13);
     h = fnv(h, ints, sizeof ints);
     h = fnv(h, longs, sizeof longs);
@@ -173,6 +173,11 @@ int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg
     if (!isfinite(par->h) || !(par->h > 0))
         FAIL(CTRL_ERR_VALUE, "h = %s must be a finite number > 0", NUM(par->h));
     cfg->h = par->h;
+    if (par->direct_max < -1)
+        FAIL(CTRL_ERR_VALUE, "direct_max = %lld must be -1 (running sums), 0 (default) or > 0",
+             (long long)par->direct_max);
+    cfg->direct_max = par->direct_max == 0 ? CTRL_DIRECT_SIZE
+                      : (par->direct_max < 0 ? 0 : par->direct_max);
     cfg->n_d = -1;
     cfg->mode = 0;
     if (kind == CTRL_STATE_FEEDBACK) {

@@ -32,7 +32,7 @@ static void hist_write(ctrl_controller *c, int64_t j, const double *v)
     }
 }
 
-static const double *hist_at(const ctrl_controller *c, int64_t j)
+const double *ctrl_hist_at(const ctrl_controller *c, int64_t j)
 {
     return c->buf + imod(j, c->L) * c->cfg.m;
 }
@@ -61,7 +61,7 @@ static void window_dot(const ctrl_controller *c, const double *flat, int rows, i
                        int64_t b0, int64_t ja, int64_t jb, double *out, int accumulate)
 {
     int m = c->cfg.m;
-    tbl_flat_dot(flat, rows, Q * m, b0 * m, hist_at(c, ja), (jb - ja + 1) * m, out, accumulate);
+    tbl_flat_dot(flat, rows, Q * m, b0 * m, ctrl_hist_at(c, ja), (jb - ja + 1) * m, out, accumulate);
 }
 
 /* ---------------------------------------------------------------- construction */
@@ -88,24 +88,38 @@ static void free_tables(ctrl_controller *c)
 {
     int p = c->cfg.p;
     for (int i = 0; i < p; ++i) {
-        if (c->seven_cols) free(c->seven_cols[i]);
+        if (c->seven_cols && !c->seven_shared) free(c->seven_cols[i]);
         if (c->full_G) free(c->full_G[i]);
         if (c->full_D) free(c->full_D[i]);
-        if (c->cols) free(c->cols[i]);
         if (c->seven_pw) tbl_powers_free(&c->seven_pw[i]);
         if (c->pw) tbl_powers_free(&c->pw[i]);
+        if (c->seven_sums) free(c->seven_sums[i].H);
+        if (c->first) free(c->first[i].H);
+        if (c->last) free(c->last[i].H);
     }
-    for (int a = 0; a < c->q && c->avg_pw; ++a) tbl_powers_free(&c->avg_pw[a]);
+    for (int a = 0; a < c->n_cols && c->cols; ++a) free(c->cols[a]);
+    for (int a = 0; a < c->q; ++a) {
+        if (c->avg_pw) tbl_powers_free(&c->avg_pw[a]);
+        if (c->tail) free(c->tail[a].H);
+    }
     free(c->seven_cols);
+    free(c->seven_sums);
     free(c->full_G);
     free(c->full_D);
     free(c->cols);
     free(c->seven_pw);
     free(c->pw);
+    free(c->first);
+    free(c->last);
     free(c->avg_pw);
+    free(c->tail);
     free(c->M);
     free(c->c);
     free(c->avg_cols);
+    free(c->int_ab);
+    free(c->int_v);
+    free(c->new_ab);
+    free(c->new_v);
 }
 
 void ctrl_free(ctrl_controller *c)
@@ -127,6 +141,8 @@ void ctrl_free(ctrl_controller *c)
     free(c->v1);
     free(c->v2);
     free(c->v3);
+    free(c->w1);
+    free(c->w2);
     free(c->um);
     free(c);
 }
@@ -145,25 +161,37 @@ static int zoh_or_fail(const double *A, const double *B, const Config *cfg, doub
     return CTRL_OK;
 }
 
+/* A running sum over a table, with its own Horner vector. */
+static int sliding_new(Sliding *S, const double *flat, int64_t Q, const Powers *pw, int n)
+{
+    double *H = calloc((size_t)n, sizeof(double));
+    if (H == NULL) return -1;
+    sums_init(S, flat, Q, pw, H);
+    return 0;
+}
+
 /* U1, U2 and the single-mode predictor: M(n_tau), c(l) of (4)/(12) averaged over q triples
- * (K_i, A_i, B_i), the (7) tables of every plant mode and the averaged prediction tables. */
+ * (K_i, A_i, B_i), each triple's input columns (the prediction), and the (7) tables of
+ * every plant mode. */
 static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, size_t msg_size)
 {
     const Config *cfg = &c->cfg;
     int n = cfg->n, m = cfg->m, p = cfg->p, e = cfg->e, kind = cfg->kind;
     int64_t N = cfg->N, top;
     size_t nn = (size_t)n * n, nm = (size_t)n * m, mn = (size_t)m * n;
-    double *E = NULL, *Gam = NULL, *R = NULL, *C = NULL, *stackc = NULL, *avg = NULL;
+    double *E = NULL, *Gam = NULL, *R = NULL, *C = NULL, *stackc = NULL;
     int st = CTRL_ERR_MEMORY;
 
     c->q = kind == CTRL_U2 ? p : 1;
     c->n_top = top = cfg->use_dwell ? (cfg->n_d < N ? cfg->n_d : N) : 0;
     c->with_seven = !(kind == CTRL_SINGLE_MODE || (kind == CTRL_U2 && !e && !cfg->use_dwell));
+    c->seven_shared = kind == CTRL_U2;
+    c->seven_Q = c->seven_shared ? N + 1 : top + 1;
     if (NEW(E, nn) || NEW(Gam, nm) || NEW(R, (size_t)(N + 1) * mn) || NEW(C, (size_t)(N + 1) * nm)
-        || NEW(stackc, (size_t)(N + 1) * m * m) || NEW(avg, (size_t)(N + 1) * nm)
-        || NEW(c->M, (size_t)(top + 1) * mn) || NEW(c->avg_pw, c->q)
-        || NEW(c->seven_cols, p) || NEW(c->seven_pw, p) || NEW(c->full_G, p)
-        || NEW(c->full_D, p))
+        || NEW(stackc, (size_t)(N + 1) * m * m) || NEW(c->M, (size_t)(top + 1) * mn)
+        || NEW(c->avg_pw, c->q) || NEW(c->tail, c->q) || NEW(c->cols, c->q)
+        || NEW(c->seven_cols, p) || NEW(c->seven_pw, p) || NEW(c->seven_sums, p)
+        || NEW(c->full_G, p) || NEW(c->full_D, p))
         goto done;
     for (int a = 0; a < c->q; ++a) {
         int i = kind == CTRL_U2 ? a : cfg->mode;
@@ -186,14 +214,23 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
             for (int z = 0; z < m * m; ++z) stackc[(size_t)l * m * m + z] += blk[z] / q;
         }
         if (tbl_column_powers(Gam, E, n, m, N + 1, C) != 0) goto done;
-        for (size_t z = 0; z < (size_t)(N + 1) * nm; ++z) avg[z] += C[z];
-        if (kind == CTRL_U2 && c->with_seven
-            && (c->seven_cols[a] = tbl_flat_reversed(C, top + 1, n, m, 1.0)) == NULL)
-            goto done;
+        if ((c->cols[a] = tbl_flat_reversed(C, N + 1, n, m, 1.0)) == NULL) goto done;
+        c->n_cols = a + 1;
         if (tbl_powers_init(&c->avg_pw[a], E, n, N) != 0) goto done;
+        if (sliding_new(&c->tail[a], c->cols[a], N + 1, &c->avg_pw[a], n) != 0) goto done;
+        if (c->seven_shared) c->seven_cols[a] = c->cols[a];
     }
     if ((c->c = tbl_flat_reversed(stackc, N + 1, m, m, 1.0)) == NULL) goto done;
-    if ((c->avg_cols = tbl_flat_reversed(avg, N + 1, n, m, 1.0 / c->q)) == NULL) goto done;
+    c->pred_direct = (N + 1) * n * m <= cfg->direct_max;
+    for (int a = 0; a < c->q; ++a) c->pred_direct = c->pred_direct && c->avg_pw[a].table;
+    if (c->pred_direct) {
+        /* small problems: the recorded prediction is two products on averaged tables */
+        int64_t W = (N + 1) * m;
+        if (NEW(c->avg_cols, (size_t)n * W)) goto done;
+        for (int a = 0; a < c->q; ++a)
+            for (size_t z = 0; z < (size_t)n * W; ++z) c->avg_cols[z] += c->cols[a][z];
+        for (size_t z = 0; z < (size_t)n * W; ++z) c->avg_cols[z] /= c->q;
+    }
     for (int s = 0; s < p && c->with_seven; ++s) {
         const double *As = par->A + (size_t)s * nn, *Bs = par->B + (size_t)s * nm;
         if ((st = zoh_or_fail(As, Bs, cfg, E, Gam, "mode ", s + 1, msg, msg_size)) != CTRL_OK)
@@ -206,15 +243,17 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
             if ((c->seven_cols[s] = tbl_flat_reversed(C, top + 1, n, m, 1.0)) == NULL) goto done;
         }
         if (tbl_powers_init(&c->seven_pw[s], E, n, top) != 0) goto done;
+        if (sliding_new(&c->seven_sums[s], c->seven_cols[s], c->seven_Q, &c->seven_pw[s], n) != 0)
+            goto done;
         if (top == N) {
             /* tau = D_c: k + n_tau moves with k, so (7) is projected through M(N) once */
-            double *I = R, *EN = R + nn, *tmp = R + 2 * nn;   /* R is free scratch now */
             const double *MN = c->M + (size_t)N * mn;
             int64_t W = (N + 1) * m;
-            if ((size_t)(N + 1) * mn < 3 * nn) {
-                free(R);
-                if (NEW(R, 3 * nn)) goto done;
-                I = R, EN = R + nn, tmp = R + 2 * nn;
+            double *I = C, *EN = C + nn, *tmp = C + 2 * nn;
+            if ((size_t)(N + 1) * nm < 3 * nn) {
+                free(C);
+                if (NEW(C, 3 * nn)) goto done;
+                I = C, EN = C + nn, tmp = C + 2 * nn;
             }
             memset(I, 0, sizeof(double) * nn);
             for (int d = 0; d < n; ++d) I[d * n + d] = 1.0;
@@ -242,11 +281,11 @@ done:
     free(R);
     free(C);
     free(stackc);
-    free(avg);
     return st;
 }
 
-/* Exact predictor: every mode's input columns E_i^r G_i, r <= N, and powers E_i^q. */
+/* Exact predictor: every mode's input columns E_i^r G_i, r <= N, powers E_i^q and the
+ * running sums of the first and last segment of the horizon. */
 static int build_exact(ctrl_controller *c, const ctrl_params *par, char *msg, size_t msg_size)
 {
     const Config *cfg = &c->cfg;
@@ -255,10 +294,14 @@ static int build_exact(ctrl_controller *c, const ctrl_params *par, char *msg, si
     size_t nn = (size_t)n * n, nm = (size_t)n * m;
     double *E = NULL, *Gam = NULL, *C = NULL;
     int st = CTRL_ERR_MEMORY;
+    int64_t cap = (cfg->n_signal < N ? cfg->n_signal : N) + 1;
 
     if (NEW(E, nn) || NEW(Gam, nm) || NEW(C, (size_t)(N + 1) * nm) || NEW(c->cols, p)
-        || NEW(c->pw, p))
+        || NEW(c->pw, p) || NEW(c->first, p) || NEW(c->last, p) || NEW(c->int_ab, 2 * cap)
+        || NEW(c->new_ab, 2 * cap) || NEW(c->int_v, (size_t)cap * n)
+        || NEW(c->new_v, (size_t)cap * n))
         goto done;
+    c->int_cap = cap;
     for (int i = 0; i < p; ++i) {
         const double *Ai = par->A + (size_t)i * nn, *Bi = par->B + (size_t)i * nm;
         if ((st = zoh_or_fail(Ai, Bi, cfg, E, Gam, "mode ", i + 1, msg, msg_size)) != CTRL_OK)
@@ -268,7 +311,11 @@ static int build_exact(ctrl_controller *c, const ctrl_params *par, char *msg, si
             for (size_t t = 0; t < nm; ++t) Gam[t] = cfg->h * Bi[t];
         if (tbl_column_powers(Gam, E, n, m, N + 1, C) != 0) goto done;
         if ((c->cols[i] = tbl_flat_reversed(C, N + 1, n, m, 1.0)) == NULL) goto done;
+        c->n_cols = i + 1;
         if (tbl_powers_init(&c->pw[i], E, n, N) != 0) goto done;
+        if (sliding_new(&c->first[i], c->cols[i], N + 1, &c->pw[i], n) != 0
+            || sliding_new(&c->last[i], c->cols[i], N + 1, &c->pw[i], n) != 0)
+            goto done;
     }
     st = CTRL_OK;
 done:
@@ -296,7 +343,7 @@ int ctrl_create(const ctrl_params *par, ctrl_controller **out, char *msg, size_t
     int n = cfg.n, m = cfg.m, p = cfg.p;
     if (NEW(c->buf, 2 * c->L * m) || NEW(c->pending, m) || NEW(c->u_hist, m) || NEW(c->S, n)
         || NEW(c->Xt, n) || NEW(c->x_last, n) || NEW(c->P, n) || NEW(c->v1, n * n)
-        || NEW(c->v2, n * n) || NEW(c->v3, n * n) || NEW(c->um, m)) {
+        || NEW(c->v2, n * n) || NEW(c->v3, n * n) || NEW(c->w1, n) || NEW(c->w2, n) || NEW(c->um, m)) {
         ctrl_free(c);
         FAIL(CTRL_ERR_MEMORY, "out of memory");
     }
@@ -378,6 +425,13 @@ void ctrl_clear_dynamic(ctrl_controller *c)
     c->Xt_valid = 0;
     memset(c->Xt, 0, sizeof(double) * (size_t)n);
     memset(c->x_last, 0, sizeof(double) * (size_t)n);
+    for (int a = 0; a < c->q && c->tail; ++a) c->tail[a].valid = 0;
+    for (int s = 0; s < c->cfg.p; ++s) {
+        if (c->seven_sums) c->seven_sums[s].valid = 0;
+        if (c->first) c->first[s].valid = 0;
+        if (c->last) c->last[s].valid = 0;
+    }
+    c->int_count = 0;
 }
 
 int ctrl_reset(ctrl_controller *c, double t0, const double *x0, const double *u_history,
@@ -424,7 +478,7 @@ int ctrl_reset(ctrl_controller *c, double t0, const double *x0, const double *u_
  * leaves, recomputed in full when the window changes. */
 static const double *dwell_sum(ctrl_controller *c, int64_t k, int64_t nt, int s)
 {
-    int64_t N = c->cfg.N, e = c->cfg.e, Q = c->n_top + 1;
+    int64_t N = c->cfg.N, e = c->cfg.e, Q = c->seven_Q;
     int64_t ja = k - N, jb = k - N + nt - e;
     int n = c->cfg.n, m = c->cfg.m;
     const double *flat = c->seven_cols[s];
@@ -435,7 +489,7 @@ static const double *dwell_sum(ctrl_controller *c, int64_t k, int64_t nt, int s)
     if (c->S_key_valid && c->S_key_kn == k + nt && c->S_key_s == s && c->S_final
         && c->S_k == k - 1) {
         int64_t blk = Q - 1 - (nt + 1 - e), W = Q * m;
-        const double *u = hist_at(c, k - 1 - N);
+        const double *u = ctrl_hist_at(c, k - 1 - N);
         for (int r = 0; r < n; ++r) {
             double acc = 0.0;
             for (int col = 0; col < m; ++col) acc += flat[r * W + blk * m + col] * u[col];
@@ -492,11 +546,13 @@ static void predict_linear(ctrl_controller *c)
 {
     int n = c->cfg.n, e = c->cfg.e;
     int64_t N = c->cfg.N, k = c->last_k, nt = c->last_nt;
+    int64_t jf = k - 1 + (c->cfg.shift < 0 ? c->cfg.shift : 0);
     double *Xt = c->Xt;
     if (!c->Xt_valid) {
         int s = c->last_s;
         tbl_powers_apply(&c->seven_pw[s], N, c->x_last, 1, Xt, c->v3);
-        window_dot(c, c->seven_cols[s], n, N + 1, e, k - N, k - e, Xt, 1);
+        sums_value(c, &c->seven_sums[s], k, k - N, k - e, jf, c->v2);
+        for (int i = 0; i < n; ++i) Xt[i] += c->v2[i];
         c->Xt_valid = 1;
     }
     memset(c->P, 0, sizeof(double) * (size_t)n);
@@ -504,8 +560,17 @@ static void predict_linear(ctrl_controller *c)
         tbl_powers_apply(&c->avg_pw[a], N - nt, Xt, 1, c->v1, c->v3);
         for (int i = 0; i < n; ++i) c->P[i] += c->v1[i];
     }
+    if (c->pred_direct) {
+        for (int i = 0; i < n; ++i) c->P[i] /= c->q;
+        if (nt <= N - e)
+            window_dot(c, c->avg_cols, n, N + 1, nt + e, k - N + nt, k - e, c->P, 1);
+        return;
+    }
+    for (int a = 0; a < c->q; ++a) {
+        sums_value(c, &c->tail[a], k, k - N + nt, k - e, jf, c->v1);
+        for (int i = 0; i < n; ++i) c->P[i] += c->v1[i];
+    }
     for (int i = 0; i < n; ++i) c->P[i] /= c->q;
-    if (nt <= N - e) window_dot(c, c->avg_cols, n, N + 1, nt + e, k - N + nt, k - e, c->P, 1);
 }
 
 /* ---------------------------------------------------------------- exact predictor (18) */
@@ -526,14 +591,16 @@ static int mode_at(const ctrl_controller *c, int64_t q)
 }
 
 /* P <- E_m^{b-a} P + sum_{j=a-N}^{b-N-e} E_m^{b-N-e-j} G_m u_j over the constant-mode
- * segments [a, b) of [k, k + N], then u_k = K_{sigma(t_{k+N+1-e})} P. */
+ * segments [a, b) of [k, k + N], then u_k = K_{sigma(t_{k+N+1-e})} P.  The first and last
+ * segment sums run (Sliding); an interior segment is summed once its inputs are final. */
 static void step_exact(ctrl_controller *c, int64_t k, const double *x, double *u)
 {
     int n = c->cfg.n, m = c->cfg.m, e = c->cfg.e;
-    int64_t N = c->cfg.N;
+    int64_t N = c->cfg.N, count = 0;
     int64_t i0 = upper_bound(c->sw, 0, c->n_sw, k) - 1;
     int64_t i1 = upper_bound(c->sw, i0, c->n_sw, k + N - e);
     int64_t last = i1 - i0 - 1;
+    int64_t jf = k - 1 + (c->cfg.shift < 0 ? c->cfg.shift : 0);
     memcpy(c->P, x, sizeof(double) * (size_t)n);
     for (int64_t seg = 0; seg <= last; ++seg) {
         int64_t a = seg == 0 ? k : c->sw[i0 + seg];
@@ -542,7 +609,33 @@ static void step_exact(ctrl_controller *c, int64_t k, const double *x, double *u
         int64_t ja = a - N, jb = b - N - e;
         tbl_powers_apply(&c->pw[i], b - a, c->P, 1, c->v1, c->v3);
         memcpy(c->P, c->v1, sizeof(double) * (size_t)n);
-        if (jb >= ja) window_dot(c, c->cols[i], n, N + 1, N - (jb - ja), ja, jb, c->P, 1);
+        if (seg == 0 || seg == last) {
+            sums_value(c, seg == 0 ? &c->first[i] : &c->last[i], k, ja, jb, jf, c->v1);
+        } else {
+            int64_t hit = -1;
+            for (int64_t t = 0; t < c->int_count && hit < 0; ++t)
+                if (c->int_ab[2 * t] == a && c->int_ab[2 * t + 1] == b) hit = t;
+            if (hit >= 0)
+                memcpy(c->v1, c->int_v + hit * n, sizeof(double) * (size_t)n);
+            else
+                window_dot(c, c->cols[i], n, N + 1, N - (jb - ja), ja, jb, c->v1, 0);
+            if (jb <= jf && count < c->int_cap) {
+                c->new_ab[2 * count] = a;
+                c->new_ab[2 * count + 1] = b;
+                memcpy(c->new_v + count * n, c->v1, sizeof(double) * (size_t)n);
+                ++count;
+            }
+        }
+        for (int r = 0; r < n; ++r) c->P[r] += c->v1[r];
+    }
+    {   /* the cache keeps exactly the interior segments of this step */
+        int64_t *ab = c->int_ab;
+        double *v = c->int_v;
+        c->int_ab = c->new_ab;
+        c->int_v = c->new_v;
+        c->new_ab = ab;
+        c->new_v = v;
+        c->int_count = count;
     }
     c->pred_valid = 1;
     tbl_matmul(c->K + (size_t)(mode_at(c, k + N + 1 - e) - 1) * m * n, c->P, u, m, n, 1);
@@ -605,6 +698,22 @@ int ctrl_step(ctrl_controller *c, int64_t k, const double *x, int sigma, double 
     return CTRL_OK;
 }
 
+int ctrl_step_many(ctrl_controller *c, int64_t k0, int64_t count, const double *xs,
+                   const int32_t *sigmas, double *us, double *Ps, double *taus, char *msg,
+                   size_t msg_size)
+{
+    if (c == NULL || (count > 0 && (xs == NULL || sigmas == NULL || us == NULL)))
+        FAIL(CTRL_ERR_VALUE, "ctrl_step_many: controller, xs, sigmas and us must not be NULL");
+    int n = c->cfg.n, m = c->cfg.m;
+    for (int64_t i = 0; i < count; ++i) {
+        int st = ctrl_step(c, k0 + i, xs + i * n, sigmas[i], us + i * m, msg, msg_size);
+        if (st != CTRL_OK) return st;
+        if (Ps != NULL) ctrl_prediction(c, Ps + i * n);
+        if (taus != NULL) taus[i] = ctrl_tau(c);
+    }
+    return CTRL_OK;
+}
+
 double ctrl_tau(const ctrl_controller *c)
 {
     return (double)c->n_tau * c->cfg.h;
@@ -636,17 +745,20 @@ void ctrl_dims(const ctrl_controller *c, int *n, int *m, int *p, int64_t *N, int
 size_t ctrl_nbytes(const ctrl_controller *c)
 {
     const Config *cfg = &c->cfg;
-    size_t n = (size_t)cfg->n, m = (size_t)cfg->m, N1 = (size_t)cfg->N + 1, top1 = (size_t)c->n_top + 1;
-    size_t total = sizeof(double) * (2 * (size_t)c->L * m + 4 * n + 3 * n * n);
+    size_t n = (size_t)cfg->n, m = (size_t)cfg->m, N1 = (size_t)cfg->N + 1;
+    size_t total = sizeof(double) * (2 * (size_t)c->L * m + 6 * n + 3 * n * n);
+    total += sizeof(double) * (size_t)c->n_cols * N1 * n * m;
     for (int i = 0; i < cfg->p; ++i) {
-        if (c->seven_cols && c->seven_cols[i]) total += sizeof(double) * top1 * n * m;
+        if (c->seven_cols && c->seven_cols[i] && !c->seven_shared)
+            total += sizeof(double) * (size_t)c->seven_Q * n * m;
         if (c->full_G && c->full_G[i]) total += sizeof(double) * (m * n + N1 * m * m);
-        if (c->cols && c->cols[i]) total += sizeof(double) * N1 * n * m;
         if (c->seven_pw) total += tbl_powers_bytes(&c->seven_pw[i]);
         if (c->pw) total += tbl_powers_bytes(&c->pw[i]);
     }
     for (int a = 0; a < c->q && c->avg_pw; ++a) total += tbl_powers_bytes(&c->avg_pw[a]);
-    if (c->M) total += sizeof(double) * (top1 * m * n + N1 * (m * m + n * m));
+    if (c->M) total += sizeof(double) * ((size_t)(c->n_top + 1) * m * n + N1 * m * m);
+    if (c->avg_cols) total += sizeof(double) * N1 * n * m;
     if (c->K) total += sizeof(double) * (size_t)cfg->p * m * n;
+    if (c->int_ab) total += 2 * (size_t)c->int_cap * (2 * sizeof(int64_t) + sizeof(double) * n);
     return total;
 }

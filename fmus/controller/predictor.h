@@ -75,6 +75,10 @@ typedef struct {
     const double *signal_instants;   /* exact predictor: ascending switching instants */
     const int32_t *signal_modes;     /* and the 1-based mode from each instant on */
     int64_t signal_length;
+    int64_t direct_max;     /* windows of at most this many coefficients (terms n m) are
+                               summed directly, longer ones in running (Horner) form; 0 gives
+                               the default 16384 of controllers._tables.SlidingSum, -1 forces
+                               the running form everywhere (for tests) */
 } ctrl_params;
 
 typedef struct ctrl_controller ctrl_controller;
@@ -91,6 +95,14 @@ int ctrl_reset(ctrl_controller *c, double t0, const double *x0, const double *u_
 /* One grid point: k must be the next index (0 after a reset), x finite, sigma in 1..p. */
 int ctrl_step(ctrl_controller *c, int64_t k, const double *x, int sigma, double *u,
               char *msg, size_t msg_size);
+
+/* count consecutive steps k0 .. k0 + count - 1 with the states xs (count x n) and modes
+ * sigmas (count): us (count x m) receives u_k, Ps (count x n) and taus (count) the
+ * prediction and tau after each step (either may be NULL: not computed).  Stops at the
+ * first refused step (its message names k); the steps before it stay done. */
+int ctrl_step_many(ctrl_controller *c, int64_t k0, int64_t count, const double *xs,
+                   const int32_t *sigmas, double *us, double *Ps, double *taus, char *msg,
+                   size_t msg_size);
 
 double ctrl_tau(const ctrl_controller *c);
 /* t0 of the last reset (or of the restored state). */

@@ -3,8 +3,9 @@
  *
  *   magic "SWDCTRL\0" | u32 format version | u32 byte-order mark 0x01020304 |
  *   u32 kind | u32 n | u32 m | u32 p | u64 parameter digest | u64 N | u64 L |
- *   u64 total size | payload (see write_payload) | u64 FNV-1a checksum of every preceding
- *   byte
+ *   u64 total size | payload (see ctrl_serialize: counters, dwell logic, input ring
+ *   buffer, running sums, then the exact predictor's interior-segment cache, the only
+ *   variable-length part) | u64 FNV-1a checksum of every preceding byte
  *
  * The tables are not stored: they follow from the parameters, which the digest pins.
  * Deserialization validates every field before anything in the controller changes.
@@ -33,19 +34,38 @@ static uint64_t fnv1a(const unsigned char *p, size_t n)
     return h;
 }
 
-/* Number of doubles and of 4- and 8-byte integers in the payload. */
-static size_t payload_size(const ctrl_controller *c)
+/* Every running sum of the controller, in a fixed order; returns the count. */
+static int sums_list(const ctrl_controller *c, Sliding **out)
+{
+    int count = 0;
+    for (int a = 0; c->tail && a < c->q; ++a) out[count++] = &c->tail[a];
+    for (int s = 0; c->seven_sums && c->with_seven && s < c->cfg.p; ++s)
+        out[count++] = &c->seven_sums[s];
+    for (int s = 0; c->first && s < c->cfg.p; ++s) out[count++] = &c->first[s];
+    for (int s = 0; c->last && s < c->cfg.p; ++s) out[count++] = &c->last[s];
+    return count;
+}
+
+#define MAX_SUMS (3 * CTRL_MAX_P)
+#define SUM_BYTES(n) (4 + 8 * 4 + 8 * (size_t)(n))
+#define INTERIOR_BYTES(n) (16 + 8 * (size_t)(n))
+
+/* Bytes of the payload with int_count interior entries. */
+static size_t payload_size(const ctrl_controller *c, int64_t int_count)
 {
     size_t n = (size_t)c->cfg.n, m = (size_t)c->cfg.m;
     size_t doubles = 1 + m + 2 * (size_t)c->L * m + m + n + 3 * n;
     size_t i32s = 2 + 8;
     size_t i64s = 2 + 6;
-    return 8 * doubles + 4 * i32s + 8 * i64s;
+    Sliding *sums[MAX_SUMS];
+    int n_sums = sums_list(c, sums);
+    return 8 * doubles + 4 * i32s + 8 * i64s + (size_t)n_sums * SUM_BYTES(n) + 8
+           + (size_t)int_count * INTERIOR_BYTES(n);
 }
 
 size_t ctrl_state_size(const ctrl_controller *c)
 {
-    return HEADER_SIZE + payload_size(c) + 8;
+    return HEADER_SIZE + payload_size(c, c->int_count) + 8;
 }
 
 typedef struct {
@@ -114,6 +134,22 @@ int ctrl_serialize(const ctrl_controller *c, unsigned char *out, size_t size, ch
     put_f64s(&w, c->x_last, n);
     put_f64s(&w, c->P, n);
     put_i32(&w, c->pred_valid);
+    Sliding *sums[MAX_SUMS];
+    int n_sums = sums_list(c, sums);
+    for (int i = 0; i < n_sums; ++i) {
+        put_i32(&w, sums[i]->valid);
+        put_i64(&w, sums[i]->k);
+        put_i64(&w, sums[i]->ja);
+        put_i64(&w, sums[i]->jf);
+        put_i64(&w, sums[i]->age);
+        put_f64s(&w, sums[i]->H, n);
+    }
+    put_i64(&w, c->int_count);
+    for (int64_t t = 0; t < c->int_count; ++t) {
+        put_i64(&w, c->int_ab[2 * t]);
+        put_i64(&w, c->int_ab[2 * t + 1]);
+        put_f64s(&w, c->int_v + t * (int64_t)n, n);
+    }
     put_u64(&w, fnv1a(out, (size_t)(w.p - out)));
     return CTRL_OK;
 }
@@ -167,7 +203,7 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
     Reader r;
     Decoded d;
     char magic[8];
-    size_t n, m, need;
+    size_t n, m;
     int64_t *sw;
     int32_t *sw_modes;
     int64_t n_sw;
@@ -177,7 +213,6 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
     cfg = &c->cfg;
     n = (size_t)cfg->n;
     m = (size_t)cfg->m;
-    need = ctrl_state_size(c);
     if (size < HEADER_SIZE + 8)
         FAIL(CTRL_ERR_BLOB, "state blob of %lu bytes is too short", (unsigned long)size);
     r.p = blob;
@@ -197,9 +232,12 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
     uint64_t dig = get_u64(&r), bN = get_u64(&r), bL = get_u64(&r), total = get_u64(&r);
     if (dig != cfg->digest || bN != (uint64_t)cfg->N || bL != (uint64_t)c->L)
         FAIL(CTRL_ERR_BLOB, "state belongs to a controller with other parameters (digest)");
-    if (total != (uint64_t)size || size != need)
-        FAIL(CTRL_ERR_BLOB, "state declares %lu bytes, %lu were given, %lu expected",
-             (unsigned long)total, (unsigned long)size, (unsigned long)need);
+    size_t fixed = HEADER_SIZE + payload_size(c, 0) + 8;
+    if (total != (uint64_t)size || size < fixed || (size - fixed) % INTERIOR_BYTES(n) != 0
+        || (int64_t)((size - fixed) / INTERIOR_BYTES(n)) > c->int_cap)
+        FAIL(CTRL_ERR_BLOB, "state declares %lu bytes, %lu were given, %lu (+ k %lu) expected",
+             (unsigned long)total, (unsigned long)size, (unsigned long)fixed,
+             (unsigned long)INTERIOR_BYTES(n));
     uint64_t sum;
     memcpy(&sum, blob + size - 8, 8);
     if (fnv1a(blob, size - 8) != sum) FAIL(CTRL_ERR_BLOB, "state checksum mismatch");
@@ -230,6 +268,27 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
     d.x_last = skip(&r, n);
     d.P = skip(&r, n);
     d.pred_valid = get_i32(&r);
+    Sliding *sums[MAX_SUMS];
+    int n_sums = sums_list(c, sums);
+    const unsigned char *sum_data = r.p;
+    for (int i = 0; i < n_sums; ++i) {
+        int32_t valid = get_i32(&r);
+        int64_t ks = get_i64(&r), ja = get_i64(&r), jf = get_i64(&r), age = get_i64(&r);
+        const unsigned char *H = skip(&r, n);
+        if (!flag(valid) || age < 0 || age > CTRL_REFRESH || ks < 0 || ja > jf
+            || !all_finite(H, n))
+            FAIL(CTRL_ERR_BLOB, "state has an inconsistent running sum");
+    }
+    int64_t int_count = get_i64(&r);
+    const unsigned char *int_data = r.p;
+    if (int_count < 0 || int_count > c->int_cap
+        || size != fixed + (size_t)int_count * INTERIOR_BYTES(n))
+        FAIL(CTRL_ERR_BLOB, "state has an inconsistent interior-segment cache");
+    for (int64_t t = 0; t < int_count; ++t) {
+        int64_t a = get_i64(&r), b = get_i64(&r);
+        if (!(a < b) || !all_finite(skip(&r, n), n))
+            FAIL(CTRL_ERR_BLOB, "state has an inconsistent interior-segment cache");
+    }
 
     if (!isfinite(d.t0)) FAIL(CTRL_ERR_BLOB, "state has a non-finite t0");
     if (d.k < 0 || d.k0 < 0 || d.k0 > d.k || d.s0 < 0 || d.s0 > cfg->p || d.sigma_prev < 0
@@ -278,5 +337,21 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
     memcpy(c->x_last, d.x_last, 8 * n);
     memcpy(c->P, d.P, 8 * n);
     c->pred_valid = d.pred_valid;
+    r.p = sum_data;
+    for (int i = 0; i < n_sums; ++i) {
+        sums[i]->valid = get_i32(&r);
+        sums[i]->k = get_i64(&r);
+        sums[i]->ja = get_i64(&r);
+        sums[i]->jf = get_i64(&r);
+        sums[i]->age = get_i64(&r);
+        get(&r, sums[i]->H, 8 * n);
+    }
+    r.p = int_data;
+    c->int_count = int_count;
+    for (int64_t t = 0; t < int_count; ++t) {
+        c->int_ab[2 * t] = get_i64(&r);
+        c->int_ab[2 * t + 1] = get_i64(&r);
+        get(&r, c->int_v + t * (int64_t)n, 8 * n);
+    }
     return CTRL_OK;
 }

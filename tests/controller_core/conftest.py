@@ -113,9 +113,9 @@ def system(request) -> System:
     return SYSTEMS[request.param]()
 
 
-def twin(controller) -> CompiledController:
+def twin(controller, **options) -> CompiledController:
     """The compiled controller with the parameters of a Python controller."""
-    return CompiledController.like(controller.describe())
+    return CompiledController.like(controller.describe(), **options)
 
 
 @pytest.fixture

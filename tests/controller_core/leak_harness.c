@@ -62,6 +62,7 @@ static ctrl_params params(int kind, int cycle)
     p.signal_instants = instants;
     p.signal_modes = modes;
     p.signal_length = 5;
+    p.direct_max = cycle % 5 == 0 ? 0 : -1;     /* mostly the running (Horner) sums */
     return p;
 }
 

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from conftest import TOL, normwise, twin
 
-from controllers import predictors
+from controllers import _tables, predictors
 from fmus.controller import zoh
 
 TOL_SCIPY = 5e-12
@@ -66,16 +66,29 @@ def tol(request, monkeypatch):
     return ORACLES[request.param]
 
 
+@pytest.fixture(params=["direct", "running"])
+def sums(request, monkeypatch):
+    """Both ways of summing a window: one product, or the running (Horner) form.
+
+    At these sizes both libraries sum directly by default; ``running`` forces the running
+    form in both (SlidingSum.direct_size = 0 and direct_max = -1), as at large D/h.
+    """
+    if request.param == "direct":
+        return {}
+    monkeypatch.setattr(_tables.SlidingSum, "direct_size", 0)
+    return {"direct_max": -1}
+
+
 @pytest.mark.parametrize("discretization", ["exact", "compat"])
 @pytest.mark.parametrize("history,delay_factor", HISTORIES)
 @pytest.mark.parametrize("kind,dwell", LAWS)
-def test_core_equals_python_step_by_step(system, tol, kind, dwell, discretization, history,
-                                         delay_factor):
+def test_core_equals_python_step_by_step(system, tol, sums, kind, dwell, discretization,
+                                         history, delay_factor):
     N = round(system.D / system.h)
     delay = round(N * delay_factor) * system.h
     py = system.python(kind, use_dwell_time=dwell, discretization=discretization,
                        history=history, delay=delay)
-    c = twin(py)
+    c = twin(py, **sums)
     assert (c.n_states, c.n_inputs, c.n_modes, c.h) == (py.n_states, py.n_inputs,
                                                         py.n_modes, py.h)
     assert c.delay == pytest.approx(py.delay, rel=1e-15)

@@ -25,12 +25,14 @@ def _states(n, steps, seed):
     return np.random.default_rng(seed).normal(size=(steps, n))
 
 
+@pytest.mark.parametrize("direct_max", [0, -1], ids=["direct", "running"])
 @pytest.mark.parametrize("system_name", ["paper", "random"])
 @pytest.mark.parametrize("kind,dwell,disc,history", CASES)
-def test_round_trip_and_continuation(system_name, kind, dwell, disc, history):
+def test_round_trip_and_continuation(system_name, kind, dwell, disc, history, direct_max):
+    """Running sums (Horner states, interior-segment cache) travel with the state."""
     system = paper_system() if system_name == "paper" else random_system()
     py = system.python(kind, use_dwell_time=dwell, discretization=disc, history=history)
-    a, b = twin(py), twin(py)
+    a, b = twin(py, direct_max=direct_max), twin(py, direct_max=direct_max)
     N = round(system.D / system.h)
     steps = N + N // 2 + 3
     sigmas = system.signal.modes_on_grid(system.h, 3 * N)
@@ -127,3 +129,32 @@ def test_values_inside_a_valid_checksum_are_still_checked():
         forged = bytes(body) + struct.pack("<Q", fnv1a(body))
         with pytest.raises(ConfigurationError, match=match):
             c.set_state(forged)
+
+
+def test_exact_predictor_interior_cache_travels_with_the_state():
+    """Switches every 0.2 s put interior segments in the 1 s horizon; the blob carries them."""
+    from orchestrator import SwitchingSignal
+
+    system = paper_system()
+    signal = SwitchingSignal(np.arange(0.0, 12.0, 0.2), [1 + i % 3 for i in range(60)])
+    py = predictors_exact(system, signal)
+    a, b = twin(py, direct_max=-1), twin(py, direct_max=-1)
+    fresh_size = len(a.get_state())
+    sigmas = signal.modes_on_grid(system.h, 3000)
+    xs = _states(2, 3000, 8)
+    for k in range(1234):
+        a(k * system.h, xs[k], int(sigmas[k]))
+    blob = a.get_state()
+    assert len(blob) > fresh_size          # the interior-segment cache is in the blob
+    b.set_state(blob)
+    assert b.get_state() == blob
+    for k in range(1234, 2500):
+        assert np.array_equal(a(k * system.h, xs[k], int(sigmas[k])),
+                              b(k * system.h, xs[k], int(sigmas[k])))
+
+
+def predictors_exact(system, signal):
+    from controllers import predictors
+
+    return predictors.ExactPredictor(system.A, system.B, system.K, delay=system.D, h=system.h,
+                                     signal=signal)

@@ -1,0 +1,91 @@
+/* Running window sums sum_{j=ja}^{jb} E^{jb-j} G u_j, the C twin of
+ * controllers._tables.SlidingSum (same decisions, so the same rounding path).
+ *
+ * The part over final inputs (formula index <= jf, values that will not change any more)
+ * is kept in Horner form H = sum_{j<=jf} E^{jf-j} G u_j and moved on by
+ * H <- E H + G u_jf - (terms leaving at the old end) when jf advances, or by the removals
+ * alone when it stays: O(n^2 + n m) per step.  The few non-final terms are added fresh.
+ * Because the recursion multiplies its own rounding errors by E, the sum is recomputed in
+ * full every CTRL_REFRESH steps and whenever a call is not the direct successor of the
+ * previous one.  Short windows (at most direct_max coefficients) are summed directly. */
+#include <string.h>
+
+#include "tables.h"
+
+void sums_init(Sliding *S, const double *flat, int64_t Q, const Powers *pw, double *H)
+{
+    S->flat = flat;
+    S->Q = Q;
+    S->pw = pw;
+    S->H = H;
+    S->valid = 0;
+    S->k = S->ja = S->jf = S->age = 0;
+}
+
+/* out (+)= sum_{j=lo}^{hi} E^{top-j} G u_j, i.e. the columns of ages top-hi .. top-lo. */
+static void cols_dot(const ctrl_controller *c, const Sliding *S, int64_t top, int64_t lo,
+                     int64_t hi, double *out, int accumulate)
+{
+    int m = c->cfg.m;
+    tbl_flat_dot(S->flat, c->cfg.n, S->Q * m, (S->Q - 1 - (top - lo)) * m, ctrl_hist_at(c, lo),
+                 (hi - lo + 1) * m, out, accumulate);
+}
+
+/* H for the final part ja..jf; returns 0 when that part is empty. */
+static int final_part(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int64_t jf)
+{
+    int n = c->cfg.n;
+    if (ja > jf) {
+        S->valid = 0;
+        return 0;
+    }
+    if (S->valid && S->k == k - 1 && jf - 1 <= S->jf && S->jf <= jf && S->ja <= ja
+        && S->age < CTRL_REFRESH) {
+        if (S->jf < jf) {
+            tbl_powers_apply(S->pw, 1, S->H, 1, c->w1, c->w2);
+            cols_dot(c, S, jf, jf, jf, c->w1, 1);
+            memcpy(S->H, c->w1, sizeof(double) * (size_t)n);
+        }
+        if (ja > S->ja) {
+            cols_dot(c, S, jf, S->ja, ja - 1, c->w1, 0);
+            for (int i = 0; i < n; ++i) S->H[i] = S->H[i] - c->w1[i];
+        }
+        S->age += 1;
+    } else {
+        cols_dot(c, S, jf, ja, jf, S->H, 0);
+        S->age = 0;
+    }
+    S->valid = 1;
+    S->k = k;
+    S->ja = ja;
+    S->jf = jf;
+    return 1;
+}
+
+void sums_value(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int64_t jb, int64_t jf,
+                double *out)
+{
+    int n = c->cfg.n, have = 0;
+    if (jb < ja) {
+        S->valid = 0;
+        memset(out, 0, sizeof(double) * (size_t)n);
+        return;
+    }
+    if ((jb - ja + 1) * n * c->cfg.m <= c->cfg.direct_max) {
+        S->valid = 0;
+        cols_dot(c, S, jb, ja, jb, out, 0);
+        return;
+    }
+    if (jf > jb) jf = jb;
+    if (final_part(c, S, k, ja, jf)) {
+        if (jb == jf) memcpy(out, S->H, sizeof(double) * (size_t)n);
+        else tbl_powers_apply(S->pw, jb - jf, S->H, 1, out, c->w2);
+        have = 1;
+    }
+    if (jb > jf) {
+        int64_t lo = jf + 1 > ja ? jf + 1 : ja;
+        cols_dot(c, S, jb, lo, jb, out, have);
+        have = 1;
+    }
+    if (!have) memset(out, 0, sizeof(double) * (size_t)n);
+}
