@@ -19,9 +19,10 @@ typedef struct {
     double *squares;  /* nsq n n, or NULL */
 } Powers;
 
-/* Default of ctrl_params.direct_max (controllers._tables.SlidingSum.direct_size): windows
- * of at most this many coefficients (terms n m) are summed directly. */
-#define CTRL_DIRECT_SIZE 16384
+/* Default of ctrl_params.direct_max: windows of at most this many coefficients (terms n m)
+ * are summed directly.  Python's SlidingSum.direct_size is 16384 because a NumPy call
+ * costs a microsecond; in C the running form's bookkeeping is a few dozen flops. */
+#define CTRL_DIRECT_SIZE 1024
 /* Full recomputation of a running sum every this many steps (SlidingSum.refresh). */
 #define CTRL_REFRESH 512
 
@@ -71,6 +72,10 @@ struct ctrl_controller {
     double *avg_cols;       /* n x (N + 1) m: (1/q) sum E_i^r G_i, when pred_direct */
     Powers *avg_pw;         /* q entries, qmax N */
     Sliding *tail;          /* q entries over cols[a] (the prediction's input part) */
+    double *K_tri;          /* (q, m, n): each triple's gain */
+    int u_running;          /* u's input sum as (1/q) sum K_a tail_a instead of c(l) */
+    double *tails_v;        /* (q, n): tail values of step tails_k */
+    int64_t tails_k;        /* -1: none */
     double **seven_cols;    /* p entries n x seven_Q m: C_s(r) = E_s^r G_s (U2: = cols[s]) */
     int64_t seven_Q;
     int seven_shared;

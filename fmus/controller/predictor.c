@@ -113,6 +113,8 @@ static void free_tables(ctrl_controller *c)
     free(c->last);
     free(c->avg_pw);
     free(c->tail);
+    free(c->K_tri);
+    free(c->tails_v);
     free(c->M);
     free(c->c);
     free(c->avg_cols);
@@ -190,6 +192,7 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
     if (NEW(E, nn) || NEW(Gam, nm) || NEW(R, (size_t)(N + 1) * mn) || NEW(C, (size_t)(N + 1) * nm)
         || NEW(stackc, (size_t)(N + 1) * m * m) || NEW(c->M, (size_t)(top + 1) * mn)
         || NEW(c->avg_pw, c->q) || NEW(c->tail, c->q) || NEW(c->cols, c->q)
+        || NEW(c->K_tri, (size_t)c->q * mn) || NEW(c->tails_v, (size_t)c->q * n)
         || NEW(c->seven_cols, p) || NEW(c->seven_pw, p) || NEW(c->seven_sums, p)
         || NEW(c->full_G, p) || NEW(c->full_D, p))
         goto done;
@@ -205,6 +208,7 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
         st = CTRL_ERR_MEMORY;
         if (!e)
             for (size_t t = 0; t < nm; ++t) Gam[t] = cfg->h * Ba[t];
+        memcpy(c->K_tri + (size_t)a * mn, Ka, sizeof(double) * mn);
         if (tbl_row_powers(Ka, E, m, n, N + 1, R) != 0) goto done;
         for (int64_t t = 0; t <= top; ++t)
             for (size_t z = 0; z < mn; ++z) c->M[(size_t)t * mn + z] += R[(size_t)(N - t) * mn + z] / q;
@@ -222,6 +226,10 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
     }
     if ((c->c = tbl_flat_reversed(stackc, N + 1, m, m, 1.0)) == NULL) goto done;
     c->pred_direct = (N + 1) * n * m <= cfg->direct_max;
+    /* u's input sum: the folded c(l) costs (N + 1) m^2 per step, q running sums about
+     * 4 q (n^2 + n m); take the cheaper (the running form keeps U2's cost below p-free) */
+    c->u_running = (N + 1) * n * m > cfg->direct_max
+                   && 4.0 * c->q * (n * n + n * m) < (double)(N + 1) * m * m;
     for (int a = 0; a < c->q; ++a) c->pred_direct = c->pred_direct && c->avg_pw[a].table;
     if (c->pred_direct) {
         /* small problems: the recorded prediction is two products on averaged tables */
@@ -432,6 +440,7 @@ void ctrl_clear_dynamic(ctrl_controller *c)
         if (c->last) c->last[s].valid = 0;
     }
     c->int_count = 0;
+    c->tails_k = -1;
 }
 
 int ctrl_reset(ctrl_controller *c, double t0, const double *x0, const double *u_history,
@@ -506,6 +515,17 @@ static const double *dwell_sum(ctrl_controller *c, int64_t k, int64_t nt, int s)
     return c->S;
 }
 
+/* tails_v[a] = sum_{j=k-N+n_tau}^{k-e} E_a^{k-e-j} G_a u_j for every triple, once per step. */
+static void tails(ctrl_controller *c, int64_t k, int64_t nt)
+{
+    int64_t N = c->cfg.N, e = c->cfg.e;
+    int64_t jf = k - 1 + (c->cfg.shift < 0 ? c->cfg.shift : 0);
+    if (c->tails_k == k) return;
+    for (int a = 0; a < c->q; ++a)
+        sums_value(c, &c->tail[a], k, k - N + nt, k - e, jf, c->tails_v + (size_t)a * c->cfg.n);
+    c->tails_k = k;
+}
+
 static void step_linear(ctrl_controller *c, int64_t k, const double *x, double *u)
 {
     int n = c->cfg.n, m = c->cfg.m, e = c->cfg.e;
@@ -533,7 +553,19 @@ static void step_linear(ctrl_controller *c, int64_t k, const double *x, double *
         }
         tbl_matmul(c->M + (size_t)nt * m * n, Xt, u, m, n, 1);
     }
-    if (k - e >= k - N + nt) window_dot(c, c->c, m, N + 1, nt, k - N + nt, k - e, u, 1);
+    if (c->u_running) {
+        /* sum_l c(l) u_{k-l} = (1/q) sum_a K_a sum_j E_a^{k-e-j} G_a u_j (same window) */
+        tails(c, k, nt);
+        for (int r = 0; r < m; ++r) {
+            double acc = 0.0;
+            for (int a = 0; a < c->q; ++a)
+                for (int i = 0; i < n; ++i)
+                    acc += c->K_tri[((size_t)a * m + r) * n + i] * c->tails_v[a * n + i];
+            u[r] += acc / c->q;
+        }
+    } else if (k - e >= k - N + nt) {
+        window_dot(c, c->c, m, N + 1, nt, k - N + nt, k - e, u, 1);
+    }
     c->has_last = 1;
     c->last_k = k;
     c->last_nt = nt;
@@ -566,10 +598,9 @@ static void predict_linear(ctrl_controller *c)
             window_dot(c, c->avg_cols, n, N + 1, nt + e, k - N + nt, k - e, c->P, 1);
         return;
     }
-    for (int a = 0; a < c->q; ++a) {
-        sums_value(c, &c->tail[a], k, k - N + nt, k - e, jf, c->v1);
-        for (int i = 0; i < n; ++i) c->P[i] += c->v1[i];
-    }
+    tails(c, k, nt);
+    for (int a = 0; a < c->q; ++a)
+        for (int i = 0; i < n; ++i) c->P[i] += c->tails_v[(size_t)a * n + i];
     for (int i = 0; i < n; ++i) c->P[i] /= c->q;
 }
 

@@ -54,9 +54,10 @@ static int sums_list(const ctrl_controller *c, Sliding **out)
 static size_t payload_size(const ctrl_controller *c, int64_t int_count)
 {
     size_t n = (size_t)c->cfg.n, m = (size_t)c->cfg.m;
-    size_t doubles = 1 + m + 2 * (size_t)c->L * m + m + n + 3 * n;
+    size_t doubles = 1 + m + 2 * (size_t)c->L * m + m + n + 3 * n
+                     + (c->tails_v ? (size_t)c->q * n : 0);
     size_t i32s = 2 + 8;
-    size_t i64s = 2 + 6;
+    size_t i64s = 2 + 6 + 1;
     Sliding *sums[MAX_SUMS];
     int n_sums = sums_list(c, sums);
     return 8 * doubles + 4 * i32s + 8 * i64s + (size_t)n_sums * SUM_BYTES(n) + 8
@@ -144,6 +145,8 @@ int ctrl_serialize(const ctrl_controller *c, unsigned char *out, size_t size, ch
         put_i64(&w, sums[i]->age);
         put_f64s(&w, sums[i]->H, n);
     }
+    put_i64(&w, c->tails_k);
+    if (c->tails_v) put_f64s(&w, c->tails_v, (size_t)c->q * n);
     put_i64(&w, c->int_count);
     for (int64_t t = 0; t < c->int_count; ++t) {
         put_i64(&w, c->int_ab[2 * t]);
@@ -279,6 +282,8 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
             || !all_finite(H, n))
             FAIL(CTRL_ERR_BLOB, "state has an inconsistent running sum");
     }
+    int64_t tails_k = get_i64(&r);
+    const unsigned char *tails_v = c->tails_v ? skip(&r, (size_t)c->q * n) : NULL;
     int64_t int_count = get_i64(&r);
     const unsigned char *int_data = r.p;
     if (int_count < 0 || int_count > c->int_cap
@@ -303,6 +308,9 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
         || !all_finite(d.pending, m) || !all_finite(d.S, n) || !all_finite(d.Xt, n)
         || !all_finite(d.x_last, n) || !all_finite(d.P, n))
         FAIL(CTRL_ERR_BLOB, "state holds non-finite values");
+    if (tails_k < -1 || tails_k >= d.k + (d.k == 0)
+        || (tails_v && !all_finite(tails_v, (size_t)c->q * n)))
+        FAIL(CTRL_ERR_BLOB, "state has inconsistent running tails");
     if ((st = ctrl_prepare_signal(c, d.t0, &sw, &sw_modes, &n_sw, msg, msg_size)) != CTRL_OK)
         return st;
 
@@ -346,6 +354,8 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
         sums[i]->age = get_i64(&r);
         get(&r, sums[i]->H, 8 * n);
     }
+    c->tails_k = tails_k;
+    if (tails_v) memcpy(c->tails_v, tails_v, 8 * (size_t)c->q * n);
     r.p = int_data;
     c->int_count = int_count;
     for (int64_t t = 0; t < int_count; ++t) {

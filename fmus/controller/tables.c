@@ -110,13 +110,22 @@ double *tbl_flat_reversed(const double *X, int64_t Q, int r, int c, double scale
     return flat;
 }
 
+/* Eight partial sums: without them the loop waits on one add's latency per term. */
+static double dot(const double *a, const double *w, int64_t len)
+{
+    double s[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    int64_t t = 0;
+    for (; t + 8 <= len; t += 8)
+        for (int i = 0; i < 8; ++i) s[i] += a[t + i] * w[t + i];
+    for (; t < len; ++t) s[t & 7] += a[t] * w[t];
+    return ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]));
+}
+
 void tbl_flat_dot(const double *flat, int rows, int64_t W, int64_t offset, const double *w,
                   int64_t len, double *out, int accumulate)
 {
     for (int r = 0; r < rows; ++r) {
-        const double *a = flat + r * W + offset;
-        double acc = 0.0;
-        for (int64_t t = 0; t < len; ++t) acc += a[t] * w[t];
+        double acc = dot(flat + r * W + offset, w, len);
         out[r] = accumulate ? out[r] + acc : acc;
     }
 }

@@ -66,15 +66,18 @@ def tol(request, monkeypatch):
     return ORACLES[request.param]
 
 
-@pytest.fixture(params=["direct", "running"])
+@pytest.fixture(params=["default", "direct", "running"])
 def sums(request, monkeypatch):
-    """Both ways of summing a window: one product, or the running (Horner) form.
+    """The ways of summing a window: one product, or the running (Horner) form.
 
-    At these sizes both libraries sum directly by default; ``running`` forces the running
-    form in both (SlidingSum.direct_size = 0 and direct_max = -1), as at large D/h.
+    ``default``: each library's own choice (at these sizes Python sums directly, the core
+    mostly in running form); ``direct``: both direct; ``running``: both running
+    (SlidingSum.direct_size = 0 and direct_max = -1), as Python does at large D/h.
     """
-    if request.param == "direct":
+    if request.param == "default":
         return {}
+    if request.param == "direct":
+        return {"direct_max": 10**12}
     monkeypatch.setattr(_tables.SlidingSum, "direct_size", 0)
     return {"direct_max": -1}
 
