@@ -141,3 +141,24 @@ def test_reset_restarts_identically(system):
         b = fresh(t0 + k * system.h, x, int(sigmas[k]))
         assert np.array_equal(a, b)
         assert np.array_equal(c.prediction, fresh.prediction)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["U1", "U2", "exact"])
+def test_long_horizon_default_settings(kind, plant_expm):
+    """D/h = 10000 (the paper with h = 1e-4): both libraries' default sums, 2.5 D long."""
+    from conftest import paper_system
+
+    system = paper_system()
+    system.h = 1e-4
+    py = system.python(kind)
+    c = twin(py)
+    steps = 25_000
+    if kind == "exact":
+        sigmas = system.signal.modes_on_grid(system.h, steps)
+    else:
+        sigmas = fast_modes(np.random.default_rng(4), 3, steps)
+    rec = drive(py, c, system, steps, sigmas)
+    assert normwise(rec["u"][1], rec["u"][0]) < TOL
+    assert normwise(rec["P"][1], rec["P"][0]) < TOL
+    assert np.array_equal(rec["tau"][1], rec["tau"][0])

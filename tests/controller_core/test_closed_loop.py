@@ -70,6 +70,18 @@ def test_closed_loop_equals_python(sims, system, kind, dwell, discretization, mo
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("kind", ["U1", "U2", "exact"])
+def test_closed_loop_published_history_with_delay_mismatch(sims, system, kind, monkeypatch):
+    """D_c = 0.95 D with the published scripts' history alignment (needs the true D)."""
+    monkeypatch.setattr(predictors, "zoh", zoh)
+    delay = round(0.95 * system.D / system.h) * system.h
+    py = system.python(kind, history="published", delay=delay)
+    a, b = _pair(sims, system, py)
+    errors = _errors(a, b)
+    assert max(errors.values()) < TOL, errors
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("kind,dwell", LAWS)
 def test_closed_loop_against_scipy_expm_oracle(sims, system, kind, dwell):
     py = system.python(kind, use_dwell_time=dwell)
