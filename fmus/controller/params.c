@@ -124,7 +124,8 @@ static double table_bytes(const Config *cfg)
     double n = cfg->n, m = cfg->m, p = cfg->p, N = (double)cfg->N;
     double L = N + (cfg->shift > 0 ? (double)cfg->shift : 0) + 2;
     double total = 16.0 * L * m;
-    if (cfg->kind == CTRL_EXACT) return total + p * (8.0 * (N + 1) * n * m + powers_bytes(cfg->n, N));
+    if (cfg->kind == CTRL_EXACT)
+        return total + p * (8.0 * (N + 1) * n * m + powers_bytes(cfg->n, N));
     if (cfg->kind == CTRL_STATE_FEEDBACK) return 8.0 * p * m * n;
     double top = cfg->use_dwell ? (cfg->n_d < cfg->N ? (double)cfg->n_d : N) : 0;
     double q = cfg->kind == CTRL_U2 ? p : 1;

@@ -61,7 +61,8 @@ static void window_dot(const ctrl_controller *c, const double *flat, int rows, i
                        int64_t b0, int64_t ja, int64_t jb, double *out, int accumulate)
 {
     int m = c->cfg.m;
-    tbl_flat_dot(flat, rows, Q * m, b0 * m, ctrl_hist_at(c, ja), (jb - ja + 1) * m, out, accumulate);
+    tbl_flat_dot(flat, rows, Q * m, b0 * m, ctrl_hist_at(c, ja), (jb - ja + 1) * m, out,
+                 accumulate);
 }
 
 /* ---------------------------------------------------------------- construction */
@@ -73,11 +74,14 @@ int ctrl_zoh(const double *A, const double *B, int n, int m, double h, double *E
              CTRL_MAX_N, CTRL_MAX_M);
     if (A == NULL || B == NULL || E == NULL || G == NULL)
         FAIL(CTRL_ERR_VALUE, "ctrl_zoh: NULL argument");
-    if (!isfinite(h) || !(h > 0)) FAIL(CTRL_ERR_VALUE, "h = %s must be a finite number > 0", NUM(h));
+    if (!isfinite(h) || !(h > 0))
+        FAIL(CTRL_ERR_VALUE, "h = %s must be a finite number > 0", NUM(h));
     for (int i = 0; i < n * n; ++i)
-        if (!isfinite(A[i])) FAIL(CTRL_ERR_VALUE, "A[%d,%d] = %g must be finite", i / n + 1, i % n + 1, A[i]);
+        if (!isfinite(A[i]))
+            FAIL(CTRL_ERR_VALUE, "A[%d,%d] = %g must be finite", i / n + 1, i % n + 1, A[i]);
     for (int i = 0; i < n * m; ++i)
-        if (!isfinite(B[i])) FAIL(CTRL_ERR_VALUE, "B[%d,%d] = %g must be finite", i / m + 1, i % m + 1, B[i]);
+        if (!isfinite(B[i]))
+            FAIL(CTRL_ERR_VALUE, "B[%d,%d] = %g must be finite", i / m + 1, i % m + 1, B[i]);
     int st = tbl_zoh(A, B, n, m, h, E, G);
     if (st == -2) FAIL(CTRL_ERR_MEMORY, "out of memory");
     if (st != 0) FAIL(CTRL_ERR_VALUE, "the matrix exponential of [[A, B], [0, 0]] h failed");
@@ -211,8 +215,10 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
         memcpy(c->K_tri + (size_t)a * mn, Ka, sizeof(double) * mn);
         if (tbl_row_powers(Ka, E, m, n, N + 1, R) != 0) goto done;
         for (int64_t t = 0; t <= top; ++t)
-            for (size_t z = 0; z < mn; ++z) c->M[(size_t)t * mn + z] += R[(size_t)(N - t) * mn + z] / q;
-        for (int64_t l = e; l <= N; ++l) {   /* exact: K_i E_i^(l-1) Gamma_i; compat: K_i E_i^l h B_i */
+            for (size_t z = 0; z < mn; ++z)
+                c->M[(size_t)t * mn + z] += R[(size_t)(N - t) * mn + z] / q;
+        /* c(l): exact K_i E_i^(l-1) Gamma_i (l >= 1); compat K_i E_i^l h B_i (l >= 0) */
+        for (int64_t l = e; l <= N; ++l) {
             double blk[CTRL_MAX_M * CTRL_MAX_M];
             tbl_matmul(R + (size_t)(l - e) * mn, Gam, blk, m, n, m);
             for (int z = 0; z < m * m; ++z) stackc[(size_t)l * m * m + z] += blk[z] / q;
@@ -351,7 +357,8 @@ int ctrl_create(const ctrl_params *par, ctrl_controller **out, char *msg, size_t
     int n = cfg.n, m = cfg.m, p = cfg.p;
     if (NEW(c->buf, 2 * c->L * m) || NEW(c->pending, m) || NEW(c->u_hist, m) || NEW(c->S, n)
         || NEW(c->Xt, n) || NEW(c->x_last, n) || NEW(c->P, n) || NEW(c->v1, n * n)
-        || NEW(c->v2, n * n) || NEW(c->v3, n * n) || NEW(c->w1, n) || NEW(c->w2, n) || NEW(c->um, m)) {
+        || NEW(c->v2, n * n) || NEW(c->v3, n * n) || NEW(c->w1, n) || NEW(c->w2, n)
+        || NEW(c->um, m)) {
         ctrl_free(c);
         FAIL(CTRL_ERR_MEMORY, "out of memory");
     }
@@ -747,16 +754,17 @@ int ctrl_step_many(ctrl_controller *c, int64_t k0, int64_t count, const double *
 
 double ctrl_tau(const ctrl_controller *c)
 {
-    return (double)c->n_tau * c->cfg.h;
+    return c == NULL ? NAN : (double)c->n_tau * c->cfg.h;
 }
 
 double ctrl_t0(const ctrl_controller *c)
 {
-    return c->t0;
+    return c == NULL ? NAN : c->t0;
 }
 
 void ctrl_prediction(ctrl_controller *c, double *P)
 {
+    if (c == NULL || P == NULL) return;
     if (!c->pred_valid) {
         predict_linear(c);
         c->pred_valid = 1;
@@ -766,6 +774,7 @@ void ctrl_prediction(ctrl_controller *c, double *P)
 
 void ctrl_dims(const ctrl_controller *c, int *n, int *m, int *p, int64_t *N, int64_t *k_next)
 {
+    if (c == NULL) return;
     if (n) *n = c->cfg.n;
     if (m) *m = c->cfg.m;
     if (p) *p = c->cfg.p;
@@ -775,6 +784,7 @@ void ctrl_dims(const ctrl_controller *c, int *n, int *m, int *p, int64_t *N, int
 
 size_t ctrl_nbytes(const ctrl_controller *c)
 {
+    if (c == NULL) return 0;
     const Config *cfg = &c->cfg;
     size_t n = (size_t)cfg->n, m = (size_t)cfg->m, N1 = (size_t)cfg->N + 1;
     size_t total = sizeof(double) * (2 * (size_t)c->L * m + 6 * n + 3 * n * n);

@@ -110,6 +110,8 @@ double ctrl_t0(const ctrl_controller *c);
 /* The prediction of x(t_k + D_c) of the last step (x0 before the first one). */
 void ctrl_prediction(ctrl_controller *c, double *P);
 
+/* ctrl_tau, ctrl_t0 (NaN), ctrl_prediction, ctrl_dims, ctrl_nbytes and ctrl_state_size (0)
+ * accept a NULL controller. */
 /* Sizes: n, m, p, N = D_c / h, next step index; any pointer may be NULL. */
 void ctrl_dims(const ctrl_controller *c, int *n, int *m, int *p, int64_t *N, int64_t *k_next);
 /* Bytes held by the tables, the history and the scratch. */

@@ -66,6 +66,7 @@ static size_t payload_size(const ctrl_controller *c, int64_t int_count)
 
 size_t ctrl_state_size(const ctrl_controller *c)
 {
+    if (c == NULL) return 0;
     return HEADER_SIZE + payload_size(c, c->int_count) + 8;
 }
 

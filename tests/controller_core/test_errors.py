@@ -105,6 +105,13 @@ def test_shapes_checked_before_values(paper):
                            discretization="euler")
 
 
+def test_direct_max(paper):
+    with pytest.raises(ConfigurationError, match=r"direct_max = -2 must be -1 \(running sums\)"):
+        _u1(paper, direct_max=-2)
+    with pytest.raises(ConfigurationError, match=r"direct_max: expected an integer, got 1.5"):
+        _u1(paper, direct_max=1.5)
+
+
 def test_single_mode_number(paper):
     with pytest.raises(ConfigurationError, match=r"mode = 4 is not a mode number in 1..3"):
         CompiledController("single-mode", paper.A, paper.B, paper.K, delay=1.0, h=1e-3,
