@@ -43,7 +43,8 @@ class _Params(ctypes.Structure):
                 ("true_delay", ctypes.c_double), ("has_true_delay", ctypes.c_int),
                 ("mode", ctypes.c_int), ("signal_instants", _dp),
                 ("signal_modes", ctypes.POINTER(ctypes.c_int32)),
-                ("signal_length", ctypes.c_int64), ("direct_max", ctypes.c_int64)]
+                ("signal_length", ctypes.c_int64), ("allocate", ctypes.c_void_p),
+                ("release", ctypes.c_void_p), ("direct_max", ctypes.c_int64)]
 
 
 @functools.cache

@@ -6,6 +6,15 @@
 
 #include "predictor.h"
 
+/* The allocator: the caller's (FMI allocateMemory / freeMemory) or calloc / free. */
+typedef struct {
+    void *(*allocate)(size_t nobj, size_t size);
+    void (*release)(void *ptr);
+} Mem;
+
+void *mem_alloc(const Mem *mem, size_t nobj, size_t size);   /* zeroed, NULL on failure */
+void mem_free(const Mem *mem, void *ptr);
+
 /* Largest table of all powers E^0..E^qmax kept (bytes), as controllers._tables.TABLE_BYTES;
  * above it E^q v is applied through the squares E^(2^b). */
 #define CTRL_POWER_TABLE_BYTES (4u << 20)
@@ -56,6 +65,7 @@ typedef struct {
 
 struct ctrl_controller {
     Config cfg;
+    Mem mem;
     /* parameter copies */
     double *K;              /* (p, m, n): exact predictor and state feedback gains */
     double *instants;       /* exact: the signal table */

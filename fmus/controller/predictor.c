@@ -82,7 +82,7 @@ int ctrl_zoh(const double *A, const double *B, int n, int m, double h, double *E
     for (int i = 0; i < n * m; ++i)
         if (!isfinite(B[i]))
             FAIL(CTRL_ERR_VALUE, "B[%d,%d] = %g must be finite", i / m + 1, i % m + 1, B[i]);
-    int st = tbl_zoh(A, B, n, m, h, E, G);
+    int st = tbl_zoh(NULL, A, B, n, m, h, E, G);
     if (st == -2) FAIL(CTRL_ERR_MEMORY, "out of memory");
     if (st != 0) FAIL(CTRL_ERR_VALUE, "the matrix exponential of [[A, B], [0, 0]] h failed");
     return CTRL_OK;
@@ -92,74 +92,77 @@ static void free_tables(ctrl_controller *c)
 {
     int p = c->cfg.p;
     for (int i = 0; i < p; ++i) {
-        if (c->seven_cols && !c->seven_shared) free(c->seven_cols[i]);
-        if (c->full_G) free(c->full_G[i]);
-        if (c->full_D) free(c->full_D[i]);
-        if (c->seven_pw) tbl_powers_free(&c->seven_pw[i]);
-        if (c->pw) tbl_powers_free(&c->pw[i]);
-        if (c->seven_sums) free(c->seven_sums[i].H);
-        if (c->first) free(c->first[i].H);
-        if (c->last) free(c->last[i].H);
+        if (c->seven_cols && !c->seven_shared) mem_free(&c->mem, c->seven_cols[i]);
+        if (c->full_G) mem_free(&c->mem, c->full_G[i]);
+        if (c->full_D) mem_free(&c->mem, c->full_D[i]);
+        if (c->seven_pw) tbl_powers_free(&c->mem, &c->seven_pw[i]);
+        if (c->pw) tbl_powers_free(&c->mem, &c->pw[i]);
+        if (c->seven_sums) mem_free(&c->mem, c->seven_sums[i].H);
+        if (c->first) mem_free(&c->mem, c->first[i].H);
+        if (c->last) mem_free(&c->mem, c->last[i].H);
     }
-    for (int a = 0; a < c->n_cols && c->cols; ++a) free(c->cols[a]);
+    for (int a = 0; a < c->n_cols && c->cols; ++a) mem_free(&c->mem, c->cols[a]);
     for (int a = 0; a < c->q; ++a) {
-        if (c->avg_pw) tbl_powers_free(&c->avg_pw[a]);
-        if (c->tail) free(c->tail[a].H);
+        if (c->avg_pw) tbl_powers_free(&c->mem, &c->avg_pw[a]);
+        if (c->tail) mem_free(&c->mem, c->tail[a].H);
     }
-    free(c->seven_cols);
-    free(c->seven_sums);
-    free(c->full_G);
-    free(c->full_D);
-    free(c->cols);
-    free(c->seven_pw);
-    free(c->pw);
-    free(c->first);
-    free(c->last);
-    free(c->avg_pw);
-    free(c->tail);
-    free(c->K_tri);
-    free(c->tails_v);
-    free(c->M);
-    free(c->c);
-    free(c->avg_cols);
-    free(c->int_ab);
-    free(c->int_v);
-    free(c->new_ab);
-    free(c->new_v);
+    mem_free(&c->mem, c->seven_cols);
+    mem_free(&c->mem, c->seven_sums);
+    mem_free(&c->mem, c->full_G);
+    mem_free(&c->mem, c->full_D);
+    mem_free(&c->mem, c->cols);
+    mem_free(&c->mem, c->seven_pw);
+    mem_free(&c->mem, c->pw);
+    mem_free(&c->mem, c->first);
+    mem_free(&c->mem, c->last);
+    mem_free(&c->mem, c->avg_pw);
+    mem_free(&c->mem, c->tail);
+    mem_free(&c->mem, c->K_tri);
+    mem_free(&c->mem, c->tails_v);
+    mem_free(&c->mem, c->M);
+    mem_free(&c->mem, c->c);
+    mem_free(&c->mem, c->avg_cols);
+    mem_free(&c->mem, c->int_ab);
+    mem_free(&c->mem, c->int_v);
+    mem_free(&c->mem, c->new_ab);
+    mem_free(&c->mem, c->new_v);
 }
 
 void ctrl_free(ctrl_controller *c)
 {
     if (c == NULL) return;
     free_tables(c);
-    free(c->K);
-    free(c->instants);
-    free(c->modes);
-    free(c->sw);
-    free(c->sw_modes);
-    free(c->buf);
-    free(c->pending);
-    free(c->u_hist);
-    free(c->S);
-    free(c->Xt);
-    free(c->x_last);
-    free(c->P);
-    free(c->v1);
-    free(c->v2);
-    free(c->v3);
-    free(c->w1);
-    free(c->w2);
-    free(c->um);
-    free(c);
+    mem_free(&c->mem, c->K);
+    mem_free(&c->mem, c->instants);
+    mem_free(&c->mem, c->modes);
+    mem_free(&c->mem, c->sw);
+    mem_free(&c->mem, c->sw_modes);
+    mem_free(&c->mem, c->buf);
+    mem_free(&c->mem, c->pending);
+    mem_free(&c->mem, c->u_hist);
+    mem_free(&c->mem, c->S);
+    mem_free(&c->mem, c->Xt);
+    mem_free(&c->mem, c->x_last);
+    mem_free(&c->mem, c->P);
+    mem_free(&c->mem, c->v1);
+    mem_free(&c->mem, c->v2);
+    mem_free(&c->mem, c->v3);
+    mem_free(&c->mem, c->w1);
+    mem_free(&c->mem, c->w2);
+    mem_free(&c->mem, c->um);
+    {
+        Mem mem = c->mem;
+        mem_free(&mem, c);
+    }
 }
 
-#define NEW(ptr, count) (((ptr) = calloc((size_t)(count) > 0 ? (size_t)(count) : 1, \
-                                         sizeof *(ptr))) == NULL)
+#define NEW(ptr, count) (((ptr) = mem_alloc(&c->mem, (size_t)(count), sizeof *(ptr))) == NULL)
 
-static int zoh_or_fail(const double *A, const double *B, const Config *cfg, double *E,
+static int zoh_or_fail(const Mem *mem, const double *A, const double *B, const Config *cfg,
+                       double *E,
                        double *Gam, const char *what, int index, char *msg, size_t msg_size)
 {
-    int st = tbl_zoh(A, B, cfg->n, cfg->m, cfg->h, E, Gam);
+    int st = tbl_zoh(mem, A, B, cfg->n, cfg->m, cfg->h, E, Gam);
     if (st == -2) FAIL(CTRL_ERR_MEMORY, "out of memory computing the exponential of %s", what);
     if (st != 0)
         FAIL(CTRL_ERR_VALUE, "the matrix exponential of %s%.0d h failed (overflow or "
@@ -168,9 +171,10 @@ static int zoh_or_fail(const double *A, const double *B, const Config *cfg, doub
 }
 
 /* A running sum over a table, with its own Horner vector. */
-static int sliding_new(Sliding *S, const double *flat, int64_t Q, const Powers *pw, int n)
+static int sliding_new(ctrl_controller *c, Sliding *S, const double *flat, int64_t Q,
+                       const Powers *pw, int n)
 {
-    double *H = calloc((size_t)n, sizeof(double));
+    double *H = mem_alloc(&c->mem, (size_t)n, sizeof(double));
     if (H == NULL) return -1;
     sums_init(S, flat, Q, pw, H);
     return 0;
@@ -206,14 +210,15 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
         const double *Aa = kind == CTRL_U1 ? par->A_bar : par->A + (size_t)i * nn;
         const double *Ba = kind == CTRL_U1 ? par->B_bar : par->B + (size_t)i * nm;
         double q = (double)c->q;
-        if ((st = zoh_or_fail(Aa, Ba, cfg, E, Gam, kind == CTRL_U1 ? "A_bar" : "mode ", kind
-                              == CTRL_U1 ? 0 : i + 1, msg, msg_size)) != CTRL_OK)
+        const char *what = kind == CTRL_U1 ? "A_bar" : "mode ";
+        if ((st = zoh_or_fail(&c->mem, Aa, Ba, cfg, E, Gam, what, kind == CTRL_U1 ? 0 : i + 1,
+                              msg, msg_size)) != CTRL_OK)
             goto done;
         st = CTRL_ERR_MEMORY;
         if (!e)
             for (size_t t = 0; t < nm; ++t) Gam[t] = cfg->h * Ba[t];
         memcpy(c->K_tri + (size_t)a * mn, Ka, sizeof(double) * mn);
-        if (tbl_row_powers(Ka, E, m, n, N + 1, R) != 0) goto done;
+        if (tbl_row_powers(&c->mem, Ka, E, m, n, N + 1, R) != 0) goto done;
         for (int64_t t = 0; t <= top; ++t)
             for (size_t z = 0; z < mn; ++z)
                 c->M[(size_t)t * mn + z] += R[(size_t)(N - t) * mn + z] / q;
@@ -223,14 +228,14 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
             tbl_matmul(R + (size_t)(l - e) * mn, Gam, blk, m, n, m);
             for (int z = 0; z < m * m; ++z) stackc[(size_t)l * m * m + z] += blk[z] / q;
         }
-        if (tbl_column_powers(Gam, E, n, m, N + 1, C) != 0) goto done;
-        if ((c->cols[a] = tbl_flat_reversed(C, N + 1, n, m, 1.0)) == NULL) goto done;
+        if (tbl_column_powers(&c->mem, Gam, E, n, m, N + 1, C) != 0) goto done;
+        if ((c->cols[a] = tbl_flat_reversed(&c->mem, C, N + 1, n, m, 1.0)) == NULL) goto done;
         c->n_cols = a + 1;
-        if (tbl_powers_init(&c->avg_pw[a], E, n, N) != 0) goto done;
-        if (sliding_new(&c->tail[a], c->cols[a], N + 1, &c->avg_pw[a], n) != 0) goto done;
+        if (tbl_powers_init(&c->mem, &c->avg_pw[a], E, n, N) != 0) goto done;
+        if (sliding_new(c, &c->tail[a], c->cols[a], N + 1, &c->avg_pw[a], n) != 0) goto done;
         if (c->seven_shared) c->seven_cols[a] = c->cols[a];
     }
-    if ((c->c = tbl_flat_reversed(stackc, N + 1, m, m, 1.0)) == NULL) goto done;
+    if ((c->c = tbl_flat_reversed(&c->mem, stackc, N + 1, m, m, 1.0)) == NULL) goto done;
     c->pred_direct = (N + 1) * n * m <= cfg->direct_max;
     /* u's input sum: the folded c(l) costs (N + 1) m^2 per step, q running sums about
      * 4 q (n^2 + n m); take the cheaper (the running form keeps U2's cost below p-free) */
@@ -247,17 +252,20 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
     }
     for (int s = 0; s < p && c->with_seven; ++s) {
         const double *As = par->A + (size_t)s * nn, *Bs = par->B + (size_t)s * nm;
-        if ((st = zoh_or_fail(As, Bs, cfg, E, Gam, "mode ", s + 1, msg, msg_size)) != CTRL_OK)
+        st = zoh_or_fail(&c->mem, As, Bs, cfg, E, Gam, "mode ", s + 1, msg, msg_size);
+        if (st != CTRL_OK)
             goto done;
         st = CTRL_ERR_MEMORY;
         if (!e)
             for (size_t t = 0; t < nm; ++t) Gam[t] = cfg->h * Bs[t];
         if (c->seven_cols[s] == NULL) {
-            if (tbl_column_powers(Gam, E, n, m, top + 1, C) != 0) goto done;
-            if ((c->seven_cols[s] = tbl_flat_reversed(C, top + 1, n, m, 1.0)) == NULL) goto done;
+            if (tbl_column_powers(&c->mem, Gam, E, n, m, top + 1, C) != 0) goto done;
+            c->seven_cols[s] = tbl_flat_reversed(&c->mem, C, top + 1, n, m, 1.0);
+            if (c->seven_cols[s] == NULL) goto done;
         }
-        if (tbl_powers_init(&c->seven_pw[s], E, n, top) != 0) goto done;
-        if (sliding_new(&c->seven_sums[s], c->seven_cols[s], c->seven_Q, &c->seven_pw[s], n) != 0)
+        if (tbl_powers_init(&c->mem, &c->seven_pw[s], E, n, top) != 0) goto done;
+        if (sliding_new(c, &c->seven_sums[s], c->seven_cols[s], c->seven_Q, &c->seven_pw[s],
+                        n) != 0)
             goto done;
         if (top == N) {
             /* tau = D_c: k + n_tau moves with k, so (7) is projected through M(N) once */
@@ -265,7 +273,7 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
             int64_t W = (N + 1) * m;
             double *I = C, *EN = C + nn, *tmp = C + 2 * nn;
             if ((size_t)(N + 1) * nm < 3 * nn) {
-                free(C);
+                mem_free(&c->mem, C);
                 if (NEW(C, 3 * nn)) goto done;
                 I = C, EN = C + nn, tmp = C + 2 * nn;
             }
@@ -290,11 +298,11 @@ done:
     if (st == CTRL_ERR_MEMORY)
         ctrl_fail(msg, msg_size, st, "out of memory building the tables (N = %lld)",
                   (long long)N);
-    free(E);
-    free(Gam);
-    free(R);
-    free(C);
-    free(stackc);
+    mem_free(&c->mem, E);
+    mem_free(&c->mem, Gam);
+    mem_free(&c->mem, R);
+    mem_free(&c->mem, C);
+    mem_free(&c->mem, stackc);
     return st;
 }
 
@@ -318,17 +326,18 @@ static int build_exact(ctrl_controller *c, const ctrl_params *par, char *msg, si
     c->int_cap = cap;
     for (int i = 0; i < p; ++i) {
         const double *Ai = par->A + (size_t)i * nn, *Bi = par->B + (size_t)i * nm;
-        if ((st = zoh_or_fail(Ai, Bi, cfg, E, Gam, "mode ", i + 1, msg, msg_size)) != CTRL_OK)
+        st = zoh_or_fail(&c->mem, Ai, Bi, cfg, E, Gam, "mode ", i + 1, msg, msg_size);
+        if (st != CTRL_OK)
             goto done;
         st = CTRL_ERR_MEMORY;
         if (!cfg->e)
             for (size_t t = 0; t < nm; ++t) Gam[t] = cfg->h * Bi[t];
-        if (tbl_column_powers(Gam, E, n, m, N + 1, C) != 0) goto done;
-        if ((c->cols[i] = tbl_flat_reversed(C, N + 1, n, m, 1.0)) == NULL) goto done;
+        if (tbl_column_powers(&c->mem, Gam, E, n, m, N + 1, C) != 0) goto done;
+        if ((c->cols[i] = tbl_flat_reversed(&c->mem, C, N + 1, n, m, 1.0)) == NULL) goto done;
         c->n_cols = i + 1;
-        if (tbl_powers_init(&c->pw[i], E, n, N) != 0) goto done;
-        if (sliding_new(&c->first[i], c->cols[i], N + 1, &c->pw[i], n) != 0
-            || sliding_new(&c->last[i], c->cols[i], N + 1, &c->pw[i], n) != 0)
+        if (tbl_powers_init(&c->mem, &c->pw[i], E, n, N) != 0) goto done;
+        if (sliding_new(c, &c->first[i], c->cols[i], N + 1, &c->pw[i], n) != 0
+            || sliding_new(c, &c->last[i], c->cols[i], N + 1, &c->pw[i], n) != 0)
             goto done;
     }
     st = CTRL_OK;
@@ -336,9 +345,9 @@ done:
     if (st == CTRL_ERR_MEMORY)
         ctrl_fail(msg, msg_size, st, "out of memory building the tables (N = %lld)",
                   (long long)N);
-    free(E);
-    free(Gam);
-    free(C);
+    mem_free(&c->mem, E);
+    mem_free(&c->mem, Gam);
+    mem_free(&c->mem, C);
     return st;
 }
 
@@ -351,7 +360,11 @@ int ctrl_create(const ctrl_params *par, ctrl_controller **out, char *msg, size_t
     if (out == NULL) FAIL(CTRL_ERR_VALUE, "out: missing (NULL pointer)");
     *out = NULL;
     if ((st = ctrl_check_params(par, &cfg, msg, msg_size)) != CTRL_OK) return st;
-    if ((c = calloc(1, sizeof *c)) == NULL) FAIL(CTRL_ERR_MEMORY, "out of memory");
+    Mem mem = {par->allocate, par->release};
+    if ((mem.allocate == NULL) != (mem.release == NULL))
+        FAIL(CTRL_ERR_VALUE, "allocate and release: give both or neither");
+    if ((c = mem_alloc(&mem, 1, sizeof *c)) == NULL) FAIL(CTRL_ERR_MEMORY, "out of memory");
+    c->mem = mem;
     c->cfg = cfg;
     c->L = cfg.N + (cfg.shift > 0 ? cfg.shift : 0) + 2;
     int n = cfg.n, m = cfg.m, p = cfg.p;
@@ -409,7 +422,7 @@ int ctrl_prepare_signal(ctrl_controller *c, double t0, int64_t **sw, int32_t **s
                  "at t0 is undefined", NUM(c->instants[0]), NUM(t0));
     }
     if (NEW(*sw, len) || NEW(*sw_modes, len)) {
-        free(*sw);
+        mem_free(&c->mem, *sw);
         *sw = NULL;
         FAIL(CTRL_ERR_MEMORY, "out of memory");
     }
@@ -470,8 +483,8 @@ int ctrl_reset(ctrl_controller *c, double t0, const double *x0, const double *u_
                  u_history[i]);
     if ((st = ctrl_prepare_signal(c, t0, &sw, &sw_modes, &n_sw, msg, msg_size)) != CTRL_OK)
         return st;
-    free(c->sw);
-    free(c->sw_modes);
+    mem_free(&c->mem, c->sw);
+    mem_free(&c->mem, c->sw_modes);
     c->sw = sw;
     c->sw_modes = sw_modes;
     c->n_sw = n_sw;

@@ -75,6 +75,8 @@ typedef struct {
     const double *signal_instants;   /* exact predictor: ascending switching instants */
     const int32_t *signal_modes;     /* and the 1-based mode from each instant on */
     int64_t signal_length;
+    void *(*allocate)(size_t nobj, size_t size);  /* zeroed memory (FMI 2 allocateMemory) */
+    void (*release)(void *ptr);                   /* and its free; both NULL: calloc/free */
     int64_t direct_max;     /* windows of at most this many coefficients (terms n m) are
                                summed directly, longer ones in running (Horner) form; 0 gives
                                the default 16384 of controllers._tables.SlidingSum, -1 forces

@@ -315,8 +315,8 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
     if ((st = ctrl_prepare_signal(c, d.t0, &sw, &sw_modes, &n_sw, msg, msg_size)) != CTRL_OK)
         return st;
 
-    free(c->sw);
-    free(c->sw_modes);
+    mem_free(&c->mem, c->sw);
+    mem_free(&c->mem, c->sw_modes);
     c->sw = sw;
     c->sw_modes = sw_modes;
     c->n_sw = n_sw;

@@ -8,6 +8,19 @@
 #include "tables.h"
 
 /* Z (r x c) = X (r x s) Y (s x c), row-major. */
+void *mem_alloc(const Mem *mem, size_t nobj, size_t size)
+{
+    if (nobj == 0) nobj = 1;
+    return mem != NULL && mem->allocate != NULL ? mem->allocate(nobj, size) : calloc(nobj, size);
+}
+
+void mem_free(const Mem *mem, void *ptr)
+{
+    if (ptr == NULL) return;
+    if (mem != NULL && mem->release != NULL) mem->release(ptr);
+    else free(ptr);
+}
+
 void tbl_matmul(const double *X, const double *Y, double *Z, int r, int s, int c)
 {
     for (int i = 0; i < r; ++i)
@@ -18,12 +31,13 @@ void tbl_matmul(const double *X, const double *Y, double *Z, int r, int s, int c
         }
 }
 
-int tbl_zoh(const double *A, const double *B, int n, int m, double h, double *E, double *G)
+int tbl_zoh(const Mem *mem, const double *A, const double *B, int n, int m, double h, double *E,
+            double *G)
 {
     int k = n + m;
-    double (*work)[CTRL_EXPM_K * CTRL_EXPM_K] = malloc(CTRL_EXPM_WORK * sizeof *work);
-    double *aug = calloc((size_t)k * k, sizeof(double));
-    double *ex = calloc((size_t)k * k, sizeof(double));
+    double (*work)[CTRL_EXPM_K * CTRL_EXPM_K] = mem_alloc(mem, CTRL_EXPM_WORK, sizeof *work);
+    double *aug = mem_alloc(mem, (size_t)k * k, sizeof(double));
+    double *ex = mem_alloc(mem, (size_t)k * k, sizeof(double));
     int piv[CTRL_EXPM_K];
     int st = -2;
 
@@ -38,20 +52,22 @@ int tbl_zoh(const double *A, const double *B, int n, int m, double h, double *E,
             memcpy(G + (size_t)i * m, ex + (size_t)i * k + n, sizeof(double) * (size_t)m);
         }
     }
-    free(work);
-    free(aug);
-    free(ex);
+    mem_free(mem, work);
+    mem_free(mem, aug);
+    mem_free(mem, ex);
     return st;
 }
 
-int tbl_row_powers(const double *K, const double *E, int m, int n, int64_t count, double *R)
+int tbl_row_powers(const Mem *mem, const double *K, const double *E, int m, int n, int64_t count,
+                   double *R)
 {
     size_t blk = (size_t)m * n;
-    double *P = malloc(sizeof(double) * (size_t)n * n), *T = malloc(sizeof(double) * (size_t)n * n);
+    double *P = mem_alloc(mem, (size_t)n * n, sizeof(double));
+    double *T = mem_alloc(mem, (size_t)n * n, sizeof(double));
     int64_t size = 1;
     if (P == NULL || T == NULL) {
-        free(P);
-        free(T);
+        mem_free(mem, P);
+        mem_free(mem, T);
         return -1;
     }
     memcpy(R, K, sizeof(double) * blk);
@@ -66,19 +82,21 @@ int tbl_row_powers(const double *K, const double *E, int m, int n, int64_t count
             memcpy(P, T, sizeof(double) * (size_t)n * n);
         }
     }
-    free(P);
-    free(T);
+    mem_free(mem, P);
+    mem_free(mem, T);
     return 0;
 }
 
-int tbl_column_powers(const double *G, const double *E, int n, int c, int64_t count, double *C)
+int tbl_column_powers(const Mem *mem, const double *G, const double *E, int n, int c,
+                      int64_t count, double *C)
 {
     size_t blk = (size_t)n * c;
-    double *P = malloc(sizeof(double) * (size_t)n * n), *T = malloc(sizeof(double) * (size_t)n * n);
+    double *P = mem_alloc(mem, (size_t)n * n, sizeof(double));
+    double *T = mem_alloc(mem, (size_t)n * n, sizeof(double));
     int64_t size = 1;
     if (P == NULL || T == NULL) {
-        free(P);
-        free(T);
+        mem_free(mem, P);
+        mem_free(mem, T);
         return -1;
     }
     memcpy(C, G, sizeof(double) * blk);
@@ -93,15 +111,15 @@ int tbl_column_powers(const double *G, const double *E, int n, int c, int64_t co
             memcpy(P, T, sizeof(double) * (size_t)n * n);
         }
     }
-    free(P);
-    free(T);
+    mem_free(mem, P);
+    mem_free(mem, T);
     return 0;
 }
 
-double *tbl_flat_reversed(const double *X, int64_t Q, int r, int c, double scale)
+double *tbl_flat_reversed(const Mem *mem, const double *X, int64_t Q, int r, int c, double scale)
 {
     int64_t W = Q * c;
-    double *flat = malloc(sizeof(double) * (size_t)(r * W > 0 ? r * W : 1));
+    double *flat = mem_alloc(mem, (size_t)(r * W > 0 ? r * W : 1), sizeof(double));
     if (flat == NULL) return NULL;
     for (int64_t q = 0; q < Q; ++q)
         for (int i = 0; i < r; ++i)
@@ -130,27 +148,27 @@ void tbl_flat_dot(const double *flat, int rows, int64_t W, int64_t offset, const
     }
 }
 
-int tbl_powers_init(Powers *pw, const double *E, int n, int64_t qmax)
+int tbl_powers_init(const Mem *mem, Powers *pw, const double *E, int n, int64_t qmax)
 {
     size_t nn = (size_t)n * n;
     memset(pw, 0, sizeof *pw);
     pw->qmax = qmax;
     pw->n = n;
     if (8.0 * (double)(qmax + 1) * (double)nn <= (double)CTRL_POWER_TABLE_BYTES) {
-        double *I = calloc(nn, sizeof(double));
-        pw->table = malloc(sizeof(double) * nn * (size_t)(qmax + 1));
+        double *I = mem_alloc(mem, nn, sizeof(double));
+        pw->table = mem_alloc(mem, nn * (size_t)(qmax + 1), sizeof(double));
         if (I == NULL || pw->table == NULL) {
-            free(I);
+            mem_free(mem, I);
             return -1;
         }
         for (int i = 0; i < n; ++i) I[i * n + i] = 1.0;
-        int st = tbl_column_powers(I, E, n, n, qmax + 1, pw->table);
-        free(I);
+        int st = tbl_column_powers(mem, I, E, n, n, qmax + 1, pw->table);
+        mem_free(mem, I);
         return st;
     }
     int nsq = 1;
     while ((1LL << nsq) <= qmax) ++nsq;
-    pw->squares = malloc(sizeof(double) * nn * (size_t)nsq);
+    pw->squares = mem_alloc(mem, nn * (size_t)nsq, sizeof(double));
     if (pw->squares == NULL) return -1;
     pw->nsq = nsq;
     memcpy(pw->squares, E, sizeof(double) * nn);
@@ -160,10 +178,10 @@ int tbl_powers_init(Powers *pw, const double *E, int n, int64_t qmax)
     return 0;
 }
 
-void tbl_powers_free(Powers *pw)
+void tbl_powers_free(const Mem *mem, Powers *pw)
 {
-    free(pw->table);
-    free(pw->squares);
+    mem_free(mem, pw->table);
+    mem_free(mem, pw->squares);
     pw->table = pw->squares = NULL;
 }
 

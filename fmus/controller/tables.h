@@ -7,17 +7,20 @@
 void tbl_matmul(const double *X, const double *Y, double *Z, int r, int s, int c);
 /* E = e^{A h}, G = int_0^h e^{A r} dr B from one exponential of [[A, B], [0, 0]] h.
  * Returns 0, -1 if the exponential fails, -2 if out of memory. */
-int tbl_zoh(const double *A, const double *B, int n, int m, double h, double *E, double *G);
+int tbl_zoh(const Mem *mem, const double *A, const double *B, int n, int m, double h, double *E,
+            double *G);
 /* R[q] = K E^q (count, m, n) and C[q] = E^q G (count, n, c), by doubling. */
-int tbl_row_powers(const double *K, const double *E, int m, int n, int64_t count, double *R);
-int tbl_column_powers(const double *G, const double *E, int n, int c, int64_t count, double *C);
+int tbl_row_powers(const Mem *mem, const double *K, const double *E, int m, int n, int64_t count,
+                   double *R);
+int tbl_column_powers(const Mem *mem, const double *G, const double *E, int n, int c,
+                      int64_t count, double *C);
 /* The (r, Q c) matrix whose column block b is scale * X[Q - 1 - b] (X of shape (Q, r, c)). */
-double *tbl_flat_reversed(const double *X, int64_t Q, int r, int c, double scale);
+double *tbl_flat_reversed(const Mem *mem, const double *X, int64_t Q, int r, int c, double scale);
 /* out[r] (+)= flat[r, offset : offset + len] . w for r < rows (row length W). */
 void tbl_flat_dot(const double *flat, int rows, int64_t W, int64_t offset, const double *w,
                   int64_t len, double *out, int accumulate);
-int tbl_powers_init(Powers *pw, const double *E, int n, int64_t qmax);
-void tbl_powers_free(Powers *pw);
+int tbl_powers_init(const Mem *mem, Powers *pw, const double *E, int n, int64_t qmax);
+void tbl_powers_free(const Mem *mem, Powers *pw);
 size_t tbl_powers_bytes(const Powers *pw);
 /* out (n x c) = E^q V; tmp has n c entries. */
 void tbl_powers_apply(const Powers *pw, int64_t q, const double *V, int c, double *out,

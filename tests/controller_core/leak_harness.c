@@ -18,8 +18,24 @@
 #include "predictor.h"
 
 #define N_MODES 3
-static long n_failures;
+static long n_failures, n_alloc, n_free, n_calls, fail_at = -1;
 static char msg[512];
+
+/* Counts blocks; with fail_at >= 0 the fail_at-th call returns NULL (allocation failure). */
+static void *counting_calloc(size_t nobj, size_t size)
+{
+    void *p;
+    if (n_calls++ == fail_at) return NULL;
+    p = calloc(nobj, size);
+    if (p != NULL) n_alloc++;
+    return p;
+}
+
+static void counting_free(void *p)
+{
+    if (p != NULL) n_free++;
+    free(p);
+}
 
 #define EXPECT(call, want) do { int s_ = (call); if (s_ != (want)) { \
     fprintf(stderr, "line %d: %s returned %d, expected %d (%s)\n", __LINE__, #call, s_, \
@@ -63,6 +79,8 @@ static ctrl_params params(int kind, int cycle)
     p.signal_modes = modes;
     p.signal_length = 5;
     p.direct_max = cycle % 5 == 0 ? 0 : -1;     /* mostly the running (Horner) sums */
+    p.allocate = counting_calloc;
+    p.release = counting_free;
     return p;
 }
 
@@ -139,6 +157,28 @@ static void bad_params(int cycle)
     }
 }
 
+/* Every allocation of ctrl_create fails in turn: CTRL_ERR_MEMORY, no controller, no leak. */
+static void failing_allocations(int kind, int cycle)
+{
+    ctrl_params p = params(kind, cycle);
+    for (long i = 0;; ++i) {
+        ctrl_controller *c = NULL;
+        n_calls = 0;
+        fail_at = i;
+        int st = ctrl_create(&p, &c, msg, sizeof msg);
+        fail_at = -1;
+        if (st == CTRL_OK) {
+            ctrl_free(c);
+            break;
+        }
+        if (st != CTRL_ERR_MEMORY || c != NULL) {
+            fprintf(stderr, "allocation %ld of kind %d: status %d (%s)\n", i, kind, st, msg);
+            n_failures++;
+            break;
+        }
+    }
+}
+
 int main(int argc, char **argv)
 {
     int cycles = argc > 1 ? atoi(argv[1]) : 10;
@@ -147,6 +187,13 @@ int main(int argc, char **argv)
             cycle_kind(kind, cycle);
         bad_params(cycle);
     }
-    printf("cycles %d failures %ld\n", cycles, n_failures);
+    for (int kind = CTRL_STATE_FEEDBACK; kind <= CTRL_SINGLE_MODE; ++kind)
+        for (int cycle = 0; cycle < 8; ++cycle) failing_allocations(kind, cycle);
+    if (n_alloc != n_free) {
+        fprintf(stderr, "%ld blocks allocated, %ld freed\n", n_alloc, n_free);
+        n_failures++;
+    }
+    printf("cycles %d allocs %ld frees %ld failures %ld\n", cycles, n_alloc, n_free,
+           n_failures);
     return n_failures == 0 ? 0 : 1;
 }

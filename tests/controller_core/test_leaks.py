@@ -3,12 +3,15 @@
 tests/controller_core/leak_harness.c is linked with the core's sources (and the plant's
 expm, from the one path in ``fmus/controller/build.py``) and run under valgrind memcheck
 (definite and indirect leaks and every memory error are failures) and, where the
-sandbox allows it, under ASan + UBSan.
+sandbox allows it, under ASan + UBSan. Memory comes from counting allocator callbacks
+(as FMI's allocateMemory/freeMemory), every allocation of ctrl_create fails in turn once
+(CTRL_ERR_MEMORY, nothing leaked), and the block counts must balance.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -44,7 +47,7 @@ def test_no_leaks_under_valgrind(tmp_path):
                            str(exe), "200"], capture_output=True, text=True, timeout=580)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
-    assert "cycles 200 failures 0" in out, out
+    assert re.search(r"cycles 200 allocs (\d+) frees \1 failures 0", out), out
     assert "ERROR SUMMARY: 0 errors" in out, out
     assert "All heap blocks were freed" in out, out
 
@@ -63,4 +66,4 @@ def test_no_memory_errors_under_asan(tmp_path):
     if proc.returncode != 0 and "LeakSanitizer does not work" in out:
         pytest.skip("LeakSanitizer cannot run in this sandbox")
     assert proc.returncode == 0, out
-    assert "cycles 50 failures 0" in out, out
+    assert re.search(r"cycles 50 allocs (\d+) frees \1 failures 0", out), out
