@@ -49,11 +49,11 @@ def drive(py, c, system, steps, sigmas, seed=3):
     return {key: (np.array(a), np.array(b)) for key, (a, b) in rec.items()}
 
 
-def fast_modes(rng, p, steps):
-    """Modes that switch faster than tau_d now and then (segments of 1 .. 400 steps)."""
+def fast_modes(rng, p, steps, longest=400):
+    """Modes that switch faster than tau_d now and then (segments of 1 .. longest steps)."""
     out, mode = [], 1
     while len(out) < steps:
-        out += [mode] * int(rng.integers(1, 400))
+        out += [mode] * int(rng.integers(1, longest))
         mode = int(rng.choice([q for q in range(1, p + 1) if q != mode]))
     return np.array(out[:steps])
 
@@ -162,3 +162,26 @@ def test_long_horizon_default_settings(kind, plant_expm):
     assert normwise(rec["u"][1], rec["u"][0]) < TOL
     assert normwise(rec["P"][1], rec["P"][0]) < TOL
     assert np.array_equal(rec["tau"][1], rec["tau"][0])
+
+
+@pytest.mark.parametrize("discretization", ["exact", "compat"])
+@pytest.mark.parametrize("history,delay_factor", HISTORIES)
+def test_exact_predictor_with_many_switches_in_the_horizon(system, sums, discretization,
+                                                          history, delay_factor, plant_expm):
+    """Segments of 1 .. N/3 steps: interior segments (cached once final) at every step."""
+    from orchestrator import SwitchingSignal
+
+    N = round(system.D / system.h)
+    delay = round(N * delay_factor) * system.h
+    steps = 3 * N + 7
+    p = system.A.shape[0]
+    modes = fast_modes(np.random.default_rng(21), p, steps + 2 * N, longest=max(2, N // 3))
+    cuts = np.flatnonzero(np.diff(modes)) + 1
+    signal = SwitchingSignal(np.concatenate([[0], cuts]) * system.h,
+                             np.concatenate([[modes[0]], modes[cuts]]))
+    system = type(system)(**{**system.__dict__, "signal": signal})
+    py = system.python("exact", discretization=discretization, history=history, delay=delay)
+    c = twin(py, **sums)
+    rec = drive(py, c, system, steps, signal.modes_on_grid(system.h, steps))
+    assert normwise(rec["u"][1], rec["u"][0]) < TOL
+    assert normwise(rec["P"][1], rec["P"][0]) < TOL
