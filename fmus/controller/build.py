@@ -2,9 +2,10 @@
 
 The core is compiled together with the plant's matrix exponential (``plant_expm``), so
 the controller's coefficient tables come from the same expm as the plant's transitions.
-:data:`EXPM_SOURCE` is the one place that says where that file lives. It is compiled
-with a generated ``plant_config.h`` whose PLANT_N + PLANT_M equals the core's
-``CTRL_EXPM_K``, which sizes the exponential's scratch for the largest controller.
+:data:`EXPM_SOURCE` is the one place that says where that file lives. The plant's
+``fmus/plant/linalg.c`` is compiled with a generated ``plant_config.h`` whose
+PLANT_N + PLANT_M equals the core's ``CTRL_EXPM_K`` (it sizes the exponential's scratch);
+the generic glue's ``fmus/common/linalg.c`` takes a flat scratch and needs neither.
 
 The library is named by a SHA-256 over the sources, the flags and the builder version and
 renamed into place atomically, so concurrent builders never see a partial file (the same
@@ -27,9 +28,18 @@ from pathlib import Path
 from swdelay.errors import FMUError
 
 CORE_DIR = Path(__file__).resolve().parent
-#: The plant's matrix exponential and the include directories it needs (one place).
-EXPM_SOURCE = CORE_DIR.parent / "plant" / "linalg.c"
-EXPM_INCLUDES = (CORE_DIR.parent / "plant", CORE_DIR.parent / "plant" / "include")
+_COMMON = CORE_DIR.parent / "common"
+# The plant's matrix exponential, the include directories it needs and how it takes its
+# scratch (the one place that knows where it lives): fmus/common/linalg.c once the generic
+# FMI glue (issue 11) has moved it there, fmus/plant/linalg.c before.
+if (_COMMON / "linalg.c").is_file():
+    EXPM_SOURCE = _COMMON / "linalg.c"
+    EXPM_INCLUDES: tuple[Path, ...] = (_COMMON,)
+    EXPM_DEFINES: tuple[str, ...] = ("-DCTRL_EXPM_FLAT_WORK",)
+else:
+    EXPM_SOURCE = CORE_DIR.parent / "plant" / "linalg.c"
+    EXPM_INCLUDES = (CORE_DIR.parent / "plant", CORE_DIR.parent / "plant" / "include")
+    EXPM_DEFINES = ()
 C_SOURCES = ("predictor.c", "params.c", "tables.c", "sums.c", "state.c")
 HEADERS = ("predictor.h", "core.h", "tables.h")
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
@@ -73,7 +83,8 @@ def expm_config() -> str:
 
 def content_hash() -> str:
     """SHA-256 over the builder version, the flags and every source file."""
-    h = hashlib.sha256(f"{LIBRARY_STEM}/{BUILDER_VERSION}/{' '.join(CFLAGS)}/".encode())
+    flags = " ".join(CFLAGS + EXPM_DEFINES)
+    h = hashlib.sha256(f"{LIBRARY_STEM}/{BUILDER_VERSION}/{flags}/".encode())
     for name, data in sorted(source_files().items()):
         h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     return h.hexdigest()
@@ -91,7 +102,8 @@ def compile_command(out: Path, config_dir: Path, extra: tuple[str, ...] = ()) ->
     if shutil.which(cc) is None:
         raise FMUError(f"C compiler {cc!r} not found; install gcc or set CC to a C99 compiler")
     includes = [f"-I{config_dir}", f"-I{CORE_DIR}", *(f"-I{d}" for d in EXPM_INCLUDES)]
-    return [cc, *CFLAGS, "-shared", *extra, *includes, *(str(CORE_DIR / c) for c in C_SOURCES),
+    return [cc, *CFLAGS, "-shared", *EXPM_DEFINES, *extra, *includes,
+            *(str(CORE_DIR / c) for c in C_SOURCES),
             str(EXPM_SOURCE), "-o", str(out), "-lm"]
 
 

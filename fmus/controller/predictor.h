@@ -133,9 +133,4 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
 int ctrl_zoh(const double *A, const double *B, int n, int m, double h, double *E, double *G,
              char *msg, size_t msg_size);
 
-/* The plant's matrix exponential (fmus/plant/linalg.c, compiled with PLANT_K equal to
- * CTRL_EXPM_K by the builder). */
-int plant_expm(const double *M, int k, double *E, double work[][CTRL_EXPM_K * CTRL_EXPM_K],
-               int *piv);
-
 #endif

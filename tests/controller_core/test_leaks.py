@@ -27,8 +27,9 @@ def _compile(tmp: Path, extra: list[str]) -> Path:
     exe = tmp / ("harness" + "".join(e.split("=")[0] for e in extra if e.startswith("-f")))
     config = build.write_expm_config(tmp / "config")
     cc = os.environ.get("CC", "gcc")
-    cmd = [cc, *(f for f in build.CFLAGS if f != "-fPIC"), "-g", *extra, f"-I{config}",
-           f"-I{build.CORE_DIR}", *(f"-I{d}" for d in build.EXPM_INCLUDES), str(HARNESS),
+    cmd = [cc, *(f for f in build.CFLAGS if f != "-fPIC"), "-g", *build.EXPM_DEFINES, *extra,
+           f"-I{config}", f"-I{build.CORE_DIR}", *(f"-I{d}" for d in build.EXPM_INCLUDES),
+           str(HARNESS),
            *(str(build.CORE_DIR / c) for c in build.C_SOURCES), str(build.EXPM_SOURCE),
            "-o", str(exe), "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
