@@ -158,3 +158,26 @@ def predictors_exact(system, signal):
 
     return predictors.ExactPredictor(system.A, system.B, system.K, delay=system.D, h=system.h,
                                      signal=signal)
+
+
+def test_random_damage_is_always_detected():
+    """300 random corruptions (flipped bytes, truncations, splices): every one refused."""
+    system, c, blob = _blob_and_controller()
+    target = twin(system.python("U2"))
+    before = target.get_state()
+    rng = np.random.default_rng(17)
+    for trial in range(300):
+        data = bytearray(blob)
+        kind = trial % 3
+        if kind == 0:
+            for _ in range(int(rng.integers(1, 4))):
+                data[int(rng.integers(len(data)))] ^= int(rng.integers(1, 256))
+        elif kind == 1:
+            data = data[:int(rng.integers(len(data)))]
+        else:
+            at = int(rng.integers(len(data)))
+            data = data[:at] + bytes(rng.integers(0, 256, int(rng.integers(1, 64)),
+                                                  dtype=np.uint8)) + data[at:]
+        with pytest.raises(ConfigurationError, match=r"state"):
+            target.set_state(bytes(data))
+    assert target.get_state() == before
