@@ -40,7 +40,7 @@ else:
     EXPM_SOURCE = CORE_DIR.parent / "plant" / "linalg.c"
     EXPM_INCLUDES = (CORE_DIR.parent / "plant", CORE_DIR.parent / "plant" / "include")
     EXPM_DEFINES = ()
-C_SOURCES = ("predictor.c", "params.c", "tables.c", "sums.c", "state.c")
+C_SOURCES = ("predictor.c", "step.c", "params.c", "tables.c", "sums.c", "state.c")
 HEADERS = ("predictor.h", "core.h", "tables.h")
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 BUILDER_VERSION = "1"

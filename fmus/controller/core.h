@@ -1,4 +1,4 @@
-/* Internal layout of a controller, shared by predictor.c, params.c and state.c. */
+/* Internal layout of a controller, shared by the core's C files. */
 #ifndef SWDELAY_CTRL_CORE_H
 #define SWDELAY_CTRL_CORE_H
 
@@ -158,7 +158,10 @@ void sums_init(Sliding *S, const double *flat, int64_t Q, const Powers *pw, doub
 void sums_value(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int64_t jb, int64_t jf,
                 double *out);
 
-/* predictor.c */
+/* Allocate count zeroed objects for ptr from the controller c's allocator; true on failure. */
+#define NEW(ptr, count) (((ptr) = mem_alloc(&c->mem, (size_t)(count), sizeof *(ptr))) == NULL)
+
+/* predictor.c, step.c */
 const double *ctrl_hist_at(const ctrl_controller *c, int64_t j);
 int ctrl_prepare_signal(ctrl_controller *c, double t0, int64_t **sw, int32_t **sw_modes,
                         int64_t *n_sw, char *msg, size_t msg_size);
