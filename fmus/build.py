@@ -155,19 +155,23 @@ def _compiler() -> str:
     return cc
 
 
-def compile_binary(src_dir: Path, out: Path, fmi_version: int = 2) -> None:
-    """Compile every C source in ``src_dir`` (which holds config.h) into ``out``.
+def compile_binary(src_dir: Path, out: Path, fmi_version: int = 2,
+                   sources: tuple[str, ...] | None = None, what: str = "the plant FMU") -> None:
+    """Compile the C sources in ``src_dir`` (which holds config.h) into ``out``.
+
+    ``sources`` defaults to the plant's (:func:`c_sources`); ``what`` names the FMU in the
+    error message.
 
     Raises
     ------
     FMUError
         With the compiler's messages if compilation fails.
     """
-    cmd = [_compiler(), *CFLAGS, "-I.", *c_sources(fmi_version), "-o", str(out.resolve()),
-           "-lm"]
+    sources = c_sources(fmi_version) if sources is None else sources
+    cmd = [_compiler(), *CFLAGS, "-I.", *sources, "-o", str(out.resolve()), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=src_dir)
     if proc.returncode != 0:
-        raise FMUError(f"compiling the plant FMU failed ({' '.join(cmd)}):\n{proc.stderr}")
+        raise FMUError(f"compiling {what} failed ({' '.join(cmd)}):\n{proc.stderr}")
 
 
 def write_sources(spec: PlantSpec, guid: str, dest: Path, fmi_version: int = 2) -> None:

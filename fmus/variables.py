@@ -105,6 +105,11 @@ def plant_variables(n: int, m: int, p: int) -> tuple[Variable, ...]:
         Variable("max_buffer_samples", "Int32", "parameter", "fixed", (),
                  "cap on the delay-buffer length", minimum=2, maximum=MAX_BUFFER_LIMIT),
     ]
+    return numbered(table)
+
+
+def numbered(table: list[Variable]) -> tuple[Variable, ...]:
+    """The table with both value references (see the module docstring), in table order."""
     first, vr2 = {}, 0
     for type_ in ("Float64", "Int32"):
         for v in table:
@@ -118,8 +123,11 @@ def fmi2_value_references(n: int, m: int, p: int) -> dict[str, int]:
     return {name: vr for v in plant_variables(n, m, p) for name, vr, _ in v.elements()}
 
 
-def c_table(variables: tuple[Variable, ...]) -> str:
-    """The C part of ``config.h`` generated from the table (indices, references, limits)."""
+def c_table(variables: tuple[Variable, ...], prefix: str = "PLANT") -> str:
+    """The C part of ``config.h`` generated from the table (indices, references, limits).
+
+    The limits are ``<prefix>_<NAME>_MIN`` and ``_MAX`` (``PLANT_SIGMA_MIN``, ...).
+    """
     lines = ["enum {"]
     lines += [f"    VAR_{v.name.upper()}," for v in variables]
     lines += ["};", f"#define MODEL_N_VARIABLES {len(variables)}", ""]
@@ -127,8 +135,8 @@ def c_table(variables: tuple[Variable, ...]) -> str:
         lines.append(f"#define VR_{v.name.upper()} {v.vr2}u")
         lines.append(f"#define VR3_{v.name.upper()} {v.vr3}u")
         if v.minimum is not None:
-            lines.append(f"#define PLANT_{v.name.upper()}_MIN {v.minimum}")
-            lines.append(f"#define PLANT_{v.name.upper()}_MAX {v.maximum}")
+            lines.append(f"#define {prefix}_{v.name.upper()}_MIN {v.minimum}")
+            lines.append(f"#define {prefix}_{v.name.upper()}_MAX {v.maximum}")
     lines.append("#define MODEL_VARIABLE_TABLE { \\")
     for v in variables:
         dims = list(v.dims) + [0] * (3 - len(v.dims))

@@ -2,7 +2,7 @@
  * predictor (18), state feedback and the single-mode predictor.
  *
  * A controller is created from plain parameters (ctrl_params), builds its coefficient
- * tables once with the plant's matrix exponential (plant_expm, fmus/plant/linalg.c), and
+ * tables once with the plant's matrix exponential (plant_expm, fmus/common/linalg.c), and
  * is then stepped once per grid point t_k = t0 + k h:
  *
  *     ctrl_step(c, k, x_k, sigma_k, u_k)      u_k = the control held on [t_k, t_{k+1})

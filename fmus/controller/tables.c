@@ -5,21 +5,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "linalg.h"
 #include "tables.h"
 
-/* The plant's matrix exponential.  fmus/plant/linalg.c takes its scratch as rows of
- * PLANT_K^2 doubles (build.py compiles it with PLANT_K = CTRL_EXPM_K); the generic glue's
- * fmus/common/linalg.c (built with -DCTRL_EXPM_FLAT_WORK) takes 9 k^2 consecutive doubles. */
-#ifdef CTRL_EXPM_FLAT_WORK
-int plant_expm(const double *M, int k, double *E, double *work, int *piv);
+/* The plant's matrix exponential (fmus/common/linalg.c) takes 9 k^2 consecutive doubles of
+ * scratch. */
 #define EXPM_WORK_DOUBLES(k) ((size_t)CTRL_EXPM_WORK * (size_t)(k) * (size_t)(k))
-#define EXPM_WORK_ARG(w) ((double *)(w))
-#else
-int plant_expm(const double *M, int k, double *E, double work[][CTRL_EXPM_K * CTRL_EXPM_K],
-               int *piv);
-#define EXPM_WORK_DOUBLES(k) ((size_t)CTRL_EXPM_WORK * CTRL_EXPM_K * CTRL_EXPM_K)
-#define EXPM_WORK_ARG(w) ((double (*)[CTRL_EXPM_K * CTRL_EXPM_K])(w))
-#endif
 
 /* Z (r x c) = X (r x s) Y (s x c), row-major. */
 void *mem_alloc(const Mem *mem, size_t nobj, size_t size)
@@ -60,7 +51,7 @@ int tbl_zoh(const Mem *mem, const double *A, const double *B, int n, int m, doub
             for (int j = 0; j < n; ++j) aug[i * k + j] = A[i * n + j] * h;
             for (int j = 0; j < m; ++j) aug[i * k + n + j] = B[i * m + j] * h;
         }
-        st = plant_expm(aug, k, ex, EXPM_WORK_ARG(work), piv);
+        st = plant_expm(aug, k, ex, work, piv);
         for (int i = 0; i < n && st == 0; ++i) {
             memcpy(E + (size_t)i * n, ex + (size_t)i * k, sizeof(double) * (size_t)n);
             memcpy(G + (size_t)i * m, ex + (size_t)i * k + n, sizeof(double) * (size_t)m);

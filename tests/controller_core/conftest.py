@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.signal import place_poles
 
-from controllers import predictors
+from controllers import exact, predictors
 from fmus.controller import CompiledController, zoh
 from orchestrator import Scenario, SwitchingSignal
 
@@ -69,7 +69,7 @@ class System:
                                                  use_dwell_time=use_dwell_time, **common,
                                                  **hist)
         if kind == "exact":
-            return predictors.ExactPredictor(self.A, self.B, self.K, signal=self.signal,
+            return exact.ExactPredictor(self.A, self.B, self.K, signal=self.signal,
                                              **common, **hist)
         if kind == "single-mode":
             return predictors.SingleModePredictor(self.A, self.B, self.K, mode=2, **common)
@@ -128,6 +128,7 @@ def plant_expm(monkeypatch):
     products and sums, which is what the acceptance test bounds.
     """
     monkeypatch.setattr(predictors, "zoh", zoh)
+    monkeypatch.setattr(exact, "zoh", zoh)
 
 
 def normwise(a, b) -> float:

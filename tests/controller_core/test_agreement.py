@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from conftest import TOL, normwise, twin
 
-from controllers import _tables, predictors
+from controllers import _tables, exact, predictors
 from fmus.controller import zoh
 
 TOL_SCIPY = 5e-12
@@ -63,6 +63,7 @@ def tol(request, monkeypatch):
     """The oracle's exponential and the tolerance that goes with it."""
     if request.param == "plant-expm":
         monkeypatch.setattr(predictors, "zoh", zoh)
+        monkeypatch.setattr(exact, "zoh", zoh)
     return ORACLES[request.param]
 
 

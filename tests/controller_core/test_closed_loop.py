@@ -13,7 +13,7 @@ from __future__ import annotations
 import pytest
 from conftest import TOL, normwise, twin
 
-from controllers import predictors
+from controllers import exact, predictors
 from fmus import plant_fmu
 from fmus.controller import zoh
 from orchestrator import CoSimulation
@@ -62,6 +62,7 @@ def _errors(a, b):
 @pytest.mark.parametrize("kind,dwell", LAWS)
 def test_closed_loop_equals_python(sims, system, kind, dwell, discretization, monkeypatch):
     monkeypatch.setattr(predictors, "zoh", zoh)
+    monkeypatch.setattr(exact, "zoh", zoh)
     py = system.python(kind, use_dwell_time=dwell, discretization=discretization)
     a, b = _pair(sims, system, py)
     errors = _errors(a, b)
@@ -74,6 +75,7 @@ def test_closed_loop_equals_python(sims, system, kind, dwell, discretization, mo
 def test_closed_loop_published_history_with_delay_mismatch(sims, system, kind, monkeypatch):
     """D_c = 0.95 D with the published scripts' history alignment (needs the true D)."""
     monkeypatch.setattr(predictors, "zoh", zoh)
+    monkeypatch.setattr(exact, "zoh", zoh)
     delay = round(0.95 * system.D / system.h) * system.h
     py = system.python(kind, history="published", delay=delay)
     a, b = _pair(sims, system, py)

@@ -25,10 +25,9 @@ HARNESS = Path(__file__).resolve().parent / "leak_harness.c"
 
 def _compile(tmp: Path, extra: list[str]) -> Path:
     exe = tmp / ("harness" + "".join(e.split("=")[0] for e in extra if e.startswith("-f")))
-    config = build.write_expm_config(tmp / "config")
     cc = os.environ.get("CC", "gcc")
-    cmd = [cc, *(f for f in build.CFLAGS if f != "-fPIC"), "-g", *build.EXPM_DEFINES, *extra,
-           f"-I{config}", f"-I{build.CORE_DIR}", *(f"-I{d}" for d in build.EXPM_INCLUDES),
+    cmd = [cc, *(f for f in build.CFLAGS if f != "-fPIC"), "-g", *extra,
+           f"-I{build.CORE_DIR}", f"-I{build.EXPM_SOURCE.parent}",
            str(HARNESS),
            *(str(build.CORE_DIR / c) for c in build.C_SOURCES), str(build.EXPM_SOURCE),
            "-o", str(exe), "-lm"]

@@ -16,7 +16,7 @@ import pytest
 from conftest import TOL, normwise, twin
 from scipy.signal import place_poles
 
-from controllers import _tables, predictors
+from controllers import _tables, exact, predictors
 from orchestrator import SwitchingSignal
 
 
@@ -61,7 +61,7 @@ def _python(cfg, signal):
         return predictors.AveragingPredictor(A, B, K, tau_d=cfg["n_d"] * cfg["h"],
                                              use_dwell_time=cfg["dwell"], **common, **hist)
     if kind == "exact":
-        return predictors.ExactPredictor(A, B, K, signal=signal, **common, **hist)
+        return exact.ExactPredictor(A, B, K, signal=signal, **common, **hist)
     return predictors.SingleModePredictor(A, B, K, mode=cfg["p"], **common)
 
 

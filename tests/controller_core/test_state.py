@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from conftest import paper_system, random_system, twin
 
+from controllers import exact
 from swdelay.errors import ConfigurationError
 
 CASES = [("U1", True, "exact", "own"), ("U1", False, "compat", "published"),
@@ -154,9 +155,8 @@ def test_exact_predictor_interior_cache_travels_with_the_state():
 
 
 def predictors_exact(system, signal):
-    from controllers import predictors
 
-    return predictors.ExactPredictor(system.A, system.B, system.K, delay=system.D, h=system.h,
+    return exact.ExactPredictor(system.A, system.B, system.K, delay=system.D, h=system.h,
                                      signal=signal)
 
 
