@@ -111,19 +111,19 @@ def variables(spec: PlantSpec) -> list[dict]:
     return out
 
 
-def _fmt(value) -> str:
+def format_value(value) -> str:
     return str(value) if isinstance(value, (int, np.integer)) else repr(float(value))
 
 
-def _variable_xml(v: dict) -> str:
+def scalar_variable_xml(v: dict) -> str:
     attrs = (f'name={quoteattr(v["name"])} valueReference="{v["vr"]}" '
              f'description={quoteattr(v["description"])} causality="{v["causality"]}" '
              f'variability="{v["variability"]}"')
     if v["initial"]:
         attrs += f' initial="{v["initial"]}"'
-    inner = " ".join(f'{k}="{_fmt(val)}"' for k, val in v["attrs"].items())
+    inner = " ".join(f'{k}="{format_value(val)}"' for k, val in v["attrs"].items())
     if v["start"] is not None and v["initial"] != "calculated":
-        inner = (inner + " " if inner else "") + f'start="{_fmt(v["start"])}"'
+        inner = (inner + " " if inner else "") + f'start="{format_value(v["start"])}"'
     return f'    <ScalarVariable {attrs}>\n      <{v["type"]} {inner}/>\n    </ScalarVariable>'
 
 
@@ -146,7 +146,7 @@ def model_description(spec: PlantSpec, guid: str, model_identifier: str,
     files = "\n".join(f'        <File name="{name}"/>' for name in sources)
     cats = "\n".join(f'    <Category name="{n}" description={quoteattr(d)}/>'
                      for n, d in LOG_CATEGORIES)
-    stop = _fmt(default_stop_time(spec))
+    stop = format_value(default_stop_time(spec))
     desc = (f"Switched linear plant dX/dt = A_sigma X + B_sigma u(t - D) with n = "
             f"{spec.n_states} states, m = {spec.n_inputs} inputs, p = {spec.n_modes} modes")
     return f"""<?xml version="1.0" encoding="UTF-8"?>
@@ -182,9 +182,9 @@ def model_description(spec: PlantSpec, guid: str, model_identifier: str,
   <LogCategories>
 {cats}
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{_fmt(DEFAULT_STEP)}"/>
+  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{format_value(DEFAULT_STEP)}"/>
   <ModelVariables>
-{chr(10).join(_variable_xml(v) for v in vs)}
+{chr(10).join(scalar_variable_xml(v) for v in vs)}
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -204,7 +204,7 @@ def _fmi3_start(var, start: dict) -> str | None:
         return None
     if var.causality == "input":
         return "1" if var.name == "sigma" else " ".join(["0.0"] * var.size)
-    return " ".join(_fmt(start[name]) for name, _, _ in var.elements())
+    return " ".join(format_value(start[name]) for name, _, _ in var.elements())
 
 
 def _fmi3_variable_xml(var, start: dict) -> str:
@@ -243,7 +243,7 @@ def model_description_fmi3(spec: PlantSpec, token: str, model_identifier: str) -
                   f'{by["x0" if v.name == "x" else "u_history"].vr3}"/>' for v in outputs]
     cats = "\n".join(f'    <Category name="{n}" description={quoteattr(d)}/>'
                      for n, d in LOG_CATEGORIES)
-    stop = _fmt(default_stop_time(spec))
+    stop = format_value(default_stop_time(spec))
     desc = (f"Switched linear plant dX/dt = A_sigma X + B_sigma u(t - D) with n = "
             f"{spec.n_states} states, m = {spec.n_inputs} inputs, p = {spec.n_modes} modes")
     nl = "\n"
@@ -277,7 +277,7 @@ def model_description_fmi3(spec: PlantSpec, token: str, model_identifier: str) -
   <LogCategories>
 {cats}
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{_fmt(DEFAULT_STEP)}"/>
+  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{format_value(DEFAULT_STEP)}"/>
   <ModelVariables>
 {nl.join(rows)}
   </ModelVariables>

@@ -1,0 +1,376 @@
+"""Build the controller FMU (FMI 2.0 Co-Simulation): sources, model description, zip, cache.
+
+One FMU per law and size: the law, n, m, p and (for the exact predictor) the length of
+the switching-signal table are fixed in the binary; every value (matrices, gains,
+averages, h, D_c, tau_d, ...) is a parameter whose start value is the design the FMU was
+built from (a controller's ``describe()`` dictionary, e.g. ``Scenario.controller()``).
+The C sources are the generic FMI glue (``fmus/common``), the controller core
+(``fmus/controller/*.c``) and the model on top of it (``model.c``, ``model_state.c``);
+``config.h`` is generated here from :mod:`fmus.controller.fmu_variables`.  The bytes are
+reproducible and cached by content like the plant's (:mod:`fmus.build`).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import shutil
+import tempfile
+import uuid
+from collections.abc import Mapping
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from fmus import build as plant_build
+from fmus.controller.fmu_variables import (
+    DISCRETIZATION_CODES,
+    HISTORY_CODES,
+    KINDS,
+    controller_variables,
+    storage_offsets,
+)
+from fmus.description import (
+    AUTHOR,
+    BUILDER_VERSION,
+    COPYRIGHT,
+    LICENSE,
+    LOG_CATEGORIES,
+    VERSION,
+    build_txt,
+    format_value,
+    generation_date,
+    index_html,
+    scalar_variable_xml,
+)
+from fmus.variables import FMI2_TYPES, c_table
+from swdelay.errors import ConfigurationError, DimensionError
+
+CONTROLLER_DIR = Path(__file__).resolve().parent
+COMMON_DIR = plant_build.COMMON_DIR
+#: The C sources of the FMI 2 controller FMU, in its flat ``sources/`` tree.
+C_SOURCES = ("fmi2Functions.c", "fmu_state.c", "runtime.c", "linalg.c", "predictor.c",
+             "step.c", "params.c", "tables.c", "sums.c", "state.c", "model.c",
+             "model_state.c")
+_OWN = ("predictor.c", "step.c", "params.c", "tables.c", "sums.c", "state.c", "model.c",
+        "model_state.c", "predictor.h", "core.h", "tables.h", "ctrl_fmu.h", "readme.md")
+FMU_BUILDER_VERSION = "1"
+
+
+@functools.cache
+def source_files() -> dict[str, bytes]:
+    """The C sources, headers and readme shipped in ``sources/``, by name (read once)."""
+    files = {name: data for name, data in plant_build.source_files(2).items()
+             if name not in ("model.c", "state.c", "plant.h", "readme.md")}
+    files.update({name: (CONTROLLER_DIR / name).read_bytes() for name in _OWN})
+    return files
+
+
+def model_identifier(kind: str, n: int, m: int, p: int, signal_length: int = 0) -> str:
+    """``swdelay_controller_u1_n2_m1_p3`` (the exact predictor adds ``_l<entries>``)."""
+    law = kind.lower().replace("-", "_")
+    tail = f"_l{signal_length}" if kind == "exact" else ""
+    return f"swdelay_controller_{law}_n{n}_m{m}_p{p}{tail}"
+
+
+# ---------------------------------------------------------------------- start values
+def start_values(description: Mapping, u_history=None) -> dict[str, object]:
+    """FMI 2 start value of every parameter element, from a ``describe()`` dictionary.
+
+    Parameters
+    ----------
+    description : mapping
+        ``controller.describe()`` of a :mod:`controllers` law (or of
+        :class:`fmus.controller.CompiledController`).
+    u_history : array_like, shape (m,), optional
+        The input acting before t0 (the plant's ``u_history``); default 0.
+
+    Returns
+    -------
+    dict
+        ``{"A[1,1,1]": 0.5, ..., "discretization": 1, ...}``: what
+        :class:`orchestrator.fmu_controller.FMUController` and the SSP export set.
+    """
+    d = dict(description)
+    kind = d.get("name")
+    if kind not in KINDS:
+        raise ConfigurationError(f"controller: {kind!r} is not one of {', '.join(KINDS)}")
+    A = np.asarray(d["A"], dtype=float)
+    B = np.asarray(d["B"], dtype=float)
+    if A.ndim != 3 or B.ndim != 3 or B.shape[:2] != A.shape[:2]:
+        raise DimensionError(f"A, B: shapes {A.shape} and {B.shape}; expected (p, n, n), "
+                             "(p, n, m)")
+    p, n, m = B.shape
+    values: dict[str, object] = {"A": A, "B": B, "h": float(d["h"])}
+    for name in ("K", "A_bar", "B_bar", "K_bar"):
+        if d.get(name) is not None:
+            values[name] = np.asarray(d[name], dtype=float)
+    if kind != "state-feedback":
+        values["delay"] = float(d["delay"])
+        values["true_delay"] = float(d.get("true_delay") or 0.0)
+        uh = np.zeros(m) if u_history is None else np.asarray(u_history, dtype=float)
+        values["u_history"] = np.broadcast_to(uh.reshape(-1), (m,)).copy()
+        values["discretization"] = DISCRETIZATION_CODES[d.get("discretization", "exact")]
+        values["history"] = HISTORY_CODES[d.get("history", "own")]
+    if kind in ("U1", "U2"):
+        values["tau_d"] = float(d.get("tau_d") or 0.0)
+        values["use_dwell_time"] = int(bool(d.get("use_dwell_time", True)))
+    if kind == "single-mode":
+        values["mode"] = int(d["mode"])
+    if kind == "exact":
+        values["signal_instants"] = np.asarray(d["signal"]["instants"], dtype=float)
+        values["signal_modes"] = np.asarray(d["signal"]["modes"], dtype=np.int64)
+    table = controller_variables(kind, n, m, p, _signal_length(d))
+    out: dict[str, object] = {}
+    for var in table:
+        if var.causality != "parameter":
+            continue
+        if var.name not in values:
+            raise ConfigurationError(f"{var.name}: required by {kind}")
+        flat = np.asarray(values[var.name]).reshape(-1)
+        if flat.size != var.size:
+            raise DimensionError(f"{var.name}: {flat.size} values; expected {var.size}")
+        for (name, _, _), value in zip(var.elements(), flat):
+            out[name] = int(value) if var.type == "Int32" else float(value)
+    return out
+
+
+def _signal_length(d: Mapping) -> int:
+    return len(d["signal"]["instants"]) if d.get("name") == "exact" else 0
+
+
+def _dims(d: Mapping) -> tuple[str, int, int, int, int]:
+    B = np.asarray(d["B"])
+    p, n, m = B.shape
+    return d["name"], n, m, p, _signal_length(d)
+
+
+def _input_start(var) -> list:
+    return [1 if var.name == "sigma" else 0.0] * var.size
+
+
+# ---------------------------------------------------------------------- config.h
+def _c_list(values, integer: bool) -> str:
+    vals = [str(int(v)) for v in values] if integer else [repr(float(v)) for v in values]
+    return "{" + ", ".join(vals or ["0"]) + "}"
+
+
+def config_header(description: Mapping, start: Mapping[str, object], guid: str) -> str:
+    """``config.h``: GUID, law, sizes, storage offsets, start values and variable table."""
+    kind, n, m, p, L = _dims(description)
+    table = controller_variables(kind, n, m, p, L)
+    floats: list[float] = []
+    ints: list[int] = []
+    for var in table:
+        store = ints if var.type == "Int32" else floats
+        if var.causality == "parameter":
+            store.extend(start[name] for name, _, _ in var.elements())
+        elif var.causality == "input":
+            store.extend(_input_start(var))
+        else:
+            store.extend([0.0] * var.size)
+    return "\n".join([
+        "/* Generated by fmus/controller/fmu.py: the controller FMU's law, sizes, storage and "
+        "variables. */",
+        "#ifndef SWDELAY_CONFIG_H",
+        "#define SWDELAY_CONFIG_H",
+        f'#define MODEL_GUID "{guid}"',
+        f"#define CTRL_FMU_KIND {KINDS[kind]}",
+        f"#define CTRL_FMU_N {n}",
+        f"#define CTRL_FMU_M {m}",
+        f"#define CTRL_FMU_P {p}",
+        f"#define CTRL_FMU_L {L}",
+        f"#define CTRL_FMU_N_FLOAT {max(len(floats), 1)}",
+        f"#define CTRL_FMU_N_INT {max(len(ints), 1)}",
+        f"#define CTRL_FMU_OFFSETS {_c_list(storage_offsets(table), True)}",
+        f"#define CTRL_FMU_START_FLOAT {_c_list(floats, False)}",
+        f"#define CTRL_FMU_START_INT {_c_list(ints, True)}",
+        c_table(table, prefix="CTRL"),
+        "#endif", ""])
+
+
+# ---------------------------------------------------------------------- modelDescription
+def model_description(description: Mapping, start: Mapping[str, object], guid: str,
+                      ident: str) -> str:
+    """The FMI 2.0 modelDescription.xml of the controller FMU."""
+    kind, n, m, p, L = _dims(description)
+    table = controller_variables(kind, n, m, p, L)
+    rows, index = [], {}
+    for var in table:
+        attrs = {"min": var.minimum, "max": var.maximum} if var.minimum is not None else {}
+        defaults = _input_start(var)
+        for k, (name, vr, text) in enumerate(var.elements()):
+            index[name] = len(rows) + 1
+            value = start.get(name, defaults[k] if var.causality == "input" else None)
+            rows.append(dict(name=name, type=FMI2_TYPES[var.type], vr=vr,
+                             causality=var.causality, variability=var.variability,
+                             initial=var.initial if var.causality != "input" else None,
+                             description=text, start=value, attrs=attrs))
+    by = {v.name: v for v in table}
+    inputs = [index[name] for v in ("x", "sigma") for name, _, _ in by[v].elements()]
+    history = [index[name] for name, _, _ in by["u_history"].elements()] \
+        if "u_history" in by else []
+    outs, init = [], []
+    for var in (by["u"], by["tau"], by["P"]):
+        deps = [index["sigma"]] if var.name == "tau" else inputs
+        at_init = history if var.name == "u" else []
+        for name, _, _ in var.elements():
+            outs.append(f'      <Unknown index="{index[name]}" '
+                        f'dependencies="{" ".join(map(str, deps))}"/>')
+            init.append(f'      <Unknown index="{index[name]}" '
+                        f'dependencies="{" ".join(map(str, at_init))}"/>')
+    files = "\n".join(f'        <File name="{name}"/>' for name in C_SOURCES)
+    cats = "\n".join(f'    <Category name="{c}" description={quoteattr(d)}/>'
+                     for c, d in LOG_CATEGORIES)
+    h = format_value(start["h"])
+    desc = (f"swdelay {kind} controller (u = +K x) sampled every h, with n = {n} states, "
+            f"m = {m} inputs, p = {p} modes")
+    nl = "\n"
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="2.0"
+  modelName="{ident}"
+  guid="{guid}"
+  description={quoteattr(desc)}
+  author={quoteattr(AUTHOR)}
+  version="{VERSION}"
+  copyright={quoteattr(COPYRIGHT)}
+  license="{LICENSE}"
+  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
+  generationDateAndTime="{generation_date()}"
+  variableNamingConvention="structured"
+  numberOfEventIndicators="0">
+  <CoSimulation
+    modelIdentifier="{ident}"
+    needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="false"
+    canInterpolateInputs="false"
+    maxOutputDerivativeOrder="0"
+    canRunAsynchronuously="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="false"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="false">
+    <SourceFiles>
+{files}
+    </SourceFiles>
+  </CoSimulation>
+  <LogCategories>
+{cats}
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="{h}"/>
+  <ModelVariables>
+{nl.join(scalar_variable_xml(v) for v in rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{nl.join(outs)}
+    </Outputs>
+    <InitialUnknowns>
+{nl.join(init)}
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+# ---------------------------------------------------------------------- build and cache
+def content_hash(description: Mapping, start: Mapping[str, object]) -> str:
+    """SHA-256 over the sources, the builders, the law and sizes and the start values."""
+    h = hashlib.sha256(f"swdelay-controller/{FMU_BUILDER_VERSION}/{BUILDER_VERSION}/"
+                       f"{VERSION}/{generation_date()}/{' '.join(plant_build.CFLAGS)}/"
+                       .encode())
+    builders = {name: (path / name).read_bytes() for path, name in (
+        (CONTROLLER_DIR, "fmu.py"), (CONTROLLER_DIR, "fmu_variables.py"),
+        (plant_build.FMUS_DIR, "variables.py"), (plant_build.FMUS_DIR, "description.py"),
+        (plant_build.FMUS_DIR, "build.py"))}
+    for name, data in sorted({**source_files(), **builders}.items()):
+        h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+    h.update(repr(_dims(description)).encode())
+    h.update(repr(sorted(start.items())).encode())
+    return h.hexdigest()
+
+
+def _build(description: Mapping, start: Mapping[str, object], target: Path) -> None:
+    digest = bytes.fromhex(content_hash(description, start))[:16]
+    guid = "{" + str(uuid.UUID(bytes=digest, version=4)) + "}"
+    ident = model_identifier(*_dims(description))
+    with tempfile.TemporaryDirectory(prefix="swdelay-ctrl-fmu-") as tmp:
+        root = Path(tmp)
+        src = root / "sources"
+        src.mkdir()
+        for name, data in source_files().items():
+            (src / name).write_bytes(data)
+        (src / "config.h").write_text(config_header(description, start, guid),
+                                      encoding="utf-8")
+        binary = root / "binaries" / "linux64" / f"{ident}.so"
+        binary.parent.mkdir(parents=True)
+        plant_build.compile_binary(src, binary, 2, C_SOURCES, what="the controller FMU")
+        docs = root / "documentation"
+        docs.mkdir()
+        readme = (CONTROLLER_DIR / "readme.md").read_text(encoding="utf-8")
+        (docs / "readme.md").write_text(readme, encoding="utf-8")
+        (docs / "index.html").write_text(index_html(readme, ident), encoding="utf-8")
+        (docs / "build.txt").write_text(build_txt(ident, 2), encoding="utf-8")
+        (root / "modelDescription.xml").write_text(
+            model_description(description, start, guid, ident), encoding="utf-8")
+        plant_build.write_zip(root, target)
+
+
+def controller_fmu(description: Mapping, u_history=None) -> Path:
+    """The cached controller FMU of a design (``describe()``), built on first use.
+
+    Parameters
+    ----------
+    description : mapping
+        ``controller.describe()``; its values are the FMU's start values.
+    u_history : array_like, shape (m,), optional
+        Start value of the parameter ``u_history`` (default 0).
+
+    Raises
+    ------
+    ConfigurationError
+        If the design lacks a parameter of its law or the cache is not writable.
+    DimensionError
+        If a parameter has the wrong number of values.
+    FMUError
+        If no C compiler is found or compilation fails.
+    """
+    start = start_values(description, u_history)
+    root = plant_build._writable_cache()
+    ident = model_identifier(*_dims(description))
+    path = root / f"{ident}-fmi2-{content_hash(description, start)[:20]}.fmu"
+    with plant_build._build_lock(path):
+        if path.is_file() and not plant_build._intact(path):
+            path.unlink()
+        if not path.is_file():
+            _build(description, start, path)
+    return path
+
+
+def build_controller_fmu(description: Mapping, out: str | Path, *, u_history=None,
+                         force: bool = False) -> Path:
+    """Write the controller FMU of a design to ``out`` (a file, or a directory).
+
+    Refuses (ConfigurationError) to replace an existing file that is not an FMU written
+    by swdelay unless ``force``.  See :func:`controller_fmu` for the rest.
+    """
+    out = Path(out)
+    if out.is_dir():
+        out = out / f"{model_identifier(*_dims(description))}.fmu"
+    if out.exists() and not force and not plant_build._made_by_us(out):
+        raise ConfigurationError(f"{out}: exists and is not an FMU written by swdelay; "
+                                 "refusing to overwrite it (use --force)")
+    cached = controller_fmu(description, u_history)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.parent / f".{out.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.part"
+    try:
+        shutil.copyfile(cached, partial)
+        os.replace(partial, out)
+    finally:
+        if partial.exists():
+            partial.unlink()
+    return out
