@@ -57,6 +57,9 @@ C_SOURCES = ("fmi2Functions.c", "fmu_state.c", "runtime.c", "linalg.c", "predict
 _OWN = ("predictor.c", "step.c", "params.c", "tables.c", "sums.c", "state.c", "model.c",
         "model_state.c", "predictor.h", "core.h", "tables.h", "ctrl_fmu.h", "readme.md")
 FMU_BUILDER_VERSION = "1"
+#: The DefaultExperiment lasts this many samples, so that a tool that divides it into 500
+#: communication steps (the FMI Compliance Checker's default) steps the controller with h.
+DEFAULT_SAMPLES = 500
 
 
 @functools.cache
@@ -225,6 +228,7 @@ def model_description(description: Mapping, start: Mapping[str, object], guid: s
     cats = "\n".join(f'    <Category name="{c}" description={quoteattr(d)}/>'
                      for c, d in LOG_CATEGORIES)
     h = format_value(start["h"])
+    stop = format_value(DEFAULT_SAMPLES * start["h"])
     desc = (f"swdelay {kind} controller (u = +K x) sampled every h, with n = {n} states, "
             f"m = {m} inputs, p = {p} modes")
     nl = "\n"
@@ -261,7 +265,7 @@ def model_description(description: Mapping, start: Mapping[str, object], guid: s
   <LogCategories>
 {cats}
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="{h}"/>
+  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{h}"/>
   <ModelVariables>
 {nl.join(scalar_variable_xml(v) for v in rows)}
   </ModelVariables>
