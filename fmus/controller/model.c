@@ -15,7 +15,9 @@
  *   - fmi2DoStep commits the sample (computing it first from the held inputs if no output
  *     was read), and moves to t_{k+1};
  *   - before an input is set at t_{k+1}, the outputs show u_k, the control held on the
- *     step just completed (what a Jacobi master transfers: one step of latency).
+ *     step just completed (what a Jacobi master transfers: one step of latency); at t0,
+ *     before an input is set after initialization, they show u_history (the input
+ *     before t0), and a step from t0 samples the inputs set during initialization.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -189,7 +191,7 @@ Status model_initialize(Model *m, double start_time)
         return rt_error(m->rt, "out of memory allocating the undo state");
     }
     m->k = 0;
-    m->fresh = 1;           /* the inputs set before initialization are those of t0 */
+    m->fresh = 0;           /* until an input is set at t0, the outputs show u_history */
     m->computed = 0;
     m->broken = 0;
     ctrl_fmu_show_history(m);
