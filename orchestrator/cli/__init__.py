@@ -10,10 +10,10 @@ import argparse
 import logging
 import sys
 
-from orchestrator.cli import batch, fmu, reproduce, simulate
+from orchestrator.cli import batch, fmi, fmu, reproduce, simulate
 from swdelay import __version__
 
-COMMAND_MODULES = (fmu, simulate, batch, reproduce)
+COMMAND_MODULES = (fmu, fmi, simulate, batch, reproduce)
 
 
 def build_parser() -> argparse.ArgumentParser:
