@@ -68,7 +68,8 @@ def test_no_leaks_or_memory_errors_under_asan(tmp_path):
     proc = subprocess.run([str(exe), "1000"], capture_output=True, text=True, env=env,
                           timeout=580)
     out = proc.stdout + proc.stderr
-    if "LeakSanitizer does not work under ptrace" in out or "LeakSanitizer has encountered a fatal error" in out:
+    if ("LeakSanitizer does not work under ptrace" in out
+            or "LeakSanitizer has encountered a fatal error" in out):
         pytest.skip("LeakSanitizer cannot run in this sandbox: " + out[-300:])
     assert proc.returncode == 0, out
     assert "controller cycles 1000" in out and "failures 0" in out, out
