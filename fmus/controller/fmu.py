@@ -39,6 +39,7 @@ from fmus.description import (
     LICENSE,
     LOG_CATEGORIES,
     VERSION,
+    build_description_fmi3,
     build_txt,
     format_value,
     generation_date,
@@ -50,10 +51,17 @@ from swdelay.errors import ConfigurationError, DimensionError
 
 CONTROLLER_DIR = Path(__file__).resolve().parent
 COMMON_DIR = plant_build.COMMON_DIR
-#: The C sources of the FMI 2 controller FMU, in its flat ``sources/`` tree.
-C_SOURCES = ("fmi2Functions.c", "fmu_state.c", "runtime.c", "linalg.c", "predictor.c",
-             "step.c", "params.c", "tables.c", "sums.c", "state.c", "model.c",
-             "model_state.c")
+_MODEL_SOURCES = ("fmu_state.c", "runtime.c", "linalg.c", "predictor.c", "step.c", "params.c",
+                  "tables.c", "sums.c", "state.c", "model.c", "model_state.c")
+
+
+def c_sources(fmi_version: int = 2) -> tuple[str, ...]:
+    """The C sources of the FMI 2 or FMI 3 controller FMU, in its flat ``sources/``."""
+    return (f"fmi{fmi_version}Functions.c", *_MODEL_SOURCES)
+
+
+#: The C sources of the FMI 2 controller FMU (what C harnesses link).
+C_SOURCES = c_sources(2)
 _OWN = ("predictor.c", "step.c", "params.c", "tables.c", "sums.c", "state.c", "model.c",
         "model_state.c", "predictor.h", "core.h", "tables.h", "ctrl_fmu.h", "readme.md")
 FMU_BUILDER_VERSION = "1"
@@ -63,9 +71,9 @@ DEFAULT_SAMPLES = 500
 
 
 @functools.cache
-def source_files() -> dict[str, bytes]:
+def source_files(fmi_version: int = 2) -> dict[str, bytes]:
     """The C sources, headers and readme shipped in ``sources/``, by name (read once)."""
-    files = {name: data for name, data in plant_build.source_files(2).items()
+    files = {name: data for name, data in plant_build.source_files(fmi_version).items()
              if name not in ("model.c", "state.c", "plant.h", "readme.md")}
     files.update({name: (CONTROLLER_DIR / name).read_bytes() for name in _OWN})
     return files
@@ -281,50 +289,126 @@ def model_description(description: Mapping, start: Mapping[str, object], guid: s
 """
 
 
+def model_description_fmi3(description: Mapping, start: Mapping[str, object], token: str,
+                           ident: str) -> str:
+    """The FMI 3.0 modelDescription.xml: the same variables as arrays (value refs vr3)."""
+    from fmus.description import _fmi3_variable_xml
+
+    kind, n, m, p, L = _dims(description)
+    table = controller_variables(kind, n, m, p, L)
+    by = {v.name: v for v in table}
+    rows = ['    <Float64 name="time" valueReference="0" causality="independent" '
+            'variability="continuous" description="simulation time"/>']
+    rows += [_fmi3_variable_xml(v, start) for v in table]
+    inputs = f"{by['x'].vr3} {by['sigma'].vr3}"
+    history = str(by["u_history"].vr3) if "u_history" in by else ""
+    structure = [f'    <Output valueReference="{by[name].vr3}" dependencies="'
+                 f'{by["sigma"].vr3 if name == "tau" else inputs}"/>'
+                 for name in ("u", "tau", "P")]
+    structure += [f'    <InitialUnknown valueReference="{by[name].vr3}" dependencies="'
+                  f'{history if name == "u" else ""}"/>' for name in ("u", "tau", "P")]
+    cats = "\n".join(f'    <Category name="{c}" description={quoteattr(d)}/>'
+                     for c, d in LOG_CATEGORIES)
+    h = format_value(start["h"])
+    stop = format_value(DEFAULT_SAMPLES * start["h"])
+    desc = (f"swdelay {kind} controller (u = +K x) sampled every h, with n = {n} states, "
+            f"m = {m} inputs, p = {p} modes")
+    nl = "\n"
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="3.0"
+  modelName="{ident}"
+  instantiationToken="{token}"
+  description={quoteattr(desc)}
+  author={quoteattr(AUTHOR)}
+  version="{VERSION}"
+  copyright={quoteattr(COPYRIGHT)}
+  license="{LICENSE}"
+  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
+  generationDateAndTime="{generation_date()}"
+  variableNamingConvention="structured">
+  <CoSimulation
+    modelIdentifier="{ident}"
+    needsExecutionTool="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canGetAndSetFMUState="true"
+    canSerializeFMUState="true"
+    providesDirectionalDerivatives="false"
+    providesAdjointDerivatives="false"
+    providesPerElementDependencies="false"
+    canHandleVariableCommunicationStepSize="false"
+    fixedInternalStepSize="{h}"
+    maxOutputDerivativeOrder="0"
+    providesIntermediateUpdate="false"
+    canReturnEarlyAfterIntermediateUpdate="false"
+    hasEventMode="false"/>
+  <LogCategories>
+{cats}
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{h}"/>
+  <ModelVariables>
+{nl.join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{nl.join(structure)}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
 # ---------------------------------------------------------------------- build and cache
-def content_hash(description: Mapping, start: Mapping[str, object]) -> str:
+def content_hash(description: Mapping, start: Mapping[str, object],
+                 fmi_version: int = 2) -> str:
     """SHA-256 over the sources, the builders, the law and sizes and the start values."""
     h = hashlib.sha256(f"swdelay-controller/{FMU_BUILDER_VERSION}/{BUILDER_VERSION}/"
                        f"{VERSION}/{generation_date()}/{' '.join(plant_build.CFLAGS)}/"
-                       .encode())
+                       f"fmi{fmi_version}/".encode())
     builders = {name: (path / name).read_bytes() for path, name in (
         (CONTROLLER_DIR, "fmu.py"), (CONTROLLER_DIR, "fmu_variables.py"),
         (plant_build.FMUS_DIR, "variables.py"), (plant_build.FMUS_DIR, "description.py"),
         (plant_build.FMUS_DIR, "build.py"))}
-    for name, data in sorted({**source_files(), **builders}.items()):
+    for name, data in sorted({**source_files(fmi_version), **builders}.items()):
         h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     h.update(repr(_dims(description)).encode())
     h.update(repr(sorted(start.items())).encode())
     return h.hexdigest()
 
 
-def _build(description: Mapping, start: Mapping[str, object], target: Path) -> None:
-    digest = bytes.fromhex(content_hash(description, start))[:16]
+def _build(description: Mapping, start: Mapping[str, object], target: Path,
+           fmi_version: int) -> None:
+    digest = bytes.fromhex(content_hash(description, start, fmi_version))[:16]
     guid = "{" + str(uuid.UUID(bytes=digest, version=4)) + "}"
     ident = model_identifier(*_dims(description))
     with tempfile.TemporaryDirectory(prefix="swdelay-ctrl-fmu-") as tmp:
         root = Path(tmp)
         src = root / "sources"
         src.mkdir()
-        for name, data in source_files().items():
+        for name, data in source_files(fmi_version).items():
             (src / name).write_bytes(data)
         (src / "config.h").write_text(config_header(description, start, guid),
                                       encoding="utf-8")
-        binary = root / "binaries" / "linux64" / f"{ident}.so"
+        platform = "linux64" if fmi_version == 2 else "x86_64-linux"
+        binary = root / "binaries" / platform / f"{ident}.so"
         binary.parent.mkdir(parents=True)
-        plant_build.compile_binary(src, binary, 2, C_SOURCES, what="the controller FMU")
+        plant_build.compile_binary(src, binary, fmi_version, c_sources(fmi_version),
+                                   what="the controller FMU")
         docs = root / "documentation"
         docs.mkdir()
         readme = (CONTROLLER_DIR / "readme.md").read_text(encoding="utf-8")
         (docs / "readme.md").write_text(readme, encoding="utf-8")
         (docs / "index.html").write_text(index_html(readme, ident), encoding="utf-8")
-        (docs / "build.txt").write_text(build_txt(ident, 2), encoding="utf-8")
-        (root / "modelDescription.xml").write_text(
-            model_description(description, start, guid, ident), encoding="utf-8")
+        (docs / "build.txt").write_text(build_txt(ident, fmi_version), encoding="utf-8")
+        if fmi_version == 2:
+            xml = model_description(description, start, guid, ident)
+        else:
+            xml = model_description_fmi3(description, start, guid, ident)
+            (src / "buildDescription.xml").write_text(
+                build_description_fmi3(ident, c_sources(3)), encoding="utf-8")
+        (root / "modelDescription.xml").write_text(xml, encoding="utf-8")
         plant_build.write_zip(root, target)
 
 
-def controller_fmu(description: Mapping, u_history=None) -> Path:
+def controller_fmu(description: Mapping, u_history=None, fmi_version: int = 2) -> Path:
     """The cached controller FMU of a design (``describe()``), built on first use.
 
     Parameters
@@ -333,6 +417,8 @@ def controller_fmu(description: Mapping, u_history=None) -> Path:
         ``controller.describe()``; its values are the FMU's start values.
     u_history : array_like, shape (m,), optional
         Start value of the parameter ``u_history`` (default 0).
+    fmi_version : {2, 3}
+        FMI 2.0 (scalar variables) or FMI 3.0 (arrays) Co-Simulation, same model.c.
 
     Raises
     ------
@@ -343,20 +429,24 @@ def controller_fmu(description: Mapping, u_history=None) -> Path:
     FMUError
         If no C compiler is found or compilation fails.
     """
+    if fmi_version not in plant_build.FMI_VERSIONS:
+        raise ConfigurationError(f"fmi_version: {fmi_version!r} is not one of "
+                                 f"{plant_build.FMI_VERSIONS}")
     start = start_values(description, u_history)
     root = plant_build._writable_cache()
     ident = model_identifier(*_dims(description))
-    path = root / f"{ident}-fmi2-{content_hash(description, start)[:20]}.fmu"
+    digest = content_hash(description, start, fmi_version)[:20]
+    path = root / f"{ident}-fmi{fmi_version}-{digest}.fmu"
     with plant_build._build_lock(path):
         if path.is_file() and not plant_build._intact(path):
             path.unlink()
         if not path.is_file():
-            _build(description, start, path)
+            _build(description, start, path, fmi_version)
     return path
 
 
 def build_controller_fmu(description: Mapping, out: str | Path, *, u_history=None,
-                         force: bool = False) -> Path:
+                         force: bool = False, fmi_version: int = 2) -> Path:
     """Write the controller FMU of a design to ``out`` (a file, or a directory).
 
     Refuses (ConfigurationError) to replace an existing file that is not an FMU written
@@ -368,7 +458,7 @@ def build_controller_fmu(description: Mapping, out: str | Path, *, u_history=Non
     if out.exists() and not force and not plant_build._made_by_us(out):
         raise ConfigurationError(f"{out}: exists and is not an FMU written by swdelay; "
                                  "refusing to overwrite it (use --force)")
-    cached = controller_fmu(description, u_history)
+    cached = controller_fmu(description, u_history, fmi_version)
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.parent / f".{out.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.part"
     try:

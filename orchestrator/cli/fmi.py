@@ -40,7 +40,7 @@ def _build_controller(args: argparse.Namespace) -> int:
                                      f"built-in laws ({', '.join(LAWS)}) exist as FMUs")
         path = build_controller_fmu(law.describe(), args.output,
                                     u_history=scenario.plant_spec().u_history,
-                                    force=args.force)
+                                    force=args.force, fmi_version=args.fmi_version)
     except (ConfigurationError, DimensionError, FMUError) as exc:
         return _fail("build-controller-fmu", exc)
     print(path)
@@ -81,6 +81,8 @@ def register(subparsers) -> None:
         "the scenario's. Sampled every h (see the FMU's documentation/readme.md).")
     _common(ctrl)
     ctrl.add_argument("-o", "--output", required=True, type=Path, metavar="CTRL.fmu")
+    ctrl.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                      help="FMI 2.0 (default) or FMI 3.0 Co-Simulation, from the same model")
     ctrl.set_defaults(func=_build_controller)
 
     ssp = subparsers.add_parser(

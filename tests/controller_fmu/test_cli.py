@@ -34,6 +34,15 @@ def test_build_controller_fmu_writes_a_valid_fmu(tmp_path):
     assert md.coSimulation.modelIdentifier == "swdelay_controller_u2_n2_m1_p3"
 
 
+def test_build_controller_fmu_fmi3(tmp_path):
+    from fmpy import read_model_description
+
+    out = tmp_path / "ctrl3.fmu"
+    proc = _cli("build-controller-fmu", "paper", "--fmi-version", "3", "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    assert read_model_description(str(out)).fmiVersion == "3.0"
+
+
 def test_export_ssp_writes_a_valid_package(tmp_path):
     out = tmp_path / "loop.ssp"
     proc = _cli("export-ssp", "paper", "--controller", "exact", "-o", out)
