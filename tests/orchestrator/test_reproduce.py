@@ -10,8 +10,13 @@ from matplotlib.figure import Figure
 
 from orchestrator import figures
 from orchestrator import reproduce as R
+from orchestrator.reproduce import execution
+from orchestrator.results import STABLE_DECAY_RATIO, decay_ratio, is_stable
 from orchestrator.signals import SwitchingSignal
 
+#: Regression values (not an oracle): this project's compat J at h = 1e-3, pinned to catch
+#: changes. The independent check is the paper's Table 1 within 0.5 % and
+#: orchestrator.published to rounding.
 PAPER = {("U1", True): 367.87, ("U1", False): 834.10, ("U2", True): 383.03,
          ("U2", False): 781.14, ("exact", True): 232.44}
 
@@ -28,20 +33,21 @@ def _trajectory(rate, T=40.0, h=0.01, wobble=0.0):
 def test_decay_ratio_is_exp_of_rate_times_half_horizon():
     t, x = _trajectory(-0.2)
     # windows [10, 20] and [30, 40]: max at their starts, 20 s apart
-    assert R.decay_ratio(t, x, 40.0) == pytest.approx(math.exp(-0.2 * 20), rel=1e-9)
+    assert decay_ratio(t, x, 40.0) == pytest.approx(math.exp(-0.2 * 20), rel=1e-9)
 
 
 @pytest.mark.parametrize(("rate", "stable"), [(-0.5, True), (-0.05, True), (0.0, False),
                                               (0.01, False), (-0.02, False)])
 def test_verdict_needs_a_decay_rate_above_ln2_over_half_horizon(rate, stable):
     t, x = _trajectory(rate, wobble=0.3)
-    assert (R.decay_ratio(t, x, 40.0) < R.STABLE_RATIO) is stable
+    assert is_stable(t, x, 40.0) is stable
+    assert (decay_ratio(t, x, 40.0) < STABLE_DECAY_RATIO) is stable
 
 
 def test_a_run_that_stopped_early_is_not_stable():
     t, x = _trajectory(-1.0)
-    assert R.decay_ratio(t[:-100], x[:-100], 40.0) == math.inf
-    assert R.decay_ratio(t[:0], x[:0], 40.0) == math.inf
+    assert decay_ratio(t[:-100], x[:-100], 40.0) == math.inf
+    assert decay_ratio(t[:0], x[:0], 40.0) == math.inf
 
 
 # ----------------------------------------------------------------------------- bisection
@@ -161,9 +167,9 @@ def test_extended_signal_keeps_the_paper_and_stays_admissible():
 
 @pytest.mark.parametrize("controller", ["U1", "U2"])
 def test_compat_no_dwell_rows_equal_the_published_algorithm(controller):
-    R._worker_init(None)
-    fmu = R.simulate(R.RunSpec(controller, False, "compat"))
-    pub = R.simulate_published_row(controller, False, 1e-3)
+    execution.worker_init(None)
+    fmu = R.run_case(R.PaperRun(controller, False, "compat"))
+    pub = execution.published_row(controller, False, 1e-3)
     assert fmu.status == "ok"
     assert fmu.J == pytest.approx(pub["J"], rel=1e-9)
     assert fmu.J == pytest.approx(PAPER[(controller, False)], rel=5e-3)

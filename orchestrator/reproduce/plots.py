@@ -1,0 +1,109 @@
+"""Which figures the reproduction draws, from which runs, with which titles.
+
+The drawing itself is :mod:`orchestrator.figures`; here each figure becomes a job
+``(stem, builder name, args)`` run by the execution's workers (:func:`write_figures`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from orchestrator.reproduce.plan import (
+    MISMATCH_CONTROLLERS,
+    PAPER_J,
+    PAPER_T,
+    TABLE_ROWS,
+    PaperRun,
+    mismatch_spec,
+)
+from orchestrator.reproduce.tables import row_label, table_J
+from swdelay.constants import HISTORIES
+
+if TYPE_CHECKING:
+    from orchestrator.reproduce.driver import Reproduction
+    from orchestrator.reproduce.execution import Runner
+
+
+_FIG_TITLES = {("U1", True): ("fig5_U1", "U1, average predictor (4)-(7) (Fig. 5)"),
+               ("U2", True): ("fig6_U2", "U2, averaging of predictors (10)-(12) (Fig. 6)"),
+               ("U1", False): ("fig7_U1_no_dwell", "U1 without dwell knowledge, "
+                               r"$\tau(t) = 0$ (Fig. 7)"),
+               ("U2", False): ("fig8_U2_no_dwell", "U2 without dwell knowledge, "
+                               r"$\tau(t) = 0$ (Fig. 8)"),
+               ("exact", True): ("fig9_exact", "Exact predictor feedback (18) (Fig. 9)")}
+
+
+#: Every figure stem :func:`figure_jobs` draws, in report order.
+FIGURE_STEMS = ("fig3_tau", "fig4_sigma", *(name for name, _ in _FIG_TITLES.values()),
+                "comparison", "convergence", *(f"mismatch_responses_{h}" for h in HISTORIES),
+                "mismatch_norms", "mismatch_cost")
+
+
+def figure_jobs(repro: Reproduction) -> list[tuple[str, str, tuple]]:
+    """Every figure as ``(stem, builder in orchestrator.figures, args)``, in report order."""
+    plan = repro.plan
+    runs = {key: repro.outcome(PaperRun(key[0], key[1], "exact", plan.exact_h[0])).df
+            for key in TABLE_ROWS}
+    u1 = runs[("U1", True)]
+    jobs = [("fig3_tau", "tau_figure", (u1, 0.9)), ("fig4_sigma", "sigma_figure", (u1,))]
+    for key, (name, title) in _FIG_TITLES.items():
+        J = table_J(repro.table, key, "exact", plan.exact_h[0])
+        jobs.append((name, "response_figure", (runs[key], f"{title}: J = {J:.2f}")))
+    jobs.append(("comparison", "comparison_figure",
+                 ({row_label(k): runs[k] for k in TABLE_ROWS}, _cost_series(repro))))
+    jobs.append(("convergence", "convergence_figure", (repro.table,)))
+    return jobs + _mismatch_figure_jobs(repro)
+
+
+def draw_figure(folder: str, name: str, builder: str, args: tuple) -> str:
+    """Build one figure with ``orchestrator.figures.<builder>(*args)`` and save it."""
+    from orchestrator import figures
+
+    figures.save_figure(getattr(figures, builder)(*args), folder, name)
+    return name
+
+
+def write_figures(repro: Reproduction, runner: Runner | None = None) -> list[str]:
+    """Write every figure (PNG and SVG) into ``out/figures``; return the stems in order.
+
+    With a ``runner`` the figures are drawn by its worker processes.
+    """
+    folder = str(repro.out / "figures")
+    jobs = figure_jobs(repro)
+    if runner is None:
+        return [draw_figure(folder, *job) for job in jobs]
+    return runner.map([(draw_figure, (folder, *job)) for job in jobs], desc="figures")
+
+
+
+def _cost_series(repro: Reproduction) -> dict:
+    plan = repro.plan
+    fine = plan.exact_h[-1]
+    return {"paper (Table 1)": {row_label(k): PAPER_J[k] for k in TABLE_ROWS},
+            f"compat, h = {plan.compat_h:g}": {row_label(k): table_J(repro.table, k, "compat",
+                                                                   plan.compat_h)
+                                               for k in TABLE_ROWS},
+            f"exact, h = {fine:g}": {row_label(k): table_J(repro.table, k, "exact", fine)
+                                     for k in TABLE_ROWS}}
+
+
+def _mismatch_figure_jobs(repro: Reproduction) -> list[tuple[str, str, tuple]]:
+    plan, N_c = repro.plan, repro.N_c
+    jobs, norms = [], {}
+    for hist in HISTORIES:
+        runs = {}
+        for c in MISMATCH_CONTROLLERS:
+            for r in (0.95, 1.05):
+                spec = mismatch_spec(plan, c, hist, int(round(r * N_c)), N_c)
+                df = repro.outcome(spec).df
+                runs[(c, r)] = df.iloc[:int(np.searchsorted(df["time"], PAPER_T)) + 1]
+                norms.setdefault((c, r), {})[hist] = df
+        jobs.append((f"mismatch_responses_{hist}", "mismatch_response_figure",
+                     (runs, f'Delay mismatch +-5 %, history="{hist}" (Fig. 10 equivalent)')))
+    jobs.append(("mismatch_norms", "mismatch_norm_figure",
+                 (norms, f"|X(t)| over the mismatch horizon T = {plan.mismatch_T:g} s")))
+    jobs.append(("mismatch_cost", "mismatch_cost_figure", (repro.mismatch, repro.margins)))
+    return jobs
+

@@ -1,0 +1,619 @@
+"""The text of ``report.md`` and of the command's summary, written from a finished
+:class:`~orchestrator.reproduce.driver.Reproduction` (nothing here simulates).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pandas as pd
+
+from orchestrator.reproduce.plan import (
+    MISMATCH_CONTROLLERS,
+    PAPER_J,
+    TABLE_ROWS,
+    Plan,
+    grid_steps,
+    mismatch_spec,
+)
+from orchestrator.reproduce.tables import row_label, table_J
+from orchestrator.results import STABLE_DECAY_RATIO
+from swdelay.constants import HISTORIES
+
+if TYPE_CHECKING:
+    from orchestrator.reproduce.driver import Reproduction
+
+
+
+def _md_table(header: Sequence[str], rows: Iterable[Sequence]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _pct(a: float, b: float) -> str:
+    return f"{100 * (a - b) / b:+.2f} %" if math.isfinite(a) and b else "n/a"
+
+
+def _g(v: float, fmt: str = ".2f") -> str:
+    return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "n/a"
+
+
+def _j(J: float) -> str:
+    """J with one decimal, or in e-notation when the run blew up."""
+    if not math.isfinite(J):
+        return "inf"
+    return f"{J:.1f}" if abs(J) < 1e6 else f"{J:.2e}"
+
+
+def _table1_section(repro: Reproduction) -> str:
+    plan, t = repro.plan, repro.table
+    hs = plan.exact_h
+    header = ["controller", "paper J", f"compat h={plan.compat_h:g}", "vs paper"] + \
+        [f"exact h={h:g}" for h in hs] + ["compat vs exact (finest h)"]
+    rows = []
+    for key in TABLE_ROWS:
+        comp = table_J(t, key, "compat", plan.compat_h)
+        ex = [table_J(t, key, "exact", h) for h in hs]
+        rows.append([row_label(key), _g(PAPER_J[key], ".0f"), _g(comp), _pct(comp, PAPER_J[key])]
+                    + [_g(v) for v in ex] + [_pct(comp, ex[-1])])
+    compat_err = max(abs(table_J(t, k, "compat", plan.compat_h) - PAPER_J[k]) / PAPER_J[k]
+                     for k in TABLE_ROWS)
+    cons = repro.consistency
+    conv = []
+    if len(hs) >= 2:
+        for key in (("U1", True), ("U2", True)):
+            a, b = table_J(t, key, "exact", hs[-2]), table_J(t, key, "exact", hs[-1])
+            conv.append(f"{row_label(key)}: {abs(a - b) / b * 100:.3f} %")
+    u2nd = table_J(t, ("U2", False), "compat", plan.compat_h)
+    text = [
+        "## 1. Table 1: the cost J of (141)",
+        "",
+        "`compat` is the published scheme run through the real FMU: the FMU's forward-Euler "
+        "integrator (`simulation.integrator=euler`), the controllers' left-rule "
+        "discretisation (`controller.discretization=compat`) and J by the scripts' "
+        "trapezoid rule. `exact` is the default pipeline: the FMU integrates each piece of "
+        "held input exactly, the controllers use matrix exponentials and exact input "
+        "integrals, and J is integrated exactly between grid points "
+        "(`SimulationResult.cost(method=\"exact\")`). The exact predictor knows the whole "
+        "switching signal, so its `dwell_knowledge` entry in `table1.csv` is `True`.",
+        "",
+        _md_table(header, rows),
+        "",
+        f"- **compat vs the paper**: every row is within {100 * compat_err:.2f} % of the "
+        "printed Table 1 (the target was 0.5 %).",
+        f"- **compat FMU pipeline vs `orchestrator.published`** (the NumPy transcription of "
+        f"the MATLAB scripts): largest relative difference in J "
+        f"{cons['rel_diff'].max():.2e}, largest state difference on the grid "
+        f"{cons['max_abs_dx'].max():.2e}; the FMU, the compat controllers and the "
+        "trapezoid J reproduce the published algorithm to rounding.",
+    ]
+    if conv:
+        text.append(f"- **exact J converges**: relative change from h = {hs[-2]:g} to "
+                    f"h = {hs[-1]:g}: " + "; ".join(conv) + " (target < 0.3 %).")
+    text += [
+        _accuracy_note(repro),
+        _u2_no_dwell_note(u2nd, repro),
+    ]
+    return "\n".join(text)
+
+
+def _accuracy_note(repro: Reproduction) -> str:
+    """How far the published scheme at h = 1e-3 is from the converged values, and why."""
+    plan, t = repro.plan, repro.table
+    lam = repro.loop_gains.get("max_eig", math.nan)
+    g = repro.loop_gains.get("U1", math.nan)
+    return (
+        f"- **accuracy of the published scheme at h = {plan.compat_h:g}**: the last column "
+        "compares the published numbers with the converged exact ones. The scheme is first "
+        f"order: forward Euler on open-loop unstable modes (eigenvalues up to {lam:.2f} 1/s) "
+        "and left Riemann sums that read the current control as 0 and count the end point "
+        "u_{k-N+n_tau} of (7) again in (4)/(12). The predictor multiplies any error of its "
+        f"input integral by about |K_bar e^{{A_bar D_c}} B_bar| = {g:.0f} (see Section 3), "
+        f"so one extra term h u in the sums shifts the control by about {g:.0f} h = "
+        f"{g * plan.compat_h:.2f} of a control sample. " + _who_moves(repro) + " "
+        "Table 1's three significant digits are therefore digits of "
+        "the published scheme at h = 1e-3 rather than of the continuous-time closed loop. "
+        + _ranking_sentence(t, plan))
+
+
+def _who_moves(repro: Reproduction) -> str:
+    plan, t = repro.plan, repro.table
+    gap = {k: abs(table_J(t, k, "compat", plan.compat_h) / table_J(t, k, "exact",
+                                                                      plan.exact_h[-1]) - 1)
+           for k in TABLE_ROWS}
+    order = sorted(gap, key=gap.get, reverse=True)
+    if set(order[:2]) == {("U1", True), ("U2", True)} and \
+            set(order[-2:]) == {("U2", False), ("exact", True)}:
+        return ("Consistently, the rows whose sums carry the double-counted end point at "
+                "every step (U1 and U2 with dwell knowledge) move most, and U2 without dwell "
+                "knowledge (no (7) sum in the script) and the exact predictor move least.")
+    return ("The rows move by different amounts (largest: "
+            + ", ".join(f"{row_label(k)} {100 * gap[k]:.1f} %" for k in order) + ").")
+
+
+def _u2_no_dwell_note(u2nd: float, repro: Reproduction) -> str:
+    """The U2-without-dwell row, stated from the numbers of this run."""
+    pub = repro.consistency.set_index(["controller", "dwell_knowledge"]).loc[("U2", False)]
+    j_pub = float(pub["J_published"])
+    head = ("- **the U2-without-dwell row**: the published script `U2_no_dwell_time.m` "
+            "sets X(t + tau) = X(t) (no partial prediction at all); the transcription "
+            f"`orchestrator.published` of that script gives J = {j_pub:.2f}, the paper's "
+            "printed 781. The paper folder's README says this row \"comes out near 822\"; "
+            "that is what one gets by keeping the one-term left-rule sum of (7) there "
+            "(821.7, see docs/architecture.md), which is not what the published script does. "
+            "So the printed 781 does follow from the published script, and the README's "
+            "remark is wrong on this point. ")
+    if abs(u2nd - j_pub) <= 5e-3 * j_pub:
+        return head + f"The compat FMU pipeline agrees: J = {u2nd:.2f}."
+    return head + (f"**The compat FMU pipeline does not reproduce it: J = {u2nd:.2f}** "
+                   f"({_pct(u2nd, j_pub)} from the script).")
+
+
+def _ranking_sentence(t: pd.DataFrame, plan: Plan) -> str:
+    comp = {row_label(k): table_J(t, k, "compat", plan.compat_h) for k in TABLE_ROWS}
+    ex = {row_label(k): table_J(t, k, "exact", plan.exact_h[-1]) for k in TABLE_ROWS}
+    rank_c, rank_e = sorted(comp, key=comp.get), sorted(ex, key=ex.get)
+    order = " < ".join(rank_e)
+    if rank_c == rank_e:
+        return f"The ranking of the controllers is the same in both: {order}."
+    return (f"The ranking differs: compat {' < '.join(rank_c)}, exact {order}.")
+
+
+def _theory_section(repro: Reproduction) -> str:
+    th = repro.theory
+    keys = [("epsilon", "epsilon (14)", "1.2509"), ("epsilon_bar", "bar epsilon (15)", "2.5018"),
+            ("epsilon_star", "eps* (75)", "1.9687e-11"),
+            ("epsilon_bar_star", "bar eps*", "1.9687e-11"),
+            ("tau_d_star", "tau_d* (76)", "21.002"), ("tau_bar_d_star", "bar tau_d*", "21.002")]
+    def fmt(v, key):
+        if v is None or not math.isfinite(v):
+            return "inf"
+        return f"{v:.4f}" if key.startswith("tau") or v > 1e-3 else f"{v:.5g}"
+
+    rows = [[label, fmt(th["published"][k], k), fmt(th["exact"][k], k), paper]
+            for k, label, paper in keys]
+    pub, ex = th["published"], th["exact"]
+    holds = {True: "holds", False: "does not hold"}
+    return "\n".join([
+        "## 2. Theorems 1 and 2: the constants",
+        "",
+        "`published` evaluates the constants as the authors' script does (third-order "
+        "Taylor polynomial of e^{eps D}, element-wise B_i .* S_i, beta at 0.9 eps* without "
+        "the division by lambda_max(S_i)); `exact` uses the paper's formulas "
+        "(`controllers.theory`, method=\"exact\"). Both are in `theory.json` with the "
+        "full certificates.",
+        "",
+        _md_table(["quantity", "published", "exact", "paper"], rows),
+        "",
+        f"- epsilon = {pub['epsilon']:.4f} and bar epsilon = {pub['epsilon_bar']:.4f} exceed "
+        f"eps* = {pub['epsilon_star']:.4g} (published; {ex['epsilon_star']:.4g} exact) by "
+        f"about eleven orders of magnitude, and tau_d = {pub['tau_d']:g} is far below "
+        f"tau_d* = {pub['tau_d_star']:.2f}: Theorem 1 {holds[bool(pub['theorem1_holds'])]} "
+        f"and Theorem 2 {holds[bool(pub['theorem2_holds'])]} for this example (exact: "
+        f"{holds[bool(ex['theorem1_holds'])]}, {holds[bool(ex['theorem2_holds'])]}). The "
+        "simulations nevertheless converge, which is the paper's point that the bounds are "
+        "conservative; the example is not covered by the theorems.",
+    ])
+
+
+def _margin_text(repro: Reproduction, c: str, hist: str, side: int) -> str:
+    """``"0.4 %"``; ``">= 20.0 %"`` when no instability was found within the cap;
+    ``"8.5 % (fails at 8.7 %)"`` when the final bracket is wider than one step."""
+    search = repro.searches[(c, hist, side)]
+    row = repro.margins[(repro.margins["controller"] == c) & (repro.margins["history"] == hist)]
+    value = float(row["margin_low" if side < 0 else "margin_high"].iloc[0])
+    if not math.isfinite(value):
+        return "n/a"
+    if search.censored:
+        return f">= {100 * value:.1f} %"
+    if search.unstable_at - search.stable_at > 1:
+        top = 100 * search.unstable_at / search.nominal
+        return f"{100 * value:.1f} % (fails at {top:.1f} %)"
+    return f"{100 * value:.1f} %"
+
+
+def _bracket_ratios(repro: Reproduction, c: str, hist: str, side: int):
+    """Decay ratios at the last passing and the first failing delay of a search."""
+    search, plan, N_c = repro.searches[(c, hist, side)], repro.plan, repro.N_c
+
+    def ratio(distance):
+        if distance is None:
+            return None
+        spec = mismatch_spec(plan, c, hist, search.point(distance), N_c)
+        out = repro.outcomes.get(replace(spec, keep=False))
+        return None if out is None else out.decay
+
+    return ratio(search.stable_at), ratio(search.unstable_at)
+
+
+def _bracket_text(repro: Reproduction, c: str, hist: str, side: int) -> str:
+    ok, bad = _bracket_ratios(repro, c, hist, side)
+    if ok is None:
+        return "n/a"
+    return f"{ok:.3g} -> " + ("none failed" if bad is None else f"{bad:.3g}")
+
+
+def _threshold_note(repro: Reproduction) -> str:
+    """Which margins the threshold decides (first failing point still decaying)."""
+    soft, sharp = [], []
+    for c in MISMATCH_CONTROLLERS:
+        for hist in HISTORIES:
+            for side, word in ((-1, "low"), (1, "high")):
+                ok, bad = _bracket_ratios(repro, c, hist, side)
+                if bad is None or ok is None:
+                    continue
+                (soft if bad < 1.0 else sharp).append(f"{c}/{hist}/{word}")
+    text = ("**What decides each margin.** Where the first failing delay has a decay ratio "
+            "above 1 the state grows there: the margin is a change from decay to growth, "
+            "and the threshold's exact value hardly matters")
+    text += f" ({', '.join(sharp)})." if sharp else " (none here)."
+    if soft:
+        text += (" Where it is still below 1 the state still decays there, only slower than "
+                 f"the criterion demands, so the margin is a decay-rate margin and a weaker "
+                 f"threshold would widen it ({', '.join(soft)}).")
+    return text
+
+
+def _jump_note(repro: Reproduction) -> str:
+    """How sharply the decay ratio jumps across the unchecked brackets."""
+    jumps = []
+    for c in MISMATCH_CONTROLLERS:
+        for hist in HISTORIES:
+            if hist in repro.plan.check_histories:
+                continue
+            for side in (-1, 1):
+                ok, bad = _bracket_ratios(repro, c, hist, side)
+                if ok and bad is not None:
+                    jumps.append(bad / ok)
+    if not jumps:
+        return ""
+    return (f" The other brackets are not re-run: across them the decay ratio jumps by a "
+            f"factor {min(jumps):.1f} or more within one bracket (table above).")
+
+
+def _horizon_text(repro: Reproduction) -> list[str]:
+    """The horizon check: verdicts at T and at check_T for every bracket end."""
+    chk, plan = repro.check, repro.plan
+    if chk is None or not len(chk):
+        return ["", "**Horizon check.** Not run in this plan (the `--fast` horizon is short, "
+                "so its verdicts near a margin are indicative only)."]
+    T, Tc = plan.mismatch_T, plan.check_T
+
+    def cell(ratio, ok):
+        return f"{ratio:.3g} ({'stable' if ok else 'fails'})"
+
+    rows = [[r.controller, r.history, r.side, f"{r.ratio:.3f}", cell(r.decay_T, r.stable_T),
+             cell(r.decay_check, r.stable_check)] for r in chk.itertuples()]
+    agree = chk["stable_T"] == chk["stable_check"]
+    text = [
+        "",
+        f"**Horizon check.** Both ends of the final brackets of the "
+        f"{'/'.join(plan.check_histories)} searches were run again with "
+        f"T = {Tc:g} s (windows [{Tc / 4:g}, {Tc / 2:g}] and [{0.75 * Tc:g}, {Tc:g}]); "
+        f"{int(agree.sum())} of {len(chk)} verdicts are the same." + _jump_note(repro),
+        "",
+        _md_table(["controller", "history", "side", "D/D_c", f"decay ratio, T = {T:g} s",
+                   f"decay ratio, T = {Tc:g} s"], rows),
+    ]
+    if not agree.all():
+        bad = chk[~agree]
+        which = ", ".join(f"{r.controller}/{r.history}/{r.side} at {r.ratio:.3f}"
+                          for r in bad.itertuples())
+        text += ["", f"Where the verdicts differ ({which}) the loop is close to neutral: "
+                 "over tens of seconds the growth of the switched loop depends on the mode "
+                 "sequence inside the windows, so a longer horizon can turn a slow decay into "
+                 "a slow growth or back. Those margins are known only to within the spread "
+                 "of such points; the others are not affected."]
+    return text
+
+
+def _mismatch_grid_table(repro: Reproduction) -> str:
+    m = repro.mismatch
+    plan, N_c = repro.plan, repro.N_c
+    grid = [n / N_c for n in grid_steps(plan, N_c)]
+    rows = []
+    for c in MISMATCH_CONTROLLERS:
+        for hist in HISTORIES:
+            sub = m[(m["controller"] == c) & (m["history"] == hist)]
+            cells = []
+            for r in grid:
+                hit = sub[np.isclose(sub["ratio"], r)]
+                if not len(hit):
+                    cells.append("")
+                    continue
+                J, ok = float(hit["J"].iloc[0]), bool(hit["stable"].iloc[0])
+                cells.append(f"{_j(J)}{'' if ok else ' (unstable)'}")
+            rows.append([c, hist] + cells)
+    return _md_table(["controller", "history"] + [f"D/D_c={r:g}" for r in grid], rows)
+
+
+def _mismatch_findings(repro: Reproduction) -> list[str]:
+    mg = repro.margins.set_index(["controller", "history"])
+    lines = []
+    for c in MISMATCH_CONTROLLERS:
+        own, pub = mg.loc[(c, "own")], mg.loc[(c, "published")]
+        lines.append(
+            f"- **{c}**: implementable (`own`) low {_margin_text(repro, c, 'own', -1)}, "
+            f"high {_margin_text(repro, c, 'own', 1)}; published alignment "
+            f"low {_margin_text(repro, c, 'published', -1)}, "
+            f"high {_margin_text(repro, c, 'published', 1)}"
+            + _compare(own, pub) + ".")
+    return lines
+
+
+def _compare(own, pub) -> str:
+    ratios = []
+    for side in ("margin_low", "margin_high"):
+        a, b = float(own[side]), float(pub[side])
+        if math.isfinite(a) and math.isfinite(b) and a > 0:
+            ratios.append(b / a)
+    if not ratios:
+        return ""
+    span = f"{min(ratios):.0f}" if round(min(ratios)) == round(max(ratios)) else \
+        f"{min(ratios):.0f} to {max(ratios):.0f}"
+    return (f"; the published alignment's margins are {span} times the implementable ones "
+            "(lower bounds where marked >=)")
+
+
+def _estimate_check(repro: Reproduction) -> str:
+    """Compare the implementable margins with the estimate 1 / |K e^{A D_c} B|."""
+    g = repro.loop_gains
+    mg = repro.margins.set_index(["controller", "history"])
+    est = {"U1": 1 / g["U1"], "U2": 1 / g["U2"], "exact": 1 / float(np.mean(g["exact"]))}
+    ratios = [float(mg.loc[(c, "own"), side]) / est[c] for c in est
+              for side in ("margin_low", "margin_high")]
+    if all(0.5 <= r <= 2.0 for r in ratios):
+        return ("The implementable margins found by bisection agree with this estimate "
+                f"within a factor {max(max(ratios), 1 / min(ratios)):.2f}: the cause is the "
+                "strongly unstable open loop (e^{A D_c} is large) with a long delay, not the "
+                "averaging, and the exact predictor shares it.")
+    return ("The implementable margins found by bisection differ from this estimate by "
+            f"factors {min(ratios):.2f} .. {max(ratios):.2f}, so it explains their order "
+            "of magnitude only.")
+
+
+def _finding(repro: Reproduction) -> str:
+    """The headline of the mismatch study, from the margins of this run."""
+    mg = repro.margins.set_index(["controller", "history"])
+    own = [float(mg.loc[(c, "own"), side]) for c in ("U1", "U2")
+           for side in ("margin_low", "margin_high")]
+    pub = {side: [float(mg.loc[(c, "published"), side]) for c in ("U1", "U2")]
+           for side in ("margin_low", "margin_high")}
+    censored = {side: [repro.searches[(c, "published", d)].censored for c in ("U1", "U2")]
+                for side, d in (("margin_low", -1), ("margin_high", 1))}
+
+    def span(side):
+        lo, hi = min(pub[side]), max(pub[side])
+        text = f"{100 * lo:.1f} %" if abs(hi - lo) < 1e-12 else \
+            f"{100 * lo:.1f} .. {100 * hi:.1f} %"
+        return (">= " if all(censored[side]) else "") + text
+
+    lead = ("The paper's \"about +-7 %\" (U1 and U2) is not what an implementable "
+            "controller achieves here." if max(own) < 0.07 else
+            "An implementable controller keeps at least the paper's \"about +-7 %\" here.")
+    return ("**Finding.** " + lead + " With the published alignment, which "
+            f"needs the true delay, U1 and U2 tolerate true delays shorter by {span('margin_low')} "
+            f"and longer by {span('margin_high')} (stability criterion above; on the "
+            "short-delay side J over [0, 10] grows steeply, see the table below). With "
+            "their own history, the only implementable choice, they tolerate "
+            + (f"{100 * min(own):.1f} %" if abs(max(own) - min(own)) < 5e-4 else
+               f"{100 * min(own):.1f} .. {100 * max(own):.1f} %") + " either way"
+            + (" (to this plan's coarse resolution: the first failing delays are in the "
+               "margin table)" if _coarse(repro, "own") else "") + "."
+            + _five_percent(repro))
+
+
+def _coarse(repro: Reproduction, hist: str) -> bool:
+    return any(s.unstable_at is not None and s.unstable_at - s.stable_at > 1
+               for (c, h, _), s in repro.searches.items() if h == hist and c != "exact")
+
+
+def _five_percent(repro: Reproduction) -> str:
+    """J at -5 % and +5 % with the published alignment against nominal (the paper's Fig 10)."""
+    m = repro.mismatch
+    parts = []
+    for c in ("U1", "U2"):
+        sub = m[(m["controller"] == c) & (m["history"] == "published")]
+        nom = sub[np.isclose(sub["ratio"], 1.0)]["J"]
+        lo = sub[np.isclose(sub["ratio"], 0.95)]["J"]
+        hi = sub[np.isclose(sub["ratio"], 1.05)]["J"]
+        if len(nom) and len(lo) and len(hi):
+            n = float(nom.iloc[0])
+            parts.append(f"{c} J = {float(lo.iloc[0]):.0f} at -5 % and "
+                         f"{float(hi.iloc[0]):.0f} at +5 % against {n:.0f} nominal "
+                         f"({float(lo.iloc[0]) / n:.0f} and {float(hi.iloc[0]) / n:.1f} times)")
+    if not parts:
+        return ""
+    sel = m[(m["history"] == "published") & m["controller"].isin(["U1", "U2"])
+            & (np.isclose(m["ratio"], 0.95) | np.isclose(m["ratio"], 1.05))]
+    verdict = ("the loop stays stable, as the paper says" if sel["stable"].all() else
+               "the loop does not pass the stability criterion at every one of these points")
+    return (f" At the paper's +-5 % (Fig. 10), with the published alignment {verdict}; "
+            "the cost is: " + "; ".join(parts) + ".")
+
+
+
+
+def _mechanism(repro: Reproduction) -> list[str]:
+    g = repro.loop_gains
+    if not g:
+        return []
+    ex = g["exact"]
+    return [
+        "",
+        "**Why the implementable margin is so small.** With its own history the "
+        "controller's input sum assumes that the controls of [t - D_c, t] act on the plant "
+        "during [t, t + D_c]; with a true delay D the ones that do are those of "
+        "[t - D, t - D + D_c]. Integrating the difference by parts, its largest part is "
+        "-(D - D_c) e^{A D_c} B u(t - D_c), so the control acquires a self-loop "
+        "u(t) ~ -(D - D_c) K e^{A D_c} B u(t - D_c) + ...: a delayed loop with gain "
+        "|D - D_c| |K e^{A D_c} B|, which cannot be stable once that gain exceeds 1. Here "
+        f"|K_bar e^{{A_bar D_c}} B_bar| = {g['U1']:.1f} (U1), "
+        f"|(1/p) sum_i K_i e^{{A_i D_c}} B_i| = {g['U2']:.1f} (U2) and "
+        f"|K_i e^{{A_i D_c}} B_i| = {min(ex):.1f} .. {max(ex):.1f} over the modes (exact "
+        f"predictor), i.e. a mismatch of about 1/{g['U1']:.0f} = {100 / g['U1']:.2f} % of "
+        f"D_c (U1), {100 / g['U2']:.2f} % (U2), {100 / max(ex):.2f} .. {100 / min(ex):.2f} % "
+        "(exact). " + _estimate_check(repro) + " The published alignment reads exactly "
+        "the controls that act on [t, t + D_c], so this term does not appear; what is left "
+        "is a timing error of the horizon, which the loop tolerates far better (for "
+        "shorter true delays J grows steeply instead, e.g. the J column at D/D_c = 0.95 "
+        "below).",
+        "",
+        _finding(repro),
+    ]
+
+
+def _mismatch_section(repro: Reproduction) -> str:
+    plan, N_c = repro.plan, repro.N_c
+    sig = repro.out / "mismatch_signal.csv"
+    n_sw = max(0, sum(1 for _ in sig.open()) - 2) if sig.is_file() else 0
+    tol = max(1, int(round(plan.bisection_tol * N_c)))
+    rel = (f" or {100 * plan.bisection_rel:g} % of the margin, whichever is larger"
+           if plan.bisection_rel else "")
+    T = plan.mismatch_T
+    return "\n".join([
+        "## 3. Delay mismatch",
+        "",
+        f"The controllers assume D_c = {N_c * plan.mismatch_h:g} (N_c = {N_c} steps of h = "
+        f"{plan.mismatch_h:g}); the plant's true delay is D = n h. U1 and U2 (with dwell "
+        "knowledge) and the exact predictor run in the exact discretisation with two "
+        "alignments of the stored controls:",
+        "",
+        "- `history=\"own\"`: the sums use the controller's own outputs over [t - D_c, t] "
+        "(implementable: the controller does not know D);",
+        "- `history=\"published\"`: the alignment of the published robustness scripts: the "
+        "sums read the controls that reach the plant during [t, t + D_c], i.e. the ones "
+        "computed during [t - D, t - D + D_c]. It needs the true delay, so it is a "
+        "reproduction device, not an implementable controller.",
+        "",
+        f"**Horizon and signal.** Each run lasts T = {T:g} s. The paper's signal ends at "
+        "t = 14.173 with mode 1 for ever, which would turn the last part of the run into a "
+        "single-mode test; instead, after 14.173 it is continued by a random dwell-"
+        f"admissible signal (dwell times uniform on [0.9, 3] s in whole steps, each new mode "
+        f"uniform among the other two, seed {plan.seed}; {n_sw} switches in total, written "
+        "to `mismatch_signal.csv`). On [0, 10] it is the paper's signal, so the J in "
+        "`mismatch.csv` (always J over [0, 10], comparable with Table 1) is the paper's "
+        "experiment.",
+        "",
+        f"**Stability criterion.** A run is stable when max |x(t)| over [{0.75 * T:g}, {T:g}] "
+        f"is below {STABLE_DECAY_RATIO:g} times max |x(t)| over "
+        f"[{0.25 * T:g}, {0.5 * T:g}] (and the "
+        "FMU's divergence guard |x| <= 1e10 never fired). Why it is sound: the closed loop "
+        "is linear, so once the response to the initial condition has passed, |x(t)| "
+        "behaves like c e^{lambda t} with lambda the growth rate of the switched delay "
+        f"system; the ratio is then about e^{{lambda T/2}}. The first quarter of the "
+        "horizon is skipped, so transients do not decide; the windows are maxima over "
+        f"{T / 4:g} s (several switches and many periods of the loop's oscillations), so "
+        "a phase of an oscillation or a single switch does not decide either. Requiring a "
+        f"factor {STABLE_DECAY_RATIO:g} over {T / 2:g} s asks for a decay rate of at least "
+        f"ln 2 / {T / 2:g} = {math.log(2) / (T / 2):.3f} 1/s: sustained or slowly "
+        "growing oscillations count as unstable (the paper's \"instability or very poor "
+        "performance\"). The `decay_ratio` column of `mismatch.csv` is the measured ratio; "
+        "the table below gives it at both ends of each final bracket, and the paragraph "
+        "after it says which margins the threshold decides.",
+        "",
+        f"**Margins** (bisection on whole steps, from the nominal delay outwards; resolution "
+        f"{tol} step(s) = {100 * tol / N_c:.1f} % of D_c{rel}; a margin is the largest "
+        "relative shortfall or excess for which the loop passes the criterion with every "
+        "point closer to nominal passing too; \">=\" means no instability was found up "
+        f"to {100 * plan.margin_cap:.0f} %):",
+        "",
+        _md_table(["controller", "history", "margin_low", "margin_high",
+                   "decay ratio at bracket (low side)", "decay ratio at bracket (high side)"],
+                  [[c, hist, _margin_text(repro, c, hist, -1), _margin_text(repro, c, hist, 1),
+                    _bracket_text(repro, c, hist, -1), _bracket_text(repro, c, hist, 1)]
+                   for c in MISMATCH_CONTROLLERS for hist in HISTORIES]),
+        "",
+        _threshold_note(repro),
+        *_horizon_text(repro),
+        "",
+        *_mismatch_findings(repro),
+        "- The paper reports that the largest delay perturbation before \"instability or "
+        "very poor performance\" is about +-7 % (for U1 and U2, obtained with its published "
+        "alignment).",
+        *_mechanism(repro),
+        "",
+        "J over [0, 10] at the grid points:",
+        "",
+        _mismatch_grid_table(repro),
+    ])
+
+
+def _figures_section(repro: Reproduction) -> str:
+    captions = {
+        "fig3_tau": "tau(t), the part of the prediction horizon on which the mode is known "
+                    "(Fig. 3), exact U1 run",
+        "fig4_sigma": "the switching signal sigma(t) of the paper (Fig. 4)",
+        "fig5_U1": "X and U under U1 (Fig. 5)", "fig6_U2": "X and U under U2 (Fig. 6)",
+        "fig7_U1_no_dwell": "U1 without dwell knowledge (Fig. 7)",
+        "fig8_U2_no_dwell": "U2 without dwell knowledge (Fig. 8)",
+        "fig9_exact": "the exact predictor (Fig. 9)",
+        "comparison": "all controllers: |X| on a log scale, U, and J (paper, compat, exact)",
+        "convergence": "J against h relative to the finest exact value, with the compat value",
+        "mismatch_responses_own": "+-5 % delay mismatch, implementable history",
+        "mismatch_responses_published": "+-5 % delay mismatch, published alignment "
+                                        "(the paper's Fig. 10)",
+        "mismatch_norms": "|X(t)| over the whole mismatch horizon, both alignments",
+        "mismatch_cost": "J against D/D_c with the stability verdicts and the margins",
+    }
+    lines = ["## 4. Figures", "",
+             f"Figs 5-9 and the comparison use the exact discretisation at h = "
+             f"{repro.plan.exact_h[0]:g}; every figure is also written as SVG.", ""]
+    for name in repro.figures:
+        lines += [f"**{name}** - {captions.get(name, name)}", "",
+                  f"![{name}](figures/{name}.png)", ""]
+    return "\n".join(lines)
+
+
+def write_report(repro: Reproduction) -> list[str]:
+    """Write ``report.md`` from a finished :class:`Reproduction`; return the names written."""
+    tm = repro.timings
+    fast = repro.plan.name == "fast"
+    head = [
+        "# Reproduction of Section 4 (Katsanikakis and Bekiaris-Liberis)",
+        "",
+        f"Written by `swdelay reproduce{' --fast' if fast else ''}` on the shipped `paper` "
+        f"scenario in {tm.get('total', math.nan):.0f} s "
+        f"(simulations {tm.get('simulations', math.nan):.0f} s, of which bisections "
+        f"{tm.get('bisection', math.nan):.0f} s; {len(repro.outcomes)} closed-loop runs "
+        f"through the plant FMU on {repro.plan.workers} worker processes)."
+        + (" This is the `--fast` plan: fewer steps h, mismatch points and a coarse "
+           "bisection; run without `--fast` for the full study." if fast else ""),
+        "",
+        "Files: `table1.csv`, `theory.json`, `mismatch.csv`, `mismatch_margin.csv`, "
+        "`mismatch_signal.csv`, `figures/*.png|svg`, this report.",
+    ]
+    parts = ["\n".join(head), _table1_section(repro), _theory_section(repro),
+             _mismatch_section(repro), _figures_section(repro)]
+    (repro.out / "report.md").write_text("\n\n".join(parts) + "\n")
+    return ["report.md"]
+
+
+def summary_lines(repro: Reproduction) -> list[str]:
+    """What the command prints: Table 1, the check, theory headline, margins, files."""
+    plan, t = repro.plan, repro.table
+    fine = plan.exact_h[-1]
+    lines = [f"Table 1 (J):  paper | compat h={plan.compat_h:g} | exact h={fine:g}"]
+    for key in TABLE_ROWS:
+        lines.append(f"  {row_label(key):<12} {PAPER_J[key]:6.0f} | "
+                     f"{table_J(t, key, 'compat', plan.compat_h):9.2f} | "
+                     f"{table_J(t, key, 'exact', fine):9.2f}")
+    lines.append(f"compat FMU vs published algorithm: max rel. diff in J "
+                 f"{repro.consistency['rel_diff'].max():.1e}")
+    pub = repro.theory["published"]
+    lines.append(f"theory (published): epsilon={pub['epsilon']:.4f} "
+                 f"eps*={pub['epsilon_star']:.4e} tau_d*={pub['tau_d_star']:.2f}")
+    lines.append("delay-mismatch margins (low / high):")
+    for c in MISMATCH_CONTROLLERS:
+        cells = [f"{hist}: {_margin_text(repro, c, hist, -1)} / "
+                 f"{_margin_text(repro, c, hist, 1)}" for hist in HISTORIES]
+        lines.append(f"  {c:<6} " + "; ".join(cells))
+    lines.append(f"wrote {repro.out}/report.md, table1.csv, theory.json, mismatch.csv, "
+                 f"mismatch_margin.csv, figures/ ({len(repro.figures)} figures) in "
+                 f"{repro.timings.get('total', math.nan):.0f} s")
+    return lines
