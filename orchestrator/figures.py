@@ -15,12 +15,32 @@ import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatterSciNotation, LogLocator
+from matplotlib.transforms import blended_transform_factory
 
 #: File formats written by :func:`save_figure`.
 FORMATS = ("png", "svg")
 #: One colour per controller, used by every figure.
 COLORS = {"U1": "tab:blue", "U2": "tab:orange", "exact": "tab:green"}
+#: One marker per controller, so that coinciding points stay distinguishable.
+MARKERS = {"U1": "o", "U2": "s", "exact": "D"}
 _WIDTH = 7.5
+
+
+def log_axis(ax, axis: str = "y") -> None:
+    """Log scale with a labelled tick at every decade (``LogLocator``), minor ticks between.
+
+    Where the data span less than two decades, the 2 and 5 multiples are labelled too, so
+    the axis never shows a single label.
+    """
+    getattr(ax, f"set_{axis}scale")("log")
+    which = ax.yaxis if axis == "y" else ax.xaxis
+    lo, hi = (ax.get_ylim() if axis == "y" else ax.get_xlim())
+    span = np.log10(hi / lo) if lo > 0 and hi > lo else 10.0
+    subs = (1.0, 2.0, 5.0) if span < 2 else (1.0,)
+    which.set_major_locator(LogLocator(base=10, subs=subs, numticks=12))
+    which.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False))
+    which.set_minor_locator(LogLocator(base=10, subs=np.arange(2, 10), numticks=12))
 
 
 def _columns(df: pd.DataFrame, prefix: str) -> list[str]:
@@ -148,7 +168,7 @@ def _panel_grid(keys, width_extra=1.5):
 
 
 def mismatch_response_figure(runs: Mapping[tuple[str, float], pd.DataFrame], title: str,
-                             t_max: float | None = None) -> Figure:
+                             t_max: float | None = None, log: bool = False) -> Figure:
     """States under delay mismatch, one panel per (controller, D/D_c) (the paper's Fig 10).
 
     Parameters
@@ -160,6 +180,9 @@ def mismatch_response_figure(runs: Mapping[tuple[str, float], pd.DataFrame], tit
         Figure title.
     t_max : float, optional
         Right end of the time axes.
+    log : bool
+        Plot |X_i(t)| on a log axis (for responses that grow over many decades, where a
+        linear axis shows only the last seconds).
     """
     fig, axes, controllers, ratios = _panel_grid(runs)
     for i, ctrl in enumerate(controllers):
@@ -170,10 +193,18 @@ def mismatch_response_figure(runs: Mapping[tuple[str, float], pd.DataFrame], tit
                 continue
             t = df["time"].to_numpy()
             for col in _columns(df, "x"):
-                ax.plot(t, df[col], lw=1.2, label=f"$X_{{{col[2:-1]}}}(t)$")
+                name = col[2:-1]
+                if log:
+                    ax.plot(t, np.abs(df[col].to_numpy()), lw=1.2, gid=f"abs:{col}",
+                            label=f"$|X_{{{name}}}(t)|$")
+                else:
+                    ax.plot(t, df[col], lw=1.2, gid=col, label=f"$X_{{{name}}}(t)$")
             ax.set_title(f"{ctrl}: true D = {ratio:g} D_c", fontsize="medium")
             ax.set_xlim(t[0], t_max if t_max is not None else t[-1])
-            _finish(ax, "state X [-]", legend=(i == 0 and j == 0))
+            if log:
+                log_axis(ax)
+            _finish(ax, "|state| [-] (log)" if log else "state X [-]",
+                    legend=(i == 0 and j == 0))
     for ax in axes[-1]:
         ax.set_xlabel("time t [s]")
     fig.suptitle(title)
@@ -209,59 +240,102 @@ def mismatch_norm_figure(runs: Mapping[tuple[str, float], Mapping[str, pd.DataFr
     return fig
 
 
-def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = None) -> Figure:
-    """J against the delay ratio D/D_c, one curve per controller and history alignment.
+def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = None,
+                         dodge: float = 0.002) -> Figure:
+    """J against the delay ratio D/D_c, one panel per history alignment.
+
+    Finite J are drawn on a log axis; a run that did not reach t = 10 (J = inf) is drawn as
+    a "diverged" marker on the top edge of the panel, at no value of J. When ``points`` has
+    a ``stable`` column, runs that fail the stability criterion get a cross. The controllers
+    are drawn with their own markers and shifted by ``dodge`` in D/D_c (-dodge, 0, +dodge),
+    so that coinciding values stay visible; the tick positions are the true ratios.
 
     Parameters
     ----------
     points : DataFrame
-        Columns ``controller``, ``history``, ``ratio``, ``J``, ``stable`` (one row per run).
+        Columns ``controller``, ``history``, ``ratio``, ``J``, optionally ``stable``.
     margins : DataFrame, optional
-        Columns ``controller``, ``history``, ``margin_low``, ``margin_high``; drawn as
-        shaded stability intervals under each curve.
+        Columns ``controller``, ``history``, ``margin_low``, ``margin_high`` and optionally
+        ``censored_low``, ``censored_high`` (True: no instability found up to the searched
+        cap, so the margin is a lower bound). Drawn as one interval per controller along the
+        bottom of the panel; a lower bound ends in an arrow head and is labelled ">=".
+    dodge : float
+        Horizontal shift between controllers, in units of D/D_c.
     """
     histories = list(dict.fromkeys(points["history"]))
-    fig = Figure(figsize=(_WIDTH + 1.5, 4.6), layout="constrained")
+    controllers = list(dict.fromkeys(points["controller"]))
+    fig = Figure(figsize=(_WIDTH + 1.5, 4.8), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(histories), sharex=True, sharey=True,
                                       squeeze=False)[0])
+    has_verdict = "stable" in points.columns
     for ax, hist in zip(axes, histories):
         sub = points[points["history"] == hist].sort_values("ratio")
-        for ctrl, grp in sub.groupby("controller", sort=False):
-            color = COLORS.get(ctrl)
-            ok = grp[grp["stable"].astype(bool)]
-            bad = grp[~grp["stable"].astype(bool)]
-            finite = grp[np.isfinite(grp["J"]) & (grp["J"] > 0)]
-            ax.plot(finite["ratio"], finite["J"], color=color, lw=1.0, alpha=0.6)
-            ax.plot(ok["ratio"], ok["J"], "o", color=color, ms=4, label=f"{ctrl} stable")
-            top = 2.0 * finite["J"].max() if len(finite) else 1.0
-            ax.plot(bad["ratio"], bad["J"].where(np.isfinite(bad["J"]), top), "x",
-                    color=color, ms=7, mew=1.6, label=f"{ctrl} unstable")
-        _shade_margins(ax, margins, hist)
+        top = blended_transform_factory(ax.transData, ax.transAxes)
+        for k, ctrl in enumerate(controllers):
+            grp = sub[sub["controller"] == ctrl]
+            shift = (k - (len(controllers) - 1) / 2) * dodge
+            color, marker = COLORS.get(ctrl), MARKERS.get(ctrl, "o")
+            finite = grp[np.isfinite(grp["J"].astype(float))]
+            x = finite["ratio"].to_numpy() + shift
+            ax.plot(x, finite["J"], color=color, lw=1.0, alpha=0.6, marker=marker, ms=5,
+                    mfc="none", mew=1.3, gid=f"J:{ctrl}:{hist}", label=ctrl)
+            if has_verdict:
+                bad = finite[~finite["stable"].astype(bool)]
+                ax.plot(bad["ratio"] + shift, bad["J"], "x", color=color, ms=8, mew=1.8,
+                        gid=f"unstable:{ctrl}:{hist}", label="fails the stability criterion")
+            inf = grp[~np.isfinite(grp["J"].astype(float))]
+            if len(inf):
+                ax.plot(inf["ratio"] + shift, np.full(len(inf), 0.965), marker="^", ls="none",
+                        color=color, ms=8, transform=top, clip_on=False,
+                        gid=f"diverged:{ctrl}:{hist}", label="diverged (J = inf, no value)")
+                for r in inf["ratio"]:
+                    ax.text(r + shift, 0.93, "diverged", transform=top, rotation=90,
+                            ha="center", va="top", fontsize="x-small", color=color)
+        _margin_intervals(ax, margins, hist, controllers, dodge)
         ax.axvline(1.0, color="k", ls=":", lw=0.8)
-        ax.set_yscale("log")
+        log_axis(ax)
         ax.set_xlabel(r"true delay / assumed delay $D / D_c$ [-]")
         ax.set_title(f'history="{hist}"')
-        _finish(ax, r"J over [0, 10] s [-]" if ax is axes[0] else "", legend=False)
+        _finish(ax, r"J over [0, 10] s [-] (log)" if ax is axes[0] else "", legend=False)
     handles = {}
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
     fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=4,
                fontsize="small")
-    fig.suptitle("Cost J against the delay mismatch (x: stability criterion fails)")
+    fig.suptitle("Cost J against the delay mismatch (exact discretisation)")
     return fig
 
 
-def _shade_margins(ax, margins, hist) -> None:
-    """Dashed vertical lines at 1 - margin_low and 1 + margin_high, per controller."""
+def _margin_intervals(ax, margins, hist, controllers, dodge) -> None:
+    """One horizontal interval per controller along the panel's bottom: the stable range
+    [1 - margin_low, 1 + margin_high] found by bisection; a censored end is an arrow."""
     if margins is None or not len(margins):
         return
-    for _, row in margins[margins["history"] == hist].iterrows():
-        for edge in (1.0 - row["margin_low"], 1.0 + row["margin_high"]):
-            if np.isfinite(edge):
-                ax.axvline(edge, color=COLORS.get(row["controller"], "grey"), ls="--",
-                           lw=1.0, alpha=0.8)
-    ax.plot([], [], color="grey", ls="--", lw=1.0, label="stability margin (bisection)")
+    trans = blended_transform_factory(ax.transData, ax.transAxes)
+    rows = margins[margins["history"] == hist]
+    for k, ctrl in enumerate(controllers):
+        row = rows[rows["controller"] == ctrl]
+        if not len(row):
+            continue
+        row = row.iloc[0]
+        lo, hi = 1.0 - float(row["margin_low"]), 1.0 + float(row["margin_high"])
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            continue
+        y = 0.04 + 0.045 * k
+        color = COLORS.get(ctrl, "grey")
+        ax.plot([lo, hi], [y, y], color=color, lw=3, solid_capstyle="butt", transform=trans,
+                gid=f"margin:{ctrl}:{hist}", label="stable range found by bisection")
+        for end, side, arrow in ((lo, "low", "<"), (hi, "high", ">")):
+            if bool(row.get(f"censored_{side}", False)):
+                ax.plot([end], [y], marker=arrow, color=color, ms=7, transform=trans,
+                        gid=f"bound:{ctrl}:{hist}:{side}",
+                        label="lower bound (no instability up to the searched cap)")
+                ax.text(end, y + 0.012, ">=", transform=trans, fontsize="x-small",
+                        ha="center", va="bottom", color=color)
+            else:
+                ax.plot([end, end], [y - 0.015, y + 0.015], color=color, lw=1.5,
+                        transform=trans)
 
 
 def comparison_figure(runs: Mapping[str, pd.DataFrame],
@@ -325,7 +399,11 @@ def _label_style(label: str) -> dict:
 
 
 def convergence_figure(table: pd.DataFrame) -> Figure:
-    """J against the step h, relative to the finest exact value, with the compat value.
+    """J against the step h: the exact convergence and, separately, the compat gap.
+
+    Left: the exact discretisation, 100 (J(h) / J(finest h) - 1) % against h, on its own
+    scale (its changes are far below the compat gap). Right: the published scheme (compat)
+    against the finest exact J, 100 (J_compat / J_exact - 1) %, per controller.
 
     Parameters
     ----------
@@ -333,26 +411,40 @@ def convergence_figure(table: pd.DataFrame) -> Figure:
         The Table 1 rows: ``controller``, ``dwell_knowledge``, ``discretization``, ``h``,
         ``J``, ``paper_J``.
     """
-    fig = Figure(figsize=(_WIDTH + 1.5, 4.0), layout="constrained")
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(_WIDTH + 2.5, 4.2), layout="constrained")
+    ax_ex, ax_c = fig.subplots(1, 2, width_ratios=[1.6, 1])
+    labels, compat_h = [], set()
     for (ctrl, dwell), grp in table.groupby(["controller", "dwell_knowledge"], sort=False):
         label = f"{ctrl}{'' if dwell else ' no dwell'}"
         style = _label_style(label)
         ex = grp[grp["discretization"] == "exact"].sort_values("h")
         ref = float(ex["J"].iloc[0])
-        ax.plot(ex["h"] * 1e3, 100 * (ex["J"] / ref - 1), marker="o",
-                label=f"{label}: exact (J = {ref:.1f} at h = {ex['h'].iloc[0] * 1e3:g} ms)",
-                **style)
+        ax_ex.plot(ex["h"] * 1e3, 100 * (ex["J"] / ref - 1), marker=MARKERS.get(ctrl, "o"),
+                   gid=f"exact:{label}",
+                   label=f"{label} (J = {ref:.2f} at h = {ex['h'].iloc[0] * 1e3:g} ms)",
+                   **style)
         comp = grp[grp["discretization"] == "compat"]
-        ax.plot(comp["h"] * 1e3, 100 * (comp["J"] / ref - 1), "s", mfc="none", ms=9,
-                color=style["color"])
-    ax.plot([], [], "s", mfc="none", color="k", label="compat (published scheme)")
-    ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xscale("log")
-    ax.set_xlabel("step h [ms]")
-    ax.set_title("J against the step h, relative to the finest exact value")
-    _finish(ax, "J / J(finest exact h) - 1 [%]")
-    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
+        if len(comp):
+            gap = 100 * (float(comp["J"].iloc[0]) / ref - 1)
+            compat_h.add(float(comp["h"].iloc[0]))
+            ax_c.barh(len(labels), gap, color=style["color"], gid=f"compat:{label}")
+            ax_c.text(gap, len(labels), f" {gap:+.1f} %", va="center", fontsize="small")
+            labels.append(label)
+    ax_ex.axhline(0.0, color="k", lw=0.8)
+    ax_ex.set_xscale("log")
+    ax_ex.set_xlabel("step h [ms] (log)")
+    ax_ex.set_title("exact discretisation: J(h) / J(finest h) - 1", fontsize="medium")
+    _finish(ax_ex, "relative change of J [%]")
+    ax_ex.legend(loc="best", fontsize="x-small")
+    ax_c.set_yticks(range(len(labels)), labels)
+    ax_c.invert_yaxis()
+    ax_c.axvline(0.0, color="k", lw=0.8)
+    ax_c.set_xlim(right=max([1.0, *ax_c.get_xlim()]) * 1.3)
+    ax_c.set_xlabel("J_compat / J_exact(finest h) - 1 [%]")
+    steps = ", ".join(f"{h * 1e3:g}" for h in sorted(compat_h))
+    ax_c.set_title(f"published scheme (compat, h = {steps} ms)", fontsize="medium")
+    ax_c.grid(True, axis="x", alpha=0.3)
+    fig.suptitle("Convergence of J in the step h")
     return fig
 
 

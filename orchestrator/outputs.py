@@ -21,15 +21,16 @@ from swdelay.errors import ConfigurationError
 MANIFEST = ".swdelay-outputs.json"
 
 
-def _probe_writable(folder: Path, what: str) -> None:
+def _probe_writable(folder: Path, what: str, target: Path) -> None:
     """Create and remove a temporary file in ``folder`` (the only reliable test: ``os.access``
-    says yes to root on /proc and knows nothing of quotas)."""
+    says yes to root on /proc and knows nothing of read-only mounts' quirks or quotas)."""
     try:
         fd, name = tempfile.mkstemp(dir=folder, prefix=".swdelay-probe-")
         os.close(fd)
         os.unlink(name)
     except OSError as exc:
-        raise ConfigurationError(f"{what} {str(folder)!r}: not writable "
+        where = "" if target == folder else f": folder {str(folder)!r}"
+        raise ConfigurationError(f"{what} {str(target)!r}{where} is not writable "
                                  f"({exc.strerror or exc})") from None
 
 
@@ -66,7 +67,7 @@ def check_output_file(path, suffixes: tuple[str, ...], *, force: bool = False,
         raise ConfigurationError(f"{what} {str(path)!r}: folder {str(parent)!r} does not exist")
     if path.exists() and not force:
         raise ConfigurationError(f"{what} {str(path)!r}: exists; pass --force to replace it")
-    _probe_writable(parent, what)
+    _probe_writable(parent, what, path)
     return path
 
 
@@ -115,7 +116,7 @@ class OutputFolder:
         except OSError as exc:
             raise ConfigurationError(f"{what} {str(folder)!r}: cannot create the folder "
                                      f"({exc.strerror or exc})") from None
-        _probe_writable(folder, what)
+        _probe_writable(folder, what, folder)
         self._known = self._read_manifest()
         foreign = [name for name in names if not self.may_write(name)]
         if foreign:

@@ -27,7 +27,11 @@ from swdelay.errors import ConfigurationError
 from swdelay.linalg import zoh
 
 STATUSES = ("ok", "diverged", "fmu_error", "timeout")
-_META_KEY = b"swdelay"
+#: Schema metadata key under which pandas keeps ``DataFrame.attrs`` in Parquet files (so
+#: ``pd.read_parquet(path).attrs`` shows the metadata).
+_PANDAS_ATTRS_KEY = b"PANDAS_ATTRS"
+#: Key of the files written before metadata moved to ``df.attrs`` (still read).
+_LEGACY_META_KEY = b"swdelay"
 
 
 def state_names(n: int) -> list[str]:
@@ -122,6 +126,30 @@ class SimulationResult:
         """Grid points t_k."""
         return self.df["time"].to_numpy()
 
+    def stability(self, threshold: float | None = None) -> dict:
+        """The stability verdict of :func:`is_stable` with the numbers behind it.
+
+        Parameters
+        ----------
+        threshold : float, optional
+            Largest decay ratio called stable (default :data:`STABLE_DECAY_RATIO`).
+
+        Returns
+        -------
+        dict
+            ``stable`` (bool: reached T and decay ratio below the threshold),
+            ``decay_ratio`` (:func:`decay_ratio`, ``inf`` for a run that stopped early),
+            ``threshold``, ``T``, ``x_T_norm`` (|x| at the last recorded row) and
+            ``max_x_norm`` (max |x| over the recorded rows).
+        """
+        threshold = STABLE_DECAY_RATIO if threshold is None else float(threshold)
+        T = float(self.attrs.get("T", self.time[-1] if len(self.df) else math.nan))
+        norm = np.linalg.norm(self.x, axis=1) if len(self.df) else np.array([math.nan])
+        ratio = decay_ratio(self.time, self.x, T) if self.ok else math.inf
+        return {"stable": bool(self.ok and is_stable(self.time, self.x, T, threshold)),
+                "decay_ratio": float(ratio), "threshold": threshold, "T": T,
+                "x_T_norm": float(norm[-1]), "max_x_norm": float(np.nanmax(norm))}
+
     def summary(self) -> str:
         """One line: status, rows, final time, final |x| and J (when ok)."""
         x_end = float(np.linalg.norm(self.x[-1])) if len(self.df) else math.nan
@@ -172,14 +200,19 @@ class SimulationResult:
     # -- files ------------------------------------------------------------------------
 
     def to_parquet(self, path) -> Path:
-        """Write the DataFrame with attrs, status and message as JSON schema metadata."""
+        """Write the DataFrame with its metadata in ``df.attrs``, the pandas convention.
+
+        ``pd.read_parquet(path).attrs`` is then ``{**attrs, "status": ..., "message": ...}``
+        (pyarrow keeps ``DataFrame.attrs`` as JSON under the schema metadata key
+        ``PANDAS_ATTRS``); :meth:`read_parquet` splits it back.
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
+        meta_attrs = to_jsonable({**self.attrs, "status": self.status, "message": self.message})
         table = pa.Table.from_pandas(self.df, preserve_index=False)
         meta = dict(table.schema.metadata or {})
-        meta[_META_KEY] = json.dumps({"attrs": self.attrs, "status": self.status,
-                                      "message": self.message}, default=_json_default)
+        meta[_PANDAS_ATTRS_KEY] = json.dumps(meta_attrs)
         pq.write_table(table.replace_schema_metadata(meta), path)
         return Path(path)
 
@@ -189,9 +222,16 @@ class SimulationResult:
         import pyarrow.parquet as pq
 
         table = pq.read_table(path)
-        meta = json.loads((table.schema.metadata or {}).get(_META_KEY, b"{}"))
-        return cls(table.to_pandas(), meta.get("attrs", {}), meta.get("status", "ok"),
-                   meta.get("message", ""))
+        schema_meta = table.schema.metadata or {}
+        df = table.to_pandas()
+        df.attrs = {}
+        if _PANDAS_ATTRS_KEY in schema_meta:
+            attrs = json.loads(schema_meta[_PANDAS_ATTRS_KEY])
+            status, message = attrs.pop("status", "ok"), attrs.pop("message", "")
+            return cls(df, attrs, status, message)
+        legacy = json.loads(schema_meta.get(_LEGACY_META_KEY, b"{}"))
+        return cls(df, legacy.get("attrs", {}), legacy.get("status", "ok"),
+                   legacy.get("message", ""))
 
     def to_csv(self, path=None) -> str | None:
         """Write the FMI cross-check layout: ``time`` first, quoted header names, no index.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -15,9 +16,82 @@ def _spec_start_values(spec) -> dict[str, Any]:
     return dict(values() if callable(values) else values)
 
 
+#: Bytes per recorded float, and how many copies of the recording exist at the peak (the
+#: loop's preallocated arrays, the DataFrame built from them, one transient copy).
+_FLOAT_BYTES, _COPIES = 8, 3
+
+
+def memory_estimate(scenario) -> int:
+    """Bytes a run of ``scenario`` needs at its peak, from T / h and the recorded columns.
+
+    One row per grid point (K + 1 = T / h + 1 rows) with ``time``, ``x[1..n]``,
+    ``u[1..m]``, ``u_delayed[1..m]``, ``sigma``, ``tau`` and ``P[1..n]``, held about
+    three times (recording, DataFrame, a copy while the result is built).
+    """
+    n, m = scenario.n_states, scenario.n_inputs
+    columns = 3 + 2 * n + 2 * m
+    return (scenario.simulation.n_steps + 1) * columns * _FLOAT_BYTES * _COPIES
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (``MemAvailable``), if known."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(scenario) -> int:
+    """Raise :class:`ConfigurationError` when a run would not fit in the available memory.
+
+    Returns
+    -------
+    int
+        The estimate in bytes (:func:`memory_estimate`).
+    """
+    from swdelay.errors import ConfigurationError
+
+    need, free = memory_estimate(scenario), available_memory()
+    if free is not None and need > 0.8 * free:
+        sim = scenario.simulation
+        raise ConfigurationError(
+            f"simulation.T = {sim.T:g} with h = {sim.h:g} records {sim.n_steps + 1:,} rows, "
+            f"about {need / 2**30:.1f} GiB at peak, but only {free / 2**30:.1f} GiB are "
+            "available; shorten T or enlarge h")
+    return need
+
+
+class _Progress:
+    """The controller, unchanged, with a tqdm bar advanced every ``every`` calls.
+
+    The loop calls the controller once per grid point, so its calls count the steps; all
+    other attributes are the controller's own.
+    """
+
+    def __init__(self, controller, bar, every: int):
+        self._controller, self._bar, self._every, self._calls = controller, bar, every, 0
+
+    def __call__(self, *args, **kwargs):
+        self._calls += 1
+        if self._calls % self._every == 0:
+            self._bar.update(self._every)
+        return self._controller(*args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self._controller, name)
+
+
 def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *,
              controller: str | None = None, use_dwell_time: bool | None = None,
-             cosim: CoSimulation | None = None, **keyword_overrides) -> SimulationResult:
+             cosim: CoSimulation | None = None, progress: bool = False,
+             **keyword_overrides) -> SimulationResult:
     """Simulate a scenario in closed loop through the plant FMU.
 
     Parameters
@@ -33,6 +107,8 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
     cosim : CoSimulation, optional
         Reuse an open co-simulation (its FMU must have the scenario's dimensions); by default
         the cached plant FMU for the scenario is opened and closed again.
+    progress : bool
+        Show a tqdm bar on stderr once the run has lasted 2 s.
     **keyword_overrides
         More overrides with ``__`` for the dot: ``simulation__integrator="euler"``.
 
@@ -40,7 +116,14 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
     -------
     SimulationResult
         With ``attrs["scenario"]`` (the validated scenario as a dict) and
-        ``attrs["signal"]`` (its instants and modes).
+        ``attrs["signal"]`` (its instants and modes). Its stability verdict is
+        :meth:`SimulationResult.stability`.
+
+    Raises
+    ------
+    ConfigurationError
+        Invalid scenario or overrides, or a horizon whose recording would not fit in the
+        available memory (:func:`check_memory`).
     """
     from orchestrator.cosim import CoSimulation
     from orchestrator.results import to_jsonable
@@ -50,6 +133,7 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
     changes = _collect_overrides(overrides, controller, use_dwell_time, keyword_overrides)
     if changes:
         scenario = scenario.with_overrides(changes)
+    check_memory(scenario)
     spec = scenario.plant_spec()
     signal = scenario.signal()
     ctrl = scenario.controller(signal=signal)
@@ -60,12 +144,22 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
         from fmus import plant_fmu
 
         cosim = CoSimulation(plant_fmu(spec))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        steps = scenario.simulation.n_steps + 1
+        bar = tqdm(total=steps, unit="step", unit_scale=True, delay=2.0, leave=False,
+                   desc=scenario.name or "simulate", dynamic_ncols=True)
+        ctrl = _Progress(ctrl, bar, max(1, steps // 1000))
     try:
         return cosim.run(ctrl, signal, scenario.simulation.h, scenario.simulation.T,
                          start_values=_spec_start_values(spec),
                          u_history=list(scenario.plant.u_history),
                          timeout=scenario.simulation.timeout, attrs=attrs)
     finally:
+        if bar is not None:
+            bar.close()
         if own:
             cosim.close()
 

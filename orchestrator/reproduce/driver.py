@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -102,6 +104,9 @@ DATA_FILES = ("table1.csv", "theory.json", "mismatch.csv", "mismatch_margin.csv"
 REPORT_FILES = ("report.md", "report.html")
 #: Folder of the resume cache inside the output folder.
 CACHE_DIR = ".swdelay-runs"
+#: Where the workers draw the figures; each is then moved into ``figures/`` and recorded,
+#: so an interrupted run leaves no unrecorded file among the results.
+STAGING_DIR = ".swdelay-staging"
 
 
 def output_names() -> list[str]:
@@ -221,6 +226,12 @@ def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
               if o.spec.discretization == "compat"}
     repro.consistency = consistency(compat, {k: f.result() for k, f in published.items()})
     repro.timings["table_and_grid"] = time.perf_counter() - t0
+    repro.theory = theory_constants(scenario)
+    repro.loop_gains = loop_gains(scenario)
+    mism = [o for s, o in runner.outcomes.items() if s.extended and s.T == plan.mismatch_T]
+    if not plan.margins:
+        repro.mismatch = mismatch_table(mism, N_c, scenario.controller_delay, verdicts=False)
+        return
     t0 = time.perf_counter()
     repro.searches = search_margins(runner, plan, N_c)
     repro.timings["bisection"] = time.perf_counter() - t0
@@ -230,8 +241,6 @@ def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
     nominal = {c: runner.outcomes[replace(mismatch_spec(plan, c, "own", N_c, N_c))].stable
                for c in MISMATCH_CONTROLLERS}
     repro.margins = margin_table(repro.searches, nominal)
-    repro.theory = theory_constants(scenario)
-    repro.loop_gains = loop_gains(scenario)
 
 
 def write_outputs(repro: Reproduction, folder: OutputFolder,
@@ -240,14 +249,22 @@ def write_outputs(repro: Reproduction, folder: OutputFolder,
     out = repro.out
     repro.table.to_csv(out / "table1.csv", index=False, float_format="%.10g")
     repro.mismatch.to_csv(out / "mismatch.csv", index=False, float_format="%.10g")
-    repro.margins.to_csv(out / "mismatch_margin.csv", index=False, float_format="%.6g")
+    names = ["table1.csv", "mismatch.csv", "theory.json"]
+    if repro.margins is not None:
+        repro.margins.to_csv(out / "mismatch_margin.csv", index=False, float_format="%.6g")
+        names.append("mismatch_margin.csv")
     (out / "theory.json").write_text(json.dumps(_json_clean(repro.theory), indent=2) + "\n")
-    for name in ("table1.csv", "mismatch.csv", "mismatch_margin.csv", "theory.json"):
+    for name in names:
         folder.written(name)
-    repro.figures = write_figures(repro, runner)
+    staging = out / STAGING_DIR
+    shutil.rmtree(staging, ignore_errors=True)
+    repro.figures = write_figures(repro, runner, staging)
+    (out / "figures").mkdir(exist_ok=True)
     for stem in repro.figures:
         for ext in FORMATS:
+            os.replace(staging / f"{stem}.{ext}", out / "figures" / f"{stem}.{ext}")
             folder.written(f"figures/{stem}.{ext}")
+    shutil.rmtree(staging, ignore_errors=True)
 
 
 def _json_clean(obj):

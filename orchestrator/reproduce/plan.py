@@ -26,8 +26,6 @@ MARGIN_COLUMNS = ["controller", "history", "margin_low", "margin_high"]
 MISMATCH_CONTROLLERS = ("U1", "U2", "exact")
 
 
-
-
 @dataclass(frozen=True)
 class Plan:
     """What a reproduction runs: steps, mismatch grid, horizons, bisection resolution.
@@ -58,6 +56,9 @@ class Plan:
         to the cap means "stable over the whole searched range".
     seed : int
         Seed of the random dwell-admissible continuation of the paper's signal.
+    margins : bool
+        Decide stability verdicts and search the margins. Without it only J over [0, 10]
+        is reported at the grid points (a verdict needs a long horizon, see ``mismatch_T``).
     workers : int
         Worker processes.
     name : str
@@ -75,15 +76,19 @@ class Plan:
     bisection_rel: float = 0.05
     margin_cap: float = 0.2
     seed: int = 20250603
+    margins: bool = True
     workers: int = 2
     name: str = "full"
 
 
 #: The full reproduction.
 FULL = Plan()
-#: ``--fast``: two exact steps, three mismatch points, a coarse bisection, shorter horizon.
-FAST = Plan(exact_h=(1e-3, 5e-4), ratios=(0.95, 1.0, 1.05), mismatch_T=20.0, check_T=None,
-            bisection_tol=0.05, bisection_rel=0.0, margin_cap=0.10, name="fast")
+#: ``--fast``: two exact steps and J at three mismatch points over the paper's [0, 10]; no
+#: stability verdicts or margins. A verdict near a margin needs a long horizon (the full
+#: plan's U2 bracket already flips between T = 40 and 70 s); a short one would print margins
+#: the full run contradicts, so ``--fast`` prints none and says why.
+FAST = Plan(exact_h=(1e-3, 5e-4), ratios=(0.95, 1.0, 1.05), mismatch_T=PAPER_T, check_T=None,
+            margins=False, name="fast")
 
 
 @dataclass(frozen=True)
@@ -156,6 +161,8 @@ def extended_signal(base, T: float, seed: int, h: float = 1e-3):
     from orchestrator.signals import SwitchingSignal
 
     t_last, m_last = float(base.instants[-1]), int(base.modes[-1])
+    if T + 2.0 <= t_last:
+        return base
     tail = SwitchingSignal.random(int(max(base.modes)), 0.9, 3.0, T + 2.0 - t_last,
                                   rng=seed, grid=h, first_mode=m_last)
     instants = np.concatenate([base.instants, np.round(t_last + tail.instants[1:], 9)])

@@ -26,17 +26,29 @@ if TYPE_CHECKING:
     from orchestrator.reproduce.execution import Runner
 
 
-_FIG_TITLES = {("U1", True): ("fig5_U1", "U1, average predictor (4)-(7) (Fig. 5)"),
-               ("U2", True): ("fig6_U2", "U2, averaging of predictors (10)-(12) (Fig. 6)"),
-               ("U1", False): ("fig7_U1_no_dwell", "U1 without dwell knowledge, "
-                               r"$\tau(t) = 0$ (Fig. 7)"),
-               ("U2", False): ("fig8_U2_no_dwell", "U2 without dwell knowledge, "
-                               r"$\tau(t) = 0$ (Fig. 8)"),
-               ("exact", True): ("fig9_exact", "Exact predictor feedback (18) (Fig. 9)")}
+#: Stem and title of the paper's Figs 5-9, by Table 1 row.
+_FIG_TITLES = {("U1", True): ("fig5_U1", "U1, average predictor (4)-(7)", 5),
+               ("U2", True): ("fig6_U2", "U2, averaging of predictors (10)-(12)", 6),
+               ("U1", False): ("fig7_U1_no_dwell",
+                               r"U1 without dwell knowledge, $\tau(t) = 0$", 7),
+               ("U2", False): ("fig8_U2_no_dwell",
+                               r"U2 without dwell knowledge, $\tau(t) = 0$", 8),
+               ("exact", True): ("fig9_exact", "Exact predictor feedback (18)", 9)}
+
+
+def paper_figure_title(key: tuple[str, bool], J: float, h: float) -> str:
+    """Title of Figs 5-9: they show the published scheme (compat), as the paper's do.
+
+    It names the discretisation and the J shown (trapezoid rule of the scripts) with the
+    paper's printed value.
+    """
+    _, title, number = _FIG_TITLES[key]
+    return (f"{title} (as the paper's Fig. {number})\npublished scheme (compat: Euler plant, "
+            f"left-rule controller), h = {h:g}: J = {J:.2f} (trapezoid; paper {PAPER_J[key]:g})")
 
 
 #: Every figure stem :func:`figure_jobs` draws, in report order.
-FIGURE_STEMS = ("fig3_tau", "fig4_sigma", *(name for name, _ in _FIG_TITLES.values()),
+FIGURE_STEMS = ("fig3_tau", "fig4_sigma", *(name for name, _, _ in _FIG_TITLES.values()),
                 "comparison", "convergence", *(f"mismatch_responses_{h}" for h in HISTORIES),
                 "mismatch_norms", "mismatch_cost")
 
@@ -46,11 +58,14 @@ def figure_jobs(repro: Reproduction) -> list[tuple[str, str, tuple]]:
     plan = repro.plan
     runs = {key: repro.outcome(PaperRun(key[0], key[1], "exact", plan.exact_h[0])).df
             for key in TABLE_ROWS}
+    compat = {key: repro.outcome(PaperRun(key[0], key[1], "compat", plan.compat_h)).df
+              for key in TABLE_ROWS}
     u1 = runs[("U1", True)]
     jobs = [("fig3_tau", "tau_figure", (u1, 0.9)), ("fig4_sigma", "sigma_figure", (u1,))]
-    for key, (name, title) in _FIG_TITLES.items():
-        J = table_J(repro.table, key, "exact", plan.exact_h[0])
-        jobs.append((name, "response_figure", (runs[key], f"{title}: J = {J:.2f}")))
+    for key, (name, _, _) in _FIG_TITLES.items():
+        J = table_J(repro.table, key, "compat", plan.compat_h)
+        jobs.append((name, "response_figure",
+                     (compat[key], paper_figure_title(key, J, plan.compat_h))))
     jobs.append(("comparison", "comparison_figure",
                  ({row_label(k): runs[k] for k in TABLE_ROWS}, _cost_series(repro))))
     jobs.append(("convergence", "convergence_figure", (repro.table,)))
@@ -65,12 +80,14 @@ def draw_figure(folder: str, name: str, builder: str, args: tuple) -> str:
     return name
 
 
-def write_figures(repro: Reproduction, runner: Runner | None = None) -> list[str]:
-    """Write every figure (PNG and SVG) into ``out/figures``; return the stems in order.
+def write_figures(repro: Reproduction, runner: Runner | None = None,
+                  folder=None) -> list[str]:
+    """Write every figure (PNG and SVG) into ``folder`` (default ``out/figures``); return the
+    stems in order.
 
     With a ``runner`` the figures are drawn by its worker processes.
     """
-    folder = str(repro.out / "figures")
+    folder = str(repro.out / "figures" if folder is None else folder)
     jobs = figure_jobs(repro)
     if runner is None:
         return [draw_figure(folder, *job) for job in jobs]
@@ -100,10 +117,25 @@ def _mismatch_figure_jobs(repro: Reproduction) -> list[tuple[str, str, tuple]]:
                 df = repro.outcome(spec).df
                 runs[(c, r)] = df.iloc[:int(np.searchsorted(df["time"], PAPER_T)) + 1]
                 norms.setdefault((c, r), {})[hist] = df
+        title = (f'Delay mismatch +-5 %, history="{hist}", exact discretisation'
+                 + (" (the paper's Fig. 10 alignment)" if hist == "published" else
+                    ", |X_i(t)| on a log axis"))
         jobs.append((f"mismatch_responses_{hist}", "mismatch_response_figure",
-                     (runs, f'Delay mismatch +-5 %, history="{hist}" (Fig. 10 equivalent)')))
+                     (runs, title, None, hist == "own")))
     jobs.append(("mismatch_norms", "mismatch_norm_figure",
                  (norms, f"|X(t)| over the mismatch horizon T = {plan.mismatch_T:g} s")))
-    jobs.append(("mismatch_cost", "mismatch_cost_figure", (repro.mismatch, repro.margins)))
+    jobs.append(("mismatch_cost", "mismatch_cost_figure", (repro.mismatch,
+                                                           margins_with_bounds(repro))))
     return jobs
+
+
+def margins_with_bounds(repro: Reproduction):
+    """The margin table with ``censored_low`` / ``censored_high`` (lower bounds), or None."""
+    if repro.margins is None:
+        return None
+    out = repro.margins.copy()
+    for side, d in (("low", -1), ("high", 1)):
+        out[f"censored_{side}"] = [repro.searches[(c, h, d)].censored
+                                   for c, h in zip(out["controller"], out["history"])]
+    return out
 

@@ -140,14 +140,11 @@ def _u2_no_dwell_note(u2nd: float, repro: Reproduction) -> str:
     """The U2-without-dwell row, stated from the numbers of this run."""
     pub = repro.consistency.set_index(["controller", "dwell_knowledge"]).loc[("U2", False)]
     j_pub = float(pub["J_published"])
-    head = ("- **the U2-without-dwell row**: the published script `U2_no_dwell_time.m` "
-            "sets X(t + tau) = X(t) (no partial prediction at all); the transcription "
-            f"`orchestrator.published` of that script gives J = {j_pub:.2f}, the paper's "
-            "printed 781. The paper folder's README says this row \"comes out near 822\"; "
-            "that is what one gets by keeping the one-term left-rule sum of (7) there "
-            "(821.7, see docs/architecture.md), which is not what the published script does. "
-            "So the printed 781 does follow from the published script, and the README's "
-            "remark is wrong on this point. ")
+    head = ("- **the U2-without-dwell row**: the authors' script for this row "
+            "(`U2_no_dwell_time.m`) predicts with X(t + tau) = X(t), i.e. without even the "
+            "one-term sum of (7) that the other rows keep; `orchestrator.published`, a NumPy "
+            f"transcription of that algorithm shipped with this package, gives J = {j_pub:.2f}, "
+            "the paper's printed 781. ")
     if abs(u2nd - j_pub) <= 5e-3 * j_pub:
         return head + f"The compat FMU pipeline agrees: J = {u2nd:.2f}."
     return head + (f"**The compat FMU pipeline does not reproduce it: J = {u2nd:.2f}** "
@@ -178,7 +175,7 @@ def _theory_section(repro: Reproduction) -> str:
     rows = [[label, fmt(th["published"][k], k), fmt(th["exact"][k], k), paper]
             for k, label, paper in keys]
     pub, ex = th["published"], th["exact"]
-    holds = {True: "holds", False: "does not hold"}
+    holds = {True: "is met", False: "is not met"}
     return "\n".join([
         "## 2. Theorems 1 and 2: the constants",
         "",
@@ -192,13 +189,31 @@ def _theory_section(repro: Reproduction) -> str:
         "",
         f"- epsilon = {pub['epsilon']:.4f} and bar epsilon = {pub['epsilon_bar']:.4f} exceed "
         f"eps* = {pub['epsilon_star']:.4g} (published; {ex['epsilon_star']:.4g} exact) by "
-        f"about eleven orders of magnitude, and tau_d = {pub['tau_d']:g} is far below "
-        f"tau_d* = {pub['tau_d_star']:.2f}: Theorem 1 {holds[bool(pub['theorem1_holds'])]} "
-        f"and Theorem 2 {holds[bool(pub['theorem2_holds'])]} for this example (exact: "
+        f"about eleven orders of magnitude, and the minimum dwell time tau_d = "
+        f"{pub['tau_d']:g} is far below tau_d* = {pub['tau_d_star']:.4f}. So the sufficient "
+        f"condition of Theorem 1 {holds[bool(pub['theorem1_holds'])]} and that of Theorem 2 "
+        f"{holds[bool(pub['theorem2_holds'])]} for this example (exact evaluation: "
         f"{holds[bool(ex['theorem1_holds'])]}, {holds[bool(ex['theorem2_holds'])]}). The "
-        "simulations nevertheless converge, which is the paper's point that the bounds are "
-        "conservative; the example is not covered by the theorems.",
+        "theorems then make no statement about this example, neither stability nor "
+        "instability; the simulations converge nevertheless, which is the paper's point that "
+        "the conditions are conservative.",
+        _tau_star_remark(pub),
     ])
+
+
+def _tau_star_remark(pub: dict) -> str:
+    """The printed 21.002 against the 21.0002 the published evaluation gives."""
+    value = pub["tau_d_star"]
+    if value is None or not math.isfinite(value):
+        return ""
+    diff = abs(value - 21.002)
+    if diff < 5e-4:
+        return f"- tau_d* = {value:.4f} agrees with the paper's printed 21.002."
+    return (f"- The paper prints tau_d* = 21.002; the published evaluation gives "
+            f"{value:.4f} (to four decimals 21.0002), {diff:.4f} less. The two digit strings "
+            "differ by one zero, so the printed value is most likely 21.0002 with a digit "
+            "dropped; the difference changes no conclusion, since tau_d = "
+            f"{pub['tau_d']:g} is far below either.")
 
 
 def _margin_text(repro: Reproduction, c: str, hist: str, side: int) -> str:
@@ -209,12 +224,26 @@ def _margin_text(repro: Reproduction, c: str, hist: str, side: int) -> str:
     value = float(row["margin_low" if side < 0 else "margin_high"].iloc[0])
     if not math.isfinite(value):
         return "n/a"
+    caveat = _horizon_caveat(repro, c, hist, side)
     if search.censored:
-        return f">= {100 * value:.1f} %"
+        return f">= {100 * value:.1f} %{caveat}"
     if search.unstable_at - search.stable_at > 1:
         top = 100 * search.unstable_at / search.nominal
-        return f"{100 * value:.1f} % (fails at {top:.1f} %)"
-    return f"{100 * value:.1f} %"
+        return f"{100 * value:.1f} % (fails at {top:.1f} %){caveat}"
+    return f"{100 * value:.1f} %{caveat}"
+
+
+def _horizon_caveat(repro: Reproduction, c: str, hist: str, side: int) -> str:
+    """``" (T-dependent: a bracket verdict flips at T = 70 s)"`` when the horizon check
+    found a bracket end of this search whose verdict changes with the longer horizon."""
+    chk = repro.check
+    if chk is None or not len(chk):
+        return ""
+    word = "low" if side < 0 else "high"
+    rows = chk[(chk["controller"] == c) & (chk["history"] == hist) & (chk["side"] == word)]
+    if not len(rows) or bool((rows["stable_T"] == rows["stable_check"]).all()):
+        return ""
+    return f" (T-dependent: a bracket verdict flips at T = {repro.plan.check_T:g} s)"
 
 
 def _bracket_ratios(repro: Reproduction, c: str, hist: str, side: int):
@@ -326,7 +355,8 @@ def _mismatch_grid_table(repro: Reproduction) -> str:
                 if not len(hit):
                     cells.append("")
                     continue
-                J, ok = float(hit["J"].iloc[0]), bool(hit["stable"].iloc[0])
+                J = float(hit["J"].iloc[0])
+                ok = bool(hit["stable"].iloc[0]) if "stable" in hit else True
                 cells.append(f"{_j(J)}{'' if ok else ' (unstable)'}")
             rows.append([c, hist] + cells)
     return _md_table(["controller", "history"] + [f"D/D_c={r:g}" for r in grid], rows)
@@ -365,15 +395,22 @@ def _estimate_check(repro: Reproduction) -> str:
     g = repro.loop_gains
     mg = repro.margins.set_index(["controller", "history"])
     est = {"U1": 1 / g["U1"], "U2": 1 / g["U2"], "exact": 1 / float(np.mean(g["exact"]))}
-    ratios = [float(mg.loc[(c, "own"), side]) / est[c] for c in est
-              for side in ("margin_low", "margin_high")]
+    margins = {(c, side): float(mg.loc[(c, "own"), side]) for c in est
+               for side in ("margin_low", "margin_high")}
+    zero = sorted({c for (c, _), v in margins.items() if not v > 0})
+    if zero:
+        tol = 100 * repro.plan.bisection_tol
+        return ("This run's bisection resolution (" + f"{tol:g} % of D_c) is coarser than "
+                "the estimate: the implementable margin of " + ", ".join(zero) + " is 0 to "
+                "that resolution, so the estimate cannot be compared with it here.")
+    ratios = [v / est[c] for (c, _), v in margins.items()]
     if all(0.5 <= r <= 2.0 for r in ratios):
         return ("The implementable margins found by bisection agree with this estimate "
                 f"within a factor {max(max(ratios), 1 / min(ratios)):.2f}: the cause is the "
                 "strongly unstable open loop (e^{A D_c} is large) with a long delay, not the "
                 "averaging, and the exact predictor shares it.")
     return ("The implementable margins found by bisection differ from this estimate by "
-            f"factors {min(ratios):.2f} .. {max(ratios):.2f}, so it explains their order "
+            f"factors {min(ratios):.2g} .. {max(ratios):.2g}, so it explains their order "
             "of magnitude only.")
 
 
@@ -468,17 +505,9 @@ def _mechanism(repro: Reproduction) -> list[str]:
     ]
 
 
-def _mismatch_section(repro: Reproduction) -> str:
+def _alignments(repro: Reproduction) -> list[str]:
     plan, N_c = repro.plan, repro.N_c
-    sig = repro.out / "mismatch_signal.csv"
-    n_sw = max(0, sum(1 for _ in sig.open()) - 2) if sig.is_file() else 0
-    tol = max(1, int(round(plan.bisection_tol * N_c)))
-    rel = (f" or {100 * plan.bisection_rel:g} % of the margin, whichever is larger"
-           if plan.bisection_rel else "")
-    T = plan.mismatch_T
-    return "\n".join([
-        "## 3. Delay mismatch",
-        "",
+    return [
         f"The controllers assume D_c = {N_c * plan.mismatch_h:g} (N_c = {N_c} steps of h = "
         f"{plan.mismatch_h:g}); the plant's true delay is D = n h. U1 and U2 (with dwell "
         "knowledge) and the exact predictor run in the exact discretisation with two "
@@ -490,6 +519,44 @@ def _mismatch_section(repro: Reproduction) -> str:
         "sums read the controls that reach the plant during [t, t + D_c], i.e. the ones "
         "computed during [t - D, t - D + D_c]. It needs the true delay, so it is a "
         "reproduction device, not an implementable controller.",
+    ]
+
+
+def _fast_mismatch_section(repro: Reproduction) -> str:
+    """The mismatch section of a plan without verdicts: J only, and why."""
+    return "\n".join([
+        "## 3. Delay mismatch (J only)",
+        "",
+        *_alignments(repro),
+        "",
+        "**No stability verdicts or margins in this plan.** The verdict compares |x| over "
+        "the last and the second quarter of a long horizon; near a margin the loop is close "
+        "to neutral and the full plan needs T = 40 s, checked at 70 s, where one bracket "
+        "still flips. A short horizon would print margins that the full run contradicts, "
+        "so `--fast` reports only J over the paper's [0, 10] (the paper's Fig. 10 "
+        "experiment), which does not depend on a horizon beyond 10 s. Run without "
+        "`--fast` for the margins.",
+        "",
+        "J over [0, 10] at the grid points:",
+        "",
+        _mismatch_grid_table(repro),
+    ])
+
+
+def _mismatch_section(repro: Reproduction) -> str:
+    if not repro.plan.margins:
+        return _fast_mismatch_section(repro)
+    plan, N_c = repro.plan, repro.N_c
+    sig = repro.out / "mismatch_signal.csv"
+    n_sw = max(0, sum(1 for _ in sig.open()) - 2) if sig.is_file() else 0
+    tol = max(1, int(round(plan.bisection_tol * N_c)))
+    rel = (f" or {100 * plan.bisection_rel:g} % of the margin, whichever is larger"
+           if plan.bisection_rel else "")
+    T = plan.mismatch_T
+    return "\n".join([
+        "## 3. Delay mismatch",
+        "",
+        *_alignments(repro),
         "",
         f"**Horizon and signal.** Each run lasts T = {T:g} s. The paper's signal ends at "
         "t = 14.173 with mode 1 for ever, which would turn the last part of the run into a "
@@ -517,7 +584,8 @@ def _mismatch_section(repro: Reproduction) -> str:
         "the table below gives it at both ends of each final bracket, and the paragraph "
         "after it says which margins the threshold decides.",
         "",
-        f"**Margins** (bisection on whole steps, from the nominal delay outwards; resolution "
+        f"**Margins at T = {T:g} s** (bisection on whole steps, from the nominal delay "
+        f"outwards; resolution "
         f"{tol} step(s) = {100 * tol / N_c:.1f} % of D_c{rel}; a margin is the largest "
         "relative shortfall or excess for which the loop passes the criterion with every "
         "point closer to nominal passing too; \">=\" means no instability was found up "
@@ -549,49 +617,74 @@ def _figures_section(repro: Reproduction) -> str:
         "fig3_tau": "tau(t), the part of the prediction horizon on which the mode is known "
                     "(Fig. 3), exact U1 run",
         "fig4_sigma": "the switching signal sigma(t) of the paper (Fig. 4)",
-        "fig5_U1": "X and U under U1 (Fig. 5)", "fig6_U2": "X and U under U2 (Fig. 6)",
-        "fig7_U1_no_dwell": "U1 without dwell knowledge (Fig. 7)",
-        "fig8_U2_no_dwell": "U2 without dwell knowledge (Fig. 8)",
-        "fig9_exact": "the exact predictor (Fig. 9)",
+        "fig5_U1": "X and U under U1 (Fig. 5), published scheme",
+        "fig6_U2": "X and U under U2 (Fig. 6), published scheme",
+        "fig7_U1_no_dwell": "U1 without dwell knowledge (Fig. 7), published scheme",
+        "fig8_U2_no_dwell": "U2 without dwell knowledge (Fig. 8), published scheme",
+        "fig9_exact": "the exact predictor (Fig. 9), published scheme",
         "comparison": "all controllers: |X| on a log scale, U, and J (paper, compat, exact)",
-        "convergence": "J against h relative to the finest exact value, with the compat value",
-        "mismatch_responses_own": "+-5 % delay mismatch, implementable history",
+        "convergence": "left: the exact J against h relative to the finest h; right: the "
+                       "published scheme's J relative to the finest exact J",
+        "mismatch_responses_own": "+-5 % delay mismatch, implementable history, |X_i| on a "
+                                  "log axis",
         "mismatch_responses_published": "+-5 % delay mismatch, published alignment "
                                         "(the paper's Fig. 10)",
         "mismatch_norms": "|X(t)| over the whole mismatch horizon, both alignments",
-        "mismatch_cost": "J against D/D_c with the stability verdicts and the margins",
+        "mismatch_cost": ("J against D/D_c with the stability verdicts and the margins "
+                          "(diverged runs marked on the top edge, lower bounds as arrows)"
+                          if repro.plan.margins else
+                          "J against D/D_c (no stability verdicts in this plan)"),
     }
+    plan = repro.plan
     lines = ["## 4. Figures", "",
-             f"Figs 5-9 and the comparison use the exact discretisation at h = "
-             f"{repro.plan.exact_h[0]:g}; every figure is also written as SVG.", ""]
+             f"Figs 5-9 show the published scheme (compat, h = {plan.compat_h:g}), as the "
+             "paper's figures do, and their titles give its J; the comparison uses the "
+             f"exact discretisation at h = {plan.exact_h[0]:g} and the mismatch figures "
+             f"the exact one at h = {plan.mismatch_h:g}. Every figure is also written as SVG.",
+             ""]
     for name in repro.figures:
         lines += [f"**{name}** - {captions.get(name, name)}", "",
                   f"![{name}](figures/{name}.png)", ""]
     return "\n".join(lines)
 
 
-def write_report(repro: Reproduction) -> list[str]:
-    """Write ``report.md`` from a finished :class:`Reproduction`; return the names written."""
+def report_markdown(repro: Reproduction) -> str:
+    """The text of ``report.md`` for a finished :class:`Reproduction`."""
     tm = repro.timings
     fast = repro.plan.name == "fast"
+    bisect = (f", of which bisections {tm.get('bisection', math.nan):.0f} s"
+              if repro.plan.margins else "")
+    reused = (f"; {repro.reused} of them reused from an earlier call into this folder"
+              if repro.reused else "")
+    files = ["table1.csv", "theory.json", "mismatch.csv"]
+    files += ["mismatch_margin.csv"] if repro.margins is not None else []
+    files += ["mismatch_signal.csv", "figures/*.png|svg", "report.html"]
     head = [
         "# Reproduction of Section 4 (Katsanikakis and Bekiaris-Liberis)",
         "",
         f"Written by `swdelay reproduce{' --fast' if fast else ''}` on the shipped `paper` "
         f"scenario in {tm.get('total', math.nan):.0f} s "
-        f"(simulations {tm.get('simulations', math.nan):.0f} s, of which bisections "
-        f"{tm.get('bisection', math.nan):.0f} s; {len(repro.outcomes)} closed-loop runs "
-        f"through the plant FMU on {repro.plan.workers} worker processes)."
-        + (" This is the `--fast` plan: fewer steps h, mismatch points and a coarse "
-           "bisection; run without `--fast` for the full study." if fast else ""),
+        f"(simulations {tm.get('simulations', math.nan):.0f} s{bisect}; "
+        f"{len(repro.outcomes)} closed-loop runs through the plant FMU on "
+        f"{repro.plan.workers} worker processes{reused})."
+        + (" This is the `--fast` plan: fewer steps h, J at three mismatch points and no "
+           "stability margins; run without `--fast` for the full study." if fast else ""),
         "",
-        "Files: `table1.csv`, `theory.json`, `mismatch.csv`, `mismatch_margin.csv`, "
-        "`mismatch_signal.csv`, `figures/*.png|svg`, this report.",
+        "Files: " + ", ".join(f"`{f}`" for f in files) + " and this report.",
     ]
     parts = ["\n".join(head), _table1_section(repro), _theory_section(repro),
              _mismatch_section(repro), _figures_section(repro)]
-    (repro.out / "report.md").write_text("\n\n".join(parts) + "\n")
-    return ["report.md"]
+    return "\n\n".join(parts) + "\n"
+
+
+def write_report(repro: Reproduction) -> list[str]:
+    """Write ``report.md`` and ``report.html`` (figures embedded); return the names."""
+    from orchestrator.reproduce.html import write_html
+
+    text = report_markdown(repro)
+    (repro.out / "report.md").write_text(text)
+    write_html(text, repro.out, repro.out / "report.html")
+    return ["report.md", "report.html"]
 
 
 def summary_lines(repro: Reproduction) -> list[str]:
@@ -608,12 +701,19 @@ def summary_lines(repro: Reproduction) -> list[str]:
     pub = repro.theory["published"]
     lines.append(f"theory (published): epsilon={pub['epsilon']:.4f} "
                  f"eps*={pub['epsilon_star']:.4e} tau_d*={pub['tau_d_star']:.2f}")
-    lines.append("delay-mismatch margins (low / high):")
-    for c in MISMATCH_CONTROLLERS:
-        cells = [f"{hist}: {_margin_text(repro, c, hist, -1)} / "
-                 f"{_margin_text(repro, c, hist, 1)}" for hist in HISTORIES]
-        lines.append(f"  {c:<6} " + "; ".join(cells))
-    lines.append(f"wrote {repro.out}/report.md, table1.csv, theory.json, mismatch.csv, "
-                 f"mismatch_margin.csv, figures/ ({len(repro.figures)} figures) in "
-                 f"{repro.timings.get('total', math.nan):.0f} s")
+    if repro.margins is None:
+        lines.append("delay-mismatch margins: not computed by --fast (its horizon cannot "
+                     "decide the stability test near a margin); J at D/D_c = 0.95, 1, 1.05 "
+                     "is in mismatch.csv; run without --fast for the margins")
+    else:
+        lines.append(f"delay-mismatch margins at T = {plan.mismatch_T:g} s (low / high):")
+        for c in MISMATCH_CONTROLLERS:
+            cells = [f"{hist}: {_margin_text(repro, c, hist, -1)} / "
+                     f"{_margin_text(repro, c, hist, 1)}" for hist in HISTORIES]
+            lines.append(f"  {c:<6} " + "; ".join(cells))
+    margin_file = "" if repro.margins is None else "mismatch_margin.csv, "
+    reused = f", {repro.reused} runs reused from an earlier call" if repro.reused else ""
+    lines.append(f"wrote {repro.out}/report.md, report.html, table1.csv, theory.json, "
+                 f"mismatch.csv, {margin_file}figures/ ({len(repro.figures)} figures) in "
+                 f"{repro.timings.get('total', math.nan):.0f} s{reused}")
     return lines

@@ -61,8 +61,13 @@ def consistency(compat: Mapping[tuple[str, bool], RunOutcome],
     return pd.DataFrame(rows)
 
 
-def mismatch_table(outcomes: Iterable[RunOutcome], N_c: int, D_c: float) -> pd.DataFrame:
-    """``mismatch.csv``: every mismatch run (the nominal one under both histories)."""
+def mismatch_table(outcomes: Iterable[RunOutcome], N_c: int, D_c: float,
+                   verdicts: bool = True) -> pd.DataFrame:
+    """``mismatch.csv``: every mismatch run (the nominal one under both histories).
+
+    Without ``verdicts`` (a plan whose horizon cannot decide them) the ``stable`` and
+    ``decay_ratio`` columns are left out rather than filled with undecidable values.
+    """
     rows = []
     for o in outcomes:
         s = o.spec
@@ -77,6 +82,8 @@ def mismatch_table(outcomes: Iterable[RunOutcome], N_c: int, D_c: float) -> pd.D
     order = {c: i for i, c in enumerate(MISMATCH_CONTROLLERS)}
     df["_c"] = df["controller"].map(order)
     df = df.sort_values(["_c", "history", "ratio"]).drop(columns="_c")
+    if not verdicts:
+        df = df.drop(columns=["stable", "decay_ratio"])
     return df.drop_duplicates(["controller", "history", "D"]).reset_index(drop=True)
 
 

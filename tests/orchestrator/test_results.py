@@ -125,3 +125,58 @@ def test_plot_returns_a_figure_with_three_axes():
     fig = res.plot()
     assert len(fig.axes) == 4          # states, inputs, sigma and its tau twin
     assert "ok" in fig._suptitle.get_text()
+
+
+def test_read_parquet_with_pandas_shows_the_metadata_in_df_attrs(tmp_path):
+    import pandas as pd
+
+    res, _, _ = _held_run(0.5)
+    res.message = "note"
+    path = res.to_parquet(tmp_path / "run.parquet")
+    df = pd.read_parquet(path)
+    assert df.attrs["h"] == res.attrs["h"]
+    assert df.attrs["plant"]["D"] == res.attrs["plant"]["D"]
+    assert df.attrs["status"] == "ok" and df.attrs["message"] == "note"
+    back = SimulationResult.read_parquet(path)
+    assert back.attrs == res.attrs and back.message == "note" and back.df.attrs == {}
+
+
+def test_files_of_the_old_layout_still_read(tmp_path):
+    import json
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    res, _, _ = _held_run(0.5)
+    table = pa.Table.from_pandas(res.df, preserve_index=False)
+    meta = {b"swdelay": json.dumps({"attrs": {"h": 0.05}, "status": "diverged",
+                                    "message": "old"})}
+    pq.write_table(table.replace_schema_metadata(meta), tmp_path / "old.parquet")
+    back = SimulationResult.read_parquet(tmp_path / "old.parquet")
+    assert (back.attrs, back.status, back.message) == ({"h": 0.05}, "diverged", "old")
+
+
+def _norm_run(rate, T=40.0, h=0.01, status="ok"):
+    import pandas as pd
+
+    t = np.arange(int(round(T / h)) + 1) * h
+    r = np.exp(rate * t)
+    df = pd.DataFrame({"time": t, "x[1]": 0.6 * r, "x[2]": 0.8 * r})
+    return SimulationResult(df, {"T": T}, status)
+
+
+@pytest.mark.parametrize(("rate", "stable"), [(-0.2, True), (0.05, False), (-0.01, False)])
+def test_stability_reports_the_verdict_the_decay_ratio_and_the_norms(rate, stable):
+    v = _norm_run(rate).stability()
+    # |x(t)| = e^{rate t}: windows [10, 20] and [30, 40], maxima at their ends/starts
+    expected = math.exp(rate * 20) if rate < 0 else math.exp(rate * 20)
+    assert v["decay_ratio"] == pytest.approx(expected, rel=1e-9)
+    assert v["stable"] is stable and v["threshold"] == 0.5
+    assert v["x_T_norm"] == pytest.approx(math.exp(rate * 40))
+    assert v["max_x_norm"] == pytest.approx(max(1.0, math.exp(rate * 40)))
+
+
+def test_a_failed_run_is_never_stable():
+    v = _norm_run(-1.0, status="diverged").stability()
+    assert not v["stable"] and v["decay_ratio"] == math.inf
+    assert _norm_run(-0.05).stability(threshold=0.9)["stable"]
