@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogFormatterSciNotation, LogLocator
+from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
 from matplotlib.transforms import blended_transform_factory
 
 #: File formats written by :func:`save_figure`.
@@ -39,8 +39,10 @@ def log_axis(ax, axis: str = "y") -> None:
     span = np.log10(hi / lo) if lo > 0 and hi > lo else 10.0
     subs = (1.0, 2.0, 5.0) if span < 2 else (1.0,)
     which.set_major_locator(LogLocator(base=10, subs=subs, numticks=12))
-    which.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False))
+    which.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False,
+                                                      minor_thresholds=(np.inf, np.inf)))
     which.set_minor_locator(LogLocator(base=10, subs=np.arange(2, 10), numticks=12))
+    which.set_minor_formatter(NullFormatter())
 
 
 def _columns(df: pd.DataFrame, prefix: str) -> list[str]:
@@ -154,7 +156,7 @@ def response_figure(df: pd.DataFrame, title: str, t_max: float | None = None) ->
     _finish(ax_u, "control U [-]")
     ax_u.set_xlabel("time t [s]")
     ax_u.set_xlim(t[0], t_max if t_max is not None else t[-1])
-    fig.suptitle(title)
+    fig.suptitle(title, fontsize="medium")
     return fig
 
 
@@ -242,13 +244,15 @@ def mismatch_norm_figure(runs: Mapping[tuple[str, float], Mapping[str, pd.DataFr
 
 def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = None,
                          dodge: float = 0.002) -> Figure:
-    """J against the delay ratio D/D_c, one panel per history alignment.
+    """J against the delay ratio D/D_c, one column per history alignment.
 
     Finite J are drawn on a log axis; a run that did not reach t = 10 (J = inf) is drawn as
     a "diverged" marker on the top edge of the panel, at no value of J. When ``points`` has
     a ``stable`` column, runs that fail the stability criterion get a cross. The controllers
     are drawn with their own markers and shifted by ``dodge`` in D/D_c (-dodge, 0, +dodge),
-    so that coinciding values stay visible; the tick positions are the true ratios.
+    so that coinciding values stay visible. With ``margins``, a strip under each panel
+    shows the stable range found by bisection per controller; a margin that is only a lower
+    bound (no instability found up to the searched cap) ends in an arrow and reads ">=".
 
     Parameters
     ----------
@@ -256,19 +260,24 @@ def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = No
         Columns ``controller``, ``history``, ``ratio``, ``J``, optionally ``stable``.
     margins : DataFrame, optional
         Columns ``controller``, ``history``, ``margin_low``, ``margin_high`` and optionally
-        ``censored_low``, ``censored_high`` (True: no instability found up to the searched
-        cap, so the margin is a lower bound). Drawn as one interval per controller along the
-        bottom of the panel; a lower bound ends in an arrow head and is labelled ">=".
+        ``censored_low``, ``censored_high`` (True: the margin is a lower bound).
     dodge : float
         Horizontal shift between controllers, in units of D/D_c.
     """
     histories = list(dict.fromkeys(points["history"]))
     controllers = list(dict.fromkeys(points["controller"]))
-    fig = Figure(figsize=(_WIDTH + 1.5, 4.8), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(histories), sharex=True, sharey=True,
-                                      squeeze=False)[0])
+    strip = margins is not None and len(margins) > 0
+    fig = Figure(figsize=(_WIDTH + 1.5, 5.6 if strip else 4.8), layout="constrained")
+    grid = fig.add_gridspec(2 if strip else 1, len(histories),
+                            height_ratios=[4, 1.1] if strip else [1])
+    axes, strips = [], []
+    for col in range(len(histories)):
+        ax = fig.add_subplot(grid[0, col], sharey=axes[0] if axes else None)
+        axes.append(ax)
+        if strip:
+            strips.append(fig.add_subplot(grid[1, col], sharex=ax))
     has_verdict = "stable" in points.columns
-    for ax, hist in zip(axes, histories):
+    for col, (ax, hist) in enumerate(zip(axes, histories)):
         sub = points[points["history"] == hist].sort_values("ratio")
         top = blended_transform_factory(ax.transData, ax.transAxes)
         for k, ctrl in enumerate(controllers):
@@ -276,9 +285,9 @@ def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = No
             shift = (k - (len(controllers) - 1) / 2) * dodge
             color, marker = COLORS.get(ctrl), MARKERS.get(ctrl, "o")
             finite = grp[np.isfinite(grp["J"].astype(float))]
-            x = finite["ratio"].to_numpy() + shift
-            ax.plot(x, finite["J"], color=color, lw=1.0, alpha=0.6, marker=marker, ms=5,
-                    mfc="none", mew=1.3, gid=f"J:{ctrl}:{hist}", label=ctrl)
+            ax.plot(finite["ratio"].to_numpy() + shift, finite["J"], color=color, lw=1.0,
+                    alpha=0.7, marker=marker, ms=5, mfc="none", mew=1.3,
+                    gid=f"J:{ctrl}:{hist}", label=ctrl)
             if has_verdict:
                 bad = finite[~finite["stable"].astype(bool)]
                 ax.plot(bad["ratio"] + shift, bad["J"], "x", color=color, ms=8, mew=1.8,
@@ -288,31 +297,31 @@ def mismatch_cost_figure(points: pd.DataFrame, margins: pd.DataFrame | None = No
                 ax.plot(inf["ratio"] + shift, np.full(len(inf), 0.965), marker="^", ls="none",
                         color=color, ms=8, transform=top, clip_on=False,
                         gid=f"diverged:{ctrl}:{hist}", label="diverged (J = inf, no value)")
-                for r in inf["ratio"]:
-                    ax.text(r + shift, 0.93, "diverged", transform=top, rotation=90,
-                            ha="center", va="top", fontsize="x-small", color=color)
-        _margin_intervals(ax, margins, hist, controllers, dodge)
+        for r in sorted(set(sub.loc[~np.isfinite(sub["J"].astype(float)), "ratio"])):
+            ax.text(r + 1.5 * dodge * len(controllers), 0.965, "diverged", transform=top,
+                    ha="left", va="center", fontsize="x-small")
         ax.axvline(1.0, color="k", ls=":", lw=0.8)
         log_axis(ax)
-        ax.set_xlabel(r"true delay / assumed delay $D / D_c$ [-]")
         ax.set_title(f'history="{hist}"')
-        _finish(ax, r"J over [0, 10] s [-] (log)" if ax is axes[0] else "", legend=False)
+        _finish(ax, r"J over [0, 10] s [-] (log)" if col == 0 else "", legend=False)
+        if strip:
+            ax.tick_params(labelbottom=False)
+            _margin_strip(strips[col], margins, hist, controllers, first=col == 0)
+        else:
+            ax.set_xlabel(r"true delay / assumed delay $D / D_c$ [-]")
     handles = {}
-    for ax in axes:
+    for ax in axes + strips:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
-    fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=4,
+    fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=3,
                fontsize="small")
     fig.suptitle("Cost J against the delay mismatch (exact discretisation)")
     return fig
 
 
-def _margin_intervals(ax, margins, hist, controllers, dodge) -> None:
-    """One horizontal interval per controller along the panel's bottom: the stable range
-    [1 - margin_low, 1 + margin_high] found by bisection; a censored end is an arrow."""
-    if margins is None or not len(margins):
-        return
-    trans = blended_transform_factory(ax.transData, ax.transAxes)
+def _margin_strip(ax, margins, hist, controllers, first: bool) -> None:
+    """The stable range [1 - margin_low, 1 + margin_high] per controller, one row each;
+    a censored end (a lower bound on the margin) is an arrow head labelled ">="."""
     rows = margins[margins["history"] == hist]
     for k, ctrl in enumerate(controllers):
         row = rows[rows["controller"] == ctrl]
@@ -322,20 +331,26 @@ def _margin_intervals(ax, margins, hist, controllers, dodge) -> None:
         lo, hi = 1.0 - float(row["margin_low"]), 1.0 + float(row["margin_high"])
         if not (np.isfinite(lo) and np.isfinite(hi)):
             continue
-        y = 0.04 + 0.045 * k
         color = COLORS.get(ctrl, "grey")
-        ax.plot([lo, hi], [y, y], color=color, lw=3, solid_capstyle="butt", transform=trans,
+        ax.plot([lo, hi], [k, k], color=color, lw=4, solid_capstyle="butt",
                 gid=f"margin:{ctrl}:{hist}", label="stable range found by bisection")
         for end, side, arrow in ((lo, "low", "<"), (hi, "high", ">")):
             if bool(row.get(f"censored_{side}", False)):
-                ax.plot([end], [y], marker=arrow, color=color, ms=7, transform=trans,
+                ax.plot([end], [k], marker=arrow, color=color, ms=8, ls="none",
                         gid=f"bound:{ctrl}:{hist}:{side}",
-                        label="lower bound (no instability up to the searched cap)")
-                ax.text(end, y + 0.012, ">=", transform=trans, fontsize="x-small",
-                        ha="center", va="bottom", color=color)
+                        label="margin is a lower bound (none failed up to the cap)")
+                ax.text(end, k - 0.25, "margin >=", fontsize="x-small", va="bottom",
+                        ha="left" if side == "low" else "right", color=color)
             else:
-                ax.plot([end, end], [y - 0.015, y + 0.015], color=color, lw=1.5,
-                        transform=trans)
+                ax.plot([end, end], [k - 0.3, k + 0.3], color=color, lw=1.5)
+    ax.axvline(1.0, color="k", ls=":", lw=0.8)
+    ax.set_yticks(range(len(controllers)), controllers if first else [""] * len(controllers))
+    ax.set_ylim(-0.9, len(controllers) - 0.4)
+    ax.invert_yaxis()
+    ax.set_xlabel(r"true delay / assumed delay $D / D_c$ [-]")
+    ax.grid(True, axis="x", alpha=0.3)
+    if first:
+        ax.set_ylabel("stable\nrange", fontsize="small")
 
 
 def comparison_figure(runs: Mapping[str, pd.DataFrame],
@@ -432,6 +447,9 @@ def convergence_figure(table: pd.DataFrame) -> Figure:
             labels.append(label)
     ax_ex.axhline(0.0, color="k", lw=0.8)
     ax_ex.set_xscale("log")
+    steps_ms = sorted(set(table.loc[table["discretization"] == "exact", "h"] * 1e3))
+    ax_ex.set_xticks(steps_ms, [f"{h:g}" for h in steps_ms])
+    ax_ex.minorticks_off()
     ax_ex.set_xlabel("step h [ms] (log)")
     ax_ex.set_title("exact discretisation: J(h) / J(finest h) - 1", fontsize="medium")
     _finish(ax_ex, "relative change of J [%]")

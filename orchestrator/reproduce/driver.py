@@ -74,6 +74,8 @@ class Reproduction:
         Wall-clock seconds per phase and in total.
     reused : int
         Runs taken from the resume cache instead of simulated.
+    simulated : int
+        Runs simulated by this call.
     """
 
     out: Path
@@ -91,6 +93,7 @@ class Reproduction:
     check: pd.DataFrame = None
     timings: dict = field(default_factory=dict)
     reused: int = 0
+    simulated: int = 0
 
     def outcome(self, spec: PaperRun) -> RunOutcome:
         """The outcome of a spec (``keep`` ignored)."""
@@ -200,6 +203,7 @@ def reproduce(out, plan: Plan = FULL, progress: bool = True, *,
         _run_everything(repro, runner, scenario)
         repro.outcomes = runner.outcomes
         repro.reused = cache.hits if cache is not None else 0
+        repro.simulated = runner.simulated
         repro.timings["simulations"] = time.perf_counter() - start
         t0 = time.perf_counter()
         write_outputs(repro, folder, runner)

@@ -43,8 +43,8 @@ def paper_figure_title(key: tuple[str, bool], J: float, h: float) -> str:
     paper's printed value.
     """
     _, title, number = _FIG_TITLES[key]
-    return (f"{title} (as the paper's Fig. {number})\npublished scheme (compat: Euler plant, "
-            f"left-rule controller), h = {h:g}: J = {J:.2f} (trapezoid; paper {PAPER_J[key]:g})")
+    return (f"{title}, as the paper's Fig. {number}\npublished scheme (compat), h = {h:g}: "
+            f"J = {J:.2f} (trapezoid rule; paper: {PAPER_J[key]:g})")
 
 
 #: Every figure stem :func:`figure_jobs` draws, in report order.

@@ -1,5 +1,11 @@
 """`swdelay reproduce --out DIR [--fast]`: parsing, plan selection, printed summary, errors."""
 
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import pandas as pd
 import pytest
 
@@ -37,7 +43,7 @@ def _fake_reproduction(out, plan):
 def calls(monkeypatch):
     seen = []
 
-    def fake(out, plan, progress=True):
+    def fake(out, plan, progress=True, resume=True):
         seen.append((out, plan, progress))
         return _fake_reproduction(out, plan)
 
@@ -87,16 +93,16 @@ def test_bad_workers_is_an_error(tmp_path, calls, capsys):
 
 
 def test_configuration_errors_are_reported_not_raised(tmp_path, monkeypatch, capsys):
-    def broken(out, plan, progress=True):
+    def broken(out, plan, progress=True, resume=True):
         raise ConfigurationError("scenario 'paper': no such file")
 
     monkeypatch.setattr(R, "reproduce", broken)
-    assert main(["reproduce", "--out", str(tmp_path), "--fast"]) == 1
+    assert main(["reproduce", "--out", str(tmp_path), "--fast"]) == 2
     assert "swdelay reproduce: scenario 'paper'" in capsys.readouterr().err
 
 
 def test_censored_margins_are_printed_with_at_least(tmp_path, capsys, monkeypatch):
-    def fake(out, plan, progress=True):
+    def fake(out, plan, progress=True, resume=True):
         repro = _fake_reproduction(out, plan)
         s = R.MarginSearch(1000, 1, [], cap=100)
         s.record(1100, True)
@@ -108,3 +114,82 @@ def test_censored_margins_are_printed_with_at_least(tmp_path, capsys, monkeypatc
     monkeypatch.setattr(R, "reproduce", fake)
     assert main(["reproduce", "--out", str(tmp_path), "--fast"]) == 0
     assert "published: 7.0 % / >= 10.0 %" in capsys.readouterr().out
+
+
+def test_fast_summary_prints_no_margins_and_says_why(tmp_path, capsys, monkeypatch):
+    def fake(out, plan, progress=True, resume=True):
+        repro = _fake_reproduction(out, plan)
+        repro.margins, repro.searches = None, {}
+        return repro
+
+    monkeypatch.setattr(R, "reproduce", fake)
+    assert main(["reproduce", "--out", str(tmp_path), "--fast"]) == 0
+    text = capsys.readouterr().out
+    assert "margins: not computed by --fast (its horizon cannot decide" in text
+    assert "own:" not in text and "published:" not in text
+
+
+def test_a_margin_whose_bracket_flips_with_the_horizon_says_so(tmp_path, capsys,
+                                                               monkeypatch):
+    def fake(out, plan, progress=True, resume=True):
+        repro = _fake_reproduction(out, plan)
+        repro.check = pd.DataFrame([{"controller": "U2", "history": "published",
+                                     "side": "high", "ratio": 1.104, "decay_T": 0.45,
+                                     "stable_T": True, "decay_check": 0.55,
+                                     "stable_check": False}])
+        return repro
+
+    monkeypatch.setattr(R, "reproduce", fake)
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    u2 = next(line for line in lines if line.strip().startswith("U2 ") and "own:" in line)
+    assert "published: 7.0 % / 7.0 % (T-dependent: a bracket verdict flips at T = 70 s)" in u2
+    u1 = next(line for line in lines if line.strip().startswith("U1 ") and "own:" in line)
+    assert "T-dependent" not in u1
+
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+
+
+def _one_line_error(proc, needle):
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], proc.stderr
+
+
+def test_a_users_own_report_is_never_replaced(tmp_path):
+    mine = tmp_path / "report.md"
+    mine.write_text("# my notes\n")
+    proc = _cli("reproduce", "--fast", "--out", str(tmp_path), "--no-progress")
+    _one_line_error(proc, "'report.md' exists and was not written by swdelay")
+    assert mine.read_text() == "# my notes\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md"]   # no work began
+
+
+@pytest.mark.parametrize(("target", "needle"), [("/proc/swdelay-out", "cannot create"),
+                                                ("file", "is a file; expected a folder")])
+def test_unusable_output_folders_fail_before_any_work(tmp_path, target, needle):
+    if target == "file":
+        (tmp_path / "file").write_text("x")
+        target = str(tmp_path / "file")
+    _one_line_error(_cli("reproduce", "--fast", "--out", target), needle)
+
+
+def test_ctrl_c_during_reproduce_exits_130_with_one_line(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "reproduce", "--fast",
+                             "--no-resume", "--no-progress", "--out", str(tmp_path / "r")],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    time.sleep(8.0)                      # the workers are simulating by then
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["swdelay reproduce: interrupted (finished runs are "
+                                        "kept for a rerun)"]
+    assert "Traceback" not in err and "Table 1" not in out

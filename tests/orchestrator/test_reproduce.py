@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 
 import numpy as np
 import pandas as pd
@@ -10,7 +11,7 @@ from matplotlib.figure import Figure
 
 from orchestrator import figures
 from orchestrator import reproduce as R
-from orchestrator.reproduce import execution
+from orchestrator.reproduce import execution, plots
 from orchestrator.results import STABLE_DECAY_RATIO, decay_ratio, is_stable
 from orchestrator.signals import SwitchingSignal
 
@@ -223,16 +224,16 @@ def fast(tmp_path_factory):
 @pytest.mark.slow
 def test_fast_run_writes_every_file(fast):
     out = fast.out
-    for name in ("table1.csv", "theory.json", "mismatch.csv", "mismatch_margin.csv",
-                 "mismatch_signal.csv", "report.md"):
+    for name in ("table1.csv", "theory.json", "mismatch.csv", "mismatch_signal.csv",
+                 "report.md", "report.html"):
         assert (out / name).is_file(), name
+    assert not (out / "mismatch_margin.csv").exists()        # --fast decides no margins
+    assert fast.figures == list(plots.FIGURE_STEMS)
     for stem in fast.figures:
         for ext in ("png", "svg"):
             assert (out / "figures" / f"{stem}.{ext}").stat().st_size > 1000
-    expected = {"fig3_tau", "fig4_sigma", "fig5_U1", "fig6_U2", "fig7_U1_no_dwell",
-                "fig8_U2_no_dwell", "fig9_exact", "comparison", "mismatch_responses_own",
-                "mismatch_responses_published", "mismatch_cost"}
-    assert expected <= set(fast.figures)
+    manifest = json.loads((out / ".swdelay-outputs.json").read_text())
+    assert {"report.md", "report.html", "figures/fig5_U1.png"} <= set(manifest)
 
 
 @pytest.mark.slow
@@ -243,8 +244,8 @@ def test_fast_table1_matches_the_paper_in_compat(fast):
     assert len(compat) == 5 and (compat["h"] == 1e-3).all()
     for _, row in compat.iterrows():
         key = (row["controller"], bool(row["dwell_knowledge"]))
-        assert row["J"] == pytest.approx(row["paper_J"], rel=5e-3), key
-        assert row["J"] == pytest.approx(PAPER[key], rel=1e-4), key
+        assert row["J"] == pytest.approx(row["paper_J"], rel=5e-3), key    # the paper
+        assert row["J"] == pytest.approx(PAPER[key], rel=1e-4), key        # regression pin
     exact = table[table["discretization"] == "exact"]
     assert sorted(set(exact["h"])) == [5e-4, 1e-3]
     assert np.isfinite(exact["J"]).all() and (exact["J"] > 0).all()
@@ -263,6 +264,7 @@ def test_fast_theory_json_published_values(fast):
             "tau_bar_d_star"}
     assert keys <= set(theory["published"]) and keys <= set(theory["exact"])
     pub = theory["published"]
+    # the paper's printed values (Section 4); tau_d* is printed 21.002, computed 21.0002
     assert pub["epsilon"] == pytest.approx(1.2509, abs=5e-5)
     assert pub["epsilon_bar"] == pytest.approx(2.5018, abs=5e-5)
     assert pub["epsilon_star"] == pytest.approx(1.9687e-11, rel=5e-5)
@@ -270,34 +272,38 @@ def test_fast_theory_json_published_values(fast):
 
 
 @pytest.mark.slow
-def test_fast_mismatch_files(fast):
+def test_fast_mismatch_file_has_j_and_no_undecidable_verdicts(fast):
     points = pd.read_csv(fast.out / "mismatch.csv")
-    for col in ("controller", "history", "D_c", "D", "ratio", "J", "stable", "decay_ratio",
-                "status"):
+    for col in ("controller", "history", "D_c", "D", "ratio", "J", "status"):
         assert col in points.columns
+    assert "stable" not in points.columns and "decay_ratio" not in points.columns
     assert set(points["controller"]) == {"U1", "U2", "exact"}
     assert set(points["history"]) == {"own", "published"}
-    assert {0.95, 1.0, 1.05} <= set(points["ratio"].round(6))
-    nominal = points[np.isclose(points["ratio"], 1.0)]
-    assert nominal["stable"].all()
-    margins = pd.read_csv(fast.out / "mismatch_margin.csv")
-    assert list(margins.columns) == R.MARGIN_COLUMNS
-    assert len(margins) == 6
-    assert ((margins[["margin_low", "margin_high"]] >= 0)
-            & (margins[["margin_low", "margin_high"]] <= R.FAST.margin_cap + 1e-12)).all().all()
-    # every verdict in the file agrees with the margins found
-    for _, m in margins.iterrows():
-        sub = points[(points["controller"] == m["controller"])
-                     & (points["history"] == m["history"])]
-        inside = sub[(sub["ratio"] >= 1 - m["margin_low"] - 1e-9)
-                     & (sub["ratio"] <= 1 + m["margin_high"] + 1e-9)]
-        assert inside["stable"].all()
+    assert set(points["ratio"].round(6)) == {0.95, 1.0, 1.05}
+    assert (points["T"] == R.PAPER_T).all()
+    # the nominal run is shared by both histories, and its J is Table 1's exact J at h
+    table = pd.read_csv(fast.out / "table1.csv")
+    for c in ("U1", "U2", "exact"):
+        nominal = points[(points["controller"] == c) & np.isclose(points["ratio"], 1.0)]
+        row = table[(table["controller"] == c) & table["dwell_knowledge"]
+                    & (table["discretization"] == "exact") & np.isclose(table["h"], 1e-3)]
+        assert nominal["J"].to_numpy() == pytest.approx([row["J"].iloc[0]] * 2, rel=1e-9)
 
 
 @pytest.mark.slow
-def test_fast_report_has_every_section(fast):
+def test_fast_report_is_self_contained(fast):
     text = (fast.out / "report.md").read_text()
-    for needle in ("## 1. Table 1", "## 2. Theorems 1 and 2", "## 3. Delay mismatch",
-                   "## 4. Figures", "Stability criterion", "U2_no_dwell_time.m", "821.7",
-                   "781", "orchestrator.published", "![fig5_U1](figures/fig5_U1.png)"):
-        assert needle in text, needle
+    for heading in ("## 1. Table 1", "## 2. Theorems 1 and 2", "## 3. Delay mismatch",
+                    "## 4. Figures"):
+        assert heading in text, heading
+    for link in re.findall(r"\]\((figures/[^)]+)\)", text):
+        assert (fast.out / link).is_file(), link
+    assert "README" not in text and "docs/" not in text
+    assert "mismatch_margin.csv" not in text                 # not written by --fast
+
+
+@pytest.mark.slow
+def test_rerun_into_the_same_folder_reuses_every_run(fast):
+    again = R.reproduce(fast.out, R.FAST, progress=False)
+    assert again.simulated == 0 and again.reused >= len(again.outcomes) > 0
+    pd.testing.assert_frame_equal(again.table, fast.table)
