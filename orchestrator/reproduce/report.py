@@ -46,7 +46,7 @@ def _g(v: float, fmt: str = ".2f") -> str:
 def _j(J: float) -> str:
     """J with one decimal, or in e-notation when the run blew up."""
     if not math.isfinite(J):
-        return "inf"
+        return "diverged"
     return f"{J:.1f}" if abs(J) < 1e6 else f"{J:.2e}"
 
 
@@ -175,7 +175,6 @@ def _theory_section(repro: Reproduction) -> str:
     rows = [[label, fmt(th["published"][k], k), fmt(th["exact"][k], k), paper]
             for k, label, paper in keys]
     pub, ex = th["published"], th["exact"]
-    holds = {True: "is met", False: "is not met"}
     return "\n".join([
         "## 2. Theorems 1 and 2: the constants",
         "",
@@ -190,15 +189,26 @@ def _theory_section(repro: Reproduction) -> str:
         f"- epsilon = {pub['epsilon']:.4f} and bar epsilon = {pub['epsilon_bar']:.4f} exceed "
         f"eps* = {pub['epsilon_star']:.4g} (published; {ex['epsilon_star']:.4g} exact) by "
         f"about eleven orders of magnitude, and the minimum dwell time tau_d = "
-        f"{pub['tau_d']:g} is far below tau_d* = {pub['tau_d_star']:.4f}. So the sufficient "
-        f"condition of Theorem 1 {holds[bool(pub['theorem1_holds'])]} and that of Theorem 2 "
-        f"{holds[bool(pub['theorem2_holds'])]} for this example (exact evaluation: "
-        f"{holds[bool(ex['theorem1_holds'])]}, {holds[bool(ex['theorem2_holds'])]}). The "
-        "theorems then make no statement about this example, neither stability nor "
-        "instability; the simulations converge nevertheless, which is the paper's point that "
-        "the conditions are conservative.",
+        f"{pub['tau_d']:g} is far below tau_d* = {pub['tau_d_star']:.4f}. "
+        + _conditions_sentence(pub, ex),
         _tau_star_remark(pub),
     ])
+
+
+def _conditions_sentence(pub: dict, ex: dict) -> str:
+    """Whether the sufficient conditions of Theorems 1 and 2 are met, in both evaluations."""
+    met = {(name, key): bool(d[f"theorem{key}_holds"]) for name, d in (("published", pub),
+                                                                       ("exact", ex))
+           for key in (1, 2)}
+    if not any(met.values()):
+        return ("So the sufficient conditions of Theorems 1 and 2 are not met for this "
+                "example, in the published and in the exact evaluation. The theorems then "
+                "make no statement about this example, neither stability nor instability; "
+                "the simulations converge nevertheless, which is the paper's point that the "
+                "conditions are conservative.")
+    parts = [f"Theorem {k} ({name} evaluation): {'met' if ok else 'not met'}"
+             for (name, k), ok in met.items()]
+    return "The sufficient conditions: " + "; ".join(parts) + "."
 
 
 def _tau_star_remark(pub: dict) -> str:
@@ -210,7 +220,7 @@ def _tau_star_remark(pub: dict) -> str:
     if diff < 5e-4:
         return f"- tau_d* = {value:.4f} agrees with the paper's printed 21.002."
     return (f"- The paper prints tau_d* = 21.002; the published evaluation gives "
-            f"{value:.4f} (to four decimals 21.0002), {diff:.4f} less. The two digit strings "
+            f"{value:.6f} ({value:.4f} to four decimals), {diff:.4f} less. The two digit strings "
             "differ by one zero, so the printed value is most likely 21.0002 with a digit "
             "dropped; the difference changes no conclusion, since tau_d = "
             f"{pub['tau_d']:g} is far below either.")
@@ -430,12 +440,16 @@ def _finding(repro: Reproduction) -> str:
             f"{100 * lo:.1f} .. {100 * hi:.1f} %"
         return (">= " if all(censored[side]) else "") + text
 
+    flipped = [f"{c}/{word}" for c in ("U1", "U2") for d, word in ((-1, "low"), (1, "high"))
+               if _horizon_caveat(repro, c, "published", d)]
+    caveat = (f" (horizon-dependent: the bracket verdict of {', '.join(flipped)} flips at "
+              f"T = {repro.plan.check_T:g} s, see the horizon check)" if flipped else "")
     lead = ("The paper's \"about +-7 %\" (U1 and U2) is not what an implementable "
             "controller achieves here." if max(own) < 0.07 else
             "An implementable controller keeps at least the paper's \"about +-7 %\" here.")
     return ("**Finding.** " + lead + " With the published alignment, which "
             f"needs the true delay, U1 and U2 tolerate true delays shorter by {span('margin_low')} "
-            f"and longer by {span('margin_high')} (stability criterion above; on the "
+            f"and longer by {span('margin_high')}{caveat} (stability criterion above; on the "
             "short-delay side J over [0, 10] grows steeply, see the table below). With "
             "their own history, the only implementable choice, they tolerate "
             + (f"{100 * min(own):.1f} %" if abs(max(own) - min(own)) < 5e-4 else
