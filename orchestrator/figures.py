@@ -443,7 +443,8 @@ def convergence_figure(table: pd.DataFrame) -> Figure:
             gap = 100 * (float(comp["J"].iloc[0]) / ref - 1)
             compat_h.add(float(comp["h"].iloc[0]))
             ax_c.barh(len(labels), gap, color=style["color"], gid=f"compat:{label}")
-            ax_c.text(gap, len(labels), f" {gap:+.1f} %", va="center", fontsize="small")
+            ax_c.text(max(gap, 0.0), len(labels), f" {gap:+.1f} %", va="center",
+                      fontsize="small")
             labels.append(label)
     ax_ex.axhline(0.0, color="k", lw=0.8)
     ax_ex.set_xscale("log")

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import base64
 import json
+import os
 import re
 import shutil
+import signal
 import subprocess
 import tempfile
 from dataclasses import dataclass, field
@@ -47,17 +49,20 @@ def open_page(path, timeout: float = 60.0) -> PageReport:
     exe = chromium()
     if exe is None:
         raise RuntimeError("chromium is not installed")
-    with tempfile.TemporaryDirectory(prefix="swdelay-chromium-") as profile:
+    with tempfile.TemporaryDirectory(prefix="swdelay-chromium-",
+                                     ignore_cleanup_errors=True) as profile:
+        # its own session, so that the browser's helper processes end with it
         proc = subprocess.Popen([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
                                  "--remote-debugging-port=0", "about:blank"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
         try:
             url = _devtools_url(proc)
             return IOLoop.current().run_sync(
                 lambda: _inspect(url, Path(path).resolve().as_uri(), timeout),
                 timeout=timeout)
         finally:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=30)
 
 
