@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
@@ -66,6 +67,9 @@ def check_memory(scenario) -> int:
             f"about {need / 2**30:.1f} GiB at peak, but only {free / 2**30:.1f} GiB are "
             "available; shorten T or enlarge h")
     return need
+
+
+log = logging.getLogger(__name__)
 
 
 class _Progress:
@@ -152,6 +156,8 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
         bar = tqdm(total=steps, unit="step", unit_scale=True, delay=2.0, leave=False,
                    desc=scenario.name or "simulate", dynamic_ncols=True)
         ctrl = _Progress(ctrl, bar, max(1, steps // 1000))
+    log.debug("simulating %s: %d steps of h = %g", scenario.name or "scenario",
+              scenario.simulation.n_steps, scenario.simulation.h)
     try:
         return cosim.run(ctrl, signal, scenario.simulation.h, scenario.simulation.T,
                          start_values=_spec_start_values(spec),

@@ -186,7 +186,12 @@ def test_ctrl_c_during_reproduce_exits_130_with_one_line(tmp_path):
                              "--no-resume", "--no-progress", "--out", str(tmp_path / "r")],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
-    time.sleep(8.0)                      # the workers are simulating by then
+    started = tmp_path / "r" / "mismatch_signal.csv"     # written just before the pool starts
+    for _ in range(1200):
+        if started.exists() or proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    time.sleep(2.0)                                       # the workers are simulating by then
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err

@@ -155,10 +155,13 @@ def test_a_huge_horizon_is_refused_with_a_size_estimate(tmp_path):
 def test_ctrl_c_during_simulate_exits_130_with_one_line(tmp_path):
     path = tmp_path / "long.toml"
     path.write_text(LONG.format(T="2000"))
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "simulate", str(path),
-                             "--quiet"], cwd=ROOT, stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "-v", "simulate",
+                             str(path), "--quiet"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
+    for line in proc.stderr:                  # -v logs when the loop starts
+        if "simulating long: 2000000 steps" in line:
+            break
+    time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
