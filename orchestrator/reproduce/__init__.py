@@ -26,7 +26,8 @@ The package has one module per concern:
 - :mod:`~orchestrator.reproduce.margins`: the bisection of the stability margins;
 - :mod:`~orchestrator.reproduce.tables`: Table 1, the theorem constants, the mismatch table;
 - :mod:`~orchestrator.reproduce.plots`: which figures, from which runs;
-- :mod:`~orchestrator.reproduce.report` and :mod:`~orchestrator.reproduce.html`: the text;
+- :mod:`~orchestrator.reproduce.report`, :mod:`~orchestrator.reproduce.mismatch_text`
+  (its delay-mismatch section) and :mod:`~orchestrator.reproduce.html`: the text;
 - :mod:`~orchestrator.reproduce.driver`: :func:`reproduce`, tying them together.
 """
 
