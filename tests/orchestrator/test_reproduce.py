@@ -307,3 +307,49 @@ def test_rerun_into_the_same_folder_reuses_every_run(fast):
     again = R.reproduce(fast.out, R.FAST, progress=False)
     assert again.simulated == 0 and again.reused >= len(again.outcomes) > 0
     pd.testing.assert_frame_equal(again.table, fast.table)
+
+
+# ----------------------------------------------------------------------------- report text
+
+
+def _repro_with_own_margins(low, high):
+    from orchestrator.reproduce.driver import Reproduction
+
+    repro = Reproduction(out=None, plan=R.FULL, N_c=1000)
+    repro.loop_gains = {"U1": 175.0, "U2": 174.6, "exact": (153.8, 197.1), "max_eig": 2.9}
+    rows = [{"controller": c, "history": h, "margin_low": low if h == "own" else 0.2,
+             "margin_high": high if h == "own" else 0.1}
+            for c in R.MISMATCH_CONTROLLERS for h in ("own", "published")]
+    repro.margins = pd.DataFrame(rows)
+    return repro
+
+
+def test_estimate_check_never_prints_factors_of_a_zero_margin():
+    from orchestrator.reproduce.mismatch_text import _estimate_check
+
+    text = _estimate_check(_repro_with_own_margins(0.0, 0.0))
+    assert "0.00" not in text and "factors" not in text
+    assert "coarser than the estimate" in text and "U1, U2, exact" in text
+    ok = _estimate_check(_repro_with_own_margins(0.005, 0.005))
+    ratios = [0.005 * g for g in (175.0, 174.6, (153.8 + 197.1) / 2)]   # margin / (1 / gain)
+    factor = max(max(ratios), 1 / min(ratios))
+    assert "agree with this estimate" in ok and f"{factor:.2f}" in ok
+
+
+def test_tau_star_remark_names_both_digit_strings_only_when_they_differ():
+    from orchestrator.reproduce.report import _tau_star_remark
+
+    text = _tau_star_remark({"tau_d_star": 21.000185512, "tau_d": 0.9})
+    assert "21.002" in text and "21.0002" in text and f"{21.002 - 21.000185512:.4f}" in text
+    assert "agrees" in _tau_star_remark({"tau_d_star": 21.0021, "tau_d": 0.9})
+
+
+def test_conditions_are_reported_as_sufficient_conditions():
+    from orchestrator.reproduce.report import _conditions_sentence
+
+    no = {"theorem1_holds": False, "theorem2_holds": False}
+    assert "sufficient conditions of Theorems 1 and 2 are not met" in \
+        _conditions_sentence(no, no)
+    mixed = _conditions_sentence({"theorem1_holds": True, "theorem2_holds": False}, no)
+    assert "Theorem 1 (published evaluation): met" in mixed
+    assert "Theorem 2 (published evaluation): not met" in mixed
