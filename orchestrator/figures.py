@@ -354,7 +354,8 @@ def _margin_strip(ax, margins, hist, controllers, first: bool) -> None:
 
 
 def comparison_figure(runs: Mapping[str, pd.DataFrame],
-                      costs: Mapping[str, Mapping[str, float]]) -> Figure:
+                      costs: Mapping[str, Mapping[str, float]],
+                      title: str = "All controllers on the paper's example") -> Figure:
     """All controllers on one figure: |X(t)| on a log scale, U(t), and the costs J.
 
     Parameters
@@ -365,6 +366,8 @@ def comparison_figure(runs: Mapping[str, pd.DataFrame],
     costs : mapping
         ``series -> {label -> J}`` (e.g. the paper, compat and exact values), drawn as
         grouped horizontal bars.
+    title : str
+        Figure title (name the discretisation of the runs shown).
     """
     fig = Figure(figsize=(_WIDTH + 3.5, 6.0), layout="constrained")
     grid = fig.add_gridspec(2, 2, width_ratios=[3, 1.6])
@@ -381,7 +384,7 @@ def comparison_figure(runs: Mapping[str, pd.DataFrame],
     _finish(ax_u, "U(t) [-]", legend=False)
     ax_u.set_xlabel("time t [s]")
     _cost_bars(ax_j, costs)
-    fig.suptitle("All controllers on the paper's example")
+    fig.suptitle(title)
     return fig
 
 

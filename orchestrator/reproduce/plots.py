@@ -67,7 +67,9 @@ def figure_jobs(repro: Reproduction) -> list[tuple[str, str, tuple]]:
         jobs.append((name, "response_figure",
                      (compat[key], paper_figure_title(key, J, plan.compat_h))))
     jobs.append(("comparison", "comparison_figure",
-                 ({row_label(k): runs[k] for k in TABLE_ROWS}, _cost_series(repro))))
+                 ({row_label(k): runs[k] for k in TABLE_ROWS}, _cost_series(repro),
+                  f"All controllers on the paper's example: |X| and U in the exact "
+                  f"discretisation, h = {plan.exact_h[0]:g}; J of every pipeline")))
     jobs.append(("convergence", "convergence_figure", (repro.table,)))
     return jobs + _mismatch_figure_jobs(repro)
 

@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -284,3 +285,42 @@ def test_scenario_show_of_an_unknown_name_is_one_error(capsys):
 def test_unknown_scenario_name(capsys):
     assert main(["simulate", "no-such-scenario"]) == 2
     assert "no shipped scenario" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_progress_bar_on_a_terminal_for_a_long_run_and_never_in_a_pipe(tmp_path):
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    path = tmp_path / "long.toml"
+    path.write_text(LONG.format(T="400"))
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))  # 120 cols
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "simulate", str(path)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=slave, text=True)
+    os.close(slave)
+    chunks = []
+
+    def drain():                               # read the terminal while the run goes on
+        while True:
+            try:
+                data = os.read(master, 65536)
+            except OSError:
+                return
+            if not data:
+                return
+            chunks.append(data)
+
+    reader = threading.Thread(target=drain)
+    reader.start()
+    out, _ = proc.communicate(timeout=600)
+    reader.join(timeout=60)
+    os.close(master)
+    terminal = b"".join(chunks).decode(errors="replace")
+    assert proc.returncode == 0, terminal
+    assert "long:" in terminal and "step/s" in terminal          # tqdm drew on the TTY
+    assert "step/s" not in out
+    quiet = _cli("simulate", str(path), "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == ""
