@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 
 import numpy as np
 import pandas as pd
@@ -10,8 +11,13 @@ from matplotlib.figure import Figure
 
 from orchestrator import figures
 from orchestrator import reproduce as R
+from orchestrator.reproduce import execution, plots
+from orchestrator.results import STABLE_DECAY_RATIO, decay_ratio, is_stable
 from orchestrator.signals import SwitchingSignal
 
+#: Regression values (not an oracle): this project's compat J at h = 1e-3, pinned to catch
+#: changes. The independent check is the paper's Table 1 within 0.5 % and
+#: orchestrator.published to rounding.
 PAPER = {("U1", True): 367.87, ("U1", False): 834.10, ("U2", True): 383.03,
          ("U2", False): 781.14, ("exact", True): 232.44}
 
@@ -28,20 +34,21 @@ def _trajectory(rate, T=40.0, h=0.01, wobble=0.0):
 def test_decay_ratio_is_exp_of_rate_times_half_horizon():
     t, x = _trajectory(-0.2)
     # windows [10, 20] and [30, 40]: max at their starts, 20 s apart
-    assert R.decay_ratio(t, x, 40.0) == pytest.approx(math.exp(-0.2 * 20), rel=1e-9)
+    assert decay_ratio(t, x, 40.0) == pytest.approx(math.exp(-0.2 * 20), rel=1e-9)
 
 
 @pytest.mark.parametrize(("rate", "stable"), [(-0.5, True), (-0.05, True), (0.0, False),
                                               (0.01, False), (-0.02, False)])
 def test_verdict_needs_a_decay_rate_above_ln2_over_half_horizon(rate, stable):
     t, x = _trajectory(rate, wobble=0.3)
-    assert (R.decay_ratio(t, x, 40.0) < R.STABLE_RATIO) is stable
+    assert is_stable(t, x, 40.0) is stable
+    assert (decay_ratio(t, x, 40.0) < STABLE_DECAY_RATIO) is stable
 
 
 def test_a_run_that_stopped_early_is_not_stable():
     t, x = _trajectory(-1.0)
-    assert R.decay_ratio(t[:-100], x[:-100], 40.0) == math.inf
-    assert R.decay_ratio(t[:0], x[:0], 40.0) == math.inf
+    assert decay_ratio(t[:-100], x[:-100], 40.0) == math.inf
+    assert decay_ratio(t[:0], x[:0], 40.0) == math.inf
 
 
 # ----------------------------------------------------------------------------- bisection
@@ -161,9 +168,9 @@ def test_extended_signal_keeps_the_paper_and_stays_admissible():
 
 @pytest.mark.parametrize("controller", ["U1", "U2"])
 def test_compat_no_dwell_rows_equal_the_published_algorithm(controller):
-    R._worker_init(None)
-    fmu = R.simulate(R.RunSpec(controller, False, "compat"))
-    pub = R.simulate_published_row(controller, False, 1e-3)
+    execution.worker_init(None)
+    fmu = R.run_case(R.PaperRun(controller, False, "compat"))
+    pub = execution.published_row(controller, False, 1e-3)
     assert fmu.status == "ok"
     assert fmu.J == pytest.approx(pub["J"], rel=1e-9)
     assert fmu.J == pytest.approx(PAPER[(controller, False)], rel=5e-3)
@@ -217,16 +224,16 @@ def fast(tmp_path_factory):
 @pytest.mark.slow
 def test_fast_run_writes_every_file(fast):
     out = fast.out
-    for name in ("table1.csv", "theory.json", "mismatch.csv", "mismatch_margin.csv",
-                 "mismatch_signal.csv", "report.md"):
+    for name in ("table1.csv", "theory.json", "mismatch.csv", "mismatch_signal.csv",
+                 "report.md", "report.html"):
         assert (out / name).is_file(), name
+    assert not (out / "mismatch_margin.csv").exists()        # --fast decides no margins
+    assert fast.figures == list(plots.FIGURE_STEMS)
     for stem in fast.figures:
         for ext in ("png", "svg"):
             assert (out / "figures" / f"{stem}.{ext}").stat().st_size > 1000
-    expected = {"fig3_tau", "fig4_sigma", "fig5_U1", "fig6_U2", "fig7_U1_no_dwell",
-                "fig8_U2_no_dwell", "fig9_exact", "comparison", "mismatch_responses_own",
-                "mismatch_responses_published", "mismatch_cost"}
-    assert expected <= set(fast.figures)
+    manifest = json.loads((out / ".swdelay-outputs.json").read_text())
+    assert {"report.md", "report.html", "figures/fig5_U1.png"} <= set(manifest)
 
 
 @pytest.mark.slow
@@ -237,8 +244,8 @@ def test_fast_table1_matches_the_paper_in_compat(fast):
     assert len(compat) == 5 and (compat["h"] == 1e-3).all()
     for _, row in compat.iterrows():
         key = (row["controller"], bool(row["dwell_knowledge"]))
-        assert row["J"] == pytest.approx(row["paper_J"], rel=5e-3), key
-        assert row["J"] == pytest.approx(PAPER[key], rel=1e-4), key
+        assert row["J"] == pytest.approx(row["paper_J"], rel=5e-3), key    # the paper
+        assert row["J"] == pytest.approx(PAPER[key], rel=1e-4), key        # regression pin
     exact = table[table["discretization"] == "exact"]
     assert sorted(set(exact["h"])) == [5e-4, 1e-3]
     assert np.isfinite(exact["J"]).all() and (exact["J"] > 0).all()
@@ -257,6 +264,7 @@ def test_fast_theory_json_published_values(fast):
             "tau_bar_d_star"}
     assert keys <= set(theory["published"]) and keys <= set(theory["exact"])
     pub = theory["published"]
+    # the paper's printed values (Section 4); tau_d* is printed 21.002, computed 21.0002
     assert pub["epsilon"] == pytest.approx(1.2509, abs=5e-5)
     assert pub["epsilon_bar"] == pytest.approx(2.5018, abs=5e-5)
     assert pub["epsilon_star"] == pytest.approx(1.9687e-11, rel=5e-5)
@@ -264,34 +272,84 @@ def test_fast_theory_json_published_values(fast):
 
 
 @pytest.mark.slow
-def test_fast_mismatch_files(fast):
+def test_fast_mismatch_file_has_j_and_no_undecidable_verdicts(fast):
     points = pd.read_csv(fast.out / "mismatch.csv")
-    for col in ("controller", "history", "D_c", "D", "ratio", "J", "stable", "decay_ratio",
-                "status"):
+    for col in ("controller", "history", "D_c", "D", "ratio", "J", "status"):
         assert col in points.columns
+    assert "stable" not in points.columns and "decay_ratio" not in points.columns
     assert set(points["controller"]) == {"U1", "U2", "exact"}
     assert set(points["history"]) == {"own", "published"}
-    assert {0.95, 1.0, 1.05} <= set(points["ratio"].round(6))
-    nominal = points[np.isclose(points["ratio"], 1.0)]
-    assert nominal["stable"].all()
-    margins = pd.read_csv(fast.out / "mismatch_margin.csv")
-    assert list(margins.columns) == R.MARGIN_COLUMNS
-    assert len(margins) == 6
-    assert ((margins[["margin_low", "margin_high"]] >= 0)
-            & (margins[["margin_low", "margin_high"]] <= R.FAST.margin_cap + 1e-12)).all().all()
-    # every verdict in the file agrees with the margins found
-    for _, m in margins.iterrows():
-        sub = points[(points["controller"] == m["controller"])
-                     & (points["history"] == m["history"])]
-        inside = sub[(sub["ratio"] >= 1 - m["margin_low"] - 1e-9)
-                     & (sub["ratio"] <= 1 + m["margin_high"] + 1e-9)]
-        assert inside["stable"].all()
+    assert set(points["ratio"].round(6)) == {0.95, 1.0, 1.05}
+    assert (points["T"] == R.PAPER_T).all()
+    # the nominal run is shared by both histories, and its J is Table 1's exact J at h
+    table = pd.read_csv(fast.out / "table1.csv")
+    for c in ("U1", "U2", "exact"):
+        nominal = points[(points["controller"] == c) & np.isclose(points["ratio"], 1.0)]
+        row = table[(table["controller"] == c) & table["dwell_knowledge"]
+                    & (table["discretization"] == "exact") & np.isclose(table["h"], 1e-3)]
+        assert nominal["J"].to_numpy() == pytest.approx([row["J"].iloc[0]] * 2, rel=1e-9)
 
 
 @pytest.mark.slow
-def test_fast_report_has_every_section(fast):
+def test_fast_report_is_self_contained(fast):
     text = (fast.out / "report.md").read_text()
-    for needle in ("## 1. Table 1", "## 2. Theorems 1 and 2", "## 3. Delay mismatch",
-                   "## 4. Figures", "Stability criterion", "U2_no_dwell_time.m", "821.7",
-                   "781", "orchestrator.published", "![fig5_U1](figures/fig5_U1.png)"):
-        assert needle in text, needle
+    for heading in ("## 1. Table 1", "## 2. Theorems 1 and 2", "## 3. Delay mismatch",
+                    "## 4. Figures"):
+        assert heading in text, heading
+    for link in re.findall(r"\]\((figures/[^)]+)\)", text):
+        assert (fast.out / link).is_file(), link
+    assert "README" not in text and "docs/" not in text
+    assert "mismatch_margin.csv" not in text                 # not written by --fast
+
+
+@pytest.mark.slow
+def test_rerun_into_the_same_folder_reuses_every_run(fast):
+    again = R.reproduce(fast.out, R.FAST, progress=False)
+    assert again.simulated == 0 and again.reused >= len(again.outcomes) > 0
+    pd.testing.assert_frame_equal(again.table, fast.table)
+
+
+# ----------------------------------------------------------------------------- report text
+
+
+def _repro_with_own_margins(low, high):
+    from orchestrator.reproduce.driver import Reproduction
+
+    repro = Reproduction(out=None, plan=R.FULL, N_c=1000)
+    repro.loop_gains = {"U1": 175.0, "U2": 174.6, "exact": (153.8, 197.1), "max_eig": 2.9}
+    rows = [{"controller": c, "history": h, "margin_low": low if h == "own" else 0.2,
+             "margin_high": high if h == "own" else 0.1}
+            for c in R.MISMATCH_CONTROLLERS for h in ("own", "published")]
+    repro.margins = pd.DataFrame(rows)
+    return repro
+
+
+def test_estimate_check_never_prints_factors_of_a_zero_margin():
+    from orchestrator.reproduce.mismatch_text import _estimate_check
+
+    text = _estimate_check(_repro_with_own_margins(0.0, 0.0))
+    assert "0.00" not in text and "factors" not in text
+    assert "coarser than the estimate" in text and "U1, U2, exact" in text
+    ok = _estimate_check(_repro_with_own_margins(0.005, 0.005))
+    ratios = [0.005 * g for g in (175.0, 174.6, (153.8 + 197.1) / 2)]   # margin / (1 / gain)
+    factor = max(max(ratios), 1 / min(ratios))
+    assert "agree with this estimate" in ok and f"{factor:.2f}" in ok
+
+
+def test_tau_star_remark_names_both_digit_strings_only_when_they_differ():
+    from orchestrator.reproduce.report import _tau_star_remark
+
+    text = _tau_star_remark({"tau_d_star": 21.000185512, "tau_d": 0.9})
+    assert "21.002" in text and "21.0002" in text and f"{21.002 - 21.000185512:.4f}" in text
+    assert "agrees" in _tau_star_remark({"tau_d_star": 21.0021, "tau_d": 0.9})
+
+
+def test_conditions_are_reported_as_sufficient_conditions():
+    from orchestrator.reproduce.report import _conditions_sentence
+
+    no = {"theorem1_holds": False, "theorem2_holds": False}
+    assert "sufficient conditions of Theorems 1 and 2 are not met" in \
+        _conditions_sentence(no, no)
+    mixed = _conditions_sentence({"theorem1_holds": True, "theorem2_holds": False}, no)
+    assert "Theorem 1 (published evaluation): met" in mixed
+    assert "Theorem 2 (published evaluation): not met" in mixed
