@@ -41,7 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:  # commands that hold resources catch it earlier and clean up
+        print(f"swdelay {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
