@@ -61,7 +61,7 @@ def spectral_radius(T, h: float, horizon: float = 1.0) -> tuple[float, complex]:
     q = max(1, int(round(horizon / h)))
     try:
         mu = sla.eigs(_power_operator(T, q), k=3, which="LM", tol=1e-11, ncv=24,
-                      return_eigenvectors=False, maxiter=2000)
+                      return_eigenvectors=False, maxiter=60)
     except sla.ArpackNoConvergence:
         # rare near-ties in |mu|: dense eigenvalues are slower but always answer
         ev = np.linalg.eigvals(T.toarray())
@@ -89,8 +89,8 @@ def _published(law, N_true: int):
     return replace(law, shift=N_true - law.N)
 
 
-def delay_margins(law, A, B, mode: int, history: str, *, cap: float = 0.5,
-                  tol: float = 1e-4, first: float = 1e-3) -> tuple[float | None, float | None]:
+def delay_margins(law, A, B, mode: int, history: str, *, cap: float = 0.2,
+                  tol: float = 1e-3, first: float = 1e-3) -> tuple[float | None, float | None]:
     """Margins (low, high) in percent of D_c of the frozen mode ``mode`` (0-based).
 
     Parameters
