@@ -10,9 +10,9 @@ import argparse
 import logging
 import sys
 
-from orchestrator.cli import batch, fmu, reproduce, simulate
+from orchestrator.cli import batch, fmu, reproduce, simulate, stability
 
-COMMAND_MODULES = (fmu, simulate, batch, reproduce)
+COMMAND_MODULES = (fmu, simulate, batch, reproduce, stability)
 
 
 def build_parser() -> argparse.ArgumentParser:
