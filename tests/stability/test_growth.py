@@ -11,9 +11,11 @@ from orchestrator.stability.lifted import LiftedPlant
 
 def lifted_norm(x, u, L):
     """|z_k| with z_k = (x_k, u_{k-1}, .., u_{k-L}) from a recording (k >= L)."""
-    sq = np.concatenate([[0.0], np.cumsum(np.sum(u ** 2, axis=1))])
+    # a direct window sum: a running sum would cancel once |z| has decayed by 1e-16
+    u2 = np.sum(u ** 2, axis=1)
+    win = np.lib.stride_tricks.sliding_window_view(u2, L).sum(axis=1)   # u_j .. u_{j+L-1}
     k = np.arange(L, len(x))
-    return np.sqrt(np.sum(x[k] ** 2, axis=1) + sq[k] - sq[k - L]), k
+    return np.sqrt(np.sum(x[k] ** 2, axis=1) + win[k - L]), k
 
 
 @pytest.mark.slow
