@@ -26,6 +26,7 @@ from orchestrator.stability.build import LAWS, scenario_law, scenario_matrices
 from orchestrator.stability.frozen import delay_margins, frozen_mode
 from orchestrator.stability.lifted import LiftedPlant
 from orchestrator.stability.periodic import (
+    DwellMap,
     IntervalTransfers,
     cyclic_words,
     dwell_map,
@@ -47,9 +48,10 @@ class Settings:
     """What the analysis computes and at which steps.
 
     h : step of the frozen-mode rho and rate; margin_h : step of the delay-margin
-    bisection (each point is an eigenvalue problem of size D/margin_h); map_h, fine_h : steps of the periodic map and of
-    its convergence check; grid : dwell grid (s); margin_cap, margin_tol : the delay scan
-    (fractions of D_c); margins : compute the delay margins at all.
+    bisection (each point is an eigenvalue problem of size D/margin_h); map_h, fine_h :
+    steps of the periodic map and of its convergence check; grid : dwell grid (s);
+    margin_cap, margin_tol : the delay scan (fractions of D_c); margins : compute the
+    delay margins at all; laws, histories : what to analyse.
     """
 
     h: float = 1e-3
@@ -225,15 +227,21 @@ def periodic_analysis(scenario, s: Settings, progress=None) -> tuple[dict, dict,
         md = min_dwell(dm, bar)
         section["min_dwell"][kind] = md
         mins[kind] = md["value"]
-        diffs, flips = [], 0
+        fine = DwellMap(controller=kind, h=s.fine_h, grid=dm.grid,
+                        rate=np.full_like(dm.rate, np.nan), rho=np.full_like(dm.rho, np.nan),
+                        signal=dm.signal, evaluated=0)
         for i in range(len(grid)):
             for j in range(i, len(grid)):
-                rho_f, rate_f = _signal_rate(kind, scenario, s.fine_h, grid, dm.signal[i][j],
-                                             grid[i], mats, cache)
-                diffs.append(abs(rate_f - dm.rate[i, j]))
-                flips += (rho_f < 1.0) != (dm.rho[i, j] < 1.0)
-        section["convergence"][kind] = {"max_abs_rate_diff": float(max(diffs)),
-                                        "verdict_changes": int(flips), "cells": len(diffs)}
+                fine.rho[i, j], fine.rate[i, j] = _signal_rate(
+                    kind, scenario, s.fine_h, grid, dm.signal[i][j], grid[i], mats, cache)
+                fine.evaluated += 1
+        with np.errstate(invalid="ignore"):
+            flips = int(np.sum(((fine.rho < 1.0) != (dm.rho < 1.0)) & np.isfinite(dm.rho)))
+        section["convergence"][kind] = {
+            "max_abs_rate_diff": float(np.nanmax(np.abs(fine.rate - dm.rate))),
+            "verdict_changes": flips, "cells": fine.evaluated,
+            "min_dwell_fine": min_dwell(fine, bar),
+            "largest_bar_tau_d_fine": _largest_bar(fine, tau_d)}
     section["timing"] = {"map_s": t_map, "check_s": time.perf_counter() - t0}
     return section, mins, maps
 

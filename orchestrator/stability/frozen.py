@@ -21,7 +21,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.sparse.linalg as sla
 
-from orchestrator.stability.laws import LinearLaw
 from orchestrator.stability.lifted import LiftedLoop, LiftedPlant
 
 __all__ = ["FrozenMode", "spectral_radius", "frozen_matrix", "frozen_mode", "delay_margins",

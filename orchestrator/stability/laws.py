@@ -205,7 +205,7 @@ def _unflat(flat, count, n_rows, m):
 
 def _linear_law(ctrl) -> LinearLaw:
     d = ctrl.describe()
-    N, m, n, p = ctrl._N, ctrl.n_inputs, ctrl.n_states, ctrl.n_modes
+    N, m, n = ctrl._N, ctrl.n_inputs, ctrl.n_states
     n_top = ctrl._n_top
     c = _unflat(ctrl._c, N + 1, m, m)
     E = np.stack([_eye_apply(pw, 1, n) for pw in ctrl._seven_powers])

@@ -127,12 +127,14 @@ def _fmt(v, nd=3):
     return "n/a" if v is None else f"{v:.{nd}g}"
 
 
-def _margin_text(r, cap):
+def _margin_text(r, cap, tol):
     if r["margin_low"] is None:
         return "unstable at D = D_c"
-    lo, hi = r["margin_low"], r["margin_high"]
-    s = [(">= " if v >= cap - 1e-9 else "") + f"{v:.2g} %" for v in (lo, hi)]
-    return f"-{s[0]} / +{s[1]}"
+    def one(v):
+        if v >= cap - 1e-9:
+            return f">= {v:.3g} %"
+        return f"< {tol:.2g} %" if v == 0 else f"{v:.3g} %"
+    return f"shorter {one(r['margin_low'])}, longer {one(r['margin_high'])}"
 
 
 def reproduce_section(result: dict) -> str:
@@ -193,8 +195,10 @@ def markdown(result: dict, elapsed: float) -> str:
         if hist != "own":
             continue
         pub = by.get((c, m, "published"))
-        out.append(f"| {c} | {m} | {r['rho']:.6f} | {r['rate']:+.4f} | {_margin_text(r, cap)} "
-                   f"| {_margin_text(pub, cap) if pub else 'n/a'} |")
+        tol = 100 * st["margin_tol"]
+        out.append(f"| {c} | {m} | {r['rho']:.6f} | {r['rate']:+.4f} | "
+                   f"{_margin_text(r, cap, tol)} | "
+                   f"{_margin_text(pub, cap, tol) if pub else 'n/a'} |")
     unstable = [r for r in fz if r["history"] == "own" and r["rho"] >= 1.0]
     out += ["", "What this says: " + (
         "a mode held for ever after its dwell window is unstable for "
@@ -228,7 +232,8 @@ def markdown(result: dict, elapsed: float) -> str:
             f"{md['unstable_below']:g} s: {md['destabilising_signal']} (rho " \
             f"{md['destabilising_rho']:.3g})"
         out.append(f"| {k} | {box['rho']:.3g} | {box['rate']:+.3f} | "
-                   f"{''.join(map(str, sgl['modes']))}; {', '.join(f'{d:g}' for d in sgl['dwells'])} "
+                   f"{''.join(map(str, sgl['modes']))}; "
+                   f"{', '.join(f'{d:g}' for d in sgl['dwells'])} "
                    f"| {bar_v} at {bar['tau_d']:g} s | {val} ({md['bar_tau_d']:g} s) | {unst} |")
     out += ["", "A destabilising periodic signal proves that the true minimum dwell time "
             "(over all signals, for that bar tau_d) is larger than its tau_d; a stable map "
@@ -257,8 +262,14 @@ def markdown(result: dict, elapsed: float) -> str:
             "Each map cell's worst signal recomputed at h = "
             f"{per['h_fine']:g}:"]
     for k, c in per["convergence"].items():
+        mdf, bf = c["min_dwell_fine"], c["largest_bar_tau_d_fine"]
         out.append(f"- {k}: max |rate difference| {c['max_abs_rate_diff']:.3g} 1/s over "
-                   f"{c['cells']} cells, {c['verdict_changes']} stability verdicts change.")
+                   f"{c['cells']} cells, {c['verdict_changes']} stability verdicts change; "
+                   f"with these signals at h = {per['h_fine']:g} the minimum dwell reads "
+                   f"{_fmt(mdf['value'])} s (unstable at {_fmt(mdf['unstable_below'])} s) and "
+                   f"the largest bar tau_d {_fmt(bf['value'])} s.")
+    out.append("Cells near rho = 1 move with h: the map's step decides the last digit of "
+               "the dwell bounds, not their order of magnitude.")
     tm = result["timing"]
     out += ["", f"Wall time {elapsed:.1f} s (frozen modes {tm['frozen_s']:.1f} s, periodic "
             f"{tm['periodic_s']:.1f} s: map {per['timing']['map_s']:.1f} s, check "

@@ -56,7 +56,8 @@ def test_interval_transfers_equal_the_step_by_step_product(paper, kind, modes, d
     assert np.max(np.abs(M_blocks - M_steps)) <= 1e-9 * np.max(np.abs(M_steps))
 
 
-@pytest.mark.parametrize("modes, dwells", [((0, 1), (0.3, 0.4)), ((2, 0, 1, 0), (0.5, 0.3, 1.0, 0.35))])
+@pytest.mark.parametrize("modes, dwells", [((0, 1), (0.3, 0.4)),
+                                           ((2, 0, 1, 0), (0.5, 0.3, 1.0, 0.35))])
 def test_exact_predictor_monodromy_reduces_to_the_closed_loop_product(paper, modes, dwells):
     h = 0.05
     plant = LiftedPlant.from_modes(paper.plant.A, paper.plant.B, 1.0, h)
