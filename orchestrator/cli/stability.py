@@ -31,13 +31,13 @@ def register(subparsers) -> None:
                     "figures/ into DIR. Exit 0 on success, 2 on bad input.")
     p.add_argument("scenario", metavar="SCENARIO")
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
-    p.add_argument("--h", type=_positive, default=1e-3,
+    p.add_argument("--h", default=1e-3,
                    help="step of the frozen-mode analysis (default 1e-3)")
-    p.add_argument("--margin-h", type=_positive, default=None,
+    p.add_argument("--margin-h", default=None,
                    help="step of the delay-margin bisection (default max(h, 5e-3))")
-    p.add_argument("--map-h", type=_positive, default=0.02,
+    p.add_argument("--map-h", default=0.02,
                    help="step of the periodic map (default 0.02)")
-    p.add_argument("--fine-h", type=_positive, default=0.01,
+    p.add_argument("--fine-h", default=0.01,
                    help="step of the map's convergence check (default 0.01)")
     p.add_argument("--force", action="store_true", help="overwrite existing results in DIR")
     p.set_defaults(func=run_stability)
@@ -49,6 +49,16 @@ def run_stability(args: argparse.Namespace) -> int:
     from orchestrator.stability import analysis, report
 
     out: Path = args.out
+    steps = {}
+    for name in ("h", "margin_h", "map_h", "fine_h"):
+        value = getattr(args, name)
+        if value is None:
+            continue
+        try:
+            steps[name] = _positive(str(value))
+        except argparse.ArgumentTypeError as exc:
+            print(f"error: --{name.replace('_', '-')}: {exc}", file=sys.stderr)
+            return 2
     if out.exists() and not out.is_dir():
         print(f"error: --out {out}: exists and is not a directory", file=sys.stderr)
         return 2
@@ -57,11 +67,11 @@ def run_stability(args: argparse.Namespace) -> int:
         print(f"error: --out {out}: {existing[0]} exists; use --force to overwrite",
               file=sys.stderr)
         return 2
-    margin_h = args.margin_h if args.margin_h is not None else max(args.h, 5e-3)
+    margin_h = steps.get("margin_h", max(steps["h"], 5e-3))
     try:
         scenario = Scenario.load(args.scenario)
-        settings = analysis.Settings(h=args.h, margin_h=margin_h, map_h=args.map_h,
-                                     fine_h=args.fine_h)
+        settings = analysis.Settings(h=steps["h"], margin_h=margin_h, map_h=steps["map_h"],
+                                     fine_h=steps["fine_h"])
         settings.check(scenario)
     except (ConfigurationError, DimensionError) as exc:
         msgs = getattr(exc, "problems", None) or [str(exc)]
