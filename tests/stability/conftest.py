@@ -1,5 +1,7 @@
 """Shared fixtures: the paper scenario at a coarse step, its FMU, a co-simulation."""
 
+import warnings
+
 import pytest
 
 from orchestrator.cosim import CoSimulation
@@ -12,7 +14,9 @@ H = 0.02
 
 @pytest.fixture(scope="session")
 def paper():
-    return Scenario.load("paper", {"simulation.h": H, "signal.snap": True})
+    with warnings.catch_warnings():      # the paper's signal is snapped to the coarse grid
+        warnings.simplefilter("ignore", UserWarning)
+        return Scenario.load("paper", {"simulation.h": H, "signal.snap": True})
 
 
 @pytest.fixture(scope="session")
