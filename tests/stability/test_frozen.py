@@ -8,6 +8,10 @@ from orchestrator.stability.build import scenario_law, scenario_matrices
 from orchestrator.stability.lifted import LiftedPlant
 from swdelay.linalg import zoh
 
+# the paper's signal is snapped to the coarse test grid whenever the scenario is re-validated
+pytestmark = pytest.mark.filterwarnings("ignore:snapped:UserWarning")
+
+
 
 def _plant(paper, h, D=1.0):
     return LiftedPlant.from_modes(paper.plant.A, paper.plant.B, D, h)

@@ -8,6 +8,10 @@ from orchestrator.stability import frozen
 from orchestrator.stability.build import scenario_law
 from orchestrator.stability.lifted import LiftedPlant
 
+# the paper's signal is snapped to the coarse test grid whenever the scenario is re-validated
+pytestmark = pytest.mark.filterwarnings("ignore:snapped:UserWarning")
+
+
 
 def lifted_norm(x, u, L):
     """|z_k| with z_k = (x_k, u_{k-1}, .., u_{k-L}) from a recording (k >= L)."""

@@ -9,6 +9,10 @@ from orchestrator.stability.laws import law_of
 from swdelay.errors import ConfigurationError
 from swdelay.linalg import zoh
 
+# the paper's signal is snapped to the coarse test grid whenever the scenario is re-validated
+pytestmark = pytest.mark.filterwarnings("ignore:snapped:UserWarning")
+
+
 
 def test_u1_tables_are_the_formulas_of_eq_4_and_7(paper):
     h = 0.05

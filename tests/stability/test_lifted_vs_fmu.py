@@ -14,6 +14,10 @@ from orchestrator.signals import SwitchingSignal
 from orchestrator.stability.laws import law_of
 from orchestrator.stability.lifted import LiftedLoop, LiftedPlant
 
+# the paper's signal is snapped to the coarse test grid whenever the scenario is re-validated
+pytestmark = pytest.mark.filterwarnings("ignore:snapped:UserWarning")
+
+
 
 class Scrambled:
     """Pass a random state to the controller for the first ``warm`` calls."""

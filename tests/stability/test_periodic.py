@@ -14,6 +14,10 @@ from orchestrator.stability.periodic import (
     monodromy_rate,
 )
 
+# the paper's signal is snapped to the coarse test grid whenever the scenario is re-validated
+pytestmark = pytest.mark.filterwarnings("ignore:snapped:UserWarning")
+
+
 
 def step_by_step_monodromy(law, plant, modes, dwells):
     """The product of every lifted step over one period (no interval decomposition)."""
