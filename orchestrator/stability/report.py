@@ -93,6 +93,7 @@ def margins_figure(result: dict, path: Path) -> None:
 
     rows = result["frozen"]
     cap = 100 * result["settings"]["margin_cap"]
+    tol = 100 * result["settings"]["margin_tol"]
     hists = sorted({r["history"] for r in rows})
     fig, axes = plt.subplots(1, len(hists), figsize=(6 * len(hists), 4.2),
                              constrained_layout=True, squeeze=False)
@@ -108,13 +109,16 @@ def margins_figure(result: dict, path: Path) -> None:
             ax.barh(i, -r["margin_low"], color="tab:blue")
             ax.barh(i, r["margin_high"], color="tab:orange")
             for v, side in ((r["margin_low"], -1), (r["margin_high"], 1)):
-                mark = ">=" if v >= cap - 1e-9 else ""
-                ax.text(side * v, i, f" {mark}{v:.2g} ", ha="left" if side > 0 else "right",
+                text = f">={v:.2g}" if v >= cap - 1e-9 else f"{v:.2g}" if v else f"<{tol:g}"
+                # inside the bar, towards zero, so long bars keep their labels on the axes
+                ax.text(side * v, i, f" {text} ", ha="right" if side > 0 else "left",
                         va="center", fontsize=7)
         ax.set_yticks(y, labels)
         ax.axvline(0, color="k", lw=0.8)
-        ax.set_xscale("symlog", linthresh=1.0)
-        ax.set_xlim(-cap * 1.6, cap * 1.6)
+        # linear, one scale per panel: own-history margins are fractions of a percent
+        top = max([max(r["margin_low"], r["margin_high"]) for r in sel
+                   if r["margin_low"] is not None] + [0.1])
+        ax.set_xlim(-1.15 * top, 1.15 * top)
         ax.set_xlabel("stable D / D_c - 1 (%): blue shorter, orange longer delay")
         ax.set_title(f"history = {hist}")
     fig.suptitle(f"Frozen-mode delay-mismatch margins, exact ZOH loop, h = "
