@@ -51,7 +51,8 @@ class Settings:
     bisection (each point is an eigenvalue problem of size D/margin_h); map_h, fine_h :
     steps of the periodic map and of its convergence check; grid : dwell grid (s);
     margin_cap, margin_tol : the delay scan (fractions of D_c); margins : compute the
-    delay margins at all; laws, histories : what to analyse.
+    delay margins at all; laws, histories : what to analyse; crosscheck : run the FMU
+    co-simulation checks of :func:`crosschecks`.
     """
 
     h: float = 1e-3
@@ -64,6 +65,7 @@ class Settings:
     margins: bool = True
     laws: tuple = LAWS
     histories: tuple = ("own", "published")
+    crosscheck: bool = True
 
     def check(self, scenario) -> None:
         """Raise ConfigurationError naming every step or grid value that does not fit."""
@@ -265,6 +267,37 @@ def theorem_dwell(scenario) -> dict:
     return out
 
 
+def crosschecks(scenario, s: Settings, periodic: dict, progress=None) -> dict:
+    """FMU co-simulation checks at ``map_h`` (:mod:`orchestrator.stability.crosscheck`).
+
+    Per controller: the growth of |z| in mode 1 held for ever against the spectral rate,
+    and ``is_stable`` for the worst periodic signal of the paper's box and for the
+    destabilising signal behind ``min_dwell`` against rho < 1.
+    """
+    from orchestrator.stability.crosscheck import frozen_growth, periodic_verdict
+
+    h = s.map_h
+    mats = scenario_matrices(scenario)
+    plant = LiftedPlant.from_modes(mats["A"], mats["B"], mats["D_c"], h)
+    out = {"frozen": [], "periodic": []}
+    for kind in s.laws:
+        fm = frozen_mode(scenario_law(scenario, kind, h, mats=mats), plant, 0)
+        out["frozen"].append(frozen_growth(scenario, kind, 1, h, fm.rate))
+        box = periodic["paper_box"][kind]
+        cases = [(box["signal"], box["tau_d"], box["rho"])]
+        md = periodic["min_dwell"][kind]
+        if md["destabilising_signal"] is not None and (
+                md["destabilising_signal"], md["unstable_below"]) != (box["signal"],
+                                                                      box["tau_d"]):
+            cases.append((md["destabilising_signal"], md["unstable_below"],
+                          md["destabilising_rho"]))
+        for sig, td, rho in cases:
+            out["periodic"].append(periodic_verdict(scenario, kind, sig, td, h, rho))
+        if progress:
+            progress(f"cross-check {kind}")
+    return out
+
+
 @dataclass
 class Timing:
     """Wall-clock seconds of each part (busy machines: compare ratios, not absolutes)."""
@@ -286,11 +319,14 @@ def analyse(scenario, settings: Settings | None = None, progress=None) -> tuple[
     t1 = time.perf_counter()
     periodic, mins, maps = periodic_analysis(scenario, s, progress)
     t.periodic_s = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    checks = crosschecks(scenario, s, periodic, progress) if s.crosscheck else None
+    crosscheck_s = time.perf_counter() - t2
     theorem = theorem_dwell(scenario)
     t.total_s = time.perf_counter() - start
     settings_d = asdict(s)
     settings_d["grid"] = list(s.grid)
     return ({"h": s.h, "frozen": frozen, "periodic": periodic, "min_dwell": mins,
-             "theorem": theorem, "settings": settings_d,
+             "theorem": theorem, "crosscheck": checks, "settings": settings_d,
              "timing": {"frozen_s": t.frozen_s, "periodic_s": t.periodic_s,
-                        "total_s": t.total_s}}, maps)
+                        "crosscheck_s": crosscheck_s, "total_s": t.total_s}}, maps)

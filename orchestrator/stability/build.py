@@ -7,7 +7,7 @@ import numpy as np
 from orchestrator.stability.laws import law_of
 from swdelay.errors import ConfigurationError
 
-__all__ = ["LAWS", "scenario_law", "scenario_matrices"]
+__all__ = ["LAWS", "scenario_law", "scenario_controller", "scenario_matrices"]
 
 #: The control laws the stability analysis covers.
 LAWS = ("U1", "U2", "exact")
@@ -35,6 +35,17 @@ def scenario_law(scenario, kind: str, h: float, *, tau_d: float | None = None,
     U1 and U2 use dwell-time knowledge with ``tau_d`` (default the scenario's
     ``signal.tau_d``); the exact discretisation always.
     """
+    return law_of(scenario_controller(scenario, kind, h, tau_d=tau_d, history=history,
+                                      true_delay=true_delay, mats=mats))
+
+
+def scenario_controller(scenario, kind: str, h: float, *, tau_d: float | None = None,
+                        history: str = "own", true_delay: float | None = None, mats=None,
+                        signal=None):
+    """The controller ``kind`` of a scenario at step h (exact discretisation).
+
+    ``signal`` is what the exact predictor looks ahead in (default: mode 1 for ever).
+    """
     from controllers import predictors
 
     if kind not in LAWS:
@@ -43,7 +54,8 @@ def scenario_law(scenario, kind: str, h: float, *, tau_d: float | None = None,
     common = {"delay": m["D_c"], "h": h, "discretization": "exact", "history": history,
               "true_delay": true_delay}
     if kind == "exact":
-        ctrl = predictors.ExactPredictor(m["A"], m["B"], m["K"], signal=_OneMode(), **common)
+        ctrl = predictors.ExactPredictor(m["A"], m["B"], m["K"], signal=signal or _OneMode(),
+                                         **common)
     else:
         td = scenario.signal_config.tau_d if tau_d is None else tau_d
         if td is None:
@@ -53,4 +65,4 @@ def scenario_law(scenario, kind: str, h: float, *, tau_d: float | None = None,
                                                m["K_bar"], tau_d=td, **common)
         else:
             ctrl = predictors.AveragingPredictor(m["A"], m["B"], m["K"], tau_d=td, **common)
-    return law_of(ctrl)
+    return ctrl

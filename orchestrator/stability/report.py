@@ -274,9 +274,27 @@ def markdown(result: dict, elapsed: float) -> str:
                    f"the largest bar tau_d {_fmt(bf['value'])} s.")
     out.append("Cells near rho = 1 move with h: the map's step decides the last digit of "
                "the dwell bounds, not their order of magnitude.")
+    cc = result.get("crosscheck")
+    if cc:
+        out += ["", "## Cross-check in the FMU co-simulation", "",
+                f"`CoSimulation` with the plant FMU (exact integrator) at h = {per['h']:g}:", ""]
+        for r in cc["frozen"]:
+            out.append(f"- {r['controller']} mode {r['mode']} held for {r['T']:g} s: |z| grows "
+                       f"at {r['rate_simulated']:+.4f}/s, the spectrum says "
+                       f"{r['rate_spectral']:+.4f}/s (relative difference "
+                       f"{100 * r['rel_diff']:.2f} %).")
+        for r in cc["periodic"]:
+            sg = r["signal"]
+            out.append(f"- {r['controller']}, tau_d = {r['tau_d']:g}, modes "
+                       f"{''.join(map(str, sg['modes']))} dwells "
+                       f"{', '.join(f'{d:g}' for d in sg['dwells'])} s: rho = {r['rho']:.4g}, "
+                       f"co-simulation over {r['T']:.0f} s: decay ratio "
+                       f"{r['decay_ratio']:.3g}, is_stable = {r['is_stable']} "
+                       f"({'agrees' if r['agrees'] else 'DISAGREES'}).")
     tm = result["timing"]
     out += ["", f"Wall time {elapsed:.1f} s (frozen modes {tm['frozen_s']:.1f} s, periodic "
             f"{tm['periodic_s']:.1f} s: map {per['timing']['map_s']:.1f} s, check "
-            f"{per['timing']['check_s']:.1f} s) on a shared machine.", "",
+            f"{per['timing']['check_s']:.1f} s; FMU cross-checks "
+            f"{tm.get('crosscheck_s', 0.0):.1f} s) on a shared machine.", "",
             "Figures: `figures/stability_map.png`, `figures/frozen_margins.png`.", ""]
     return "\n".join(out)
