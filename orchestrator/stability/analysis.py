@@ -286,11 +286,9 @@ def crosschecks(scenario, s: Settings, periodic: dict, progress=None) -> dict:
         box = periodic["paper_box"][kind]
         cases = [(box["signal"], box["tau_d"], box["rho"])]
         md = periodic["min_dwell"][kind]
-        if md["destabilising_signal"] is not None and (
-                md["destabilising_signal"], md["unstable_below"]) != (box["signal"],
-                                                                      box["tau_d"]):
-            cases.append((md["destabilising_signal"], md["unstable_below"],
-                          md["destabilising_rho"]))
+        destab = (md["destabilising_signal"], md["unstable_below"], md["destabilising_rho"])
+        if destab[0] is not None and destab[:2] != cases[0][:2]:
+            cases.append(destab)
         for sig, td, rho in cases:
             out["periodic"].append(periodic_verdict(scenario, kind, sig, td, h, rho))
         if progress:

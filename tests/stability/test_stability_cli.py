@@ -39,6 +39,15 @@ def test_json_schema(run_dir):
         data["periodic"])
 
 
+def test_fmu_cross_checks_agree_with_the_spectra(run_dir):
+    cc = json.loads((run_dir / "stability.json").read_text())["crosscheck"]
+    assert len(cc["frozen"]) == 3 and len(cc["periodic"]) >= 3
+    for r in cc["frozen"]:
+        assert r["status"] == "ok" and r["rel_diff"] < 0.02, r
+    for r in cc["periodic"]:
+        assert r["status"] == "ok" and r["agrees"], r
+
+
 def test_refuses_to_overwrite_without_force(run_dir, capsys):
     assert main(["stability", "paper", "--out", str(run_dir), *COARSE]) == 2
     err = capsys.readouterr().err.strip().splitlines()
