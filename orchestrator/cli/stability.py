@@ -39,6 +39,8 @@ def register(subparsers) -> None:
                    help="step of the periodic map (default 0.02)")
     p.add_argument("--fine-h", default=0.01,
                    help="step of the map's convergence check (default 0.01)")
+    p.add_argument("--no-crosscheck", action="store_true",
+                   help="skip the FMU co-simulation cross-checks")
     p.add_argument("--force", action="store_true", help="overwrite existing results in DIR")
     p.set_defaults(func=run_stability)
 
@@ -71,7 +73,8 @@ def run_stability(args: argparse.Namespace) -> int:
     try:
         scenario = Scenario.load(args.scenario)
         settings = analysis.Settings(h=steps["h"], margin_h=margin_h, map_h=steps["map_h"],
-                                     fine_h=steps["fine_h"])
+                                     fine_h=steps["fine_h"],
+                                     crosscheck=not args.no_crosscheck)
         settings.check(scenario)
     except (ConfigurationError, DimensionError) as exc:
         msgs = getattr(exc, "problems", None) or [str(exc)]
