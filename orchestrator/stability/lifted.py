@@ -126,10 +126,8 @@ class LiftedLoop:
             elif lag <= L and np.any(coef):
                 x_row[:, n + (lag - 1) * m:n + lag * m] += coef
         top = sp.csr_matrix(np.vstack([x_row, u_row]))
+        if L == 1:
+            return top
         shift = sp.hstack([sp.csr_matrix((m * (L - 1), n)), sp.identity(m * (L - 1)),
                            sp.csr_matrix((m * (L - 1), m))])
         return sp.vstack([top, shift]).tocsr()
-
-    def growth_norm(self, z: np.ndarray) -> np.ndarray:
-        """|z| (Euclidean) along the first axis, for a state or a trajectory of states."""
-        return np.linalg.norm(z, axis=0)
