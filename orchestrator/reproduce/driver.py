@@ -76,6 +76,9 @@ class Reproduction:
         Runs taken from the resume cache instead of simulated.
     simulated : int
         Runs simulated by this call.
+    stability : dict or None
+        ``stability.json``: the exact analysis of :mod:`orchestrator.stability` (None in
+        the ``--fast`` plan).
     """
 
     out: Path
@@ -94,6 +97,7 @@ class Reproduction:
     timings: dict = field(default_factory=dict)
     reused: int = 0
     simulated: int = 0
+    stability: dict | None = None
 
     def outcome(self, spec: PaperRun) -> RunOutcome:
         """The outcome of a spec (``keep`` ignored)."""
@@ -102,7 +106,7 @@ class Reproduction:
 
 #: The data files :func:`reproduce` writes (besides the figures and the report).
 DATA_FILES = ("table1.csv", "theory.json", "mismatch.csv", "mismatch_margin.csv",
-              "mismatch_signal.csv")
+              "mismatch_signal.csv", "stability.json")
 #: The report files.
 REPORT_FILES = ("report.md", "report.html")
 #: Folder of the resume cache inside the output folder.
@@ -212,10 +216,32 @@ def reproduce(out, plan: Plan = FULL, progress: bool = True, *,
         execution.stop_pool(pool)
         raise
     pool.shutdown()
+    if plan.stability:
+        t0 = time.perf_counter()
+        from orchestrator.stability.report import write_json
+
+        repro.stability = exact_stability(scenario)
+        write_json(repro.stability, out / "stability.json")
+        folder.written("stability.json")
+        repro.timings["stability"] = time.perf_counter() - t0
     repro.timings["total"] = time.perf_counter() - start
     for name in write_report(repro):
         folder.written(name)
     return repro
+
+def exact_stability(scenario) -> dict:
+    """The exact stability analysis of :mod:`orchestrator.stability` with its default steps.
+
+    The co-simulation cross-checks are left to ``swdelay stability`` (its tests run them);
+    coarser steps than the defaults change the periodic verdicts near rho = 1 (at a map step
+    of 0.05 s U1's worst signal in the paper's box reads unstable, at 0.02 s and 0.01 s
+    stable), so reproduce does not trade them for time.
+    """
+    from orchestrator.stability import Settings, analyse
+
+    result, _ = analyse(scenario, Settings(crosscheck=False))
+    return result
+
 
 def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
     """Table 1, the published oracle, the mismatch grid, then the bisections."""

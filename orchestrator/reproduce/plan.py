@@ -59,6 +59,10 @@ class Plan:
     margins : bool
         Decide stability verdicts and search the margins. Without it only J over [0, 10]
         is reported at the grid points (a verdict needs a long horizon, see ``mismatch_T``).
+    stability : bool
+        Run the exact stability analysis of :func:`orchestrator.stability.analyse` with its
+        default steps (frozen modes at h = 1e-3, margins at 5e-3, the periodic map at 0.02
+        checked at 0.01) and add its section to the report.
     workers : int
         Worker processes.
     name : str
@@ -77,6 +81,7 @@ class Plan:
     margin_cap: float = 0.2
     seed: int = 20250603
     margins: bool = True
+    stability: bool = True
     workers: int = 2
     name: str = "full"
 
@@ -88,7 +93,7 @@ FULL = Plan()
 #: plan's U2 bracket already flips between T = 40 and 70 s); a short one would print margins
 #: the full run contradicts, so ``--fast`` prints none and says why.
 FAST = Plan(exact_h=(1e-3, 5e-4), ratios=(0.95, 1.0, 1.05), mismatch_T=PAPER_T, check_T=None,
-            margins=False, name="fast")
+            margins=False, stability=False, name="fast")
 
 
 @dataclass(frozen=True)

@@ -247,6 +247,7 @@ def report_markdown(repro: Reproduction) -> str:
               if repro.reused else "")
     files = ["table1.csv", "theory.json", "mismatch.csv"]
     files += ["mismatch_margin.csv"] if repro.margins is not None else []
+    files += ["stability.json"] if repro.stability is not None else []
     files += ["mismatch_signal.csv", "figures/*.png|svg", "report.html"]
     head = [
         "# Reproduction of Section 4 (Katsanikakis and Bekiaris-Liberis)",
@@ -262,7 +263,12 @@ def report_markdown(repro: Reproduction) -> str:
         "Files: " + ", ".join(f"`{f}`" for f in files) + " and this report.",
     ]
     parts = ["\n".join(head), _table1_section(repro), _theory_section(repro),
-             mismatch_section(repro), _figures_section(repro)]
+             mismatch_section(repro)]
+    if repro.stability is not None:
+        from orchestrator.stability import reproduce_section
+
+        parts.append(reproduce_section(repro.stability).rstrip("\n"))
+    parts.append(_figures_section(repro))
     return "\n\n".join(parts) + "\n"
 
 
@@ -274,6 +280,10 @@ def write_report(repro: Reproduction) -> list[str]:
     (repro.out / "report.md").write_text(text)
     write_html(text, repro.out, repro.out / "report.html")
     return ["report.md", "report.html"]
+
+
+def _fmt_dwell(value) -> str:
+    return "n/a" if value is None else f"{value:g}"
 
 
 def summary_lines(repro: Reproduction) -> list[str]:
@@ -300,9 +310,19 @@ def summary_lines(repro: Reproduction) -> list[str]:
             cells = [f"{hist}: {margin_text(repro, c, hist, -1)} / "
                      f"{margin_text(repro, c, hist, 1)}" for hist in HISTORIES]
             lines.append(f"  {c:<6} " + "; ".join(cells))
+    if repro.stability is not None:
+        md = repro.stability["min_dwell"]
+        unstable = [f"{r['controller']} mode {r['mode']}" for r in repro.stability["frozen"]
+                    if r["history"] == "own" and r["rho"] >= 1.0]
+        lines.append("exact stability (h = {:g}): frozen unstable: {}; periodic minimum dwell "
+                     "for bar tau_d = 3 s: U1 {}, U2 {} s".format(
+                         repro.stability["h"], ", ".join(unstable) or "none",
+                         _fmt_dwell(md.get("U1")), _fmt_dwell(md.get("U2"))))
     margin_file = "" if repro.margins is None else "mismatch_margin.csv, "
+    stability_file = "" if repro.stability is None else "stability.json, "
     reused = f", {repro.reused} runs reused from an earlier call" if repro.reused else ""
     lines.append(f"wrote {repro.out}/report.md, report.html, table1.csv, theory.json, "
-                 f"mismatch.csv, {margin_file}figures/ ({len(repro.figures)} figures) in "
+                 f"mismatch.csv, {margin_file}{stability_file}"
+                 f"figures/ ({len(repro.figures)} figures) in "
                  f"{repro.timings.get('total', math.nan):.0f} s{reused}")
     return lines

@@ -1,8 +1,8 @@
 """Exact stability of the sampled closed loop: frozen modes, periodic switching, dwell maps.
 
-With the exact (ZOH) discretisation every controller of :mod:`controllers.predictors` is
-linear in x_k and its stored inputs, so the closed loop is a finite-dimensional linear
-system on z_k = (x_k, u_{k-1}, ..., u_{k-L}) (:mod:`.lifted`), built from the controllers'
+With the exact (ZOH) discretisation every controller of :mod:`controllers.predictors` (and
+:mod:`controllers.exact`) is linear in x_k and its stored inputs, so the closed loop is a
+finite-dimensional linear system on z_k = (x_k, u_{k-1}, ..., u_{k-L}) (:mod:`.lifted`), built from the controllers'
 own coefficient tables (:mod:`.laws`, the one module that reads controller internals).
 
 - :mod:`.frozen`: a mode held for ever: spectral radius, rate, delay-mismatch margins.

@@ -46,7 +46,7 @@ def scenario_controller(scenario, kind: str, h: float, *, tau_d: float | None = 
 
     ``signal`` is what the exact predictor looks ahead in (default: mode 1 for ever).
     """
-    from controllers import predictors
+    import controllers as predictors
 
     if kind not in LAWS:
         raise ConfigurationError(f"controller {kind!r}: expected one of {', '.join(LAWS)}")

@@ -206,12 +206,12 @@ def _unflat(flat, count, n_rows, m):
 def _linear_law(ctrl) -> LinearLaw:
     d = ctrl.describe()
     N, m, n = ctrl._N, ctrl.n_inputs, ctrl.n_states
-    n_top = ctrl._n_top
+    n_d = ctrl._n_d if d.get("use_dwell_time") else None
+    n_top = 0 if n_d is None else min(n_d, N)   # as in AveragePredictor._build
     c = _unflat(ctrl._c, N + 1, m, m)
     E = np.stack([_eye_apply(pw, 1, n) for pw in ctrl._seven_powers])
     C = np.stack([_unflat(cols, cols.shape[1] // m, n, m)[:n_top + 1]
                   for cols in ctrl._seven_cols])
-    n_d = ctrl._n_d if d.get("use_dwell_time") else None
     return LinearLaw(name=ctrl.name, h=ctrl.h, N=N, shift=ctrl._hist.shift, n_top=n_top,
                      n_d=n_d, M=np.array(ctrl._M), c=c, E=E, C=C)
 

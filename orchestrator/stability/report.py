@@ -171,6 +171,11 @@ def reproduce_section(result: dict) -> str:
                      f"{md['bar_tau_d']:g}: {val}; largest stable bar tau_d for tau_d = "
                      f"{bar['tau_d']:g}: {_fmt(bar['value'])} s"
                      + (" (grid end)" if bar["censored"] else "") + ".")
+    for k, c in per["convergence"].items():
+        lines.append(f"- Convergence in h ({k}): the minimum dwell reads "
+                     f"{_fmt(per['min_dwell'][k]['value'])} s at h = {per['h']:g} and "
+                     f"{_fmt(c['min_dwell_fine']['value'])} s at h = {per['h_fine']:g}; read "
+                     "the dwell bounds to that accuracy.")
     lines.append(f"- Theorem 1's tau_d* = {th['published']['U1_tau_d_star']:.2f} s (published "
                  f"script) / {th['exact']['U1_tau_d_star']:.2f} s (paper's formula) against a "
                  f"measured periodic minimum dwell of {_fmt(result['min_dwell'].get('U1'))} s "

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controllers import predictors
+import controllers as predictors
 from orchestrator.stability.build import scenario_law, scenario_matrices
 from orchestrator.stability.laws import law_of
 from swdelay.errors import ConfigurationError
