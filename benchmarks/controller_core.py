@@ -31,6 +31,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from controllers import predictors  # noqa: E402
+from controllers.exact import ExactPredictor  # noqa: E402
 from fmus.controller import CompiledController  # noqa: E402
 from orchestrator import Scenario  # noqa: E402
 
@@ -46,7 +47,7 @@ def make(kind: str, N: int):
     elif kind == "U2":
         py = predictors.AveragingPredictor(A, B, K, tau_d=0.9, **common)
     else:
-        py = predictors.ExactPredictor(A, B, K, signal=sc.signal(), **common)
+        py = ExactPredictor(A, B, K, signal=sc.signal(), **common)
     return py, CompiledController.like(py.describe()), sc.signal(), h
 
 

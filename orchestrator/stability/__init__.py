@@ -2,8 +2,9 @@
 
 With the exact (ZOH) discretisation every controller of :mod:`controllers.predictors` (and
 :mod:`controllers.exact`) is linear in x_k and its stored inputs, so the closed loop is a
-finite-dimensional linear system on z_k = (x_k, u_{k-1}, ..., u_{k-L}) (:mod:`.lifted`), built from the controllers'
-own coefficient tables (:mod:`.laws`, the one module that reads controller internals).
+finite-dimensional linear system on z_k = (x_k, u_{k-1}, ..., u_{k-L}) (:mod:`.lifted`),
+built from the controllers' own coefficient tables (:mod:`.laws`, the one module that
+reads controller internals).
 
 - :mod:`.frozen`: a mode held for ever: spectral radius, rate, delay-mismatch margins.
 - :mod:`.periodic`: periodic signals, monodromy radii, the (tau_d, bar tau_d) map.

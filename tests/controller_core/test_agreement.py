@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TOL, normwise, twin
+from core_support import TOL, normwise, twin
 
+import controllers.exact
 from controllers import _tables, predictors
 from fmus.controller import zoh
 
@@ -63,6 +64,7 @@ def tol(request, monkeypatch):
     """The oracle's exponential and the tolerance that goes with it."""
     if request.param == "plant-expm":
         monkeypatch.setattr(predictors, "zoh", zoh)
+        monkeypatch.setattr(controllers.exact, "zoh", zoh)
     return ORACLES[request.param]
 
 
@@ -147,7 +149,7 @@ def test_reset_restarts_identically(system):
 @pytest.mark.parametrize("kind", ["U1", "U2", "exact"])
 def test_long_horizon_default_settings(kind, plant_expm):
     """D/h = 10000 (the paper with h = 1e-4): both libraries' default sums, 2.5 D long."""
-    from conftest import paper_system
+    from core_support import paper_system
 
     system = paper_system()
     system.h = 1e-4

@@ -11,8 +11,9 @@ and the random n = 3, m = 2, p = 4 system with a nonzero input history.
 from __future__ import annotations
 
 import pytest
-from conftest import TOL, normwise, twin
+from core_support import TOL, normwise, twin
 
+import controllers.exact
 from controllers import predictors
 from fmus import plant_fmu
 from fmus.controller import zoh
@@ -62,6 +63,7 @@ def _errors(a, b):
 @pytest.mark.parametrize("kind,dwell", LAWS)
 def test_closed_loop_equals_python(sims, system, kind, dwell, discretization, monkeypatch):
     monkeypatch.setattr(predictors, "zoh", zoh)
+    monkeypatch.setattr(controllers.exact, "zoh", zoh)
     py = system.python(kind, use_dwell_time=dwell, discretization=discretization)
     a, b = _pair(sims, system, py)
     errors = _errors(a, b)
@@ -74,6 +76,7 @@ def test_closed_loop_equals_python(sims, system, kind, dwell, discretization, mo
 def test_closed_loop_published_history_with_delay_mismatch(sims, system, kind, monkeypatch):
     """D_c = 0.95 D with the published scripts' history alignment (needs the true D)."""
     monkeypatch.setattr(predictors, "zoh", zoh)
+    monkeypatch.setattr(controllers.exact, "zoh", zoh)
     delay = round(0.95 * system.D / system.h) * system.h
     py = system.python(kind, history="published", delay=delay)
     a, b = _pair(sims, system, py)
@@ -92,7 +95,7 @@ def test_closed_loop_against_scipy_expm_oracle(sims, system, kind, dwell):
 
 def test_paper_u1_closed_loop_is_stable_and_equal(sims, plant_expm):
     """A quick (not slow) instance: the paper's U1 loop, J equal and the state decaying."""
-    from conftest import paper_system
+    from core_support import paper_system
 
     from orchestrator.results import is_stable
 

@@ -12,7 +12,7 @@ import ctypes
 
 import numpy as np
 import pytest
-from conftest import paper_system, twin
+from core_support import paper_system, twin
 
 from fmus.controller import CompiledController, library_path
 from fmus.controller.compiled import _library, _Params

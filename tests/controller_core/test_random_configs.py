@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TOL, normwise, twin
+from core_support import TOL, normwise, twin
 from scipy.signal import place_poles
 
 from controllers import _tables, predictors
+from controllers.exact import ExactPredictor
 from orchestrator import SwitchingSignal
 
 
@@ -61,7 +62,7 @@ def _python(cfg, signal):
         return predictors.AveragingPredictor(A, B, K, tau_d=cfg["n_d"] * cfg["h"],
                                              use_dwell_time=cfg["dwell"], **common, **hist)
     if kind == "exact":
-        return predictors.ExactPredictor(A, B, K, signal=signal, **common, **hist)
+        return ExactPredictor(A, B, K, signal=signal, **common, **hist)
     return predictors.SingleModePredictor(A, B, K, mode=cfg["p"], **common)
 
 

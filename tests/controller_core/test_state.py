@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import paper_system, random_system, twin
+from core_support import paper_system, random_system, twin
 
 from swdelay.errors import ConfigurationError
 
@@ -154,9 +154,9 @@ def test_exact_predictor_interior_cache_travels_with_the_state():
 
 
 def predictors_exact(system, signal):
-    from controllers import predictors
+    from controllers.exact import ExactPredictor
 
-    return predictors.ExactPredictor(system.A, system.B, system.K, delay=system.D, h=system.h,
+    return ExactPredictor(system.A, system.B, system.K, delay=system.D, h=system.h,
                                      signal=signal)
 
 
