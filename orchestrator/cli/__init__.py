@@ -10,10 +10,10 @@ import argparse
 import logging
 import sys
 
-from orchestrator.cli import batch, fmi, fmu, reproduce, simulate
+from orchestrator.cli import batch, fmi, fmu, reproduce, simulate, stability
 from swdelay import __version__
 
-COMMAND_MODULES = (fmu, fmi, simulate, batch, reproduce)
+COMMAND_MODULES = (fmu, fmi, simulate, batch, reproduce, stability)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,7 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:  # commands that hold resources catch it earlier and clean up
+        print(f"swdelay {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
