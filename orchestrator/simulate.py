@@ -95,7 +95,7 @@ class _Progress:
 def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *,
              controller: str | None = None, use_dwell_time: bool | None = None,
              cosim: CoSimulation | None = None, progress: bool = False,
-             **keyword_overrides) -> SimulationResult:
+             controller_fmu: bool = False, **keyword_overrides) -> SimulationResult:
     """Simulate a scenario in closed loop through the plant FMU.
 
     Parameters
@@ -113,6 +113,9 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
         the cached plant FMU for the scenario is opened and closed again.
     progress : bool
         Show a tqdm bar on stderr once the run has lasted 2 s.
+    controller_fmu : bool
+        Step the controller as its C FMU (``swdelay build-controller-fmu``, through
+        :class:`orchestrator.fmu_controller.FMUController`) instead of the Python object.
     **keyword_overrides
         More overrides with ``__`` for the dot: ``simulation__integrator="euler"``.
 
@@ -141,6 +144,11 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
     spec = scenario.plant_spec()
     signal = scenario.signal()
     ctrl = scenario.controller(signal=signal)
+    if controller_fmu:
+        from fmus.controller.fmu import controller_fmu as build_controller_fmu
+        from orchestrator.fmu_controller import FMUController
+
+        ctrl = FMUController(build_controller_fmu(ctrl.describe(), spec.u_history))
     attrs = {"scenario": to_jsonable(scenario.to_dict()),
              "signal": {"instants": signal.instants.tolist(), "modes": signal.modes.tolist()}}
     own = cosim is None

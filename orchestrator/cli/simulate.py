@@ -54,6 +54,9 @@ def register(subparsers) -> None:
                      metavar="KEY=VALUE",
                      help="override any scenario key, typed by the schema "
                           "(e.g. --set simulation.integrator=euler); repeatable")
+    sim.add_argument("--controller-fmu", action="store_true",
+                     help="step the controller as its C FMU (build-controller-fmu) instead "
+                          "of the Python object")
     sim.add_argument("--out", type=Path, metavar="FILE",
                      help="write the result: FILE.parquet (metadata in df.attrs) or FILE.csv "
                           "(FMI layout); an existing file is kept unless --force")
@@ -127,7 +130,7 @@ def _simulate(args: argparse.Namespace) -> int:
         _check_outputs(args)
         check_memory(scenario)
         progress = not args.quiet and sys.stderr.isatty()
-        result = simulate(scenario, progress=progress)
+        result = simulate(scenario, progress=progress, controller_fmu=args.controller_fmu)
     except (ConfigurationError, DimensionError) as exc:
         _error("simulate", "; ".join(getattr(exc, "problems", None) or [str(exc)]))
         return 2

@@ -76,3 +76,22 @@ def test_existing_files_are_not_overwritten(tmp_path):
     proc = _cli("export-ssp", "paper", "-o", ssp)
     assert proc.returncode == 2 and "refusing to overwrite" in proc.stderr
     assert ssp.read_text() == "keep"
+
+
+def test_simulate_with_the_controller_fmu_equals_the_python_controller():
+    """``simulate(..., controller_fmu=True)``: the same J as the Python controller (which
+    builds its tables with scipy's expm, the FMU with the plant's: a few 1e-12 apart)."""
+    from orchestrator.simulate import simulate
+
+    a = simulate("paper", controller="U2")
+    b = simulate("paper", controller="U2", controller_fmu=True)
+    assert b.attrs["controller"]["engine"] == "fmu"
+    assert abs(b.cost() - a.cost()) <= 1e-11 * a.cost()
+
+
+def test_simulate_cli_controller_fmu():
+    proc = _cli("simulate", "paper", "--controller", "exact", "--controller-fmu", "-q")
+    assert proc.returncode == 0, proc.stderr
+    assert "J" in proc.stdout and "stable" in proc.stdout, proc.stdout
+    proc = _cli("simulate", "paper", "--controller", "no-such-law", "--controller-fmu", "-q")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
