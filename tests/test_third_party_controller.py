@@ -143,7 +143,10 @@ def test_from_the_cli(site, tmp_path):
         [sys.executable, "-m", "orchestrator", "simulate", "paper", "--controller", "mylaw",
          "--set", SHORT[0], "--out", str(out)],
         cwd=ROOT, env=_env(site), capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
+    # T = 0.5 < D: the state has not felt the control yet, so the finite-horizon verdict is
+    # "unstable" and simulate's exit code says so (1); the run itself reached T.
+    assert "status: ok" in proc.stdout, proc.stderr
+    assert proc.returncode == (0 if "verdict: stable" in proc.stdout else 1), proc.stderr
     assert "mylaw on paper" in proc.stdout
     oracle = simulate("paper", SHORT, controller="exact")
     np.testing.assert_allclose(pd.read_parquet(out)["u[1]"], oracle.df["u[1]"],
