@@ -6,15 +6,22 @@ and writes into the directory
 - ``summary.md``: per controller variant the number of runs, the fraction that finished
   (``ok``) and the fraction stable, and the median and quantiles of J (141) over the
   finished runs; then the paired comparisons;
-- ``j_distributions.png``: J of each variant (box plots over the finished runs);
+- ``j_distributions.png``: J of each variant (box plots over the finished runs), one panel
+  per value of the swept parameters (e.g. one per ``plant.D``);
 - ``paired_scatter.png``: for each comparison, J of one variant against the other on the
   same plant and signal, with the diagonal.
 
 A *variant* is a controller type plus, for U1 and U2, whether it uses the dwell time
 (``"U1"``, ``"U1 no dwell"``, ...). Runs are *paired* when they share ``pair_key``: the
 same scenario, overrides other than the controller keys, seed and Monte Carlo sample, i.e.
-the same plant and switching signal. "Stable" is the finite-horizon criterion recorded by
-the batch (``decay_ratio < 1``: |x| decays over the second half of the run).
+the same plant and switching signal. "Stable" is the verdict recorded by the batch,
+:func:`orchestrator.results.is_stable` (decay ratio below
+:data:`~orchestrator.results.STABLE_DECAY_RATIO`).
+
+The table is read column-wise from ``runs.parquet`` through ``pyarrow.dataset`` (rebuilt
+from the records first, streaming), never as one dict per record, so 100,000 runs fit in a
+few tens of MB. Every record that cannot be used (a damaged or missing series file) is
+named in :attr:`Summary.unreadable` and in ``summary.md``; none is dropped silently.
 """
 
 from __future__ import annotations
@@ -26,7 +33,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from orchestrator.store import RunStore, atomic_write, summary_frame
+from orchestrator.batch.spec import CONTROLLER_KEYS, DWELL_CONTROLLERS
+from orchestrator.results import STABLE_DECAY_RATIO
+from orchestrator.store import DB_NAME, SUMMARY_COLUMNS, RunStore, atomic_write
 from swdelay.errors import ConfigurationError
 
 #: Quantiles of J reported in the table.
@@ -55,6 +64,8 @@ class Summary:
         The text of ``summary.md``.
     files : list of pathlib.Path
         Files written.
+    unreadable : dict
+        Run id -> reason, for every record whose stored data cannot be used.
     """
 
     runs: pd.DataFrame
@@ -62,42 +73,53 @@ class Summary:
     pairs: pd.DataFrame
     markdown: str
     files: list = field(default_factory=list)
+    unreadable: dict = field(default_factory=dict)
 
 
 def variant_of(controller, use_dwell_time) -> str:
     """``"U1"``, ``"U1 no dwell"``, ``"exact"``, ... (dwell knowledge only for U1/U2)."""
-    if controller in ("U1", "U2") and not pd.isna(use_dwell_time) and not use_dwell_time:
+    if controller in DWELL_CONTROLLERS and not pd.isna(use_dwell_time) and not use_dwell_time:
         return f"{controller} no dwell"
     return str(controller)
 
 
-def load_runs(out_dir) -> pd.DataFrame:
-    """The batch's summary table rebuilt from its records, with a ``variant`` column.
+#: Columns of runs.parquet that summarize reads (besides the swept parameters).
+_READ = ("run_id", "controller", "use_dwell_time", "seed", "sample", "status", "J",
+         "stable", "pair_key")
 
-    ``runs.parquet`` is rewritten too when no batch holds the directory.
+
+def load_runs(out_dir) -> tuple[pd.DataFrame, dict[str, str]]:
+    """(the batch's summary table with a ``variant`` column, unreadable records).
+
+    ``runs.parquet`` is rebuilt from the records first when no batch holds the directory.
+    Rows whose series file is damaged or missing are left out of the table and returned
+    by run id with the reason.
     """
-    if not (Path(out_dir) / "records").is_dir():
-        raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no records/; "
+    root = Path(out_dir)
+    if not (root / DB_NAME).is_file():
+        raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no {DB_NAME}; "
                                  "no run records)")
-    store = RunStore(out_dir)
-    records = list(store.records().values())
-    if not records:
-        raise ConfigurationError(f"{str(out_dir)!r}: no run records (records/*.json)")
-    try:
-        with store.lock():
-            runs = store.write_summary(records)
-    except ConfigurationError:
-        runs = summary_frame(records)
+    with RunStore(root, create=False) as store:
+        if not store.count():
+            raise ConfigurationError(f"{str(out_dir)!r}: no run records")
+        try:
+            with store.lock():
+                store.write_summary()
+        except ConfigurationError:
+            if not store.summary_path.is_file():
+                raise
+        _, unreadable = store.completion()
+        names = [n for n in store.read_summary_schema() if n not in SUMMARY_COLUMNS]
+        runs = store.read_summary(list(_READ) + names)
+    if unreadable:
+        runs = runs[~runs["run_id"].isin(list(unreadable))].reset_index(drop=True)
     runs["variant"] = [variant_of(c, d) for c, d in zip(runs["controller"],
                                                          runs["use_dwell_time"])]
-    return runs
+    return runs, unreadable
 
 
 def _group_columns(runs: pd.DataFrame) -> list[str]:
     """Swept parameters (other than the controller keys) that take several values."""
-    from orchestrator.batch import CONTROLLER_KEYS
-    from orchestrator.store import SUMMARY_COLUMNS
-
     params = [c for c in runs.columns if c not in SUMMARY_COLUMNS and c != "variant"
               and c not in CONTROLLER_KEYS]
     return [c for c in params if runs[c].nunique(dropna=False) > 1]
@@ -169,46 +191,87 @@ def markdown_table(df: pd.DataFrame, digits: int = 4) -> str:
 def _describe(runs: pd.DataFrame) -> str:
     counts = runs["status"].value_counts()
     statuses = ", ".join(f"{k} {v}" for k, v in counts.items())
-    samples = runs["sample"].dropna().nunique()
-    seeds = ", ".join(str(s) for s in sorted(runs["seed"].dropna().unique()))
+    drawn = runs.dropna(subset=["sample"])
+    signals = len(drawn[["seed", "sample"]].drop_duplicates())
+    seeds = ", ".join(str(s) for s in sorted(drawn["seed"].dropna().unique()))
     text = f"{len(runs)} runs ({statuses})"
-    if samples:
-        text += f"; {samples} random switching signals (seed {seeds})"
+    if signals:
+        text += f"; {signals} random switching signals (seed {seeds})"
     return text + "."
 
 
-def _markdown(runs, stats, pairs) -> str:
+def _markdown(runs, stats, pairs, unreadable: dict) -> str:
     cols = [c for c in stats.columns if c not in ("mean",)] + ["mean"]
     parts = ["# Batch summary", "", _describe(runs), "",
              "J (141) over the runs that finished; *stable*: fraction of all runs whose "
-             "|x| decays over the second half of the horizon (decay ratio < 1).", "",
-             markdown_table(stats[cols])]
+             "|x| decays over the second half of the horizon (decay ratio < "
+             f"{STABLE_DECAY_RATIO:g}).", "", markdown_table(stats[cols])]
     if not pairs.empty:
         parts += ["", "## Paired comparisons (same plant and switching signal)", "",
                   markdown_table(pairs)]
+    if unreadable:
+        parts += ["", f"## Unreadable records ({len(unreadable)}, left out of the tables; "
+                  "rerun the batch to redo them)", ""]
+        parts += [f"- `{rid}`: {why}" for rid, why in sorted(unreadable.items())]
     return "\n".join(parts) + "\n"
 
 
-def _figure_distributions(stats_runs: pd.DataFrame, path: Path) -> Path:
+def _panels(runs: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """(title, rows) per combination of the swept parameters (one panel without any)."""
+    keys = _group_columns(runs)
+    if not keys:
+        return [("", runs)]
+    out = []
+    for key, grp in runs.groupby(keys, sort=True, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        out.append((", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+                              for k, v in zip(keys, key)), grp))
+    return out
+
+
+def _figure_distributions(runs: pd.DataFrame, path: Path) -> Path:
     from matplotlib.figure import Figure
 
-    ok = stats_runs[stats_runs["status"] == "ok"]
+    ok = runs[runs["status"] == "ok"]
+    panels = _panels(ok)
     names = sorted(ok["variant"].unique(), key=_variant_rank)
-    fig = Figure(figsize=(1.4 * max(len(names), 3) + 1.5, 3.8), layout="constrained")
-    ax = fig.subplots()
-    data = [ok.loc[ok["variant"] == n, "J"].to_numpy(dtype=float) for n in names]
-    ax.boxplot(data, tick_labels=names, whis=(5, 95), showfliers=True,
-               flierprops={"markersize": 2, "alpha": 0.4})
-    ax.set_yscale("log")
-    ax.set_ylabel("J (141)")
-    ax.set_title(f"J per controller ({len(ok)} finished runs; whiskers 5-95 %)")
-    ax.grid(True, which="both", axis="y", alpha=0.3)
+    cols = min(len(panels), 4)
+    rows = int(np.ceil(len(panels) / cols))
+    width = 1.2 * max(len(names), 3) + 1.2
+    fig = Figure(figsize=(width * cols, 3.4 * rows), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False, sharey=True).ravel())
+    for ax, (title, grp) in zip(axes, panels):
+        data = [grp.loc[grp["variant"] == n, "J"].to_numpy(dtype=float) for n in names]
+        ax.boxplot(data, tick_labels=names, whis=(5, 95), showfliers=True,
+                   flierprops={"markersize": 2, "alpha": 0.4})
+        ax.set_yscale("log")
+        readable_log_axis(ax.yaxis)
+        ax.set_title(title or f"{len(grp)} finished runs", fontsize=9)
+        ax.grid(True, which="both", axis="y", alpha=0.3)
+        ax.tick_params(axis="x", labelrotation=30)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    axes[0].set_ylabel("J (141)")
+    fig.suptitle(f"J per controller ({len(ok)} finished runs; whiskers 5-95 %)")
     return _save(fig, path)
+
+
+def readable_log_axis(axis) -> None:
+    """Label a log axis at 1, 2 and 5 times each power of ten, in plain numbers.
+
+    The default log axis labels only powers of ten, so a range inside one decade (J from
+    300 to 900) shows no number at all.
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_locator(LogLocator(base=10, subs=np.arange(2, 10) * 1.0))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def _figure_scatter(wide: pd.DataFrame, pairs: pd.DataFrame, path: Path) -> Path | None:
     from matplotlib.figure import Figure
-    from matplotlib.ticker import NullFormatter
 
     if pairs.empty:
         return None
@@ -225,7 +288,7 @@ def _figure_scatter(wide: pd.DataFrame, pairs: pd.DataFrame, path: Path) -> Path
         ax.set(xscale="log", yscale="log", xlabel=f"J {p['B']}", ylabel=f"J {p['A']}",
                title=f"{p['A']} vs {p['B']}: {p['fraction J_A < J_B']:.0%} below")
         for axis in (ax.xaxis, ax.yaxis):
-            axis.set_minor_formatter(NullFormatter())
+            readable_log_axis(axis)
     for ax in axes[n:]:
         ax.set_visible(False)
     return _save(fig, path)
@@ -249,10 +312,10 @@ def summarize(out_dir) -> Summary:
     Summary
     """
     root = Path(out_dir)
-    runs = load_runs(root)
+    runs, unreadable = load_runs(root)
     stats = variant_stats(runs)
     wide, pairs = paired_table(runs)
-    text = _markdown(runs, stats, pairs)
+    text = _markdown(runs, stats, pairs, unreadable)
     files = [atomic_write(root / "summary.md", lambda p: Path(p).write_text(text))]
     files.append(_figure_distributions(runs, root / "j_distributions.png"))
     scatter = _figure_scatter(wide, pairs, root / "paired_scatter.png")
@@ -261,4 +324,4 @@ def summarize(out_dir) -> Summary:
             (root / "paired_scatter.png").unlink()
     else:
         files.append(scatter)
-    return Summary(runs, stats, pairs, text, files)
+    return Summary(runs, stats, pairs, text, files, unreadable)

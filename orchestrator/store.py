@@ -3,17 +3,25 @@
 Layout of ``out_dir``::
 
     out_dir/
-      .lock                    flock held by the one driver writing the directory
-      records/<run_id>.json    one small record per finished run: the completion mark
-      runs/<run_id>.parquet    the run's time series (SimulationResult.to_parquet layout)
-      runs.parquet             summary table, rebuilt from records/ (never appended to)
+      .lock                      flock held by the one driver writing the directory
+      batch.json                 the batch that made the directory (see run_batch)
+      records.sqlite             one row per run: the completion mark (SQLite, WAL mode)
+      runs/<id[:2]>/<id>.parquet the run's time series (storage levels decimated, full)
+      runs.parquet               summary table, rebuilt from records.sqlite
 
-Every file is written atomically: a temporary ``<name>.tmp-<uuid>`` in the same
-directory, flushed and fsync'ed, then ``os.replace``'d into place and the directory
-fsync'ed. The time series is committed before the record, so a record always points at a
-complete file; a run killed at any point leaves either nothing or a stray temporary file,
-which :meth:`RunStore.clean_temp` removes. Resume is a set difference: the run_ids of the
-batch minus those with a record (checklist E3, E5, E6 of docs/batch.md).
+A run is committed in two steps: its series file (if any) is written atomically (a
+temporary ``<name>.tmp-<uuid>`` in the same directory, fsync, ``os.replace``, fsync of the
+directory), then its row, with the file's size and sha256, is inserted in one SQLite
+transaction. A run killed at any point leaves either no row or a complete one; a stray
+temporary file is removed by :meth:`RunStore.clean_temp`. A row is *complete* only when
+its series file still has the recorded size and a Parquet footer (:meth:`RunStore.check`;
+``verify=True`` also compares the sha256): a damaged or missing file makes the run
+incomplete, so a resume redoes it.
+
+SQLite runs in WAL mode with ``synchronous=NORMAL``: a killed process loses nothing that
+was committed; a power cut may lose the last commits, never consistency. The series files
+are sharded by the first two hex digits of the run id (256 directories, a few hundred
+files each at 100,000 runs).
 """
 
 from __future__ import annotations
@@ -21,9 +29,11 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import hashlib
 import json
 import math
 import os
+import sqlite3
 import uuid
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -32,8 +42,13 @@ import pandas as pd
 
 from swdelay.errors import ConfigurationError
 
-#: Every status a record can carry.
-STATUSES = ("ok", "config_invalid", "fmu_error", "diverged", "timeout", "worker_died")
+#: Every status a record can carry (``mismatch``: the worker's code or content did not
+#: match the run id; nothing was computed).
+STATUSES = ("ok", "config_invalid", "fmu_error", "diverged", "timeout", "worker_died",
+            "mismatch")
+
+#: Storage levels: what is kept of each run besides its record.
+STORE_LEVELS = ("summary", "decimated", "full")
 
 #: Columns of ``runs.parquet`` in this order (swept parameters follow, sorted by key).
 SUMMARY_COLUMNS = {
@@ -44,9 +59,20 @@ SUMMARY_COLUMNS = {
     "wall_s": "float64", "error": "string",
     "attempts": "Int64", "pair_key": "string", "fmu_sha256": "string",
     "host": "string", "pid": "Int64", "finished": "string",
+    "J_trapezoid": "float64", "series": "string",
 }
 
+#: Further columns of records.sqlite (JSON text for params and attrs).
+EXTRA_COLUMNS = {"params": "json", "attrs": "json", "scenario": "string",
+                 "scenario_sha256": "string", "version": "string", "store": "string",
+                 "series_size": "Int64", "series_sha256": "string"}
+
+_SQL_TYPES = {"string": "TEXT", "json": "TEXT", "boolean": "INTEGER", "Int64": "INTEGER",
+              "float64": "REAL"}
+_ALL = {**SUMMARY_COLUMNS, **EXTRA_COLUMNS}
 _TMP_MARK = ".tmp-"
+DB_NAME = "records.sqlite"
+SUMMARY_CHUNK = 20_000
 
 
 def fsync_dir(path: Path) -> None:
@@ -91,42 +117,127 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> Path:
     return path
 
 
+def parquet_footer_ok(path: Path, size: int | None = None) -> str:
+    """"" if ``path`` looks like a whole Parquet file, else the reason it does not.
+
+    Checks the size (when given), the leading and trailing ``PAR1`` magic and that the
+    footer length fits in the file; cheap (two small reads), no parsing.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        return "series file missing"
+    try:
+        actual = os.fstat(fd).st_size
+        if size is not None and actual != size:
+            return f"series file has {actual} bytes; the record says {size}"
+        if actual < 12:
+            return f"series file has {actual} bytes; not a Parquet file"
+        head, tail = os.pread(fd, 4, 0), os.pread(fd, 8, actual - 8)
+    finally:
+        os.close(fd)
+    footer = int.from_bytes(tail[:4], "little")
+    if head != b"PAR1" or tail[4:] != b"PAR1" or footer + 12 > actual:
+        return "series file has no valid Parquet footer"
+    return ""
+
+
+def sha256_file(path: Path) -> str:
+    """sha256 hex digest of a file, read in 1 MiB blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _sql_value(value, kind: str):
+    if kind == "json":
+        return json.dumps(_json_value(value or {}), sort_keys=True, allow_nan=False)
+    if value is None or value is pd.NA:
+        return None
+    if hasattr(value, "item"):
+        value = value.item()
+    if kind == "boolean":
+        return int(bool(value))
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    return value
+
+
 def _json_value(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
+    if isinstance(value, dict):
+        return {str(k): _json_value(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_value(v) for v in value]
     if hasattr(value, "item"):
         return _json_value(value.item())
     return value
 
 
+def _row_dict(names: list[str], row: tuple) -> dict:
+    out = {}
+    for name, value in zip(names, row):
+        kind = _ALL[name]
+        if kind == "json":
+            value = json.loads(value) if value else {}
+        elif kind == "boolean" and value is not None:
+            value = bool(value)
+        out[name] = value
+    return out
+
+
 class RunStore:
-    """Per-run records and time series under one batch directory.
+    """Per-run records (SQLite) and time series (sharded Parquet) under one directory.
 
     Parameters
     ----------
     out_dir : str or pathlib.Path
-        Created if missing.
+    create : bool
+        Create the directory and the database if missing (default). With False a
+        directory without ``records.sqlite`` raises ConfigurationError.
     """
 
-    def __init__(self, out_dir):
+    def __init__(self, out_dir, create: bool = True):
         self.root = Path(out_dir)
-        self.records_dir = self.root / "records"
         self.runs_dir = self.root / "runs"
-        for d in (self.root, self.records_dir, self.runs_dir):
-            d.mkdir(parents=True, exist_ok=True)
+        db = self.root / DB_NAME
+        if not create and not db.is_file():
+            raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no {DB_NAME})")
+        if create:
+            self.runs_dir.mkdir(parents=True, exist_ok=True)
+        self.db = sqlite3.connect(db, timeout=30, isolation_level=None,
+                                  check_same_thread=False)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=NORMAL")
+        cols = ", ".join(f'"{k}" {_SQL_TYPES[v]}' for k, v in _ALL.items() if k != "run_id")
+        self.db.execute(f"CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, {cols})")
+
+    def close(self) -> None:
+        """Close the database connection."""
+        self.db.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
     @property
     def summary_path(self) -> Path:
         """``out_dir/runs.parquet``."""
         return self.root / "runs.parquet"
 
-    def record_path(self, run_id: str) -> Path:
-        """Where the record of ``run_id`` lives."""
-        return self.records_dir / f"{run_id}.json"
+    @property
+    def manifest_path(self) -> Path:
+        """``out_dir/batch.json``."""
+        return self.root / "batch.json"
 
-    def timeseries_path(self, run_id: str) -> Path:
-        """Where the time series of ``run_id`` lives."""
-        return self.runs_dir / f"{run_id}.parquet"
+    def series_path(self, run_id: str) -> Path:
+        """Where the time series of ``run_id`` lives (``runs/<id[:2]>/<id>.parquet``)."""
+        return self.runs_dir / run_id[:2] / f"{run_id}.parquet"
 
     @contextlib.contextmanager
     def lock(self):
@@ -153,106 +264,232 @@ class RunStore:
     def clean_temp(self) -> int:
         """Remove temporary files left by a killed writer; return how many were removed."""
         removed = 0
-        for d in (self.root, self.records_dir, self.runs_dir):
-            for p in d.iterdir():
-                if _TMP_MARK in p.name:
-                    p.unlink(missing_ok=True)
-                    removed += 1
+        dirs = [self.root, self.runs_dir] + [d for d in self.runs_dir.iterdir() if d.is_dir()]
+        for d in dirs:
+            with os.scandir(d) as entries:
+                for entry in entries:
+                    if _TMP_MARK in entry.name:
+                        os.unlink(entry.path)
+                        removed += 1
         return removed
 
-    # -- writing ----------------------------------------------------------------------
+    # -- the manifest -------------------------------------------------------------------
 
-    def commit(self, record: dict, result=None) -> dict:
-        """Write the time series (if any) then the record, each atomically.
+    def manifest(self) -> dict | None:
+        """The batch description(s) stored in ``batch.json`` (None when absent)."""
+        try:
+            return json.loads(self.manifest_path.read_text())
+        except FileNotFoundError:
+            return None
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise ConfigurationError(f"{self.manifest_path}: damaged batch manifest") from None
+
+    def write_manifest(self, manifest: dict) -> None:
+        """Write ``batch.json`` atomically."""
+        text = json.dumps(manifest, indent=1, sort_keys=True)
+        atomic_write(self.manifest_path, lambda p: Path(p).write_text(text))
+
+    # -- writing ------------------------------------------------------------------------
+
+    def commit(self, record: dict, data: bytes | None = None) -> dict:
+        """Write the series bytes (if any) then the record's row, each atomically.
 
         Parameters
         ----------
         record : dict
             Must contain ``run_id`` and a ``status`` from :data:`STATUSES`.
-        result : SimulationResult, optional
-            Written to ``runs/<run_id>.parquet`` first (also for failed runs: the rows
-            recorded before the failure).
+        data : bytes, optional
+            The run's Parquet series; its size and sha256 go into the row.
 
         Returns
         -------
         dict
-            The record as stored (``timeseries`` set to the file name or None).
+            The row as stored.
         """
         if record.get("status") not in STATUSES:
             raise ConfigurationError(f"status: {record.get('status')!r} is not one of "
                                      f"{STATUSES}")
         run_id = record["run_id"]
-        stored = {k: _json_value(v) for k, v in record.items()}
-        stored["timeseries"] = None
-        if result is not None and len(result.df):
-            path = self.timeseries_path(run_id)
-            atomic_write(path, result.to_parquet)
-            stored["timeseries"] = f"runs/{path.name}"
-        text = json.dumps(stored, sort_keys=True, allow_nan=False)
-        atomic_write(self.record_path(run_id), lambda p: Path(p).write_text(text))
-        return stored
+        row = dict(record, series=None, series_size=None, series_sha256=None)
+        if data:
+            path = self.series_path(run_id)
+            path.parent.mkdir(exist_ok=True)
+            atomic_write(path, lambda p: Path(p).write_bytes(data))
+            row.update(series=path.relative_to(self.root).as_posix(), series_size=len(data),
+                       series_sha256=hashlib.sha256(data).hexdigest())
+        names = list(_ALL)
+        values = [_sql_value(row.get(k), _ALL[k]) for k in names]
+        self.db.execute(f"INSERT OR REPLACE INTO runs ({', '.join(map(_q, names))}) VALUES "
+                        f"({', '.join('?' * len(names))})", values)
+        return {k: row.get(k) for k in names}
 
-    # -- reading ----------------------------------------------------------------------
+    # -- reading ------------------------------------------------------------------------
+
+    def count(self) -> int:
+        """Number of rows (complete or not)."""
+        return self.db.execute("SELECT count(*) FROM runs").fetchone()[0]
+
+    def check(self, series: str | None, size: int | None, sha: str | None,
+              verify: bool = False) -> str:
+        """"" if a row's series file is intact, else why not (see :func:`parquet_footer_ok`)."""
+        if not series:
+            return ""
+        path = self.root / series
+        reason = parquet_footer_ok(path, size)
+        if not reason and verify and sha256_file(path) != sha:
+            reason = "series file sha256 differs from the record"
+        return reason
+
+    def completion(self, run_ids: Iterable[str] | None = None, verify: bool = False
+                   ) -> tuple[dict[str, str], dict[str, str]]:
+        """(status of each complete run, reason of each damaged one), by run id.
+
+        Parameters
+        ----------
+        run_ids : iterable of str, optional
+            Only these (default: every row).
+        verify : bool
+            Also compare each series file's sha256 with its record.
+        """
+        wanted = None if run_ids is None else set(run_ids)
+        done, damaged = {}, {}
+        cur = self.db.execute("SELECT run_id, status, series, series_size, series_sha256 "
+                              "FROM runs")
+        while rows := cur.fetchmany(50_000):
+            for rid, status, series, size, sha in rows:
+                if wanted is not None and rid not in wanted:
+                    continue
+                reason = self.check(series, size, sha, verify) if series else ""
+                if reason:
+                    damaged[rid] = reason
+                else:
+                    done[rid] = status
+        return done, damaged
 
     def read_record(self, run_id: str) -> dict | None:
-        """The complete record of ``run_id``, or None if it has none (or an unusable one)."""
-        path = self.record_path(run_id)
-        try:
-            record = json.loads(path.read_text())
-        except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError):
+        """The complete record of ``run_id``, or None (no row, or a damaged series file)."""
+        names = list(_ALL)
+        row = self.db.execute(f"SELECT {', '.join(map(_q, names))} FROM runs WHERE "
+                              "run_id = ?", (run_id,)).fetchone()
+        if row is None:
             return None
-        if record.get("run_id") != run_id or record.get("status") not in STATUSES:
-            return None
-        ts = record.get("timeseries")
-        if ts and not (self.root / ts).is_file():
+        record = _row_dict(names, row)
+        if self.check(record["series"], record["series_size"], record["series_sha256"]):
             return None
         return record
 
     def records(self, run_ids: Iterable[str] | None = None) -> dict[str, dict]:
-        """Complete records by run_id (all in the directory, or only ``run_ids``)."""
-        if run_ids is None:
-            run_ids = sorted(p.stem for p in self.records_dir.glob("*.json"))
+        """Complete records by run id (all, or only ``run_ids``); for small batches."""
+        names = list(_ALL)
+        wanted = None if run_ids is None else set(run_ids)
         out = {}
-        for rid in run_ids:
-            record = self.read_record(rid)
-            if record is not None:
-                out[rid] = record
+        for row in self.db.execute(f"SELECT {', '.join(map(_q, names))} FROM runs "
+                                   "ORDER BY run_id"):
+            record = _row_dict(names, row)
+            if wanted is not None and record["run_id"] not in wanted:
+                continue
+            if not self.check(record["series"], record["series_size"],
+                              record["series_sha256"]):
+                out[record["run_id"]] = record
         return out
 
-    def write_summary(self, records: Iterable[dict] | None = None) -> pd.DataFrame:
-        """Rebuild ``runs.parquet`` atomically from the records; return the table."""
-        rows = list(self.records().values() if records is None else records)
-        table = summary_frame(rows)
-        atomic_write(self.summary_path,
-                     lambda p: table.to_parquet(p, index=False, engine="pyarrow"))
-        return table
+    def write_summary(self) -> int:
+        """Rebuild ``runs.parquet`` atomically from the rows, streaming; return the row count.
+
+        Two passes over the database: one for the parameter columns and their types, one
+        that writes row groups of :data:`SUMMARY_CHUNK` rows; memory stays bounded by one
+        chunk whatever the batch size.
+        """
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        kinds: dict[str, set] = {}
+        for (text,) in self.db.execute("SELECT params FROM runs"):
+            for key, value in (json.loads(text) if text else {}).items():
+                kinds.setdefault(key, set()).add(_kind_of(value))
+        keys = sorted(set(kinds) - set(SUMMARY_COLUMNS))
+        dtypes = {k: _param_dtype(kinds[k]) for k in keys}
+        names = list(SUMMARY_COLUMNS) + ["params"]
+        schema = pa.Schema.from_pandas(summary_frame([], dtypes), preserve_index=False)
+        total = [0]
+
+        def write(path):
+            with pq.ParquetWriter(path, schema) as writer:
+                cur = self.db.execute(f"SELECT {', '.join(map(_q, names))} FROM runs "
+                                      "ORDER BY run_id")
+                while rows := cur.fetchmany(SUMMARY_CHUNK):
+                    frame = summary_frame([_row_dict(names, r) for r in rows], dtypes)
+                    writer.write_table(pa.Table.from_pandas(frame, schema=schema,
+                                                            preserve_index=False))
+                    total[0] += len(rows)
+
+        atomic_write(self.summary_path, write)
+        return total[0]
+
+    def read_summary_schema(self) -> list[str]:
+        """Column names of ``runs.parquet``."""
+        import pyarrow.parquet as pq
+
+        return list(pq.read_schema(self.summary_path).names)
+
+    def read_summary(self, columns: list[str] | None = None) -> pd.DataFrame:
+        """``runs.parquet`` as a DataFrame (only ``columns`` if given), via pyarrow.dataset."""
+        import pyarrow.dataset as ds
+
+        return ds.dataset(self.summary_path, format="parquet").to_table(
+            columns=columns).to_pandas()
 
 
-def summary_frame(rows: list[dict]) -> pd.DataFrame:
-    """The summary table of records: :data:`SUMMARY_COLUMNS`, then ``param.*`` keys.
+def _q(name: str) -> str:
+    return f'"{name}"'
 
-    Swept parameters are stored in each record under ``params`` (override key -> value)
-    and appear as one column per key, e.g. ``plant.D``; a key absent from a record is null.
+
+def _kind_of(value) -> str:
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "int"
+    if isinstance(value, float):
+        return "float"
+    return "other"
+
+
+def _param_dtype(kinds: set) -> str:
+    present = kinds - {"none"}
+    if present == {"bool"}:
+        return "boolean"
+    if present == {"int"}:
+        return "Int64"
+    if present and present <= {"int", "float"}:
+        return "float64"
+    return "string"
+
+
+def summary_frame(rows: list[dict], dtypes: dict[str, str] | None = None) -> pd.DataFrame:
+    """The summary table of records: :data:`SUMMARY_COLUMNS`, then one column per param.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Records; swept parameters are under ``params`` (override key -> value).
+    dtypes : dict, optional
+        Parameter column -> dtype; inferred from ``rows`` when omitted.
     """
     base = {col: [r.get(col) for r in rows] for col in SUMMARY_COLUMNS}
     frame = pd.DataFrame(base).astype(SUMMARY_COLUMNS)
-    keys = sorted({k for r in rows for k in (r.get("params") or {})} - set(SUMMARY_COLUMNS))
-    for key in keys:
+    if dtypes is None:
+        kinds: dict[str, set] = {}
+        for r in rows:
+            for k, v in (r.get("params") or {}).items():
+                kinds.setdefault(k, set()).add(_kind_of(v))
+        dtypes = {k: _param_dtype(kinds[k]) for k in sorted(set(kinds) - set(SUMMARY_COLUMNS))}
+    for key, dtype in dtypes.items():
         values = [(r.get("params") or {}).get(key) for r in rows]
-        dtype = _param_dtype(values)
         if dtype == "string":
             values = [v if v is None or isinstance(v, str) else json.dumps(v) for v in values]
+        elif dtype == "float64":
+            values = [math.nan if v is None else float(v) for v in values]
         frame[key] = pd.Series(values, dtype=dtype)
-    return frame.sort_values("run_id", kind="stable").reset_index(drop=True)
-
-
-def _param_dtype(values: list) -> str:
-    present = [v for v in values if v is not None]
-    if present and all(isinstance(v, bool) for v in present):
-        return "boolean"
-    if present and all(isinstance(v, int) and not isinstance(v, bool) for v in present):
-        return "Int64"
-    if present and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                       for v in present):
-        return "float64"
-    return "string"
+    return frame

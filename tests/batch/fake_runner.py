@@ -9,7 +9,7 @@ Behaviour is chosen by the spec's overrides (keys under ``fake.``):
   it early); ``fake.spin = s``: busy-loop s seconds in Python;
 - ``fake.fail = "config" | "fmu"``: raise ConfigurationError / FMUError;
 - ``fake.diverge = True``: return a ``diverged`` result;
-- ``fake.invalid = True``: the spec cannot be prepared (``config_invalid`` on the driver).
+- ``fake.invalid = True``: the spec cannot be prepared (rejected before the batch runs).
 
 The trajectory is x_k = a^k x_0 with a drawn from the spec's signal seed, so J is a pure
 function of the spec.
@@ -23,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.batch import RunSpec, Task, run_id_of
+from orchestrator.batch import RunSpec, Task
 from orchestrator.results import SimulationResult
 from swdelay.errors import ConfigurationError, FMUError
 
-FAKE_SHA = "f" * 64
+FAKE_FMU = "f" * 64
+FAKE_CONTENT = {"fake": "scenario"}
 
 
 class FakeRunner:
@@ -39,13 +40,13 @@ class FakeRunner:
 
     def prepare(self, spec: RunSpec) -> Task:
         over = spec.override_dict
-        run_id = run_id_of(spec.payload(scenario_sha256="fake", fmu_sha256=FAKE_SHA))
+        if over.get("fake.invalid"):
+            raise ConfigurationError("fake.invalid: rejected")
         info = {"controller": over.get("controller.type", "U1"),
                 "use_dwell_time": over.get("controller.use_dwell_time", True),
                 "params": over, "pair_key": spec.pair_key("fake"),
                 "cost_method": "trapezoid"}
-        error = "ConfigurationError: fake.invalid: rejected" if over.get("fake.invalid") else ""
-        return Task(run_id, spec, "", FAKE_SHA, info, error)
+        return Task.make(spec, FAKE_CONTENT, FAKE_FMU, info)
 
     def _maybe_die(self, task: Task, mode) -> None:
         if mode == "always":

@@ -15,13 +15,12 @@ FAULTS = {
     "die_always": {"fake.die": "always"},
     "config": {"fake.fail": "config"},
     "fmu": {"fake.fail": "fmu"},
-    "invalid": {"fake.invalid": True},
     "hang": {"fake.sleep": 30.0},
     "diverge": {"fake.diverge": True},
 }
 EXPECTED = {"die_once": ("ok", 2), "die_always": ("worker_died", 3),
             "config": ("config_invalid", 1), "fmu": ("fmu_error", 1),
-            "invalid": ("config_invalid", 1), "hang": ("timeout", 1),
+            "hang": ("timeout", 1),
             "diverge": ("diverged", 1)}
 
 
@@ -71,8 +70,9 @@ def test_leftover_temp_files_are_ignored_and_cleaned(tmp_path):
     run_batch(specs[:2], out_dir=tmp_path, runner=runner)
     store = RunStore(tmp_path)
     victim = runner.prepare(specs[2]).run_id
-    (store.runs_dir / f"{victim}.parquet.tmp-dead").write_bytes(b"PAR1 torn footer")
-    (store.records_dir / f"{victim}.json.tmp-dead").write_text('{"run_id": "')
+    store.series_path(victim).parent.mkdir(exist_ok=True)
+    store.series_path(victim).with_name(f"{victim}.parquet.tmp-dead").write_bytes(b"PAR1 torn")
+    (store.root / "batch.json.tmp-dead").write_text('{"format": ')
     report = run_batch(specs, out_dir=tmp_path, runner=runner)
     assert (report.executed, report.skipped) == (2, 2)
     assert not [p for p in tmp_path.rglob("*") if ".tmp-" in p.name]
@@ -83,8 +83,8 @@ def test_injected_failures_processes(tmp_path):
     runner = FakeRunner(tmp_path)
     specs = _specs(3) + [RunSpec("fake", over) for over in FAULTS.values()]
     report = run_batch(specs, executor="processes", workers=2, out_dir=tmp_path,
-                       runner=runner, timeout=3.0, retries=2)
-    assert report.total == report.executed == 13
+                       runner=runner, timeout=3.0, retries=2, store="full")
+    assert report.total == report.executed == 12
     found = _by_fault(tmp_path, runner)
     assert {k: (r["status"], r["attempts"]) for k, r in found.items()} == EXPECTED
     assert "killed after 3.0 s" in found["hang"]["error"]
@@ -92,9 +92,19 @@ def test_injected_failures_processes(tmp_path):
     assert "fake invalid value" in found["config"]["error"]
     assert report.statuses["ok"] == 6 + 1
     recs = _records(tmp_path)
-    assert len(recs) == 13
-    ts = [r for r in recs.values() if r["timeseries"]]
+    assert len(recs) == 12
+    ts = [r for r in recs.values() if r["series"]]
     assert {r["status"] for r in ts} == {"ok", "diverged"}   # partial rows kept on failure
+
+
+def test_an_invalid_spec_stops_the_batch_before_anything_is_created(tmp_path):
+    runner = FakeRunner(tmp_path)
+    specs = _specs(2) + [RunSpec("fake", {"fake.invalid": True})]
+    with pytest.raises(ConfigurationError, match=r"1 of 5 runs are invalid; nothing was run"
+                       r":\nfake fake.invalid=True: fake.invalid: rejected"):
+        run_batch(specs, executor="processes", workers=2, out_dir=tmp_path / "out",
+                  runner=runner)
+    assert not (tmp_path / "out").exists()
 
 
 def test_retries_zero_records_the_first_death(tmp_path):
@@ -125,6 +135,10 @@ def test_serial_watchdog_times_out_python_code(tmp_path):
     ({"executor": "threads"}, "executor: 'threads'"),
     ({"scheduler": "tcp://x:1"}, "only valid with executor='dask'"),
     ({"retries": -1}, "retries: -1"),
+    ({"workers": 0}, "--workers: 0 is not an integer >= 1"),
+    ({"timeout": 0.0}, "--timeout: 0.0 is not > 0"),
+    ({"store": "all"}, "--store: 'all' is not one of summary, decimated, full"),
+    ({"rerun": ("oops",)}, "unknown status.*oops"),
 ])
 def test_bad_arguments(tmp_path, kwargs, match):
     with pytest.raises(ConfigurationError, match=match):
@@ -142,7 +156,9 @@ def test_dask_local_cluster_failures_and_identity(tmp_path):
     recs = _records(tmp_path / "d")
     found = {k: recs[runner.prepare(RunSpec("fake", FAULTS[k])).run_id]
              for k in ("die_once", "die_always", "config", "diverge")}
-    assert found["die_once"]["status"] == "ok" and found["die_once"]["attempts"] >= 2
+    # a death inside a chunk of several runs is charged to none of them (they are rerun
+    # one by one); a run that dies alone is charged one attempt per death
+    assert found["die_once"]["status"] == "ok"
     assert (found["die_always"]["status"], found["die_always"]["attempts"]) == \
         ("worker_died", 3)
     assert found["config"]["status"] == "config_invalid"

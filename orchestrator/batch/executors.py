@@ -1,0 +1,436 @@
+"""Executors: where the tasks of a batch run (in this process, a process pool, Dask).
+
+Each executor is opened with :func:`open_executor` *before* anything is written into the
+batch directory (a Dask scheduler that cannot be reached, or has no workers, fails there
+with one line) and then maps tasks to :class:`~orchestrator.batch.tasks.Outcome` objects:
+
+- ``"serial"``: in this process (timeouts by an in-process watchdog);
+- ``"processes"``: ``workers`` long-lived child processes, each with its own FMU
+  instance reused with ``reset()``; the driver kills a run that exceeds its wall-clock
+  timeout and retries a run whose worker died (bounded, ``retries``);
+- ``"dask"``: a ``dask.distributed.LocalCluster`` with ``workers`` single-threaded worker
+  processes, or an existing cluster at ``scheduler``. At most a few tasks per worker
+  thread are in flight, and short runs travel in chunks (sized so that a chunk takes about
+  :data:`CHUNK_SECONDS`), so the scheduler is not the bottleneck.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import multiprocessing
+import os
+import signal
+import socket
+import time
+from collections import deque
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from multiprocessing.connection import wait as mp_wait
+from typing import Any
+
+from orchestrator.batch.tasks import (
+    Outcome,
+    Task,
+    died_outcome,
+    execute,
+    execute_chunk,
+    timeout_outcome,
+)
+from swdelay.errors import ConfigurationError
+
+log = logging.getLogger("orchestrator.batch")
+
+#: Executors accepted by :func:`open_executor`.
+EXECUTORS = ("serial", "processes", "dask")
+
+#: Environment for worker processes: one BLAS thread, so every executor computes alike.
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+#: Seconds to reach a Dask scheduler, and to wait for its first worker.
+CONNECT_TIMEOUT = 10.0
+
+#: Target wall time of one Dask task (a chunk of runs), and the largest chunk.
+CHUNK_SECONDS = 0.25
+MAX_CHUNK = 64
+
+#: Dask tasks in flight per worker thread.
+IN_FLIGHT_PER_THREAD = 2
+
+
+def run_serial(tasks: Sequence[Task], runner, *, timeout=None, **_) -> Iterator[Outcome]:
+    """Yield the outcome of each task run in this process, in order."""
+    for task in tasks:
+        yield execute(task, runner, timeout)
+
+
+def _worker_main(conn, runner) -> None:
+    """Loop of a ``processes`` worker: say ready, then receive (task, attempt), send back
+    the outcome, until told to stop (None) or the pipe closes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
+    conn.send("ready")
+    while True:
+        try:
+            msg = conn.recv()
+        except EOFError:
+            return
+        if msg is None:
+            return
+        task, attempt = msg
+        conn.send(execute(task, runner, None, attempt))
+
+
+@dataclass
+class _Slot:
+    proc: Any
+    conn: Any
+    task: Task | None = None
+    attempt: int = 0
+    deadline: float = math.inf
+    ready: bool = False
+    lost: bool = False
+
+
+MAX_START_UP_DEATHS = 5  # workers that die before saying "ready": a broken set-up
+
+
+class ProcessPool:
+    """Long-lived worker processes, one task at a time each, with outside supervision.
+
+    The driver kills a worker whose run passes its deadline (``timeout``) and replaces
+    any worker that dies; the run it held is retried up to ``retries`` more times, then
+    recorded as ``worker_died``.
+    """
+
+    def __init__(self, workers: int, runner, *, timeout=None, retries=2):
+        self.workers, self.runner = max(1, int(workers)), runner
+        self.timeout, self.retries = timeout, retries
+        self.ctx = multiprocessing.get_context("spawn")
+        self.slots: list[_Slot] = []
+        self.start_up_deaths = 0
+
+    def _spawn(self) -> _Slot:
+        parent, child = self.ctx.Pipe()
+        saved = {k: os.environ.get(k) for k in WORKER_ENV}
+        os.environ.update(WORKER_ENV)
+        try:
+            proc = self.ctx.Process(target=_worker_main, args=(child, self.runner),
+                                    daemon=True, name="swdelay-worker")
+            proc.start()
+        finally:
+            for k, v in saved.items():
+                os.environ.pop(k, None) if v is None else os.environ.__setitem__(k, v)
+        child.close()
+        return _Slot(proc, parent)
+
+    def close(self) -> None:
+        """Stop every worker (politely, then by force)."""
+        for slot in self.slots:
+            with contextlib.suppress(OSError, BrokenPipeError):
+                slot.conn.send(None)
+        for slot in self.slots:
+            slot.proc.join(timeout=2)
+            if slot.proc.is_alive():
+                slot.proc.kill()
+                slot.proc.join()
+            slot.conn.close()
+        self.slots = []
+
+    def _assign(self, slot: _Slot, queue: deque) -> None:
+        task, attempt = queue.popleft()
+        slot.task, slot.attempt = task, attempt
+        slot.deadline = time.monotonic() + self.timeout if self.timeout else math.inf
+        try:
+            slot.conn.send((task, attempt))
+        except (BrokenPipeError, OSError):
+            slot.lost = True  # died before it got the task; handled as a death
+
+    def _replace(self, slot: _Slot) -> None:
+        if slot.proc.is_alive():
+            slot.proc.kill()
+        slot.proc.join()
+        slot.conn.close()
+        fresh = self._spawn()
+        slot.proc, slot.conn, slot.task = fresh.proc, fresh.conn, None
+        slot.ready = slot.lost = False
+
+    def _on_death(self, slot: _Slot, queue: deque) -> Outcome | None:
+        task, attempt, code = slot.task, slot.attempt, slot.proc.exitcode
+        self._replace(slot)
+        if attempt <= self.retries:
+            log.warning("worker died (exit code %s) running %s; retry %d of %d",
+                        code, task.run_id[:12], attempt, self.retries)
+            queue.appendleft((task, attempt + 1))
+            return None
+        return died_outcome(task, attempt, f"worker process died (exit code {code}) on "
+                            f"each of {attempt} attempts")
+
+    def _on_timeout(self, slot: _Slot) -> Outcome:
+        task, attempt = slot.task, slot.attempt
+        self._replace(slot)
+        return timeout_outcome(task, attempt, self.timeout)
+
+    def _poll(self, slot: _Slot, ready: set, queue: deque) -> Outcome | None:
+        if slot.lost:
+            return self._on_death(slot, queue)
+        if slot.conn in ready:
+            try:
+                out = slot.conn.recv()
+            except (EOFError, OSError):
+                slot.proc.join(timeout=5)
+                return self._on_death(slot, queue)
+            slot.task = None
+            return out
+        if slot.proc.sentinel in ready or not slot.proc.is_alive():
+            slot.proc.join(timeout=5)
+            return self._on_death(slot, queue)
+        if time.monotonic() > slot.deadline:
+            return self._on_timeout(slot)
+        return None
+
+    def _start_up(self, slot: _Slot, ready: set) -> None:
+        """Mark a new worker ready (its imports are done) or replace it if it died."""
+        if slot.conn in ready:
+            try:
+                slot.ready = slot.conn.recv() == "ready"
+            except (EOFError, OSError):
+                slot.ready = False
+        if not slot.ready and (slot.proc.sentinel in ready or not slot.proc.is_alive()):
+            slot.proc.join(timeout=5)
+            code = slot.proc.exitcode
+            self.start_up_deaths += 1
+            if self.start_up_deaths > MAX_START_UP_DEATHS:
+                raise RuntimeError(
+                    f"batch workers die while starting ({self.start_up_deaths} times, last "
+                    f"exit code {code}) before running any task: a script that calls "
+                    "run_batch needs an `if __name__ == \"__main__\":` guard (workers are "
+                    "spawned), and the runner must be importable and picklable; finished "
+                    "runs are kept, rerun the same batch to resume")
+            self._replace(slot)
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
+        """Yield one outcome per task, in completion order."""
+        queue = deque((t, 1) for t in tasks)
+        self.slots = [self._spawn() for _ in range(min(self.workers, len(queue)))]
+        try:
+            while queue or any(s.task for s in self.slots):
+                yield from self._round(queue)
+        finally:
+            self.close()
+
+    def _round(self, queue: deque) -> Iterator[Outcome]:
+        for slot in self.slots:
+            if slot.ready and slot.task is None and queue:
+                self._assign(slot, queue)
+        busy = [s for s in self.slots if s.task is not None]
+        starting = [s for s in self.slots if not s.ready]
+        watched = busy + starting
+        wait_s = min([s.deadline for s in busy] + [time.monotonic() + 1.0])
+        ready = set(mp_wait([s.conn for s in watched] + [s.proc.sentinel for s in watched],
+                            timeout=max(0.0, wait_s - time.monotonic())))
+        for slot in starting:
+            self._start_up(slot, ready)
+        for slot in busy:
+            out = self._poll(slot, ready, queue)
+            if out is not None:
+                yield out
+
+
+def run_processes(tasks, runner, *, workers=None, timeout=None, retries=2, **_):
+    """Yield outcomes from a :class:`ProcessPool` of ``workers`` (default: CPU count)."""
+    pool = ProcessPool(workers or os.cpu_count() or 1, runner, timeout=timeout,
+                       retries=retries)
+    yield from pool.run(tasks)
+
+
+@contextlib.contextmanager
+def _quiet_distributed():
+    """Keep distributed's INFO chatter out of the batch output unless DEBUG logging is on.
+
+    Worker deaths and retries are reported by this module's own warnings and records.
+    """
+    logger = logging.getLogger("distributed")
+    saved = logger.level
+    if not logging.getLogger().isEnabledFor(logging.DEBUG):
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(saved)
+
+
+def check_scheduler_address(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """Fail fast, with one line, when ``address`` is malformed or nothing listens there.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the address and what is wrong.
+    """
+    from distributed.comm import get_address_host_port
+    from distributed.comm.addressing import parse_address
+
+    try:
+        scheme, _ = parse_address(address, strict=True)
+        host, port = get_address_host_port(address)
+    except (ValueError, TypeError) as exc:
+        raise ConfigurationError(f"--scheduler {address!r}: malformed address ({exc}); "
+                                 "expected e.g. tcp://head:8786") from None
+    if scheme not in ("tcp", "tls"):
+        return
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise ConfigurationError(f"--scheduler {address}: cannot connect within "
+                                 f"{timeout:g} s ({why})") from None
+
+
+@contextlib.contextmanager
+def dask_client(workers=None, scheduler=None, connect_timeout: float = CONNECT_TIMEOUT):
+    """A ``distributed.Client``: to ``scheduler``, or to a new single-threaded LocalCluster.
+
+    An external scheduler must be reachable within ``connect_timeout`` seconds and have
+    a worker within the same time, else ConfigurationError. The LocalCluster is created
+    with ``allowed-failures = 0`` so that every worker death comes back to the driver as
+    ``KilledWorker`` and is counted against ``retries``, and with ``worker-saturation =
+    1.0`` so that a worker holds only the task it runs. An existing scheduler keeps its
+    own settings (each of our retries then allows its ``allowed-failures`` deaths more).
+    """
+    import dask
+    from distributed import Client, LocalCluster
+
+    with _quiet_distributed():
+        if scheduler:
+            check_scheduler_address(scheduler, connect_timeout)
+            try:
+                client = Client(scheduler, timeout=connect_timeout)
+            except (OSError, ValueError) as exc:
+                raise ConfigurationError(f"--scheduler {scheduler}: {exc}") from None
+            with client:
+                try:
+                    client.wait_for_workers(1, timeout=connect_timeout)
+                except (TimeoutError, OSError):
+                    raise ConfigurationError(
+                        f"--scheduler {scheduler}: no worker joined within "
+                        f"{connect_timeout:g} s (start some with `dask worker "
+                        f"{scheduler} --nthreads 1`)") from None
+                yield client
+            return
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                              "distributed.scheduler.worker-saturation": 1.0,
+                              "distributed.nanny.pre-spawn-environ": WORKER_ENV}):
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
+        with cluster, Client(cluster) as client:
+            yield client
+
+
+class DaskRunner:
+    """Bounded, chunked submission of tasks to a Dask client, with bounded retries.
+
+    Fresh tasks go out in chunks of up to :data:`MAX_CHUNK` runs, sized from the mean run
+    time seen so far; at most :data:`IN_FLIGHT_PER_THREAD` chunks per worker thread are in
+    flight. When a chunk of several runs fails (a worker died), its runs are resubmitted
+    one by one without counting an attempt (it is not known which run killed the worker);
+    a single run that fails counts one attempt and, after ``retries`` more, is recorded as
+    ``worker_died``.
+    """
+
+    def __init__(self, client, runner, *, timeout=None, retries=2):
+        self.client, self.runner = client, runner
+        self.timeout, self.retries = timeout, retries
+        self.mean_wall = None
+        self.count = 0
+
+    def _threads(self) -> int:
+        return max(1, sum(self.client.nthreads().values()))
+
+    def _chunk_size(self) -> int:
+        if not self.mean_wall:
+            return 1
+        return max(1, min(MAX_CHUNK, int(CHUNK_SECONDS / max(self.mean_wall, 1e-6))))
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
+        """Yield one outcome per task, in completion order."""
+        from distributed import as_completed
+
+        fresh, retry = deque(tasks), deque()
+        jobs: dict[str, tuple[list[Task], int]] = {}
+        pending = as_completed()
+        limit, checked = IN_FLIGHT_PER_THREAD * self._threads(), time.monotonic()
+
+        def submit():
+            if retry:
+                chunk, attempt = [retry[0][0]], retry.popleft()[1]
+            else:
+                size = self._chunk_size()
+                chunk, attempt = [fresh.popleft() for _ in range(min(size, len(fresh)))], 1
+            self.count += 1
+            key = f"swdelay-{chunk[0].run_id[:16]}-{attempt}-{self.count}"
+            fut = self.client.submit(execute_chunk, chunk, self.runner, self.timeout,
+                                     attempt, pure=False, key=key)
+            jobs[fut.key] = (chunk, attempt)
+            pending.add(fut)
+
+        while fresh or retry or jobs:
+            while (fresh or retry) and len(jobs) < limit:
+                submit()
+            fut = next(pending)
+            chunk, attempt = jobs.pop(fut.key)
+            try:
+                outcomes = fut.result()
+            except Exception as exc:  # noqa: BLE001 - KilledWorker, lost connections
+                yield from self._failed(chunk, attempt, exc, retry)
+            else:
+                for out in outcomes:
+                    wall = out.record.get("wall_s") or 0.0
+                    self.mean_wall = wall if self.mean_wall is None else \
+                        0.8 * self.mean_wall + 0.2 * wall
+                yield from outcomes
+            finally:
+                fut.release()
+            if time.monotonic() - checked > 2.0:
+                limit, checked = IN_FLIGHT_PER_THREAD * self._threads(), time.monotonic()
+
+    def _failed(self, chunk, attempt, exc, retry) -> Iterator[Outcome]:
+        if len(chunk) > 1:
+            log.warning("dask chunk of %d runs failed (%s); running them one by one",
+                        len(chunk), type(exc).__name__)
+            retry.extend((t, attempt) for t in chunk)
+            return
+        (task,) = chunk
+        if attempt <= self.retries:
+            log.warning("dask task %s failed (%s); retry %d of %d", task.run_id[:12],
+                        type(exc).__name__, attempt, self.retries)
+            retry.append((task, attempt + 1))
+            return
+        yield died_outcome(task, attempt, f"{type(exc).__name__}: {exc}")
+
+
+@contextlib.contextmanager
+def open_executor(executor: str, runner, *, workers=None, scheduler=None, timeout=None,
+                  retries=2, connect_timeout: float = CONNECT_TIMEOUT):
+    """Start an executor; yield ``run(tasks) -> iterator of Outcome``; stop it on exit.
+
+    Raises
+    ------
+    ConfigurationError
+        For an unknown executor, or a Dask scheduler that cannot be used.
+    """
+    if executor not in EXECUTORS:
+        raise ConfigurationError(f"executor: {executor!r} is not one of {EXECUTORS}")
+    if executor == "serial":
+        yield lambda tasks: run_serial(tasks, runner, timeout=timeout)
+    elif executor == "processes":
+        pool = ProcessPool(workers or os.cpu_count() or 1, runner, timeout=timeout,
+                           retries=retries)
+        try:
+            yield pool.run
+        finally:
+            pool.close()
+    else:
+        with dask_client(workers, scheduler, connect_timeout) as client:
+            yield DaskRunner(client, runner, timeout=timeout, retries=retries).run

@@ -1,0 +1,270 @@
+"""run_batch: validate every spec, check the directory's batch, run what is missing.
+
+Order of work, so that bad input costs nothing and leaves nothing behind:
+
+1. every spec is prepared (scenario read and validated once per distinct overrides); any
+   invalid spec stops the batch with one error listing them, before anything runs;
+2. an existing directory is checked: its manifest (``batch.json``) must describe the same
+   batch (or ``append=True``), and its complete records are found (size and Parquet footer
+   of each series file; with ``verify`` also its sha256);
+3. the executor is started (a Dask scheduler that is unreachable or has no workers fails
+   here, within ``connect_timeout``);
+4. only then is the directory created, locked and the manifest written; the missing runs
+   are executed and each outcome committed as it arrives.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import Counter
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from orchestrator.batch.executors import CONNECT_TIMEOUT, EXECUTORS, open_executor
+from orchestrator.batch.identity import code_identity
+from orchestrator.batch.spec import RunSpec
+from orchestrator.batch.tasks import Task
+from orchestrator.store import DB_NAME, STATUSES, STORE_LEVELS, RunStore
+from swdelay.errors import ConfigurationError
+
+MANIFEST_FORMAT = 1
+
+#: Invalid specs named in the error before "... and N more".
+SHOWN_INVALID = 8
+
+
+@dataclass
+class BatchReport:
+    """What :func:`run_batch` did.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+    total : int
+        Distinct run ids in the batch.
+    skipped : int
+        Already complete in ``out_dir`` (resume).
+    executed : int
+        Runs recorded by this call.
+    statuses : collections.Counter
+        Status counts over the whole batch (skipped runs included).
+    wall_s : float
+        Wall time of the execution phase.
+    run_ids : list of str
+        The batch's run ids, in spec order.
+    damaged : dict
+        Run id -> reason, for the records whose series file was damaged (redone).
+    """
+
+    out_dir: Path
+    total: int
+    skipped: int
+    executed: int
+    statuses: Counter
+    wall_s: float
+    run_ids: list
+    damaged: dict
+
+    @property
+    def throughput(self) -> float:
+        """Runs recorded per second of wall time (0 when nothing ran)."""
+        return self.executed / self.wall_s if self.executed and self.wall_s > 0 else 0.0
+
+    def line(self) -> str:
+        """The closing line of the CLI: counts, statuses and throughput."""
+        counts = ", ".join(f"{k} {v}" for k, v in sorted(self.statuses.items()))
+        redone = f"; {len(self.damaged)} damaged redone" if self.damaged else ""
+        return (f"{self.executed} runs in {self.wall_s:.1f} s = {self.throughput:.2f} runs/s "
+                f"({self.skipped} already complete{redone}; {self.total} in batch: {counts}) "
+                f"-> {self.out_dir}")
+
+
+def prepare_tasks(specs: Iterable[RunSpec], runner, store: str = "summary") -> list[Task]:
+    """Prepare each spec with ``runner.prepare``, dropping duplicate run ids.
+
+    Raises
+    ------
+    ConfigurationError
+        Listing the invalid specs (the first :data:`SHOWN_INVALID`) and why; no task runs.
+    """
+    seen, tasks, bad, count = set(), [], [], 0
+    for spec in specs:
+        count += 1
+        try:
+            task = runner.prepare(spec)
+        except ConfigurationError as exc:
+            bad.append(f"{spec.describe()}: {'; '.join(exc.problems)}")
+            continue
+        if task.run_id not in seen:
+            seen.add(task.run_id)
+            tasks.append(task.with_store(store))
+    if bad:
+        more = f" ... and {len(bad) - SHOWN_INVALID} more" if len(bad) > SHOWN_INVALID else ""
+        raise ConfigurationError([f"{len(bad)} of {count} runs are invalid; nothing was run:",
+                                  *bad[:SHOWN_INVALID]] + ([more] if more else []))
+    return tasks
+
+
+def _progress(total: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", disable=not enabled or total == 0,
+                file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
+
+
+def describe_batch(batch: dict) -> str:
+    """One line naming a batch description (for the mixing error)."""
+    parts = [str(batch.get("command", "?"))]
+    for key in ("scenario", "seed", "grid", "overrides"):
+        if batch.get(key) not in (None, {}, []):
+            parts.append(f"{key} {batch[key]}")
+    code = batch.get("code") or {}
+    parts.append(f"swdelay {code.get('version')} code {str(code.get('sha256'))[:12]}")
+    return ", ".join(parts)
+
+
+def _check_manifest(manifest: dict | None, batch: dict, out_dir, append: bool) -> dict:
+    """The manifest to write; refuses a directory made by different work."""
+    batches = list((manifest or {}).get("batches", []))
+    if batch in batches:
+        return {"format": MANIFEST_FORMAT, "batches": batches}
+    if batches and not append:
+        raise ConfigurationError(
+            f"--out {str(out_dir)!r} holds a different batch ({describe_batch(batches[0])}); "
+            f"this one is {describe_batch(batch)}. Use another --out, or --append to add "
+            "this work to it (summaries then pool both)")
+    return {"format": MANIFEST_FORMAT, "batches": batches + [batch]}
+
+
+def _check_arguments(executor, scheduler, workers, retries, timeout, store, rerun) -> None:
+    if executor not in EXECUTORS:
+        raise ConfigurationError(f"executor: {executor!r} is not one of {EXECUTORS}")
+    if scheduler and executor != "dask":
+        raise ConfigurationError("scheduler: only valid with executor='dask'")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ConfigurationError(f"--workers: {workers!r} is not an integer >= 1")
+    if not isinstance(retries, int) or retries < 0:
+        raise ConfigurationError(f"retries: {retries!r} is not >= 0")
+    if timeout is not None and not timeout > 0:
+        raise ConfigurationError(f"--timeout: {timeout!r} is not > 0")
+    if store not in STORE_LEVELS:
+        raise ConfigurationError(f"--store: {store!r} is not one of {', '.join(STORE_LEVELS)}")
+    unknown = sorted(set(rerun) - set(STATUSES))
+    if unknown:
+        raise ConfigurationError(f"--rerun-failed: unknown status(es) {', '.join(unknown)}; "
+                                 f"known: {', '.join(STATUSES)}")
+
+
+def _existing(out_dir: Path, ids: list[str], verify: bool):
+    """(manifest, complete statuses, damaged) of an existing directory, creating nothing."""
+    if not (out_dir / DB_NAME).is_file():
+        if (out_dir / "records").is_dir():
+            raise ConfigurationError(f"--out {str(out_dir)!r} was written by an older swdelay "
+                                     "(records/*.json); use a new --out")
+        return None, {}, {}
+    with RunStore(out_dir, create=False) as store:
+        done, damaged = store.completion(ids, verify)
+        return store.manifest(), done, damaged
+
+
+def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int | None = None,
+              scheduler: str | None = None, out_dir=".", retries: int = 2,
+              timeout: float | None = None, progress: bool = False, runner=None,
+              rerun: Sequence[str] = (), store: str = "summary", verify: bool = False,
+              batch: dict | None = None, append: bool = False,
+              connect_timeout: float = CONNECT_TIMEOUT) -> BatchReport:
+    """Run every spec without a complete record in ``out_dir`` and record the results.
+
+    Parameters
+    ----------
+    specs : iterable of RunSpec
+    executor : {"serial", "processes", "dask"}
+    workers : int, optional
+        Worker processes (default: CPU count); ignored by ``"serial"`` and with
+        ``scheduler``.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``executor="dask"`` only).
+    out_dir : path
+        Batch directory (see :mod:`orchestrator.store` for the layout).
+    retries : int
+        Extra attempts for a run whose worker died; model errors are never retried.
+    timeout : float, optional
+        Wall-clock budget per run in seconds (``timeout`` status when exceeded).
+    progress : bool
+        Show a tqdm progress bar on stderr.
+    runner : object, optional
+        ``prepare(spec) -> Task`` on the driver and ``runner(task) -> SimulationResult``
+        on the workers; default :class:`~orchestrator.batch.runner.ScenarioRunner`.
+    rerun : sequence of str
+        Statuses whose existing records are run again (``--rerun-failed``).
+    store : {"summary", "decimated", "full"}
+        What is kept of each run besides its record (not part of the run id).
+    verify : bool
+        Check the sha256 of every existing series file, not only its size and footer.
+    batch : dict, optional
+        Description of the batch (command, scenario, seed or grid) kept in ``batch.json``;
+        a directory holding a different description is refused unless ``append``.
+    append : bool
+        Allow adding this batch to a directory made by another.
+    connect_timeout : float
+        Seconds to reach a Dask scheduler and to wait for its first worker.
+
+    Returns
+    -------
+    BatchReport
+
+    Raises
+    ------
+    ConfigurationError
+        For invalid arguments or specs, a directory holding another batch, or a Dask
+        scheduler that cannot be used; nothing has then been run or written.
+    """
+    _check_arguments(executor, scheduler, workers, retries, timeout, store, rerun)
+    if runner is None:
+        from orchestrator.batch.runner import ScenarioRunner
+
+        runner = ScenarioRunner()
+    out_dir = Path(out_dir)
+    tasks = prepare_tasks(specs, runner, store)
+    ids = [t.run_id for t in tasks]
+    described = dict(batch or {"command": "run_batch", "scenario": sorted(
+        {t.scenario_sha256[:16] for t in tasks})}, code=code_identity())
+    existing, done, damaged = _existing(out_dir, ids, verify)
+    manifest = _check_manifest(existing, described, out_dir, append)
+    todo = [t for t in tasks if t.run_id not in done or done[t.run_id] in rerun]
+    if not todo and not (out_dir / DB_NAME).is_file():
+        return BatchReport(out_dir, len(tasks), 0, 0, Counter(), 0.0, ids, {})
+    options = dict(workers=workers, scheduler=scheduler, timeout=timeout, retries=retries,
+                   connect_timeout=connect_timeout)
+    with open_executor(executor if todo else "serial", runner, **options) as run, \
+            RunStore(out_dir) as db, db.lock():
+        db.write_manifest(manifest)
+        db.clean_temp()
+        done, damaged = db.completion(ids, verify)
+        todo = [t for t in tasks if t.run_id not in done or done[t.run_id] in rerun]
+        statuses = Counter(s for rid, s in done.items() if s not in rerun)
+        skipped = sum(statuses.values())
+        interrupted = True
+        try:
+            wall = _execute(db, todo, run, statuses, progress)
+            interrupted = False
+        finally:
+            if not interrupted:
+                db.write_summary()
+    return BatchReport(out_dir, len(tasks), skipped, len(todo), statuses, wall, ids, damaged)
+
+
+def _execute(db: RunStore, todo: list[Task], run, statuses: Counter, progress: bool) -> float:
+    start = time.perf_counter()
+    with _progress(len(todo), progress) as bar:
+        for out in (run(todo) if todo else ()):
+            db.commit(out.record, out.data)
+            statuses[out.record["status"]] += 1
+            bar.update(1)
+            bad = {k: v for k, v in statuses.items() if k != "ok"}
+            if bad:
+                bar.set_postfix(bad, refresh=False)
+    return time.perf_counter() - start

@@ -1,0 +1,192 @@
+"""The default runner: scenario content -> plant FMU -> CoSimulation, on any worker.
+
+The driver (:meth:`ScenarioRunner.prepare`) reads each scenario file once per batch,
+turns it into *content* (the parsed TOML, with a ``signal.file`` CSV inlined as
+``signal.instants``/``signal.modes``), validates it once per distinct set of overrides,
+and puts the content into every task. The worker (:func:`simulate_task`) applies the
+overrides to that content, so it never reads a file the driver resolved: a relative
+scenario path works on any worker, and editing the file during a batch changes nothing
+that is stored. The plant FMU is built (or found in the worker's own cache) from the
+installed ``fmus`` package; the run id carries its identity, not a path.
+"""
+
+from __future__ import annotations
+
+import socket
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orchestrator.batch.identity import fmu_identity
+from orchestrator.batch.spec import RunSpec, canonical_json, digest_of
+from orchestrator.batch.tasks import MismatchError, Task
+from swdelay.errors import ConfigurationError
+
+#: Overrides a batch cannot take: they name files, and workers read none.
+FILE_KEYS = ("signal.file",)
+
+
+def scenario_content(source) -> dict:
+    """The content of a scenario (shipped name or TOML path) as shipped to workers.
+
+    The parsed TOML dict; a ``signal.file`` is read here (relative to the TOML file) and
+    replaced by its instants and modes, so the content is self-contained.
+    """
+    from orchestrator.scenario import read_toml, resolve_source
+    from orchestrator.signals import SwitchingSignal
+
+    path = resolve_source(source)
+    raw = read_toml(path)
+    signal = raw.get("signal")
+    if isinstance(signal, dict) and "file" in signal:
+        csv = Path(signal["file"])
+        csv = csv if csv.is_absolute() else path.parent / csv
+        if not csv.is_file():
+            raise ConfigurationError(f"signal.file: {str(csv)!r} does not exist")
+        try:
+            sig = SwitchingSignal.from_csv(csv)
+        except ConfigurationError as exc:
+            raise ConfigurationError([f"signal.file: {m}" for m in exc.problems]) from None
+        raw["signal"] = {k: v for k, v in signal.items() if k != "file"} | {
+            "instants": [float(t) for t in sig.instants], "modes": [int(m) for m in sig.modes]}
+    return raw
+
+
+def scenario_of(content: dict, spec: RunSpec):
+    """The validated :class:`~orchestrator.scenario.Scenario` of content plus overrides.
+
+    The same function on driver and worker, so both build the same scenario. A Monte
+    Carlo sample also needs the dwell bounds ``signal.tau_d`` and ``signal.tau_bar_d``.
+    """
+    from orchestrator.scenario import Scenario, apply_overrides
+
+    bad = [k for k in FILE_KEYS if k in spec.override_dict]
+    if bad:
+        raise ConfigurationError(f"{bad[0]}: cannot be overridden in a batch (workers get "
+                                 "the scenario's content, never a path); set it in the "
+                                 "scenario file")
+    scenario = Scenario.from_dict(apply_overrides(content, spec.override_dict))
+    cfg = scenario.signal_config
+    if spec.sample is not None and (cfg.tau_d is None or cfg.tau_bar_d is None):
+        raise ConfigurationError("signal.tau_d, signal.tau_bar_d: a Monte Carlo sample "
+                                 "draws its signal with these dwell bounds; set both")
+    return scenario
+
+
+class ScenarioRunner:
+    """Prepare run specs on the driver and simulate them on workers.
+
+    ``prepare`` reads each scenario once and validates each distinct (scenario, overrides)
+    once; ``__call__`` simulates one task, reusing one
+    :class:`~orchestrator.cosim.CoSimulation` per FMU identity in each worker process.
+    """
+
+    def __init__(self):
+        self._contents: dict[str, tuple[dict, str]] = {}
+        self._checked: dict[tuple, dict | ConfigurationError] = {}
+
+    def __getstate__(self):
+        return {}  # workers need none of the driver's caches
+
+    def __setstate__(self, state):
+        self.__init__()
+
+    def content(self, source: str) -> tuple[dict, str]:
+        """(content, digest) of a scenario, read once per runner."""
+        if source not in self._contents:
+            content = scenario_content(source)
+            self._contents[source] = (content, digest_of(content))
+        return self._contents[source]
+
+    def prepare(self, spec: RunSpec) -> Task:
+        """The :class:`Task` of ``spec``.
+
+        Raises
+        ------
+        ConfigurationError
+            If the scenario cannot be read or the overrides make it invalid.
+        """
+        content, sha = self.content(spec.scenario)
+        key = (sha, canonical_json(spec.override_dict), spec.sample is None)
+        if key not in self._checked:
+            try:
+                scenario = scenario_of(content, spec)
+            except ConfigurationError as exc:
+                self._checked[key] = exc
+            else:
+                c = scenario.controller_config
+                self._checked[key] = {"controller": c.type, "use_dwell_time": c.use_dwell_time,
+                                      "dims": scenario.plant.dims, "cost_method": "exact",
+                                      "T": scenario.simulation.T}
+        checked = self._checked[key]
+        if isinstance(checked, ConfigurationError):
+            raise checked
+        info = dict(checked, params=spec.override_dict, pair_key=spec.pair_key(sha))
+        return Task.make(spec, content, fmu_identity(tuple(checked["dims"])), info, sha)
+
+    def __call__(self, task: Task):
+        return simulate_task(task)
+
+
+def monte_carlo_signal(scenario, spec: RunSpec):
+    """The random switching signal of Monte Carlo sample ``spec.sample``.
+
+    Dwell times uniform (in whole steps) on [tau_d, tau_bar_d], drawn over [0, T + D_c]
+    so that the exact predictor's look-ahead also sees an admissible signal, from the
+    generator ``default_rng(SeedSequence(seed).spawn(N)[sample])``.
+    """
+    from orchestrator.signals import SwitchingSignal
+
+    cfg, sim = scenario.signal_config, scenario.simulation
+    rng = np.random.default_rng(spec.signal_seed())
+    return SwitchingSignal.random(scenario.n_modes, cfg.tau_d, cfg.tau_bar_d,
+                                  sim.T + scenario.controller_delay, rng, grid=sim.h)
+
+
+_COSIMS: dict[str, tuple[Any, str]] = {}
+_SCENARIOS: dict[tuple, Any] = {}
+
+
+def cosimulation(task: Task):
+    """(CoSimulation, .fmu sha256) of this process for the task's FMU identity.
+
+    The worker builds the FMU from its own installed ``fmus`` package (or finds it in its
+    own cache, ``$SWDELAY_CACHE``); one extraction and one instance per identity and
+    process, reused across runs (``CoSimulation.run`` resets it).
+    """
+    if task.fmu not in _COSIMS:
+        from fmus.build import build_plant_fmu
+        from orchestrator.cosim import CoSimulation
+        from orchestrator.store import sha256_file
+
+        dims = tuple(task.info["dims"])
+        mine = fmu_identity(dims)
+        if mine != task.fmu:
+            raise MismatchError(f"plant FMU identity on {socket.gethostname()} is "
+                                f"{mine[:12]}; the batch expects {task.fmu[:12]}")
+        path = build_plant_fmu(*dims)
+        _COSIMS[task.fmu] = (CoSimulation(path), sha256_file(path))
+    return _COSIMS[task.fmu]
+
+
+def _scenario(task: Task):
+    key = (task.scenario_sha256, canonical_json(task.spec.override_dict), task.spec.sample
+           is None)
+    if key not in _SCENARIOS:
+        if len(_SCENARIOS) > 64:
+            _SCENARIOS.clear()
+        _SCENARIOS[key] = scenario_of(task.content, task.spec)
+    return _SCENARIOS[key]
+
+
+def simulate_task(task: Task):
+    """Worker side of :class:`ScenarioRunner`: simulate one task, return the result."""
+    scenario = _scenario(task)
+    signal = (monte_carlo_signal(scenario, task.spec) if task.spec.sample is not None
+              else scenario.signal())
+    controller = scenario.controller(signal=signal)
+    sim = scenario.simulation
+    cosim, fmu_sha = cosimulation(task)
+    return cosim.run(controller, signal, sim.h, sim.T, start_values=scenario.start_values(),
+                     timeout=sim.timeout, attrs={"run_id": task.run_id, "fmu_sha256": fmu_sha})

@@ -1,0 +1,270 @@
+"""Run specs, their canonical serialisation and content-addressed run ids.
+
+A :class:`RunSpec` is a scenario (a shipped name or a TOML path), a set of overrides
+(``key -> value``, the ``--set`` keys of the scenario) and, for a Monte Carlo sample, a
+root ``seed`` and a ``sample`` index. Its run id is the sha256 of the canonical JSON
+(sorted keys, exact float repr, see :func:`canonical_json`) of :meth:`RunSpec.payload`:
+the digest of the scenario's *content* (never its path), the overrides, seed and sample,
+the plant FMU's identity and the code's identity (see :mod:`orchestrator.batch.identity`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from swdelay.errors import ConfigurationError
+
+#: Version of the canonical payload; bump it when the payload layout changes.
+SPEC_FORMAT = 2
+
+#: Override keys that select the controller: pairs of runs differing only in these keys
+#: ran on the same plant and signal (the paired comparisons of :mod:`orchestrator.analysis`).
+CONTROLLER_KEYS = ("controller.type", "controller.use_dwell_time")
+
+#: Controllers with a ``use_dwell_time`` switch.
+DWELL_CONTROLLERS = ("U1", "U2")
+
+
+def known_controllers() -> tuple[str, ...]:
+    """The controller type names a scenario accepts (the one place batches ask)."""
+    from orchestrator.scenario import CONTROLLER_TYPES
+
+    return tuple(CONTROLLER_TYPES)
+
+
+def check_controllers(names: Sequence[str], flag: str = "--controllers") -> list[str]:
+    """Return ``names`` if every one is a known controller type, else raise.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming every unknown name, the flag, and the known names.
+    """
+    names = list(names)
+    known = known_controllers()
+    unknown = [n for n in names if n not in known]
+    if not names:
+        raise ConfigurationError(f"{flag}: give at least one controller "
+                                 f"({', '.join(known)})")
+    if unknown:
+        raise ConfigurationError(f"{flag}: unknown controller(s) {', '.join(map(repr, unknown))}"
+                                 f"; known: {', '.join(known)}")
+    return names
+
+
+def _canonical_value(value: Any) -> Any:
+    if isinstance(value, (bool, str)) or value is None:
+        return value
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigurationError(f"value {value!r} is not finite; a run spec needs "
+                                     "finite numbers")
+        return value
+    if isinstance(value, dict):
+        return {str(k): _canonical_value(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_canonical_value(v) for v in value]
+    raise ConfigurationError(f"value {value!r} of type {type(value).__name__} cannot be "
+                             "part of a run spec")
+
+
+def canonical_json(obj: Any) -> str:
+    """Serialise ``obj`` canonically: sorted keys, no whitespace, exact float repr.
+
+    Integers and floats stay distinct (``1`` is not ``1.0``), NumPy scalars become Python
+    numbers, tuples become lists; NaN and infinity are refused.
+
+    Examples
+    --------
+    >>> canonical_json({"b": 0.1, "a": [1, 2.0]})
+    '{"a":[1,2.0],"b":0.1}'
+    """
+    return json.dumps(_canonical_value(obj), sort_keys=True, separators=(",", ":"),
+                      ensure_ascii=True, allow_nan=False)
+
+
+def digest_of(obj: Any) -> str:
+    """sha256 hex digest of :func:`canonical_json` of ``obj``."""
+    return hashlib.sha256(canonical_json(obj).encode("ascii")).hexdigest()
+
+
+def run_id_of(payload: dict) -> str:
+    """The run id of a payload (:meth:`RunSpec.payload`): :func:`digest_of` it."""
+    return digest_of(payload)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: a scenario, overrides and (for a Monte Carlo sample) a seed and index.
+
+    Parameters
+    ----------
+    scenario : str
+        A shipped scenario name (``"paper"``) or the path of a TOML file. Only the driver
+        reads it; workers receive its content.
+    overrides : tuple of (str, value), or dict
+        ``--set`` style overrides, e.g. ``(("plant.D", 1.05), ("controller.type", "U2"))``;
+        stored sorted by key.
+    seed : int, optional
+        Root seed of the batch.
+    sample : int, optional
+        Monte Carlo sample index k: the run's switching signal is drawn at random (with the
+        scenario's dwell bounds) from ``numpy.random.SeedSequence(seed).spawn(N)[k]``,
+        which is the same for every N > k. Without it the scenario's own signal is used.
+    """
+
+    scenario: str
+    overrides: tuple = ()
+    seed: int | None = None
+    sample: int | None = None
+
+    def __post_init__(self) -> None:
+        items = self.overrides.items() if isinstance(self.overrides, dict) else self.overrides
+        pairs = tuple(sorted((str(k), v) for k, v in items))
+        keys = [k for k, _ in pairs]
+        if len(set(keys)) != len(keys):
+            raise ConfigurationError(f"overrides: duplicate keys in {keys!r}")
+        if self.sample is not None and self.seed is None:
+            raise ConfigurationError("sample: a Monte Carlo sample needs a seed")
+        object.__setattr__(self, "overrides", pairs)
+
+    @property
+    def override_dict(self) -> dict:
+        """The overrides as a dict."""
+        return dict(self.overrides)
+
+    def with_overrides(self, **changes) -> RunSpec:
+        """A copy with some overrides added or replaced (keys with dots via ``**{}``)."""
+        merged = self.override_dict | changes
+        return replace(self, overrides=tuple(merged.items()))
+
+    def payload(self, *, scenario_sha256: str, fmu: str, code: dict) -> dict:
+        """The dict whose canonical JSON defines the run id (see :func:`run_id_of`).
+
+        Parameters
+        ----------
+        scenario_sha256 : str
+            Digest of the scenario's content (the TOML as parsed, with a signal file
+            inlined), not of its path: moving a file keeps the ids, editing it changes them.
+        fmu : str
+            Identity of the plant FMU (a digest of its sources, flags and dimensions).
+        code : dict
+            ``{"version": ..., "sha256": ...}``: the package version and the digest of its
+            Python and C sources.
+        """
+        return {"format": SPEC_FORMAT, "scenario_sha256": scenario_sha256,
+                "overrides": self.override_dict, "seed": self.seed, "sample": self.sample,
+                "fmu": fmu, "code": code}
+
+    def pair_key(self, scenario_sha256: str) -> str:
+        """Digest shared by the runs that differ only in :data:`CONTROLLER_KEYS`."""
+        rest = {k: v for k, v in self.overrides if k not in CONTROLLER_KEYS}
+        return digest_of({"scenario_sha256": scenario_sha256, "overrides": rest,
+                          "seed": self.seed, "sample": self.sample})[:16]
+
+    def signal_seed(self) -> np.random.SeedSequence | None:
+        """``SeedSequence(seed).spawn(N)[sample]`` for any N > sample (None without one)."""
+        if self.sample is None:
+            return None
+        return np.random.SeedSequence(self.seed, spawn_key=(int(self.sample),))
+
+    def describe(self) -> str:
+        """Short text naming the spec in error messages."""
+        over = " ".join(f"{k}={v}" for k, v in self.overrides)
+        extra = f" seed={self.seed} sample={self.sample}" if self.sample is not None else ""
+        return f"{self.scenario}{' ' + over if over else ''}{extra}"
+
+
+def montecarlo_specs(scenario: str, n: int, *, controllers: Sequence[str] = ("U1", "U2",
+                     "exact"), seed: int = 0, no_dwell_too: bool = False,
+                     overrides: dict | None = None) -> list[RunSpec]:
+    """Specs of an ``n``-sample Monte Carlo over random dwell-admissible signals.
+
+    Every controller of sample k runs on the same signal (same ``seed`` and ``sample``).
+    With ``no_dwell_too`` the controllers that use dwell knowledge (U1, U2) also run
+    without it (``controller.use_dwell_time = False``).
+
+    Returns
+    -------
+    list of RunSpec
+        Ordered by sample, then controller.
+
+    Raises
+    ------
+    ConfigurationError
+        For ``n < 1`` or an unknown controller name.
+    """
+    if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
+        raise ConfigurationError(f"n: {n!r} is not an integer >= 1")
+    controllers = check_controllers(controllers)
+    base = dict(overrides or {})
+    variants = []
+    for ctrl in controllers:
+        dwell = (True, False) if no_dwell_too and ctrl in DWELL_CONTROLLERS else (True,)
+        for use in dwell:
+            extra = {"controller.type": ctrl}
+            if ctrl in DWELL_CONTROLLERS:
+                extra["controller.use_dwell_time"] = use
+            variants.append(tuple((base | extra).items()))
+    return [RunSpec(scenario, over, seed, k) for k in range(n) for over in variants]
+
+
+def sweep_specs(scenario: str, grid: dict[str, Sequence], *,
+                overrides: dict | None = None) -> list[RunSpec]:
+    """Specs of the Cartesian product of ``grid`` (key -> values), last key fastest."""
+    keys = list(grid)
+    base = dict(overrides or {})
+    combos = [dict()]
+    for key in keys:
+        if not len(grid[key]):
+            raise ConfigurationError(f"--grid {key}: no values")
+        if key == "controller.type":
+            check_controllers(grid[key], "--grid controller.type")
+        combos = [c | {key: v} for c in combos for v in grid[key]]
+    return [RunSpec(scenario, tuple((base | c).items())) for c in combos]
+
+
+def parse_grid_values(text: str, typer: Callable[[str], Any] | None = None) -> list:
+    """Values of one ``--grid`` entry.
+
+    ``"a:b:n"`` is n evenly spaced floats from a to b inclusive (rounded to 12 significant
+    digits, so ``0.9:1.1:21`` gives 0.94, not 0.9400000000000001); ``"v1,v2,..."`` is a
+    list, each value typed by ``typer`` (default :func:`parse_literal`).
+    """
+    typer = typer or parse_literal
+    parts = text.split(":")
+    if len(parts) == 3 and "," not in text:
+        try:
+            lo, hi, num = float(parts[0]), float(parts[1]), int(parts[2])
+        except ValueError:
+            raise ConfigurationError(f"--grid range {text!r}: expected start:stop:count") \
+                from None
+        if num < 1:
+            raise ConfigurationError(f"--grid range {text!r}: count must be >= 1")
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ConfigurationError(f"--grid range {text!r}: start and stop must be finite")
+        return [float(f"{v:.12g}") for v in np.linspace(lo, hi, num)]
+    return [typer(v.strip()) for v in text.split(",") if v.strip()]
+
+
+def parse_literal(text: str) -> Any:
+    """``"true"``/``"false"`` -> bool, then int, then float, else the string itself."""
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
