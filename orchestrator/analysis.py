@@ -245,7 +245,8 @@ def _figure_distributions(runs: pd.DataFrame, path: Path) -> Path:
         ax.boxplot(data, tick_labels=names, whis=(5, 95), showfliers=True,
                    flierprops={"markersize": 2, "alpha": 0.4})
         ax.set_yscale("log")
-        readable_log_axis(ax.yaxis)
+        finite = np.concatenate([d for d in data if d.size] or [np.ones(1)])
+        readable_log_axis(ax.yaxis, float(finite.min()), float(finite.max()))
         ax.set_title(title or f"{len(grp)} finished runs", fontsize=9)
         ax.grid(True, which="both", axis="y", alpha=0.3)
         ax.tick_params(axis="x", labelrotation=30)
@@ -256,15 +257,20 @@ def _figure_distributions(runs: pd.DataFrame, path: Path) -> Path:
     return _save(fig, path)
 
 
-def readable_log_axis(axis) -> None:
-    """Label a log axis at 1, 2 and 5 times each power of ten, in plain numbers.
+def readable_log_axis(axis, lo: float, hi: float) -> None:
+    """Label a log axis over data in [lo, hi] with plain numbers at readable steps.
 
     The default log axis labels only powers of ten, so a range inside one decade (J from
-    300 to 900) shows no number at all.
+    300 to 900) shows no number at all. Labels go at every digit (1..9 times 10^k) when
+    the data span at most one decade, at 1, 2 and 5 times 10^k up to three decades, and
+    at the powers of ten beyond.
     """
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    decades = np.log10(max(hi, 1e-300) / max(lo, 1e-300)) if lo > 0 and hi > 0 else 9.0
+    subs = (np.arange(1, 10) * 1.0 if decades <= 1 else (1.0, 2.0, 5.0) if decades <= 3
+            else (1.0,))
+    axis.set_major_locator(LogLocator(base=10, subs=subs))
     axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     axis.set_minor_locator(LogLocator(base=10, subs=np.arange(2, 10) * 1.0))
     axis.set_minor_formatter(NullFormatter())
@@ -288,7 +294,7 @@ def _figure_scatter(wide: pd.DataFrame, pairs: pd.DataFrame, path: Path) -> Path
         ax.set(xscale="log", yscale="log", xlabel=f"J {p['B']}", ylabel=f"J {p['A']}",
                title=f"{p['A']} vs {p['B']}: {p['fraction J_A < J_B']:.0%} below")
         for axis in (ax.xaxis, ax.yaxis):
-            readable_log_axis(axis)
+            readable_log_axis(axis, lo, hi)
     for ax in axes[n:]:
         ax.set_visible(False)
     return _save(fig, path)

@@ -321,7 +321,7 @@ class RunStore:
         values = [_sql_value(row.get(k), _ALL[k]) for k in names]
         self.db.execute(f"INSERT OR REPLACE INTO runs ({', '.join(map(_q, names))}) VALUES "
                         f"({', '.join('?' * len(names))})", values)
-        return {k: row.get(k) for k in names}
+        return _row_dict(names, values)
 
     # -- reading ------------------------------------------------------------------------
 

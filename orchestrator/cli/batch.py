@@ -55,16 +55,6 @@ def register(subparsers) -> None:
     summ.set_defaults(func=cmd_summarize)
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not >= 1")
-    return value
-
-
 def _common(parser: argparse.ArgumentParser, store: str) -> None:
     parser.add_argument("scenario", help="scenario TOML file or shipped name (e.g. paper)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -72,7 +62,7 @@ def _common(parser: argparse.ArgumentParser, store: str) -> None:
     parser.add_argument("--out", required=True, help="batch directory")
     parser.add_argument("--executor", choices=("serial", "processes", "dask"),
                         default="processes", help="where runs execute (default processes)")
-    parser.add_argument("--workers", type=_positive_int, default=None,
+    parser.add_argument("--workers", type=int, default=None,
                         help="worker processes (default: number of CPUs)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="existing Dask scheduler, e.g. tcp://head:8786 (--executor dask)")

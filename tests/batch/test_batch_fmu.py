@@ -8,15 +8,24 @@ import pytest
 
 from orchestrator.batch import (
     RunSpec,
-    load_scenario,
+    ScenarioRunner,
     monte_carlo_signal,
     montecarlo_specs,
-    prepare_spec,
     run_batch,
 )
+from orchestrator.batch.runner import scenario_of
 from orchestrator.store import RunStore
+from swdelay.errors import ConfigurationError
 
 SHORT = {"simulation.T": 1.0}
+
+
+def prepare_spec(spec):
+    return ScenarioRunner().prepare(spec)
+
+
+def load_scenario(spec):
+    return scenario_of(ScenarioRunner().content(spec.scenario)[0], spec)
 
 
 def _j_by_id(out_dir):
@@ -26,14 +35,13 @@ def _j_by_id(out_dir):
 def test_prepare_is_deterministic_and_invalid_specs_get_ids():
     a = prepare_spec(RunSpec("paper", {"plant.D": 1.0}))
     b = prepare_spec(RunSpec("paper", {"plant.D": 1.0}))
-    assert a.run_id == b.run_id and len(a.run_id) == 64 and not a.error
-    assert len(a.fmu_sha256) == 64 and a.info["dims"] == (2, 1, 3)
+    assert a.run_id == b.run_id and len(a.run_id) == 64
+    assert len(a.fmu) == 64 and a.info["dims"] == (2, 1, 3)
     assert prepare_spec(RunSpec("paper", {"plant.D": 1.001})).run_id != a.run_id
-    bad = prepare_spec(RunSpec("paper", {"plant.D": -1.0}))
-    assert "plant.D" in bad.error and bad.fmu_sha256 == ""
-    assert bad.run_id == prepare_spec(RunSpec("paper", {"plant.D": -1.0})).run_id
-    missing = prepare_spec(RunSpec("no-such-scenario"))
-    assert "no such file" in missing.error
+    with pytest.raises(ConfigurationError, match="plant.D"):
+        prepare_spec(RunSpec("paper", {"plant.D": -1.0}))
+    with pytest.raises(ConfigurationError, match="no such file"):
+        prepare_spec(RunSpec("no-such-scenario"))
 
 
 def test_monte_carlo_signal_respects_the_dwell_bounds_and_grid():
@@ -68,42 +76,36 @@ def test_processes_and_dask_give_bitwise_identical_j(tmp_path):
 @pytest.mark.slow
 def test_injected_model_failures_are_recorded_and_the_rest_finishes(tmp_path):
     good = montecarlo_specs("paper", 2, controllers=("U1", "U2"), seed=2, overrides=SHORT)
-    bad = {"invalid": RunSpec("paper", {**SHORT, "plant.D": -1.0}),
-           "unknown_key": RunSpec("paper", {**SHORT, "plant.nope": 1.0}),
-           "diverged": RunSpec("paper", {**SHORT, "plant.max_state_norm": 3.0}),
+    bad = {"diverged": RunSpec("paper", {**SHORT, "plant.max_state_norm": 3.0}),
            "mismatch": RunSpec("paper", {"simulation.T": 4.0, "controller.delay": 0.3,
                                          "plant.max_state_norm": 50.0})}
     report = run_batch(good + list(bad.values()), executor="processes", workers=2,
-                       out_dir=tmp_path)
+                       out_dir=tmp_path, store="full")
     records = RunStore(tmp_path).records()
-    assert len(records) == report.total == 8
+    assert len(records) == report.total == 6
     status = {k: records[prepare_spec(s).run_id] for k, s in bad.items()}
-    assert status["invalid"]["status"] == "config_invalid"
-    assert "plant.D" in status["invalid"]["error"]
-    assert status["unknown_key"]["status"] == "config_invalid"
-    assert "unknown key 'plant.nope'" in status["unknown_key"]["error"]
     for key in ("diverged", "mismatch"):
         rec = status[key]
         assert rec["status"] == "diverged", rec["error"]
-        assert rec["J"] is None and rec["attempts"] == 1 and rec["timeseries"]
+        assert rec["J"] is None and rec["attempts"] == 1 and rec["series"]
     assert report.statuses["ok"] == 4
     oks = [r for r in records.values() if r["status"] == "ok"]
     assert all(math.isfinite(r["J"]) and r["J"] > 0 for r in oks)
-    df = pd.read_parquet(tmp_path / oks[0]["timeseries"])
+    df = pd.read_parquet(tmp_path / oks[0]["series"])
     assert df["time"].iloc[-1] == pytest.approx(1.0) and np.isfinite(df["x[1]"]).all()
 
 
 def test_one_cosimulation_per_fmu_and_process_reused_across_runs(tmp_path):
-    from orchestrator import batch
+    from orchestrator.batch import runner
 
     specs = montecarlo_specs("paper", 2, controllers=("U1", "exact"), seed=6,
                              overrides={"simulation.T": 0.3})
     run_batch(specs[:1], out_dir=tmp_path)
-    (sha,) = {prepare_spec(s).fmu_sha256 for s in specs}
-    cosim = batch._COSIMS[sha]
+    (fmu,) = {prepare_spec(s).fmu for s in specs}
+    cosim, _ = runner._COSIMS[fmu]
     unzipped = cosim._unzipdir
     report = run_batch(specs, out_dir=tmp_path)
     assert report.executed == 3 and report.statuses == {"ok": 4}
-    assert batch._COSIMS[sha] is cosim and cosim._unzipdir == unzipped
+    assert runner._COSIMS[fmu][0] is cosim and cosim._unzipdir == unzipped
     pids = {r["pid"] for r in RunStore(tmp_path).records().values()}
     assert len(pids) == 1

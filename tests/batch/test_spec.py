@@ -18,11 +18,15 @@ from swdelay.errors import ConfigurationError
 
 SPEC = RunSpec("paper", {"plant.D": 1.05, "controller.type": "U2",
                          "controller.use_dwell_time": False}, seed=7, sample=3)
-DIGESTS = {"scenario_sha256": "a" * 64, "fmu_sha256": "b" * 64}
-GOLDEN_TEXT = ('{"fmu_sha256":"' + "b" * 64 + '","format":1,"overrides":{"controller.type":'
-               '"U2","controller.use_dwell_time":false,"plant.D":1.05},"sample":3,'
+CODE = {"version": "0.1.0", "sha256": "c" * 64}
+DIGESTS = {"scenario_sha256": "a" * 64, "fmu": "b" * 64, "code": CODE}
+# Regression pin of the payload layout (format 2): the text is the oracle, written out by
+# hand from the canonical-JSON rules; the digest is hashlib's sha256 of that text.
+GOLDEN_TEXT = ('{"code":{"sha256":"' + "c" * 64 + '","version":"0.1.0"},"fmu":"' + "b" * 64
+               + '","format":2,"overrides":{"controller.type":"U2",'
+               '"controller.use_dwell_time":false,"plant.D":1.05},"sample":3,'
                '"scenario_sha256":"' + "a" * 64 + '","seed":7}')
-GOLDEN_ID = "b06ed04ee3e1080bbfd2a50d40a35a585a742f30a03f74ec5f4196b437639004"
+GOLDEN_ID = "1d7504b3023121eb183d7be5b6346c2f4c56eb9c850395bfc9c6d22232bc7941"
 
 
 def test_golden_canonical_text_and_digest():
@@ -43,12 +47,14 @@ def test_key_order_does_not_matter():
     {"overrides": {"plant.D": 1.0500000000000003, "controller.type": "U2",
                    "controller.use_dwell_time": False}},
     {"seed": 8}, {"sample": 4}, {"fmu": "c" * 64}, {"scenario": "c" * 64},
+    {"code": {"version": "0.1.0", "sha256": "d" * 64}},
+    {"code": {"version": "0.1.1", "sha256": "c" * 64}},
 ])
 def test_any_change_gives_a_new_id(change):
     spec = RunSpec("paper", change.get("overrides", SPEC.overrides),
                    seed=change.get("seed", 7), sample=change.get("sample", 3))
     digests = {"scenario_sha256": change.get("scenario", "a" * 64),
-               "fmu_sha256": change.get("fmu", "b" * 64)}
+               "fmu": change.get("fmu", "b" * 64), "code": change.get("code", CODE)}
     assert run_id_of(spec.payload(**digests)) != GOLDEN_ID
 
 
@@ -111,3 +117,13 @@ def test_sweep_specs_and_grid_values():
     assert [parse_literal(v) for v in ("true", "3", "2.5", "U1")] == [True, 3, 2.5, "U1"]
     with pytest.raises(ConfigurationError, match="n: 0"):
         montecarlo_specs("paper", 0)
+
+
+def test_unknown_controllers_are_refused_in_one_place():
+    with pytest.raises(ConfigurationError, match=r"--controllers: unknown controller\(s\) "
+                       r"'U9'; known: U1, U2, exact"):
+        montecarlo_specs("paper", 2, controllers=("U1", "U9"))
+    with pytest.raises(ConfigurationError, match="--grid controller.type: unknown.*'V'"):
+        sweep_specs("paper", {"controller.type": ["U1", "V"]})
+    with pytest.raises(ConfigurationError, match="--grid plant.D: no values"):
+        sweep_specs("paper", {"plant.D": []})

@@ -1,7 +1,8 @@
 """The durable store: atomic writes, completion records, summary table, lock."""
 
-import json
+import hashlib
 import os
+import re
 import subprocess
 import sys
 
@@ -9,7 +10,13 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from orchestrator.store import SUMMARY_COLUMNS, RunStore, atomic_write, summary_frame
+from orchestrator.store import (
+    SUMMARY_COLUMNS,
+    RunStore,
+    atomic_write,
+    parquet_footer_ok,
+    summary_frame,
+)
 from swdelay.errors import ConfigurationError
 
 
@@ -48,44 +55,112 @@ def test_atomic_write_error_in_writer_removes_temp(tmp_path):
 def test_commit_and_read_back(tmp_path):
     store = RunStore(tmp_path)
     stored = store.commit(_record("r1", J=float("nan")))
-    assert stored["J"] is None          # NaN is stored as null, JSON stays strict
-    assert store.read_record("r1")["status"] == "ok"
-    assert json.loads(store.record_path("r1").read_text())["timeseries"] is None
+    assert stored["J"] is None          # NaN is stored as null
+    back = store.read_record("r1")
+    assert back["status"] == "ok" and back["series"] is None
+    assert back["params"] == {"plant.D": 1.0, "controller.type": "U1"}
+    assert back["use_dwell_time"] is True
     with pytest.raises(ConfigurationError, match="status: 'weird'"):
         store.commit(_record("r2", status="weird"))
 
 
-def test_incomplete_or_corrupt_records_are_not_complete(tmp_path):
-    store = RunStore(tmp_path)
-    store.record_path("bad").write_text('{"run_id": "bad", "sta')       # torn (not atomic)
-    store.record_path("other").write_text(json.dumps(_record("else")))  # wrong id
-    store.record_path("nots").write_text(json.dumps(_record("nots", timeseries="runs/x.parquet")))
-    store.commit(_record("good"))
-    assert set(store.records()) == {"good"}
+def _parquet_bytes(tmp_path, rows=200):
+    path = tmp_path / "src.parquet"
+    pd.DataFrame({"time": range(rows), "x[1]": [0.5] * rows}).to_parquet(path)
+    return path.read_bytes()
+
+
+def test_series_are_sharded_and_carry_size_and_sha256(tmp_path):
+    store = RunStore(tmp_path / "b")
+    data = _parquet_bytes(tmp_path)
+    rid = "ab" + "0" * 62
+    row = store.commit(_record(rid), data)
+    assert row["series"] == f"runs/ab/{rid}.parquet"
+    assert row["series_size"] == len(data)
+    assert row["series_sha256"] == hashlib.sha256(data).hexdigest()
+    assert store.series_path(rid).read_bytes() == data
+    assert store.completion() == ({rid: "ok"}, {})
+
+
+@pytest.mark.parametrize("damage, reason", [
+    (lambda p, d: p.write_bytes(d[: len(d) // 2]), r"has \d+ bytes; the record says \d+"),
+    (lambda p, d: p.write_bytes(b""), "has 0 bytes; the record says"),
+    (lambda p, d: p.unlink(), "series file missing"),
+])
+def test_truncated_empty_or_missing_series_make_a_run_incomplete(tmp_path, damage, reason):
+    store = RunStore(tmp_path / "b")
+    data = _parquet_bytes(tmp_path)
+    store.commit(_record("r1"), data)
+    store.commit(_record("r2"), data)
+    damage(store.series_path("r1"), data)
+    done, damaged = store.completion()
+    assert done == {"r2": "ok"} and list(damaged) == ["r1"]
+    assert re.search(reason, damaged["r1"])
+    assert store.read_record("r1") is None and set(store.records()) == {"r2"}
+
+
+def test_a_flipped_byte_passes_the_footer_check_and_fails_verify(tmp_path):
+    store = RunStore(tmp_path / "b")
+    data = bytearray(_parquet_bytes(tmp_path))
+    store.commit(_record("r1"), bytes(data))
+    data[len(data) // 3] ^= 0xFF
+    store.series_path("r1").write_bytes(bytes(data))
+    assert store.completion() == ({"r1": "ok"}, {})
+    assert store.completion(verify=True) == ({}, {"r1": "series file sha256 differs from "
+                                                  "the record"})
+
+
+def test_footer_check_on_real_and_torn_files(tmp_path):
+    good = tmp_path / "g.parquet"
+    good.write_bytes(_parquet_bytes(tmp_path))
+    assert parquet_footer_ok(good) == ""
+    torn = tmp_path / "t.parquet"
+    torn.write_bytes(good.read_bytes()[:-3])
+    assert parquet_footer_ok(torn) == "series file has no valid Parquet footer"
+    pq.read_metadata(good)        # the oracle agrees: pyarrow reads the good one ...
+    with pytest.raises(Exception, match="(?i)parquet"):
+        pq.read_metadata(torn)    # ... and not the torn one
+
+
+def test_not_a_batch_directory_creates_nothing(tmp_path):
+    with pytest.raises(ConfigurationError, match="not a batch directory"):
+        RunStore(tmp_path / "none", create=False)
+    assert not (tmp_path / "none").exists()
 
 
 def test_clean_temp_removes_leftovers_only(tmp_path):
     store = RunStore(tmp_path)
-    store.commit(_record("r1"))
-    for d in (store.root, store.runs_dir, store.records_dir):
+    store.commit(_record("ab1"))
+    shard = store.runs_dir / "ab"
+    shard.mkdir()
+    for d in (store.root, store.runs_dir, shard):
         (d / "x.parquet.tmp-0123abcd").write_bytes(b"PAR1 torn")
     assert store.clean_temp() == 3
     assert store.clean_temp() == 0
-    assert set(store.records()) == {"r1"}
+    assert set(store.records()) == {"ab1"}
 
 
-def test_summary_table_columns_and_params(tmp_path):
+def test_summary_table_columns_and_params(tmp_path, monkeypatch):
+    import orchestrator.store as store_module
+
+    monkeypatch.setattr(store_module, "SUMMARY_CHUNK", 2)     # several row groups
     store = RunStore(tmp_path)
     store.commit(_record("b"))
     store.commit(_record("a", status="diverged", params={"plant.D": 2, "grid": [1, 2]}))
-    table = store.write_summary()
+    store.commit(_record("c", params={"plant.D": 0.5}))
+    assert store.write_summary() == 3
+    table = store.read_summary()
     assert list(table.columns[:len(SUMMARY_COLUMNS)]) == list(SUMMARY_COLUMNS)
-    assert list(table["run_id"]) == ["a", "b"]
-    assert table["plant.D"].tolist() == [2.0, 1.0]
+    assert list(table["run_id"]) == ["a", "b", "c"]
+    assert table["plant.D"].tolist() == [2.0, 1.0, 0.5]
     assert table["grid"][0] == "[1, 2]" and pd.isna(table["grid"][1])
+    assert pq.ParquetFile(store.summary_path).num_row_groups == 2
     on_disk = pd.read_parquet(store.summary_path)
-    assert on_disk["status"].tolist() == ["diverged", "ok"]
+    assert on_disk["status"].tolist() == ["diverged", "ok", "ok"]
+    assert str(on_disk["seed"].dtype) == "Int64" and str(on_disk["stable"].dtype) == "boolean"
     assert pq.read_schema(store.summary_path).field("J").type == "double"
+    expected = summary_frame([store.read_record(r) for r in ("a", "b", "c")])
+    pd.testing.assert_frame_equal(on_disk[expected.columns], expected)
 
 
 def test_summary_of_no_records_has_the_columns():
