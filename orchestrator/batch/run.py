@@ -87,23 +87,29 @@ def prepare_tasks(specs: Iterable[RunSpec], runner, store: str = "summary") -> l
     Raises
     ------
     ConfigurationError
-        Listing the invalid specs (the first :data:`SHOWN_INVALID`) and why; no task runs.
+        One line per distinct problem (the first :data:`SHOWN_INVALID`), each with the
+        number of runs it affects and one of them; no task runs.
     """
-    seen, tasks, bad, count = set(), [], [], 0
+    seen, tasks, count = set(), [], 0
+    bad: dict[str, list[RunSpec]] = {}
     for spec in specs:
         count += 1
         try:
             task = runner.prepare(spec)
         except ConfigurationError as exc:
-            bad.append(f"{spec.describe()}: {'; '.join(exc.problems)}")
+            bad.setdefault("; ".join(exc.problems), []).append(spec)
             continue
         if task.run_id not in seen:
             seen.add(task.run_id)
             tasks.append(task.with_store(store))
     if bad:
-        more = f" ... and {len(bad) - SHOWN_INVALID} more" if len(bad) > SHOWN_INVALID else ""
-        raise ConfigurationError([f"{len(bad)} of {count} runs are invalid; nothing was run:",
-                                  *bad[:SHOWN_INVALID]] + ([more] if more else []))
+        total = sum(len(v) for v in bad.values())
+        lines = [f"{why} ({len(group)} run{'s' if len(group) > 1 else ''}, e.g. "
+                 f"{group[0].describe()})" for why, group in list(bad.items())[:SHOWN_INVALID]]
+        if len(bad) > SHOWN_INVALID:
+            lines.append(f"... and {len(bad) - SHOWN_INVALID} more problems")
+        lines[0] = f"{total} of {count} runs are invalid, nothing was run: {lines[0]}"
+        raise ConfigurationError(lines)
     return tasks
 
 

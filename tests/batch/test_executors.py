@@ -100,8 +100,8 @@ def test_injected_failures_processes(tmp_path):
 def test_an_invalid_spec_stops_the_batch_before_anything_is_created(tmp_path):
     runner = FakeRunner(tmp_path)
     specs = _specs(2) + [RunSpec("fake", {"fake.invalid": True})]
-    with pytest.raises(ConfigurationError, match=r"1 of 5 runs are invalid; nothing was run"
-                       r":\nfake fake.invalid=True: fake.invalid: rejected"):
+    with pytest.raises(ConfigurationError, match=r"^1 of 5 runs are invalid, nothing was run: "
+                       r"fake.invalid: rejected \(1 run, e.g. fake fake.invalid=True\)$"):
         run_batch(specs, executor="processes", workers=2, out_dir=tmp_path / "out",
                   runner=runner)
     assert not (tmp_path / "out").exists()
