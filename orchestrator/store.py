@@ -214,6 +214,7 @@ class RunStore:
         self.db.execute("PRAGMA synchronous=NORMAL")
         cols = ", ".join(f'"{k}" {_SQL_TYPES[v]}' for k, v in _ALL.items() if k != "run_id")
         self.db.execute(f"CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, {cols})")
+        self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value)")
 
     def close(self) -> None:
         """Close the database connection."""
@@ -393,37 +394,51 @@ class RunStore:
                 out[record["run_id"]] = record
         return out
 
-    def write_summary(self) -> int:
+    def _last_change(self) -> int:
+        """Largest rowid: grows with every commit (INSERT OR REPLACE gives a new rowid)."""
+        return self.db.execute("SELECT coalesce(max(rowid), 0) FROM runs").fetchone()[0]
+
+    def write_summary(self, if_stale: bool = False) -> int:
         """Rebuild ``runs.parquet`` atomically from the rows, streaming; return the row count.
 
         Two passes over the database: one for the parameter columns and their types, one
-        that writes row groups of :data:`SUMMARY_CHUNK` rows; memory stays bounded by one
-        chunk whatever the batch size.
+        that writes row groups of :data:`SUMMARY_CHUNK` rows straight into Arrow arrays;
+        memory stays bounded by one chunk whatever the batch size. With ``if_stale`` the
+        file is kept when no run was committed since it was written.
         """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
+        last = self._last_change()
+        if if_stale and self.summary_path.is_file():
+            row = self.db.execute("SELECT value FROM meta WHERE key = 'summary'").fetchone()
+            if row is not None and row[0] == last:
+                return self.count()
         kinds: dict[str, set] = {}
-        for (text,) in self.db.execute("SELECT params FROM runs"):
+        for (text,) in self.db.execute("SELECT DISTINCT params FROM runs"):
             for key, value in (json.loads(text) if text else {}).items():
                 kinds.setdefault(key, set()).add(_kind_of(value))
         keys = sorted(set(kinds) - set(SUMMARY_COLUMNS))
         dtypes = {k: _param_dtype(kinds[k]) for k in keys}
-        names = list(SUMMARY_COLUMNS) + ["params"]
         schema = pa.Schema.from_pandas(summary_frame([], dtypes), preserve_index=False)
+        names = list(SUMMARY_COLUMNS)
         total = [0]
 
         def write(path):
             with pq.ParquetWriter(path, schema) as writer:
-                cur = self.db.execute(f"SELECT {', '.join(map(_q, names))} FROM runs "
+                cur = self.db.execute(f"SELECT {', '.join(map(_q, names))}, params FROM runs "
                                       "ORDER BY run_id")
                 while rows := cur.fetchmany(SUMMARY_CHUNK):
-                    frame = summary_frame([_row_dict(names, r) for r in rows], dtypes)
-                    writer.write_table(pa.Table.from_pandas(frame, schema=schema,
-                                                            preserve_index=False))
+                    columns = list(zip(*rows))
+                    params = [json.loads(t) if t else {} for t in columns[-1]]
+                    arrays = [_arrow(col, SUMMARY_COLUMNS[n]) for n, col in
+                              zip(names, columns)]
+                    arrays += [_arrow([p.get(k) for p in params], dtypes[k]) for k in keys]
+                    writer.write_table(pa.Table.from_arrays(arrays, schema=schema))
                     total[0] += len(rows)
 
         atomic_write(self.summary_path, write)
+        self.db.execute("INSERT OR REPLACE INTO meta VALUES ('summary', ?)", (last,))
         return total[0]
 
     def read_summary_schema(self) -> list[str]:
@@ -438,6 +453,20 @@ class RunStore:
 
         return ds.dataset(self.summary_path, format="parquet").to_table(
             columns=columns).to_pandas()
+
+
+def _arrow(values, dtype: str):
+    """An Arrow array of one summary column from SQLite values (or parameter values)."""
+    import pyarrow as pa
+
+    if dtype == "boolean":
+        return pa.array([None if v is None else bool(v) for v in values], pa.bool_())
+    if dtype == "Int64":
+        return pa.array(values, pa.int64())
+    if dtype == "float64":
+        return pa.array([None if v is None else float(v) for v in values], pa.float64())
+    return pa.array([v if v is None or isinstance(v, str) else json.dumps(v)
+                     for v in values], pa.string())
 
 
 def _q(name: str) -> str:

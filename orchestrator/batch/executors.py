@@ -26,7 +26,7 @@ import socket
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from multiprocessing.connection import wait as mp_wait
 from typing import Any
 
@@ -66,8 +66,9 @@ def run_serial(tasks: Sequence[Task], runner, *, timeout=None, **_) -> Iterator[
 
 
 def _worker_main(conn, runner) -> None:
-    """Loop of a ``processes`` worker: say ready, then receive (task, attempt), send back
-    the outcome, until told to stop (None) or the pipe closes."""
+    """Loop of a ``processes`` worker: say ready, then receive lists of (task, attempt) and
+    send back one outcome per task as each finishes, until told to stop (None) or the pipe
+    closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
     conn.send("ready")
     while True:
@@ -77,16 +78,22 @@ def _worker_main(conn, runner) -> None:
             return
         if msg is None:
             return
-        task, attempt = msg
-        conn.send(execute(task, runner, None, attempt))
+        for task, attempt in msg:
+            conn.send(execute(task, runner, None, attempt))
+
+
+def chunk_size(mean_wall: float | None) -> int:
+    """Runs per message so that one takes about :data:`CHUNK_SECONDS` (1 until measured)."""
+    if not mean_wall:
+        return 1
+    return max(1, min(MAX_CHUNK, int(CHUNK_SECONDS / max(mean_wall, 1e-6))))
 
 
 @dataclass
 class _Slot:
     proc: Any
     conn: Any
-    task: Task | None = None
-    attempt: int = 0
+    pending: deque = field(default_factory=deque)   # (task, attempt) sent, not answered
     deadline: float = math.inf
     ready: bool = False
     lost: bool = False
@@ -96,11 +103,14 @@ MAX_START_UP_DEATHS = 5  # workers that die before saying "ready": a broken set-
 
 
 class ProcessPool:
-    """Long-lived worker processes, one task at a time each, with outside supervision.
+    """Long-lived worker processes with outside supervision.
 
-    The driver kills a worker whose run passes its deadline (``timeout``) and replaces
-    any worker that dies; the run it held is retried up to ``retries`` more times, then
-    recorded as ``worker_died``.
+    Each worker gets a few runs at a time (one, until the run time is known; then as many
+    as take about :data:`CHUNK_SECONDS`) and answers each as it finishes, so the driver
+    always knows which run is executing. It kills a worker whose current run passes its
+    deadline (``timeout``) and replaces any worker that dies: the run it was executing is
+    retried up to ``retries`` more times, then recorded as ``worker_died``; the runs queued
+    behind it go back to the queue without being charged.
     """
 
     def __init__(self, workers: int, runner, *, timeout=None, retries=2):
@@ -109,6 +119,7 @@ class ProcessPool:
         self.ctx = multiprocessing.get_context("spawn")
         self.slots: list[_Slot] = []
         self.start_up_deaths = 0
+        self.mean_wall: float | None = None
 
     def _spawn(self) -> _Slot:
         parent, child = self.ctx.Pipe()
@@ -137,27 +148,41 @@ class ProcessPool:
             slot.conn.close()
         self.slots = []
 
-    def _assign(self, slot: _Slot, queue: deque) -> None:
-        task, attempt = queue.popleft()
-        slot.task, slot.attempt = task, attempt
-        slot.deadline = time.monotonic() + self.timeout if self.timeout else math.inf
-        try:
-            slot.conn.send((task, attempt))
-        except (BrokenPipeError, OSError):
-            slot.lost = True  # died before it got the task; handled as a death
+    def _restart_clock(self, slot: _Slot) -> None:
+        busy = slot.pending and self.timeout
+        slot.deadline = time.monotonic() + self.timeout if busy else math.inf
 
-    def _replace(self, slot: _Slot) -> None:
+    def _assign(self, slot: _Slot, queue: deque) -> None:
+        size = 1 if self.timeout and not self.mean_wall else chunk_size(self.mean_wall)
+        batch = [queue.popleft()]
+        while queue and len(batch) < size and batch[-1][1] == 1 and queue[0][1] == 1:
+            batch.append(queue.popleft())
+        slot.pending.extend(batch)
+        self._restart_clock(slot)
+        try:
+            slot.conn.send(batch)
+        except (BrokenPipeError, OSError):
+            slot.lost = True  # died before it got the tasks; handled as a death
+
+    def _replace(self, slot: _Slot, queue: deque) -> tuple:
+        """Kill and respawn a slot's worker; requeue its waiting runs; return the running one."""
         if slot.proc.is_alive():
             slot.proc.kill()
         slot.proc.join()
         slot.conn.close()
+        running = slot.pending.popleft() if slot.pending else (None, 0)
+        queue.extendleft(reversed(slot.pending))
         fresh = self._spawn()
-        slot.proc, slot.conn, slot.task = fresh.proc, fresh.conn, None
+        slot.proc, slot.conn, slot.pending = fresh.proc, fresh.conn, deque()
         slot.ready = slot.lost = False
+        slot.deadline = math.inf
+        return running
 
     def _on_death(self, slot: _Slot, queue: deque) -> Outcome | None:
-        task, attempt, code = slot.task, slot.attempt, slot.proc.exitcode
-        self._replace(slot)
+        code = slot.proc.exitcode
+        task, attempt = self._replace(slot, queue)
+        if task is None:
+            return None
         if attempt <= self.retries:
             log.warning("worker died (exit code %s) running %s; retry %d of %d",
                         code, task.run_id[:12], attempt, self.retries)
@@ -166,30 +191,44 @@ class ProcessPool:
         return died_outcome(task, attempt, f"worker process died (exit code {code}) on "
                             f"each of {attempt} attempts")
 
-    def _on_timeout(self, slot: _Slot) -> Outcome:
-        task, attempt = slot.task, slot.attempt
-        self._replace(slot)
+    def _on_timeout(self, slot: _Slot, queue: deque) -> Outcome:
+        task, attempt = self._replace(slot, queue)
         return timeout_outcome(task, attempt, self.timeout)
 
-    def _poll(self, slot: _Slot, ready: set, queue: deque) -> Outcome | None:
+    def _receive(self, slot: _Slot) -> list[Outcome]:
+        outs = []
+        while slot.pending and slot.conn.poll():
+            out = slot.conn.recv()
+            slot.pending.popleft()
+            wall = out.record.get("wall_s") or 0.0
+            self.mean_wall = wall if self.mean_wall is None else \
+                0.9 * self.mean_wall + 0.1 * wall
+            outs.append(out)
+        self._restart_clock(slot)
+        return outs
+
+    def _poll(self, slot: _Slot, ready: set, queue: deque) -> list[Outcome]:
         if slot.lost:
-            return self._on_death(slot, queue)
+            return [o for o in [self._on_death(slot, queue)] if o]
+        outs = []
         if slot.conn in ready:
             try:
-                out = slot.conn.recv()
+                outs = self._receive(slot)
             except (EOFError, OSError):
                 slot.proc.join(timeout=5)
-                return self._on_death(slot, queue)
-            slot.task = None
-            return out
+                return outs + [o for o in [self._on_death(slot, queue)] if o]
+            if outs:
+                return outs
         if slot.proc.sentinel in ready or not slot.proc.is_alive():
             slot.proc.join(timeout=5)
-            return self._on_death(slot, queue)
+            with contextlib.suppress(EOFError, OSError):
+                outs = self._receive(slot)          # answers sent just before it died
+            return outs + [o for o in [self._on_death(slot, queue)] if o]
         if time.monotonic() > slot.deadline:
-            return self._on_timeout(slot)
-        return None
+            return [self._on_timeout(slot, queue)]
+        return []
 
-    def _start_up(self, slot: _Slot, ready: set) -> None:
+    def _start_up(self, slot: _Slot, ready: set, queue: deque) -> None:
         """Mark a new worker ready (its imports are done) or replace it if it died."""
         if slot.conn in ready:
             try:
@@ -207,34 +246,32 @@ class ProcessPool:
                     "run_batch needs an `if __name__ == \"__main__\":` guard (workers are "
                     "spawned), and the runner must be importable and picklable; finished "
                     "runs are kept, rerun the same batch to resume")
-            self._replace(slot)
+            self._replace(slot, queue)
 
     def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
         """Yield one outcome per task, in completion order."""
         queue = deque((t, 1) for t in tasks)
         self.slots = [self._spawn() for _ in range(min(self.workers, len(queue)))]
         try:
-            while queue or any(s.task for s in self.slots):
+            while queue or any(s.pending for s in self.slots):
                 yield from self._round(queue)
         finally:
             self.close()
 
     def _round(self, queue: deque) -> Iterator[Outcome]:
         for slot in self.slots:
-            if slot.ready and slot.task is None and queue:
+            if slot.ready and not slot.pending and queue:
                 self._assign(slot, queue)
-        busy = [s for s in self.slots if s.task is not None]
+        busy = [s for s in self.slots if s.pending]
         starting = [s for s in self.slots if not s.ready]
         watched = busy + starting
         wait_s = min([s.deadline for s in busy] + [time.monotonic() + 1.0])
         ready = set(mp_wait([s.conn for s in watched] + [s.proc.sentinel for s in watched],
                             timeout=max(0.0, wait_s - time.monotonic())))
         for slot in starting:
-            self._start_up(slot, ready)
+            self._start_up(slot, ready, queue)
         for slot in busy:
-            out = self._poll(slot, ready, queue)
-            if out is not None:
-                yield out
+            yield from self._poll(slot, ready, queue)
 
 
 def run_processes(tasks, runner, *, workers=None, timeout=None, retries=2, **_):
@@ -348,10 +385,6 @@ class DaskRunner:
     def _threads(self) -> int:
         return max(1, sum(self.client.nthreads().values()))
 
-    def _chunk_size(self) -> int:
-        if not self.mean_wall:
-            return 1
-        return max(1, min(MAX_CHUNK, int(CHUNK_SECONDS / max(self.mean_wall, 1e-6))))
 
     def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
         """Yield one outcome per task, in completion order."""
@@ -366,7 +399,7 @@ class DaskRunner:
             if retry:
                 chunk, attempt = [retry[0][0]], retry.popleft()[1]
             else:
-                size = self._chunk_size()
+                size = chunk_size(self.mean_wall)
                 chunk, attempt = [fresh.popleft() for _ in range(min(size, len(fresh)))], 1
             self.count += 1
             key = f"swdelay-{chunk[0].run_id[:16]}-{attempt}-{self.count}"

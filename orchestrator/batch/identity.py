@@ -66,9 +66,14 @@ def code_sha256() -> str:
     return h.hexdigest()
 
 
+@functools.lru_cache(maxsize=1)
+def _code_identity() -> tuple:
+    return (("sha256", code_sha256()), ("version", package_version()))
+
+
 def code_identity() -> dict:
     """``{"version": package_version(), "sha256": code_sha256()}`` (part of every run id)."""
-    return {"version": package_version(), "sha256": code_sha256()}
+    return dict(_code_identity())
 
 
 @functools.lru_cache(maxsize=16)

@@ -81,7 +81,7 @@ class BatchReport:
                 f"-> {self.out_dir}")
 
 
-def prepare_tasks(specs: Iterable[RunSpec], runner, store: str = "summary") -> list[Task]:
+def prepare_tasks(specs: Iterable[RunSpec], runner) -> list[Task]:
     """Prepare each spec with ``runner.prepare``, dropping duplicate run ids.
 
     Raises
@@ -101,7 +101,7 @@ def prepare_tasks(specs: Iterable[RunSpec], runner, store: str = "summary") -> l
             continue
         if task.run_id not in seen:
             seen.add(task.run_id)
-            tasks.append(task.with_store(store))
+            tasks.append(task)
     if bad:
         total = sum(len(v) for v in bad.values())
         lines = [f"{why} ({len(group)} run{'s' if len(group) > 1 else ''}, e.g. "
@@ -164,18 +164,6 @@ def _check_arguments(executor, scheduler, workers, retries, timeout, store, reru
                                  f"known: {', '.join(STATUSES)}")
 
 
-def _existing(out_dir: Path, ids: list[str], verify: bool):
-    """(manifest, complete statuses, damaged) of an existing directory, creating nothing."""
-    if not (out_dir / DB_NAME).is_file():
-        if (out_dir / "records").is_dir():
-            raise ConfigurationError(f"--out {str(out_dir)!r} was written by an older swdelay "
-                                     "(records/*.json); use a new --out")
-        return None, {}, {}
-    with RunStore(out_dir, create=False) as store:
-        done, damaged = store.completion(ids, verify)
-        return store.manifest(), done, damaged
-
-
 def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int | None = None,
               scheduler: str | None = None, out_dir=".", retries: int = 2,
               timeout: float | None = None, progress: bool = False, runner=None,
@@ -234,33 +222,44 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
 
         runner = ScenarioRunner()
     out_dir = Path(out_dir)
-    tasks = prepare_tasks(specs, runner, store)
+    tasks = prepare_tasks(specs, runner)
     ids = [t.run_id for t in tasks]
     described = dict(batch or {"command": "run_batch", "scenario": sorted(
         {t.scenario_sha256[:16] for t in tasks})}, code=code_identity())
-    existing, done, damaged = _existing(out_dir, ids, verify)
-    manifest = _check_manifest(existing, described, out_dir, append)
-    todo = [t for t in tasks if t.run_id not in done or done[t.run_id] in rerun]
-    if not todo and not (out_dir / DB_NAME).is_file():
-        return BatchReport(out_dir, len(tasks), 0, 0, Counter(), 0.0, ids, {})
     options = dict(workers=workers, scheduler=scheduler, timeout=timeout, retries=retries,
                    connect_timeout=connect_timeout)
-    with open_executor(executor if todo else "serial", runner, **options) as run, \
-            RunStore(out_dir) as db, db.lock():
-        db.write_manifest(manifest)
+    if not (out_dir / DB_NAME).is_file():
+        if (out_dir / "records").is_dir():
+            raise ConfigurationError(f"--out {str(out_dir)!r} was written by an older "
+                                     "swdelay (records/*.json); use a new --out")
+        manifest = _check_manifest(None, described, out_dir, append)
+        if not tasks:
+            return BatchReport(out_dir, 0, 0, 0, Counter(), 0.0, ids, {})
+        with open_executor(executor, runner, **options) as run:   # may fail: nothing made
+            with RunStore(out_dir) as db, db.lock():
+                db.write_manifest(manifest)
+                return _run(db, tasks, ids, run, rerun, store, progress, ({}, {}))
+    with RunStore(out_dir, create=False) as db, db.lock():
+        manifest = _check_manifest(db.manifest(), described, out_dir, append)
         db.clean_temp()
         done, damaged = db.completion(ids, verify)
-        todo = [t for t in tasks if t.run_id not in done or done[t.run_id] in rerun]
-        statuses = Counter(s for rid, s in done.items() if s not in rerun)
-        skipped = sum(statuses.values())
-        interrupted = True
-        try:
-            wall = _execute(db, todo, run, statuses, progress)
-            interrupted = False
-        finally:
-            if not interrupted:
-                db.write_summary()
-    return BatchReport(out_dir, len(tasks), skipped, len(todo), statuses, wall, ids, damaged)
+        if not any(t.run_id not in done or done[t.run_id] in rerun for t in tasks):
+            executor = "serial"        # nothing to run: start no pool, no cluster
+        with open_executor(executor, runner, **options) as run:
+            db.write_manifest(manifest)
+            return _run(db, tasks, ids, run, rerun, store, progress, (done, damaged))
+
+
+def _run(db: RunStore, tasks: list[Task], ids: list[str], run, rerun, store: str,
+         progress: bool, completion: tuple) -> BatchReport:
+    done, damaged = completion
+    todo = [t.with_store(store) for t in tasks if t.run_id not in done
+            or done[t.run_id] in rerun]
+    statuses = Counter(s for s in done.values() if s not in rerun)
+    skipped = sum(statuses.values())
+    wall = _execute(db, todo, run, statuses, progress)
+    db.write_summary(if_stale=True)
+    return BatchReport(db.root, len(tasks), skipped, len(todo), statuses, wall, ids, damaged)
 
 
 def _execute(db: RunStore, todo: list[Task], run, statuses: Counter, progress: bool) -> float:

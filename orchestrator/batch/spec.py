@@ -78,6 +78,18 @@ def _canonical_value(value: Any) -> Any:
                              "part of a run spec")
 
 
+def _plain_json(obj: Any) -> bool:
+    """True when json.dumps alone serialises ``obj`` canonically (only builtin types)."""
+    kind = type(obj)
+    if kind in (str, int, float, bool) or obj is None:
+        return kind is not float or math.isfinite(obj)
+    if kind is dict:
+        return all(type(k) is str and _plain_json(v) for k, v in obj.items())
+    if kind in (list, tuple):
+        return all(_plain_json(v) for v in obj)
+    return False
+
+
 def canonical_json(obj: Any) -> str:
     """Serialise ``obj`` canonically: sorted keys, no whitespace, exact float repr.
 
@@ -89,8 +101,9 @@ def canonical_json(obj: Any) -> str:
     >>> canonical_json({"b": 0.1, "a": [1, 2.0]})
     '{"a":[1,2.0],"b":0.1}'
     """
-    return json.dumps(_canonical_value(obj), sort_keys=True, separators=(",", ":"),
-                      ensure_ascii=True, allow_nan=False)
+    value = obj if _plain_json(obj) else _canonical_value(obj)
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+                      allow_nan=False)
 
 
 def digest_of(obj: Any) -> str:
@@ -166,11 +179,28 @@ class RunSpec:
                 "overrides": self.override_dict, "seed": self.seed, "sample": self.sample,
                 "fmu": fmu, "code": code}
 
+    def run_id(self, *, scenario_sha256: str, fmu: str, code: dict) -> str:
+        """``run_id_of(self.payload(...))``, with the overrides serialised once per set.
+
+        The text hashed is exactly :func:`canonical_json` of :meth:`payload` (keys in
+        sorted order: code, fmu, format, overrides, sample, scenario_sha256, seed); a test
+        compares both ways.
+        """
+        text = (f'{{"code":{canonical_json(code)},"fmu":{json.dumps(fmu)},'
+                f'"format":{SPEC_FORMAT},"overrides":{_overrides_json(self.overrides)},'
+                f'"sample":{json.dumps(_int_or_none(self.sample))},'
+                f'"scenario_sha256":{json.dumps(scenario_sha256)},'
+                f'"seed":{json.dumps(_int_or_none(self.seed))}}}')
+        return hashlib.sha256(text.encode("ascii")).hexdigest()
+
     def pair_key(self, scenario_sha256: str) -> str:
         """Digest shared by the runs that differ only in :data:`CONTROLLER_KEYS`."""
-        rest = {k: v for k, v in self.overrides if k not in CONTROLLER_KEYS}
-        return digest_of({"scenario_sha256": scenario_sha256, "overrides": rest,
-                          "seed": self.seed, "sample": self.sample})[:16]
+        rest = tuple((k, v) for k, v in self.overrides if k not in CONTROLLER_KEYS)
+        text = (f'{{"overrides":{_overrides_json(rest)},'
+                f'"sample":{json.dumps(_int_or_none(self.sample))},'
+                f'"scenario_sha256":{json.dumps(scenario_sha256)},'
+                f'"seed":{json.dumps(_int_or_none(self.seed))}}}')
+        return hashlib.sha256(text.encode("ascii")).hexdigest()[:16]
 
     def signal_seed(self) -> np.random.SeedSequence | None:
         """``SeedSequence(seed).spawn(N)[sample]`` for any N > sample (None without one)."""
@@ -183,6 +213,27 @@ class RunSpec:
         over = " ".join(f"{k}={v}" for k, v in self.overrides)
         extra = f" seed={self.seed} sample={self.sample}" if self.sample is not None else ""
         return f"{self.scenario}{' ' + over if over else ''}{extra}"
+
+
+def _int_or_none(value):
+    return None if value is None else int(value)
+
+
+_OVERRIDES_JSON: dict = {}
+
+
+def _overrides_json(pairs: tuple) -> str:
+    """canonical_json of a sorted override tuple as a dict, memoised per tuple."""
+    try:
+        return _OVERRIDES_JSON[pairs]
+    except KeyError:
+        text = canonical_json(dict(pairs))
+        if len(_OVERRIDES_JSON) > 10_000:
+            _OVERRIDES_JSON.clear()
+        _OVERRIDES_JSON[pairs] = text
+        return text
+    except TypeError:              # an unhashable value (an array override)
+        return canonical_json(dict(pairs))
 
 
 def montecarlo_specs(scenario: str, n: int, *, controllers: Sequence[str] = ("U1", "U2",

@@ -83,7 +83,7 @@ class Task:
         """Build a task and its run id from a spec, the scenario content and identities."""
         sha = digest_of(content) if scenario_sha256 is None else scenario_sha256
         code = code_identity()
-        run_id = run_id_of(spec.payload(scenario_sha256=sha, fmu=fmu, code=code))
+        run_id = spec.run_id(scenario_sha256=sha, fmu=fmu, code=code)
         return cls(run_id, spec, sha, content, fmu, code, info, store)
 
     def with_store(self, store: str) -> Task:
@@ -113,7 +113,7 @@ class Task:
                                 f"{self.scenario_sha256[:12]}")
         payload = self.spec.payload(scenario_sha256=self.scenario_sha256, fmu=self.fmu,
                                     code=self.code)
-        if run_id_of(payload) != self.run_id:
+        if run_id_of(payload) != self.run_id:  # the slow, generic way: an independent check
             raise MismatchError(f"run id {self.run_id[:12]} does not match its payload")
 
 

@@ -1,6 +1,7 @@
 """Run specs: canonical serialisation, the golden run_id, seeds, spec builders."""
 
 import hashlib
+import json
 
 import numpy as np
 import pytest
@@ -127,3 +128,23 @@ def test_unknown_controllers_are_refused_in_one_place():
         sweep_specs("paper", {"controller.type": ["U1", "V"]})
     with pytest.raises(ConfigurationError, match="--grid plant.D: no values"):
         sweep_specs("paper", {"plant.D": []})
+
+
+@pytest.mark.parametrize("spec", [SPEC, RunSpec("paper"), RunSpec("x", {"a": [1, 2.5]}),
+                                  RunSpec("p", {"plant.D": 1.0}, seed=0, sample=0),
+                                  RunSpec("p", {"k": np.float64(0.1), "n": np.int64(2)})])
+def test_fast_run_id_and_pair_key_equal_the_canonical_json_way(spec):
+    assert spec.run_id(**DIGESTS) == run_id_of(spec.payload(**DIGESTS))
+    rest = {k: v for k, v in spec.overrides if not k.startswith("controller.")}
+    oracle = hashlib.sha256(canonical_json({"scenario_sha256": "s", "overrides": rest,
+                                            "seed": spec.seed, "sample": spec.sample})
+                            .encode()).hexdigest()[:16]
+    assert spec.pair_key("s") == oracle
+
+
+def test_canonical_json_fast_path_agrees_with_the_generic_one():
+    from orchestrator.batch.spec import _canonical_value
+
+    obj = {"b": [1, 2.0, True, None, "s"], "a": {"z": 0.1, "y": (3,)}}
+    assert canonical_json(obj) == json.dumps(_canonical_value(obj), sort_keys=True,
+                                             separators=(",", ":"))
