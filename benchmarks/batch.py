@@ -35,9 +35,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator.batch import RunSpec, Task, montecarlo_specs, run_batch  # noqa: E402
+from orchestrator.batch import (  # noqa: E402
+    RunSpec,
+    Task,
+    digest_of,
+    montecarlo_specs,
+    run_batch,
+)
 
 CONTENT = {"noop": "scenario"}
+CONTENT_SHA = digest_of(CONTENT)
 FMU = "0" * 64
 
 
@@ -48,7 +55,7 @@ class NoopRunner:
         info = {"controller": spec.override_dict.get("controller.type", "U1"),
                 "use_dwell_time": True, "params": spec.override_dict,
                 "pair_key": spec.pair_key("noop"), "cost_method": "trapezoid"}
-        return Task.make(spec, CONTENT, FMU, info)
+        return Task.make(spec, CONTENT, FMU, info, CONTENT_SHA)
 
     def __call__(self, task: Task) -> NoopResult:
         return NoopResult()
@@ -71,14 +78,19 @@ def _specs(n: int) -> list[RunSpec]:
 
 
 def driver_overhead(n: int, tmp: Path) -> dict:
+    """Runs/s of each executor, whole batch and marginal (n vs n/5 runs: start-up removed)."""
     out = {}
     for executor in ("serial", "processes", "dask"):
-        report = run_batch(_specs(n), executor=executor, workers=2, runner=NoopRunner(),
-                           out_dir=tmp / f"noop-{executor}")
-        assert report.statuses == {"ok": n}, report.statuses
-        out[executor] = report.throughput
-        print(f"  {executor:9s} {n} no-op runs: {report.throughput:8.0f} runs/s "
-              f"({report.wall_s:.2f} s)", flush=True)
+        walls = {}
+        for size in (n // 5, n):
+            report = run_batch(_specs(size), executor=executor, workers=2, runner=NoopRunner(),
+                               out_dir=tmp / f"noop-{executor}-{size}")
+            assert report.statuses == {"ok": size}, report.statuses
+            walls[size] = report.wall_s
+        marginal = (n - n // 5) / max(walls[n] - walls[n // 5], 1e-9)
+        out[executor] = marginal
+        print(f"  {executor:9s} {n} no-op runs in {walls[n]:.2f} s = {n / walls[n]:7.0f} "
+              f"runs/s including start-up; marginal {marginal:7.0f} runs/s", flush=True)
     return out
 
 
@@ -137,7 +149,7 @@ def main(argv=None) -> None:
         tmp = Path(tmp)
         print("1. driver overhead (no-op runner, 2 workers):", flush=True)
         rates = driver_overhead(args.noop, tmp)
-        print(f"  ratios to serial: processes {rates['processes'] / rates['serial']:.2f}, "
+        print(f"  marginal ratios to serial: processes {rates['processes'] / rates['serial']:.2f}, "
               f"dask {rates['dask'] / rates['serial']:.2f}", flush=True)
         big = tmp / "big"
         t = time.perf_counter()

@@ -84,8 +84,8 @@ def variant_of(controller, use_dwell_time) -> str:
 
 
 #: Columns of runs.parquet that summarize reads (besides the swept parameters).
-_READ = ("run_id", "controller", "use_dwell_time", "seed", "sample", "status", "J",
-         "stable", "pair_key")
+_READ = ("controller", "use_dwell_time", "seed", "sample", "status", "J", "stable",
+         "pair_key")
 
 
 def load_runs(out_dir) -> tuple[pd.DataFrame, dict[str, str]]:
@@ -108,13 +108,13 @@ def load_runs(out_dir) -> tuple[pd.DataFrame, dict[str, str]]:
         except ConfigurationError:
             if not store.summary_path.is_file():
                 raise
-        _, unreadable = store.completion()
+        unreadable = store.damaged()
         names = [n for n in store.read_summary_schema() if n not in SUMMARY_COLUMNS]
-        runs = store.read_summary(list(_READ) + names)
-    if unreadable:
-        runs = runs[~runs["run_id"].isin(list(unreadable))].reset_index(drop=True)
-    runs["variant"] = [variant_of(c, d) for c, d in zip(runs["controller"],
-                                                         runs["use_dwell_time"])]
+        runs = store.read_summary(list(_READ) + names, exclude=unreadable)
+    combos = runs[["controller", "use_dwell_time"]].drop_duplicates()
+    names = {(c, d): variant_of(c, d) for c, d in combos.itertuples(index=False)}
+    runs["variant"] = pd.Categorical(
+        [names[key] for key in zip(runs["controller"], runs["use_dwell_time"])])
     return runs, unreadable
 
 

@@ -367,6 +367,17 @@ class RunStore:
                     done[rid] = status
         return done, damaged
 
+    def damaged(self, verify: bool = False) -> dict[str, str]:
+        """Reason by run id for every row whose series file is damaged or missing."""
+        out = {}
+        for rid, series, size, sha in self.db.execute(
+                "SELECT run_id, series, series_size, series_sha256 FROM runs "
+                "WHERE series IS NOT NULL"):
+            reason = self.check(series, size, sha, verify)
+            if reason:
+                out[rid] = reason
+        return out
+
     def read_record(self, run_id: str) -> dict | None:
         """The complete record of ``run_id``, or None (no row, or a damaged series file)."""
         names = list(_ALL)
@@ -447,12 +458,24 @@ class RunStore:
 
         return list(pq.read_schema(self.summary_path).names)
 
-    def read_summary(self, columns: list[str] | None = None) -> pd.DataFrame:
-        """``runs.parquet`` as a DataFrame (only ``columns`` if given), via pyarrow.dataset."""
+    def read_summary(self, columns: list[str] | None = None,
+                     exclude: Iterable[str] = ()) -> pd.DataFrame:
+        """``runs.parquet`` as a DataFrame, via pyarrow.dataset.
+
+        Parameters
+        ----------
+        columns : list of str, optional
+            Only these columns (``run_id`` is read for the filter only, unless listed).
+        exclude : iterable of str
+            Run ids whose rows are left out.
+        """
+        import pyarrow.compute as pc
         import pyarrow.dataset as ds
 
-        return ds.dataset(self.summary_path, format="parquet").to_table(
-            columns=columns).to_pandas()
+        exclude = list(exclude)
+        dataset = ds.dataset(self.summary_path, format="parquet")
+        where = ~pc.field("run_id").isin(exclude) if exclude else None
+        return dataset.to_table(columns=columns, filter=where).to_pandas()
 
 
 def _arrow(values, dtype: str):

@@ -10,6 +10,7 @@ the plant FMU's identity and the code's identity (see :mod:`orchestrator.batch.i
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -186,20 +187,21 @@ class RunSpec:
         sorted order: code, fmu, format, overrides, sample, scenario_sha256, seed); a test
         compares both ways.
         """
-        text = (f'{{"code":{canonical_json(code)},"fmu":{json.dumps(fmu)},'
+        code_json = _code_json(code.get("sha256"), code.get("version"), len(code))
+        text = (f'{{"code":{code_json},"fmu":{_json_str(fmu)},'
                 f'"format":{SPEC_FORMAT},"overrides":{_overrides_json(self.overrides)},'
-                f'"sample":{json.dumps(_int_or_none(self.sample))},'
-                f'"scenario_sha256":{json.dumps(scenario_sha256)},'
-                f'"seed":{json.dumps(_int_or_none(self.seed))}}}')
+                f'"sample":{_json_int(self.sample)},'
+                f'"scenario_sha256":{_json_str(scenario_sha256)},'
+                f'"seed":{_json_int(self.seed)}}}')
         return hashlib.sha256(text.encode("ascii")).hexdigest()
 
     def pair_key(self, scenario_sha256: str) -> str:
         """Digest shared by the runs that differ only in :data:`CONTROLLER_KEYS`."""
         rest = tuple((k, v) for k, v in self.overrides if k not in CONTROLLER_KEYS)
         text = (f'{{"overrides":{_overrides_json(rest)},'
-                f'"sample":{json.dumps(_int_or_none(self.sample))},'
-                f'"scenario_sha256":{json.dumps(scenario_sha256)},'
-                f'"seed":{json.dumps(_int_or_none(self.seed))}}}')
+                f'"sample":{_json_int(self.sample)},'
+                f'"scenario_sha256":{_json_str(scenario_sha256)},'
+                f'"seed":{_json_int(self.seed)}}}')
         return hashlib.sha256(text.encode("ascii")).hexdigest()[:16]
 
     def signal_seed(self) -> np.random.SeedSequence | None:
@@ -215,8 +217,20 @@ class RunSpec:
         return f"{self.scenario}{' ' + over if over else ''}{extra}"
 
 
-def _int_or_none(value):
-    return None if value is None else int(value)
+def _json_int(value) -> str:
+    return "null" if value is None else str(int(value))
+
+
+def _json_str(text: str) -> str:
+    return f'"{text}"' if text.isascii() and text.isalnum() else json.dumps(text)
+
+
+@functools.lru_cache(maxsize=8)
+def _code_json(sha256, version, size: int) -> str:
+    code = {"sha256": sha256, "version": version}
+    if size != 2:
+        raise ConfigurationError(f"code identity: expected keys sha256, version; got {size}")
+    return canonical_json(code)
 
 
 _OVERRIDES_JSON: dict = {}
