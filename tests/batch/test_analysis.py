@@ -66,7 +66,61 @@ def test_markdown_table_format():
     assert text.splitlines() == ["| a | b | c |", "|---|---:|---:|", "| x | 1.235 |  |"]
 
 
+def test_signals_are_counted_per_seed_and_sample(tmp_path):
+    store = RunStore(tmp_path)
+    for seed in (1, 2):
+        for k in range(2):
+            store.commit({"run_id": f"{seed}-{k}", "controller": "U1", "status": "ok",
+                          "J": 1.0, "seed": seed, "sample": k, "pair_key": f"{seed}{k}"})
+    assert "4 runs (ok 4); 4 random switching signals (seed 1, 2)." in \
+        summarize(tmp_path).markdown
+
+
 def test_not_a_batch_directory(tmp_path):
     with pytest.raises(ConfigurationError, match="not a batch directory"):
         summarize(tmp_path / "nothing")
     assert not (tmp_path / "nothing").exists()
+
+
+def _sweep_batch(tmp_path):
+    store = RunStore(tmp_path)
+    for d in (0.99, 1.0, 1.01):
+        for k, ctrl in enumerate(("U1", "U2")):
+            store.commit({"run_id": f"{ctrl}-{d}", "controller": ctrl, "use_dwell_time": True,
+                          "status": "ok", "J": 300.0 + 100 * k + d, "stable": True,
+                          "pair_key": f"p{d}", "params": {"plant.D": d,
+                                                          "controller.type": ctrl}})
+    return tmp_path
+
+
+def test_one_box_plot_panel_per_sweep_value(tmp_path):
+    from orchestrator.analysis import _panels, load_runs
+
+    runs, unreadable = load_runs(_sweep_batch(tmp_path))
+    assert unreadable == {}
+    panels = _panels(runs[runs["status"] == "ok"])
+    assert [title for title, _ in panels] == ["plant.D = 0.99", "plant.D = 1", "plant.D = 1.01"]
+    assert all(len(grp) == 2 for _, grp in panels)
+    s = summarize(tmp_path)
+    assert (tmp_path / "j_distributions.png") in s.files
+    assert len(s.stats) == 6             # 2 variants x 3 delays
+
+
+@pytest.mark.parametrize("lo, hi, expected", [
+    (300.0, 900.0, ["300", "400", "500", "600", "700", "800", "900"]),
+    (150.0, 4000.0, ["200", "500", "1000", "2000"]),
+    (1.0, 1e6, ["1", "10", "100", "1000", "10000", "100000", "1e+06"]),
+])
+def test_log_axes_carry_readable_labels_inside_the_data_range(lo, hi, expected):
+    from matplotlib.figure import Figure
+
+    from orchestrator.analysis import readable_log_axis
+
+    fig = Figure()
+    ax = fig.subplots()
+    ax.set_yscale("log")
+    ax.set_ylim(lo, hi)
+    readable_log_axis(ax.yaxis, lo, hi)
+    ticks = [t for t in ax.yaxis.get_majorticklocs() if lo * (1 - 1e-9) <= t <= hi * (1 + 1e-9)]
+    labels = [ax.yaxis.get_major_formatter()(t) for t in ticks]
+    assert labels == expected

@@ -15,6 +15,11 @@ def test_commands_are_registered():
     args = parser.parse_args(["montecarlo", "paper", "-n", "3", "--out", "d"])
     assert (args.n, args.controllers, args.seed, args.executor, args.retries) == \
         (3, "U1,U2,exact", 0, "processes", 2)
+    assert (args.store, args.rerun_failed, args.verify, args.append, args.connect_timeout) \
+        == ("summary", None, False, False, 10.0)
+    assert parser.parse_args(["montecarlo", "paper", "-n", "1", "--out", "d",
+                              "--rerun-failed"]).rerun_failed == "all"
+    assert parser.parse_args(["sweep", "paper", "--out", "d"]).store == "full"
     args = parser.parse_args(["sweep", "paper", "--grid", "plant.D=1:2:3", "--out", "d",
                               "--executor", "dask", "--scheduler", "tcp://h:8786"])
     assert args.grid == ["plant.D=1:2:3"] and args.scheduler == "tcp://h:8786"
@@ -35,6 +40,16 @@ def test_grid_and_overrides_are_typed_by_the_schema():
         parse_grid(["plant.D=1,2", "plant.D=3"])
     with pytest.raises(ConfigurationError, match="expected KEY=VALUE"):
         parse_overrides(["plant.D"])
+    with pytest.raises(ConfigurationError, match=r"^--grid plant.D: expected a number"):
+        parse_grid(["plant.D=1,x"])
+
+
+def test_rerun_failed_statuses():
+    from orchestrator.cli.batch import _rerun_statuses
+
+    assert _rerun_statuses(None) == ()
+    assert "ok" not in _rerun_statuses("all") and "mismatch" in _rerun_statuses("all")
+    assert _rerun_statuses("timeout, worker_died") == ("timeout", "worker_died")
 
 
 def test_bad_input_exits_2_with_a_message(tmp_path, capsys):
@@ -43,7 +58,7 @@ def test_bad_input_exits_2_with_a_message(tmp_path, capsys):
     assert main(["sweep", "paper", "--out", str(tmp_path)]) == 2
     assert "at least one" in capsys.readouterr().err
     assert main(["summarize", str(tmp_path / "empty")]) == 2
-    assert "no run records" in capsys.readouterr().err
+    assert "not a batch directory" in capsys.readouterr().err
 
 
 def test_montecarlo_then_summarize(tmp_path, capsys):
@@ -55,6 +70,7 @@ def test_montecarlo_then_summarize(tmp_path, capsys):
     assert main(["montecarlo", "paper", "-n", "2", "--controllers", "U1,U2",
                  "--no-dwell-too", "--seed", "3", "--out", str(out), *FAST]) == 0
     assert "0 runs in" in capsys.readouterr().out
+    assert not (out / "runs").exists() or not any((out / "runs").iterdir())  # summary level
     assert main(["summarize", str(out)]) == 0
     text = capsys.readouterr().out
     assert "| U1 no dwell |" in text and "| U2 | U2 no dwell | 2 |" in text
