@@ -388,11 +388,11 @@ class DaskRunner:
 
     def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
         """Yield one outcome per task, in completion order."""
-        from distributed import as_completed
+        from distributed import wait
 
         fresh, retry = deque(tasks), deque()
         jobs: dict[str, tuple[list[Task], int]] = {}
-        pending = as_completed()
+        futures: dict[str, Any] = {}
         limit, checked = IN_FLIGHT_PER_THREAD * self._threads(), time.monotonic()
 
         def submit():
@@ -406,27 +406,34 @@ class DaskRunner:
             fut = self.client.submit(execute_chunk, chunk, self.runner, self.timeout,
                                      attempt, pure=False, key=key)
             jobs[fut.key] = (chunk, attempt)
-            pending.add(fut)
+            futures[fut.key] = fut
 
         while fresh or retry or jobs:
             while (fresh or retry) and len(jobs) < limit:
                 submit()
-            fut = next(pending)
-            chunk, attempt = jobs.pop(fut.key)
-            try:
-                outcomes = fut.result()
-            except Exception as exc:  # noqa: BLE001 - KilledWorker, lost connections
-                yield from self._failed(chunk, attempt, exc, retry)
-            else:
-                for out in outcomes:
-                    wall = out.record.get("wall_s") or 0.0
-                    self.mean_wall = wall if self.mean_wall is None else \
-                        0.8 * self.mean_wall + 0.2 * wall
-                yield from outcomes
-            finally:
-                fut.release()
+            # distributed.wait returns as soon as one is done (as_completed's iterator
+            # polls every 100 ms, which capped short runs at a few hundred per second)
+            done, _ = wait(list(futures.values()), return_when="FIRST_COMPLETED")
+            for fut in done:
+                chunk, attempt = jobs.pop(fut.key)
+                del futures[fut.key]
+                yield from self._collect(fut, chunk, attempt, retry)
             if time.monotonic() - checked > 2.0:
                 limit, checked = IN_FLIGHT_PER_THREAD * self._threads(), time.monotonic()
+
+    def _collect(self, fut, chunk, attempt, retry) -> Iterator[Outcome]:
+        try:
+            outcomes = fut.result()
+        except Exception as exc:  # noqa: BLE001 - KilledWorker, lost connections
+            yield from self._failed(chunk, attempt, exc, retry)
+            return
+        finally:
+            fut.release()
+        for out in outcomes:
+            wall = out.record.get("wall_s") or 0.0
+            self.mean_wall = wall if self.mean_wall is None else \
+                0.8 * self.mean_wall + 0.2 * wall
+        yield from outcomes
 
     def _failed(self, chunk, attempt, exc, retry) -> Iterator[Outcome]:
         if len(chunk) > 1:
