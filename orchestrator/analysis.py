@@ -104,7 +104,7 @@ def load_runs(out_dir) -> tuple[pd.DataFrame, dict[str, str]]:
             raise ConfigurationError(f"{str(out_dir)!r}: no run records")
         try:
             with store.lock():
-                store.write_summary()
+                store.write_summary(if_stale=True)
         except ConfigurationError:
             if not store.summary_path.is_file():
                 raise

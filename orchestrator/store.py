@@ -72,7 +72,7 @@ _SQL_TYPES = {"string": "TEXT", "json": "TEXT", "boolean": "INTEGER", "Int64": "
 _ALL = {**SUMMARY_COLUMNS, **EXTRA_COLUMNS}
 _TMP_MARK = ".tmp-"
 DB_NAME = "records.sqlite"
-SUMMARY_CHUNK = 20_000
+SUMMARY_CHUNK = 5_000
 
 
 def fsync_dir(path: Path) -> None:

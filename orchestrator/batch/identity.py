@@ -67,13 +67,12 @@ def code_sha256() -> str:
 
 
 @functools.lru_cache(maxsize=1)
-def _code_identity() -> tuple:
-    return (("sha256", code_sha256()), ("version", package_version()))
-
-
 def code_identity() -> dict:
-    """``{"version": package_version(), "sha256": code_sha256()}`` (part of every run id)."""
-    return dict(_code_identity())
+    """``{"version": package_version(), "sha256": code_sha256()}`` (part of every run id).
+
+    One dict per process, shared by every task: do not modify it.
+    """
+    return {"version": package_version(), "sha256": code_sha256()}
 
 
 @functools.lru_cache(maxsize=16)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from orchestrator.batch.identity import fmu_identity
-from orchestrator.batch.spec import RunSpec, canonical_json, digest_of
+from orchestrator.batch.spec import RunSpec, _overrides_json, digest_of
 from orchestrator.batch.tasks import MismatchError, Task
 from swdelay.errors import ConfigurationError
 
@@ -108,7 +108,7 @@ class ScenarioRunner:
             If the scenario cannot be read or the overrides make it invalid.
         """
         content, sha = self.content(spec.scenario)
-        key = (sha, canonical_json(spec.override_dict), spec.sample is None)
+        key = (sha, _overrides_json(spec.overrides), spec.sample is None)
         if key not in self._checked:
             try:
                 scenario = scenario_of(content, spec)
@@ -171,8 +171,8 @@ def cosimulation(task: Task):
 
 
 def _scenario(task: Task):
-    key = (task.scenario_sha256, canonical_json(task.spec.override_dict), task.spec.sample
-           is None)
+    key = (task.scenario_sha256, _overrides_json(task.spec.overrides),
+           task.spec.sample is None)
     if key not in _SCENARIOS:
         if len(_SCENARIOS) > 64:
             _SCENARIOS.clear()

@@ -143,14 +143,9 @@ class RunSpec:
     sample: int | None = None
 
     def __post_init__(self) -> None:
-        items = self.overrides.items() if isinstance(self.overrides, dict) else self.overrides
-        pairs = tuple(sorted((str(k), v) for k, v in items))
-        keys = [k for k, _ in pairs]
-        if len(set(keys)) != len(keys):
-            raise ConfigurationError(f"overrides: duplicate keys in {keys!r}")
         if self.sample is not None and self.seed is None:
             raise ConfigurationError("sample: a Monte Carlo sample needs a seed")
-        object.__setattr__(self, "overrides", pairs)
+        object.__setattr__(self, "overrides", _sorted_overrides(self.overrides))
 
     @property
     def override_dict(self) -> dict:
@@ -188,20 +183,21 @@ class RunSpec:
         compares both ways.
         """
         code_json = _code_json(code.get("sha256"), code.get("version"), len(code))
+        sample = "null" if self.sample is None else int(self.sample)
+        seed = "null" if self.seed is None else int(self.seed)
         text = (f'{{"code":{code_json},"fmu":{_json_str(fmu)},'
                 f'"format":{SPEC_FORMAT},"overrides":{_overrides_json(self.overrides)},'
-                f'"sample":{_json_int(self.sample)},'
-                f'"scenario_sha256":{_json_str(scenario_sha256)},'
-                f'"seed":{_json_int(self.seed)}}}')
+                f'"sample":{sample},"scenario_sha256":{_json_str(scenario_sha256)},'
+                f'"seed":{seed}}}')
         return hashlib.sha256(text.encode("ascii")).hexdigest()
 
     def pair_key(self, scenario_sha256: str) -> str:
         """Digest shared by the runs that differ only in :data:`CONTROLLER_KEYS`."""
-        rest = tuple((k, v) for k, v in self.overrides if k not in CONTROLLER_KEYS)
-        text = (f'{{"overrides":{_overrides_json(rest)},'
-                f'"sample":{_json_int(self.sample)},'
-                f'"scenario_sha256":{_json_str(scenario_sha256)},'
-                f'"seed":{_json_int(self.seed)}}}')
+        sample = "null" if self.sample is None else int(self.sample)
+        seed = "null" if self.seed is None else int(self.seed)
+        text = (f'{{"overrides":{_pair_overrides_json(self.overrides)},'
+                f'"sample":{sample},"scenario_sha256":{_json_str(scenario_sha256)},'
+                f'"seed":{seed}}}')
         return hashlib.sha256(text.encode("ascii")).hexdigest()[:16]
 
     def signal_seed(self) -> np.random.SeedSequence | None:
@@ -217,12 +213,54 @@ class RunSpec:
         return f"{self.scenario}{' ' + over if over else ''}{extra}"
 
 
-def _json_int(value) -> str:
-    return "null" if value is None else str(int(value))
-
-
+@functools.lru_cache(maxsize=256)
 def _json_str(text: str) -> str:
     return f'"{text}"' if text.isascii() and text.isalnum() else json.dumps(text)
+
+
+def _normalize(overrides) -> tuple:
+    items = overrides.items() if isinstance(overrides, dict) else overrides
+    pairs = tuple(sorted((str(k), v) for k, v in items))
+    keys = [k for k, _ in pairs]
+    if len(set(keys)) != len(keys):
+        raise ConfigurationError(f"overrides: duplicate keys in {keys!r}")
+    return pairs
+
+
+_SORTED: dict = {}
+
+
+def _sorted_overrides(overrides) -> tuple:
+    """Overrides as a key-sorted tuple of pairs, memoised per (hashable) input tuple."""
+    if not isinstance(overrides, tuple):
+        return _normalize(overrides)
+    try:
+        return _SORTED[overrides]
+    except KeyError:
+        pairs = _normalize(overrides)
+        if len(_SORTED) > 10_000:
+            _SORTED.clear()
+        _SORTED[overrides] = pairs
+        return pairs
+    except TypeError:              # an unhashable value (an array override)
+        return _normalize(overrides)
+
+
+_PAIR_JSON: dict = {}
+
+
+def _pair_overrides_json(pairs: tuple) -> str:
+    """:func:`_overrides_json` of the overrides without :data:`CONTROLLER_KEYS`."""
+    try:
+        return _PAIR_JSON[pairs]
+    except KeyError:
+        text = _overrides_json(tuple((k, v) for k, v in pairs if k not in CONTROLLER_KEYS))
+        if len(_PAIR_JSON) > 10_000:
+            _PAIR_JSON.clear()
+        _PAIR_JSON[pairs] = text
+        return text
+    except TypeError:
+        return _overrides_json(tuple((k, v) for k, v in pairs if k not in CONTROLLER_KEYS))
 
 
 @functools.lru_cache(maxsize=8)
