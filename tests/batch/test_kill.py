@@ -18,10 +18,10 @@ ROOT = Path(__file__).resolve().parents[2]
 N, T, SEED = 8, 3.0, 9
 
 
-def _command(out):
+def _command(out, executor="processes"):
     return [sys.executable, "-m", "orchestrator", "montecarlo", "paper", "-n", str(N),
             "--controllers", "U1,U2", "--seed", str(SEED), "--set", f"simulation.T={T}",
-            "--executor", "processes", "--workers", "2", "--no-progress", "--out", str(out)]
+            "--executor", executor, "--workers", "2", "--no-progress", "--out", str(out)]
 
 
 def _env():
@@ -98,9 +98,10 @@ def test_kill_9_then_rerun_gives_one_ok_record_per_run_and_the_same_j(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.chaos
-def test_ctrl_c_ends_with_one_line_rc_130_and_a_resumable_directory(tmp_path):
+@pytest.mark.parametrize("executor", ["processes", "dask"])
+def test_ctrl_c_ends_with_one_line_rc_130_and_a_resumable_directory(tmp_path, executor):
     out = tmp_path / "interrupted"
-    proc = subprocess.Popen(_command(out), env=_env(), start_new_session=True,
+    proc = subprocess.Popen(_command(out, executor), env=_env(), start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for_records(proc, out, at_least=2)
@@ -117,6 +118,11 @@ def test_ctrl_c_ends_with_one_line_rc_130_and_a_resumable_directory(tmp_path):
     done = _recorded(out)
     assert 2 <= done < 2 * N
     assert f"{done} runs recorded" in lines[0]
+    for _ in range(100):
+        if not _group_alive(proc.pid):
+            break
+        time.sleep(0.05)
+    assert not _group_alive(proc.pid), "workers outlived the interrupted driver"
     rerun = subprocess.run(_command(out), env=_env(), capture_output=True, text=True,
                            timeout=300)
     assert rerun.returncode == 0, rerun.stderr

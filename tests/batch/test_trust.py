@@ -201,3 +201,29 @@ def test_invalid_specs_are_rejected_up_front_with_one_line_and_rc_2(tmp_path, ar
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not out.exists()
     assert os.listdir(tmp_path) == []
+
+
+def test_storage_levels_keep_what_they_say(tmp_path):
+    import pandas as pd
+
+    from orchestrator.batch.tasks import DECIMATED_ROWS
+
+    runner = FakeRunner(tmp_path, steps=5000)
+    spec = [RunSpec("fake", {"fake.gain": 0.5})]
+    sizes = {}
+    for level in ("summary", "decimated", "full"):
+        out = tmp_path / level
+        run_batch(spec, out_dir=out, runner=runner, store=level)
+        (rec,) = RunStore(out).records().values()
+        sizes[level] = rec["series_size"]
+        if level == "summary":
+            assert rec["series"] is None and rec["J"] > 0 and rec["J_trapezoid"] > 0
+            continue
+        df = pd.read_parquet(out / rec["series"])
+        full_rows = 5001
+        if level == "full":
+            assert len(df) == full_rows
+        else:
+            assert len(df) <= DECIMATED_ROWS + 1 and df["time"].iloc[-1] == 500.0
+            assert df["time"].iloc[0] == 0.0
+    assert sizes["decimated"] < sizes["full"]
