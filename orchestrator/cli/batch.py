@@ -159,10 +159,10 @@ def _rerun_statuses(text: str | None) -> tuple[str, ...]:
     return tuple(s.strip() for s in text.split(",") if s.strip())
 
 
-def _run(specs, args, batch: dict) -> int:
+def _run(specs, args, batch: dict, runner=None) -> int:
     from orchestrator.batch import run_batch
 
-    report = run_batch(specs, executor=args.executor, workers=args.workers,
+    report = run_batch(specs, runner=runner, executor=args.executor, workers=args.workers,
                        scheduler=args.scheduler, out_dir=args.out, retries=args.retries,
                        timeout=args.timeout, progress=not args.no_progress,
                        rerun=_rerun_statuses(args.rerun_failed), store=args.store,
@@ -211,7 +211,7 @@ def cmd_sweep(args) -> int:
     specs = sweep_specs(args.scenario, grid, overrides=overrides)
     batch = {"command": "sweep", "scenario": runner.content(args.scenario)[1],
              "grid": grid, "overrides": overrides}
-    return _run(specs, args, batch)
+    return _run(specs, args, batch, runner)
 
 
 def check_grid_values(scenario: str, grid: dict, overrides: dict):
