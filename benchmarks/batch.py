@@ -51,11 +51,11 @@ FMU = "0" * 64
 class NoopRunner:
     """Prepares tasks like the real runner (content, identities, run id); runs nothing."""
 
+    info = {"controller": "U1", "use_dwell_time": True, "cost_method": "trapezoid"}
+
     def prepare(self, spec: RunSpec) -> Task:
-        info = {"controller": spec.override_dict.get("controller.type", "U1"),
-                "use_dwell_time": True, "params": spec.override_dict,
-                "pair_key": spec.pair_key("noop"), "cost_method": "trapezoid"}
-        return Task.make(spec, CONTENT, FMU, info, CONTENT_SHA)
+        return Task.make(spec, CONTENT, FMU, self.info, CONTENT_SHA)  # info shared, as the
+        # real runner shares it per (scenario, overrides)
 
     def __call__(self, task: Task) -> NoopResult:
         return NoopResult()

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import wait as mp_wait
 from typing import Any
 
+from orchestrator.batch.identity import code_identity
 from orchestrator.batch.tasks import (
     Outcome,
     Task,
@@ -70,6 +71,7 @@ def _worker_main(conn, runner) -> None:
     send back one outcome per task as each finishes, until told to stop (None) or the pipe
     closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
+    code_identity()          # hash the sources now, not inside the first run's timeout
     conn.send("ready")
     while True:
         try:

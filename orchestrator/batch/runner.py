@@ -116,14 +116,14 @@ class ScenarioRunner:
                 self._checked[key] = exc
             else:
                 c = scenario.controller_config
+                dims = tuple(scenario.plant.dims)
                 self._checked[key] = {"controller": c.type, "use_dwell_time": c.use_dwell_time,
-                                      "dims": scenario.plant.dims, "cost_method": "exact",
-                                      "T": scenario.simulation.T}
+                                      "dims": dims, "cost_method": "exact",
+                                      "T": scenario.simulation.T, "fmu": fmu_identity(dims)}
         checked = self._checked[key]
         if isinstance(checked, ConfigurationError):
             raise checked
-        info = dict(checked, params=spec.override_dict, pair_key=spec.pair_key(sha))
-        return Task.make(spec, content, fmu_identity(tuple(checked["dims"])), info, sha)
+        return Task.make(spec, content, checked["fmu"], checked, sha)  # info shared
 
     def __call__(self, task: Task):
         return simulate_task(task)

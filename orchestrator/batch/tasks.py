@@ -62,8 +62,10 @@ class Task:
     code : dict
         Code identity (:func:`~orchestrator.batch.identity.code_identity`).
     info : dict
-        ``controller``, ``use_dwell_time``, ``params`` (the overrides), ``pair_key``,
-        ``dims`` and anything the runner wants to pass on.
+        ``controller``, ``use_dwell_time``, ``dims`` and anything the runner wants to pass
+        on; may be one dict shared by every task of the same scenario and overrides.
+        ``params`` and ``pair_key`` default to ``spec.override_dict`` and
+        ``spec.pair_key(scenario_sha256)``, computed when the record is made.
     store : str
         Storage level (:data:`orchestrator.store.STORE_LEVELS`).
     """
@@ -169,9 +171,11 @@ def base_record(task: Task, status: str, error: str = "", attempts: int = 1) -> 
             "final_state_norm": None, "max_state_norm": None, "initial_state_norm": None,
             "decay_ratio": None, "stable": None if status == "ok" else False,
             "wall_s": None, "error": error, "attempts": attempts,
-            "pair_key": info.get("pair_key"), "fmu_sha256": info.get("fmu_sha256"),
+            "pair_key": info.get("pair_key") or task.spec.pair_key(task.scenario_sha256),
+            "fmu_sha256": info.get("fmu_sha256"),
             "host": socket.gethostname(), "pid": os.getpid(), "finished": _now(),
-            "params": info.get("params", {}), "scenario": task.spec.scenario,
+            "params": info["params"] if "params" in info else task.spec.override_dict,
+            "scenario": task.spec.scenario,
             "scenario_sha256": task.scenario_sha256, "version": task.code.get("version"),
             "store": task.store, "attrs": {}}
 

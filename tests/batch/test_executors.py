@@ -90,7 +90,7 @@ def test_injected_failures_processes(tmp_path):
     assert "killed after 3.0 s" in found["hang"]["error"]
     assert "exit code 3" in found["die_always"]["error"]
     assert "fake invalid value" in found["config"]["error"]
-    assert report.statuses["ok"] == 6 + 1
+    assert report.statuses["ok"] == 6 + 1, (report.statuses, _records(tmp_path))
     recs = _records(tmp_path)
     assert len(recs) == 12
     ts = [r for r in recs.values() if r["series"]]
