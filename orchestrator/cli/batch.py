@@ -51,7 +51,7 @@ def register(subparsers) -> None:
 
     summ = subparsers.add_parser(
         "summarize", help="statistics, paired comparisons and figures of a batch directory")
-    summ.add_argument("dir", help="batch directory (with records/ and runs.parquet)")
+    summ.add_argument("dir", help="batch directory (with records.sqlite and runs.parquet)")
     summ.set_defaults(func=cmd_summarize)
 
 
