@@ -19,8 +19,7 @@ def paper_signal():
     return Scenario.load("paper").signal()
 
 
-def test_valid_and_equal_to_the_signal_on_the_grid(paper_signal):
-    from fmpy import simulate_fmu
+def test_valid_and_equal_to_the_signal_on_the_grid(paper_signal, tmp_path):
     from fmpy.validation import validate_fmu
 
     path = signal_fmu(paper_signal.instants, paper_signal.modes, 3)
@@ -28,9 +27,18 @@ def test_valid_and_equal_to_the_signal_on_the_grid(paper_signal):
     proc = subprocess.run(["fmutool", "-input", str(path), "-check"], capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 0 and "No semantic error" in proc.stdout + proc.stderr
-    out = simulate_fmu(str(path), step_size=1e-3, stop_time=10.0, output_interval=1e-3)
-    assert len(out) == 10001
-    np.testing.assert_array_equal(out["sigma"], paper_signal.mode_at(out["time"]))
+    fmu, vr, _ = _open(path, tmp_path, "swdelay-signal-grid")
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    sigma = [fmu.getInteger([vr["sigma"]])[0]]
+    for k in range(10000):
+        fmu.doStep(k * 1e-3, 1e-3)
+        sigma.append(fmu.getInteger([vr["sigma"]])[0])
+    fmu.terminate()
+    fmu.freeInstance()
+    t = np.arange(10001) * 1e-3
+    np.testing.assert_array_equal(sigma, paper_signal.mode_at(t))
 
 
 @pytest.mark.parametrize("instants,modes,error,message", [
@@ -43,19 +51,48 @@ def test_bad_table_refused_by_the_builder(instants, modes, error, message):
         signal_fmu(instants, modes, 3)
 
 
-def test_bad_table_refused_by_the_fmu_with_a_logged_error(paper_signal):
-    from fmpy import simulate_fmu
+class _Log:
+    """Collects an instance's FMU messages through the orchestrator's shared callbacks
+    (a per-test fmpy logger would leave fmpy's process-wide logger proxy dangling)."""
+
+    def __init__(self):
+        self.lines = []
+
+    def _log(self, status, category, text):
+        self.lines.append(text)
+
+
+def _open(path, tmp_path, name):
+    """An FMU2Slave on the orchestrator's shared callbacks, its references and its log."""
+    import weakref
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from orchestrator.cosim import _LOG_ROUTES, _shared_callbacks
+
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    log = _Log()
+    _LOG_ROUTES[name.encode()] = weakref.ref(log)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path), str(tmp_path / name)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    fmu.instantiate(callbacks=_shared_callbacks())
+    return fmu, vr, log
+
+
+def test_bad_table_refused_by_the_fmu_with_a_logged_error(paper_signal, tmp_path):
     from fmpy.fmi1 import FMICallException
 
     path = signal_fmu(paper_signal.instants, paper_signal.modes, 3)
-    messages = []
-
-    def logger(component, instance, status, category, message):
-        messages.append(message.decode())
-
+    fmu, vr, log = _open(path, tmp_path, "swdelay-signal-bad")
+    fmu.setReal([vr["instants[3]"]], [1.0])
+    fmu.setInteger([vr["modes[2]"]], [5])
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
     with pytest.raises(FMICallException):
-        simulate_fmu(str(path), stop_time=1.0, step_size=1e-3, logger=logger,
-                     start_values={"instants[3]": 1.0, "modes[2]": 5})
-    text = "\n".join(messages)
+        fmu.exitInitializationMode()
+    fmu.freeInstance()
+    text = "\n".join(log.lines)
     assert "instants[3] = 1 is not after instants[2] = 1.826" in text, text
     assert "modes[2] = 5 must be in 1..3" in text, text
