@@ -225,7 +225,8 @@ def _figures_section(repro: Reproduction) -> str:
                           "J against D/D_c (no stability verdicts in this plan)"),
     }
     plan = repro.plan
-    lines = ["## 4. Figures", "",
+    number = 4 if repro.stability is None else 5
+    lines = [f"## {number}. Figures", "",
              f"Figs 5-9 show the published scheme (compat, h = {plan.compat_h:g}), as the "
              "paper's figures do, and their titles give its J; the comparison uses the "
              f"exact discretisation at h = {plan.exact_h[0]:g} and the mismatch figures "
@@ -267,7 +268,8 @@ def report_markdown(repro: Reproduction) -> str:
     if repro.stability is not None:
         from orchestrator.stability import reproduce_section
 
-        parts.append(reproduce_section(repro.stability).rstrip("\n"))
+        parts.append(reproduce_section(repro.stability, "## 4. Exact stability of the sampled "
+                                                         "loop").rstrip("\n"))
     parts.append(_figures_section(repro))
     return "\n\n".join(parts) + "\n"
 

@@ -141,20 +141,23 @@ def _margin_text(r, cap, tol):
     return f"shorter {one(r['margin_low'])}, longer {one(r['margin_high'])}"
 
 
-def reproduce_section(result: dict) -> str:
+def reproduce_section(result: dict, heading: str = "## Exact stability of the sampled loop"
+                      ) -> str:
     """A short Markdown section on the exact stability analysis for the reproduce report.
 
     Parameters
     ----------
     result : dict
         The content of ``stability.json`` (:func:`orchestrator.stability.analyse`).
+    heading : str
+        The section's Markdown heading (the reproduce report numbers its sections).
     """
     fz = result["frozen"]
     per = result["periodic"]
     th = result["theorem"]
     unstable = [f"{r['controller']} mode {r['mode']} (rate {r['rate']:+.3f}/s)" for r in fz
                 if r["history"] == "own" and r["rho"] >= 1.0]
-    lines = ["## Exact stability of the sampled loop", "",
+    lines = [heading, "",
              f"Lifted closed loop z_k = (x_k, u_(k-1), ..., u_(k-L)), exact ZOH discretisation "
              f"(`swdelay stability`, frozen modes at h = {result['h']:g}, map at h = "
              f"{per['h']:g}).", ""]

@@ -353,3 +353,28 @@ def test_conditions_are_reported_as_sufficient_conditions():
     mixed = _conditions_sentence({"theorem1_holds": True, "theorem2_holds": False}, no)
     assert "Theorem 1 (published evaluation): met" in mixed
     assert "Theorem 2 (published evaluation): not met" in mixed
+
+
+@pytest.mark.slow
+def test_the_report_carries_the_exact_stability_section_it_was_given(fast):
+    """The full plan's stability section states the analysis' own numbers (a coarse one here)."""
+    from dataclasses import replace
+
+    from orchestrator.reproduce.report import report_markdown, summary_lines
+    from orchestrator.scenario import Scenario
+    from orchestrator.stability import Settings, analyse
+
+    result, _ = analyse(Scenario.load("paper"),
+                        Settings(h=0.02, map_h=0.1, fine_h=0.05, margins=False,
+                                 crosscheck=False, grid=(0.3, 0.9, 3.0, 6.0)))
+    repro = replace(fast, stability=result)
+    text = report_markdown(repro)
+    assert "## 4. Exact stability of the sampled loop" in text and "## 5. Figures" in text
+    unstable = [f"{r['controller']} mode {r['mode']} (rate {r['rate']:+.3f}/s)"
+                for r in result["frozen"] if r["history"] == "own" and r["rho"] >= 1.0]
+    assert unstable and all(item in text for item in unstable)
+    (line,) = [s for s in summary_lines(repro) if s.startswith("exact stability")]
+    md = result["min_dwell"]
+    assert line.endswith(f"U1 {md['U1']:g}, U2 {md['U2']:g} s")
+    assert "stability.json" in summary_lines(repro)[-1]
+    assert "## 4. Figures" in report_markdown(fast)            # the fast plan has none
