@@ -44,7 +44,8 @@ class _Params(ctypes.Structure):
                 ("mode", ctypes.c_int), ("signal_instants", _dp),
                 ("signal_modes", ctypes.POINTER(ctypes.c_int32)),
                 ("signal_length", ctypes.c_int64), ("allocate", ctypes.c_void_p),
-                ("release", ctypes.c_void_p), ("direct_max", ctypes.c_int64)]
+                ("release", ctypes.c_void_p), ("direct_max", ctypes.c_int64),
+                ("zoh_E", _dp), ("zoh_G", _dp), ("zoh_E_bar", _dp), ("zoh_G_bar", _dp)]
 
 
 @functools.cache
@@ -152,6 +153,11 @@ class CompiledController:
         Windows of at most this many coefficients (terms x n x m) are summed directly,
         longer ones in running (Horner) form; 0 is the default 16384 of
         ``controllers._tables.SlidingSum.direct_size``, -1 the running form everywhere.
+    zoh : mapping, optional
+        Zero-order holds to use instead of the core's expm: ``"E"`` (p, n, n) and ``"G"``
+        (p, n, m) of the modes, for U1 ``"E_bar"`` (n, n) and ``"G_bar"`` (n, m) of the
+        averages (e.g. ``swdelay.linalg.zoh`` of a Python controller being mirrored, so
+        that both use the same coefficients).
 
     Raises
     ------
@@ -170,7 +176,7 @@ class CompiledController:
     def __init__(self, kind: str, A, B, K=None, *, A_bar=None, B_bar=None, K_bar=None,
                  delay=None, h, tau_d=None, use_dwell_time: bool = True,
                  discretization: str = "exact", history: str = "own", true_delay=None,
-                 mode=None, signal=None, direct_max: int = 0):
+                 mode=None, signal=None, direct_max: int = 0, zoh=None):
         self._handle = None
         if kind not in KINDS:
             raise ConfigurationError(f"kind: {kind!r} is not one of {', '.join(KINDS)}")
@@ -223,6 +229,14 @@ class CompiledController:
         if isinstance(direct_max, bool) or not isinstance(direct_max, (int, np.integer)):
             raise ConfigurationError(f"direct_max: expected an integer, got {direct_max!r}")
         par.direct_max = int(direct_max)
+        shapes = {"E": (p, n, n), "G": (p, n, m), "E_bar": (n, n), "G_bar": (n, m)}
+        for key, value in (zoh or {}).items():
+            if key not in shapes:
+                raise ConfigurationError(f"zoh: unknown key {key!r} (expected "
+                                         f"{', '.join(shapes)})")
+            arr = _array(value, f"zoh[{key!r}]", shapes[key])
+            keep[f"zoh_{key}"] = arr
+            setattr(par, f"zoh_{key}", arr.ctypes.data_as(_dp))
         self._lib = _library(str(library_path()))
         self._msg = ctypes.create_string_buffer(_MSG)
         handle = ctypes.c_void_p()

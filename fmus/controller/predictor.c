@@ -100,15 +100,26 @@ void ctrl_free(ctrl_controller *c)
 
 static int zoh_or_fail(const Mem *mem, const double *A, const double *B, const Config *cfg,
                        double *E,
-                       double *Gam, const char *what, int index, char *msg, size_t msg_size)
+                       double *Gam, const char *what, int index, char *msg, size_t msg_size,
+                       const double *E_given, const double *G_given)
 {
-    int st = tbl_zoh(mem, A, B, cfg->n, cfg->m, cfg->h, E, Gam);
+    int st;
+    if (E_given != NULL && G_given != NULL) {   /* the caller's zero-order hold */
+        memcpy(E, E_given, sizeof(double) * (size_t)cfg->n * cfg->n);
+        memcpy(Gam, G_given, sizeof(double) * (size_t)cfg->n * cfg->m);
+        return CTRL_OK;
+    }
+    st = tbl_zoh(mem, A, B, cfg->n, cfg->m, cfg->h, E, Gam);
     if (st == -2) FAIL(CTRL_ERR_MEMORY, "out of memory computing the exponential of %s", what);
     if (st != 0)
         FAIL(CTRL_ERR_VALUE, "the matrix exponential of %s%.0d h failed (overflow or "
              "singular Pade denominator); reduce h", what, index);
     return CTRL_OK;
 }
+
+/* The caller's zero-order hold of mode i (0-based), or NULL. */
+#define ZOH_E(par, i) ((par)->zoh_E ? (par)->zoh_E + (size_t)(i) * cfg->n * cfg->n : NULL)
+#define ZOH_G(par, i) ((par)->zoh_G ? (par)->zoh_G + (size_t)(i) * cfg->n * cfg->m : NULL)
 
 /* A running sum over a table, with its own Horner vector. */
 static int sliding_new(ctrl_controller *c, Sliding *S, const double *flat, int64_t Q,
@@ -152,7 +163,8 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
         double q = (double)c->q;
         const char *what = kind == CTRL_U1 ? "A_bar" : "mode ";
         if ((st = zoh_or_fail(&c->mem, Aa, Ba, cfg, E, Gam, what, kind == CTRL_U1 ? 0 : i + 1,
-                              msg, msg_size)) != CTRL_OK)
+                              msg, msg_size, kind == CTRL_U1 ? par->zoh_E_bar : ZOH_E(par, i),
+                              kind == CTRL_U1 ? par->zoh_G_bar : ZOH_G(par, i))) != CTRL_OK)
             goto done;
         st = CTRL_ERR_MEMORY;
         if (!e)
@@ -192,7 +204,8 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
     }
     for (int s = 0; s < p && c->with_seven; ++s) {
         const double *As = par->A + (size_t)s * nn, *Bs = par->B + (size_t)s * nm;
-        st = zoh_or_fail(&c->mem, As, Bs, cfg, E, Gam, "mode ", s + 1, msg, msg_size);
+        st = zoh_or_fail(&c->mem, As, Bs, cfg, E, Gam, "mode ", s + 1, msg, msg_size,
+                         ZOH_E(par, s), ZOH_G(par, s));
         if (st != CTRL_OK)
             goto done;
         st = CTRL_ERR_MEMORY;
@@ -266,7 +279,8 @@ static int build_exact(ctrl_controller *c, const ctrl_params *par, char *msg, si
     c->int_cap = cap;
     for (int i = 0; i < p; ++i) {
         const double *Ai = par->A + (size_t)i * nn, *Bi = par->B + (size_t)i * nm;
-        st = zoh_or_fail(&c->mem, Ai, Bi, cfg, E, Gam, "mode ", i + 1, msg, msg_size);
+        st = zoh_or_fail(&c->mem, Ai, Bi, cfg, E, Gam, "mode ", i + 1, msg, msg_size,
+                         ZOH_E(par, i), ZOH_G(par, i));
         if (st != CTRL_OK)
             goto done;
         st = CTRL_ERR_MEMORY;

@@ -81,6 +81,12 @@ typedef struct {
                                summed directly, longer ones in running (Horner) form; 0 gives
                                the default 16384 of controllers._tables.SlidingSum, -1 forces
                                the running form everywhere (for tests) */
+    /* Optional zero-order holds used instead of the core's own plant_expm, e.g. those of
+     * the Python controller being mirrored, so that both step the same coefficients:
+     * zoh_E (p, n, n) and zoh_G (p, n, m) of the modes, zoh_E_bar (n, n) and zoh_G_bar
+     * (n, m) of U1's averages.  NULL: computed here.  Only read during ctrl_create (and not
+     * part of the state blob's parameter digest). */
+    const double *zoh_E, *zoh_G, *zoh_E_bar, *zoh_G_bar;
 } ctrl_params;
 
 typedef struct ctrl_controller ctrl_controller;
