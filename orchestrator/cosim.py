@@ -447,7 +447,8 @@ class CoSimulation:
 
     def run(self, controller, signal, h: float, T: float, *, start_values=None,
             u_history=None, t0: float = 0.0, timeout: float | None = None,
-            attrs: Mapping | None = None) -> SimulationResult:
+            attrs: Mapping | None = None, engine: str = "python",
+            record_prediction: bool = True) -> SimulationResult:
         """Run one closed loop from t0 to t0 + T with step h.
 
         Parameters
@@ -473,6 +474,14 @@ class CoSimulation:
             Wall-clock limit in seconds (default: the constructor's).
         attrs : mapping, optional
             Extra metadata merged into the result's ``attrs`` (e.g. the scenario).
+        engine : {"python", "compiled"}
+            ``"python"`` (the reference) calls ``controller`` at every grid point;
+            ``"compiled"`` runs the whole loop in one C call with the controller's C twin
+            (:mod:`orchestrator.engine`; swdelay's predictor controllers, FMI 2 FMUs).
+            Stored as ``attrs["engine"]``.
+        record_prediction : bool
+            Record the prediction column ``P`` (NaN otherwise; it is only read for the
+            recording).
 
         Returns
         -------
@@ -480,19 +489,26 @@ class CoSimulation:
             Status ``"ok"``, ``"diverged"`` (FMU divergence guard, non-finite state or
             control), ``"fmu_error"`` or ``"timeout"``; a failed run keeps its rows.
         """
+        from orchestrator.engine import check_compiled, check_engine, compiled_twin
+
         start_values = dict(start_values or {})
         self.check_start_values(start_values)
         n_steps = _n_steps(h, T)
         sigmas = self._check_loop(controller, signal, h, n_steps)
+        stepper = controller
+        if check_engine(engine) == "compiled":
+            check_compiled(self)
+            stepper = compiled_twin(controller)
         merged = {**self.default_start_values(), **start_values}
         u_hist = self._u_history(u_history, merged)
         rec = _Recording(n_steps, len(self.ports.states), len(self.ports.inputs))
         limit = self.timeout if timeout is None else timeout
         wall = time.perf_counter()
-        status, message = self._run_loop(controller, sigmas, h, t0, n_steps, start_values,
-                                         u_hist, limit, rec)
+        status, message = self._run_loop(stepper, sigmas, h, t0, n_steps, start_values,
+                                         u_hist, limit, rec, engine, record_prediction)
         wall = time.perf_counter() - wall
         meta = self._attrs(controller, h, T, t0, merged, start_values, u_hist, wall)
+        meta["engine"] = engine
         meta.update(attrs or {})
         return rec.result(t0, h, sigmas, meta, status, message)
 
@@ -525,7 +541,8 @@ class CoSimulation:
             return np.array([float(merged[name]) for name in names])
         return np.zeros(m)
 
-    def _run_loop(self, controller, sigmas, h, t0, n_steps, start_values, u_hist, limit, rec):
+    def _run_loop(self, controller, sigmas, h, t0, n_steps, start_values, u_hist, limit, rec,
+                  engine="python", record_prediction=True):
         fmu = self._instance()
         initialized = False
         try:
@@ -538,8 +555,15 @@ class CoSimulation:
                 fmu.enterInitializationMode()
             fmu.exitInitializationMode()
             initialized = True
-            status, message = self._steps(fmu, controller, sigmas, h, t0, n_steps, u_hist,
-                                          limit, rec)
+            if engine == "compiled":
+                from orchestrator.engine import compiled_steps
+
+                status, message = compiled_steps(self, fmu, controller, sigmas, h, t0,
+                                                 n_steps, u_hist, limit, rec,
+                                                 record_prediction)
+            else:
+                status, message = self._steps(fmu, controller, sigmas, h, t0, n_steps,
+                                              u_hist, limit, rec, record_prediction)
         except FMICallException as exc:
             self._state = "broken"
             status, message = self._fmu_failure(exc, initialized, rec)
@@ -583,7 +607,8 @@ class CoSimulation:
 
         return call
 
-    def _steps(self, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, rec):
+    def _steps(self, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, rec,
+               record_prediction=True):
         """The loop of the timing contract; one preallocated ctypes array per port group."""
         comp = fmu.component
         if self.fmi_version == 3:
@@ -623,7 +648,8 @@ class CoSimulation:
                 mode_set = sigma
             U[k] = controller(t, X[k], sigma)
             TAU[k] = controller.tau
-            P[k] = controller.prediction
+            if record_prediction:
+                P[k] = controller.prediction
             us.view[:] = U[k]
             if not (isfinite(sum(outs.values)) and isfinite(sum(us.values))):
                 return "diverged", _non_finite(X[k], U[k], k, t)
