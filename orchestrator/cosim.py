@@ -504,8 +504,10 @@ class CoSimulation:
         rec = _Recording(n_steps, len(self.ports.states), len(self.ports.inputs))
         limit = self.timeout if timeout is None else timeout
         wall = time.perf_counter()
-        status, message = self._run_loop(stepper, sigmas, h, t0, n_steps, start_values,
-                                         u_hist, limit, rec, engine, record_prediction)
+        with one_blas_thread():
+            status, message = self._run_loop(stepper, sigmas, h, t0, n_steps, start_values,
+                                             u_hist, limit, rec, engine,
+                                             record_prediction)
         wall = time.perf_counter() - wall
         meta = self._attrs(controller, h, T, t0, merged, start_values, u_hist, wall)
         meta["engine"] = engine
@@ -717,6 +719,21 @@ class _Recording:
         return SimulationResult.from_arrays(time_grid, self.x[:r], self.u[:r], self.ud[:r],
                                             sigmas[:r], self.tau[:r], self.p[:r],
                                             attrs=attrs, status=status, message=message)
+
+
+def one_blas_thread():
+    """Context that limits the loaded BLAS libraries to one thread (threadpoolctl).
+
+    The controllers' kernels are small; a multithreaded OpenBLAS is much slower on them on
+    a loaded machine (``benchmarks/README.md``). A no-op without threadpoolctl.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _non_finite(x, u, k, t) -> str:

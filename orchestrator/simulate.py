@@ -95,7 +95,7 @@ class _Progress:
 def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *,
              controller: str | None = None, use_dwell_time: bool | None = None,
              cosim: CoSimulation | None = None, progress: bool = False,
-             **keyword_overrides) -> SimulationResult:
+             engine: str = "python", **keyword_overrides) -> SimulationResult:
     """Simulate a scenario in closed loop through the plant FMU.
 
     Parameters
@@ -112,7 +112,11 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
         Reuse an open co-simulation (its FMU must have the scenario's dimensions); by default
         the cached plant FMU for the scenario is opened and closed again.
     progress : bool
-        Show a tqdm bar on stderr once the run has lasted 2 s.
+        Show a tqdm bar on stderr once the run has lasted 2 s (Python engine only: the
+        compiled engine makes no Python call per step).
+    engine : {"python", "compiled"}
+        The loop (:meth:`CoSimulation.run`): the Python reference, or the whole run in one
+        C call with the controller's C twin (:mod:`orchestrator.engine`).
     **keyword_overrides
         More overrides with ``__`` for the dot: ``simulation__integrator="euler"``.
 
@@ -129,10 +133,12 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
         Invalid scenario or overrides, or a horizon whose recording would not fit in the
         available memory (:func:`check_memory`).
     """
-    from orchestrator.cosim import CoSimulation
+    from orchestrator.cosim import CoSimulation, one_blas_thread
+    from orchestrator.engine import check_engine
     from orchestrator.results import to_jsonable
     from orchestrator.scenario import Scenario
 
+    check_engine(engine)
     scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
     changes = _collect_overrides(overrides, controller, use_dwell_time, keyword_overrides)
     if changes:
@@ -140,7 +146,8 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
     check_memory(scenario)
     spec = scenario.plant_spec()
     signal = scenario.signal()
-    ctrl = scenario.controller(signal=signal)
+    with one_blas_thread():
+        ctrl = scenario.controller(signal=signal)
     attrs = {"scenario": to_jsonable(scenario.to_dict()),
              "signal": {"instants": signal.instants.tolist(), "modes": signal.modes.tolist()}}
     own = cosim is None
@@ -149,7 +156,7 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
 
         cosim = CoSimulation(plant_fmu(spec))
     bar = None
-    if progress:
+    if progress and engine == "python":
         from tqdm import tqdm
 
         steps = scenario.simulation.n_steps + 1
@@ -162,7 +169,7 @@ def simulate(scenario, overrides: Mapping[str, Any] | list[str] | None = None, *
         return cosim.run(ctrl, signal, scenario.simulation.h, scenario.simulation.T,
                          start_values=_spec_start_values(spec),
                          u_history=list(scenario.plant.u_history),
-                         timeout=scenario.simulation.timeout, attrs=attrs)
+                         timeout=scenario.simulation.timeout, attrs=attrs, engine=engine)
     finally:
         if bar is not None:
             bar.close()

@@ -54,6 +54,10 @@ def register(subparsers) -> None:
                      metavar="KEY=VALUE",
                      help="override any scenario key, typed by the schema "
                           "(e.g. --set simulation.integrator=euler); repeatable")
+    sim.add_argument("--engine", choices=("python", "compiled"), default="python",
+                     help="the loop: python (the reference, any controller; default) or "
+                          "compiled (the whole run in one C call with the controller's C "
+                          "twin; swdelay's predictor controllers)")
     sim.add_argument("--out", type=Path, metavar="FILE",
                      help="write the result: FILE.parquet (metadata in df.attrs) or FILE.csv "
                           "(FMI layout); an existing file is kept unless --force")
@@ -127,7 +131,7 @@ def _simulate(args: argparse.Namespace) -> int:
         _check_outputs(args)
         check_memory(scenario)
         progress = not args.quiet and sys.stderr.isatty()
-        result = simulate(scenario, progress=progress)
+        result = simulate(scenario, progress=progress, engine=args.engine)
     except (ConfigurationError, DimensionError) as exc:
         _error("simulate", "; ".join(getattr(exc, "problems", None) or [str(exc)]))
         return 2
