@@ -39,10 +39,10 @@ def build_fmu(case: Case, system):
 class CosimTimer:
     """Runs of one case and controller, reusing one FMU instance and one controller."""
 
-    def __init__(self, case: Case, name: str, horizon_steps: int):
+    def __init__(self, case: Case, name: str, horizon_steps: int, engine: str = "python"):
         from orchestrator.cosim import CoSimulation
 
-        self.case = case
+        self.case, self.engine = case, engine
         system = random_system(case)
         self.signal = random_signal(case, (horizon_steps + case.N + 4) * case.h)
         self.controller = make_controller(name, case, system, self.signal)
@@ -52,7 +52,8 @@ class CosimTimer:
     def seconds(self, steps: int) -> float:
         """Wall time of one complete run of ``steps`` steps."""
         start = time.perf_counter_ns()
-        result = self.sim.run(self.controller, self.signal, self.case.h, steps * self.case.h)
+        result = self.sim.run(self.controller, self.signal, self.case.h, steps * self.case.h,
+                              engine=self.engine)
         elapsed = (time.perf_counter_ns() - start) * 1e-9
         self.statuses.add(result.status)
         return elapsed
@@ -70,20 +71,22 @@ class CosimSampler(Sampler):
     close: object = None
 
 
-def cosim_sampler(name: str, case: Case, budget: Budget) -> CosimSampler:
+def cosim_sampler(name: str, case: Case, budget: Budget,
+                  engine: str = "python") -> CosimSampler:
     """Sampler of the full co-simulation step: one run of K1 and one of K2 steps per sample.
 
     K1 = N + 500 steps (every step after the first N sees a full delay window) and
     K2 = K1 + S with S >= K1 + 1000 calibrated so that the long run takes about
-    ``budget.seconds``. A sample is (t(K2) - t(K1)) / S; statuses other than ``"ok"`` are
+    ``budget.seconds``; ``engine`` is passed to :meth:`CoSimulation.run`. A sample is
+    (t(K2) - t(K1)) / S; statuses other than ``"ok"`` are
     collected in the sampler's ``statuses``.
     """
     k1 = case.N + 500
-    probe = CosimTimer(case, name, 0)
+    probe = CosimTimer(case, name, 0, engine)
     first = probe.seconds(k1)
     probe.close()
     extra = max(k1 + 1000, int(budget.seconds / max(first / k1, 1e-7)))
-    timer = CosimTimer(case, name, k1 + extra)
+    timer = CosimTimer(case, name, k1 + extra, engine)
     timer.statuses |= probe.statuses
 
     def sample() -> float:

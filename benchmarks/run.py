@@ -36,7 +36,7 @@ from benchmarks.systems import Case  # noqa: E402
 from benchmarks.table import render  # noqa: E402
 from benchmarks.timing import Budget, interleaved  # noqa: E402
 
-SECTIONS = ("alone", "cosim", "dostep", "batch", "memory")
+SECTIONS = ("alone", "cosim", "dostep", "engine", "startup", "batch", "memory")
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,9 @@ class Plan:
     batch_controllers: tuple = CONTROLLERS
     memory: tuple = ()                # (case, controllers) pairs
     literal: tuple = ()               # co-sim (case, controller) also timed vs the literal loop
+    compiled: tuple = ()              # co-sim (case, controller) also run with engine="compiled"
+    scaling: tuple = ()               # cases of the compiled engine's scaling table (U2)
+    core_cases: tuple = ()            # (case, controller): the controller core alone
     budget: Budget = field(default_factory=Budget)
     cosim_budget: Budget = field(default_factory=lambda: Budget(seconds=0.2, repeats=3))
     naive_budget: Budget = field(default_factory=lambda: Budget(seconds=0.2, repeats=5))
@@ -70,6 +73,9 @@ FULL = Plan(
            (c(10, 3, 1000), ("U2",)), (c(50, 3, 1000), ("U2",))),
     memory=((c(50, 3, 100000), CONTROLLERS),),
     literal=((c(2, 3, 1000), "U1"), (c(2, 3, 1000), "U2")),
+    compiled=tuple((c(2, 3, 1000), name) for name in CONTROLLERS),
+    scaling=tuple(c(n, p, N) for N in (100, 1000, 10000) for p in (3, 30) for n in (2, 10, 50)),
+    core_cases=tuple((c(2, 3, 1000), name) for name in CONTROLLERS),
 )
 
 QUICK = Plan(
@@ -77,6 +83,8 @@ QUICK = Plan(
     cosim=((c(2, 3, 100), ("U1",)),),
     dostep_steps=20_000, dostep_repeats=3, dostep_delays=(1000,),
     batch_samples=(1, 2), batch_controllers=("U1",),
+    compiled=((c(2, 3, 100), "U1"),), scaling=(c(2, 3, 100),),
+    core_cases=((c(2, 3, 100), "U1"),),
     budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
     cosim_budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
     naive_budget=Budget(seconds=0.02, repeats=3, max_steps=200),
@@ -90,7 +98,7 @@ def measure_cosim(results: Results, plan: Plan) -> None:
     """
     from benchmarks.loop import cosim_sampler
 
-    keys, samplers, ours, literal = [], [], [], []
+    keys, samplers, ours, literal, compiled = [], [], [], [], []
     try:
         for case, names in plan.cosim:
             for name in names:
@@ -98,6 +106,11 @@ def measure_cosim(results: Results, plan: Plan) -> None:
                 ours.append(cosim_sampler(name, case, plan.budget))
                 samplers += [naive_sampler(name, case, plan.naive_budget, plant=True),
                              ours[-1]]
+                if (case, name) in plan.compiled:
+                    compiled.append((len(samplers), ("compiled", name, case),
+                                     len(samplers) - 2))
+                    ours.append(cosim_sampler(name, case, plan.budget, engine="compiled"))
+                    samplers.append(ours[-1])
                 if (case, name) in plan.literal:
                     literal.append((len(samplers), ("literal", name, case), len(samplers) - 1))
                     samplers.append(naive_sampler(name, case, plan.naive_budget, plant=True,
@@ -106,14 +119,18 @@ def measure_cosim(results: Results, plan: Plan) -> None:
     finally:
         for sampler in ours:
             sampler.close()
-    pairs = [v for i, v in enumerate(values) if i not in {x[0] for x in literal}]
+    extras = {x[0] for x in literal} | {x[0] for x in compiled}
+    pairs = [v for i, v in enumerate(values) if i not in extras]
     for i, key in enumerate(keys):
         results.naive[key], results.ours[key] = pairs[2 * i], pairs[2 * i + 1]
-        if ours[i].statuses != {"ok"}:
-            results.notes.append(f"co-sim {key[1]}, {key[2].label}: run statuses "
-                                 f"{sorted(ours[i].statuses)} (timed steps only)")
+    for sampler in ours:
+        if sampler.statuses != {"ok"}:
+            results.notes.append(f"co-sim: run statuses {sorted(sampler.statuses)} "
+                                 "(timed steps only)")
     for index, key, ours_index in literal:
         results.naive[key], results.ours[key] = values[index], values[ours_index]
+    for index, key, naive_index in compiled:       # naive of the same case, same rounds
+        results.naive[key], results.ours[key] = values[naive_index], values[index]
 
 
 def measure_dostep(results: Results, plan: Plan) -> None:
@@ -123,6 +140,25 @@ def measure_dostep(results: Results, plan: Plan) -> None:
     results.extra["dostep"] = {N: time_dostep(D=N * 1e-3, steps=plan.dostep_steps,
                                               repeats=plan.dostep_repeats)
                                for N in plan.dostep_delays}
+
+
+def measure_engine(results: Results, plan: Plan) -> None:
+    """The compiled engine's scaling table (U2) and the controller core alone."""
+    from benchmarks.engine import core_step_s, scaling_table
+
+    results.extra["scaling"] = scaling_table(plan.scaling, "U2", plan.cosim_budget)
+    quick = plan is QUICK
+    results.extra["core"] = {(name, case): core_step_s(name, case,
+                                                       steps=20_000 if quick else 200_000)
+                             for case, name in plan.core_cases}
+
+
+def measure_startup(results: Results, plan: Plan) -> None:
+    """Start-up of ``swdelay --help`` and ``swdelay scenario list`` (fresh processes)."""
+    from benchmarks.engine import startup_s
+
+    results.extra["startup"] = {" ".join(a): startup_s(a) for a in
+                                (("--help",), ("scenario", "list"))}
 
 
 def measure_batch(results: Results, plan: Plan) -> None:
@@ -152,8 +188,8 @@ def run(plan: Plan, sections) -> Results:
     results = Results()
     if "alone" in sections:
         measure_alone(results, plan.alone, plan.budget, plan.naive_budget)
-    steps = {"cosim": measure_cosim, "dostep": measure_dostep, "batch": measure_batch,
-             "memory": measure_memory}
+    steps = {"cosim": measure_cosim, "dostep": measure_dostep, "engine": measure_engine,
+             "startup": measure_startup, "batch": measure_batch, "memory": measure_memory}
     for name, fn in steps.items():
         if name in sections:
             try:

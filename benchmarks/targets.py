@@ -14,6 +14,9 @@ SPEEDUP_TARGET = 20.0
 P_RATIO_TARGET = 1.5
 DOSTEP_TARGET_NS = 1000.0
 BATCH_TARGET = 15.0
+COMPILED_STEP_TARGET_S = 0.3e-6
+COMPILED_SPEEDUP_TARGET = 300.0
+STARTUP_TARGET_S = 1.0
 MEMORY_LIMIT = 12 * 2**30      # half of the 24 GiB machine
 
 
@@ -27,9 +30,14 @@ def measured_rows(results: Results) -> list[Row]:
     for (what, name, case), ours in results.ours.items():
         naive = results.naive.get((what, name, case))
         label = {"alone": f"{name} alone", "cosim": f"co-sim step {name}",
-                 "literal": f"co-sim step {name} vs literal loop"}[what]
+                 "literal": f"co-sim step {name} vs literal loop",
+                 "compiled": f"compiled engine step {name}"}[what]
         target, ok = "", None
-        if what == "cosim" and case == PAPER:
+        if what == "compiled" and case == PAPER:
+            speed = _ratio(naive, ours)
+            target = f"~{us(COMPILED_STEP_TARGET_S)}, >= {COMPILED_SPEEDUP_TARGET:g}x"
+            ok = speed is not None and speed >= COMPILED_SPEEDUP_TARGET
+        elif what == "cosim" and case == PAPER:
             speed = _ratio(naive, ours)
             target = f"<= {us(STEP_TARGET_S)}, >= {SPEEDUP_TARGET:g}x"
             ok = ours <= STEP_TARGET_S and speed is not None and speed >= SPEEDUP_TARGET
@@ -80,6 +88,22 @@ def dostep_rows(results: Results) -> list[Row]:
     return rows
 
 
+def engine_rows(results: Results) -> list[Row]:
+    """The compiled engine's scaling table (U2), the C limit and the CLI start-up."""
+    rows = []
+    for (name, case), step in results.extra.get("core", {}).items():
+        rows.append(Row(f"C loop limit: {name} core step alone", case.label, us(step), "", "",
+                        "", ""))
+    for case, (step, nbytes) in results.extra.get("scaling", {}).items():
+        rows.append(Row("compiled engine step U2 (scaling)", case.label,
+                        f"{us(step)}; core {nbytes / 2**20:.3g} MiB", "", "", "", ""))
+    for args, seconds in results.extra.get("startup", {}).items():
+        rows.append(Row(f"start-up: swdelay {args}", "fresh process", f"{seconds:.2f} s", "",
+                        "", f"< {STARTUP_TARGET_S:g} s (quiet machine)",
+                        status(seconds < STARTUP_TARGET_S)))
+    return rows
+
+
 def batch_rows(results: Results) -> list[Row]:
     """Monte Carlo runs/s on 1 and 2 workers vs the naive loop's runs/s (1 process)."""
     if "batch1" not in results.extra:
@@ -125,7 +149,8 @@ def memory_rows(results: Results) -> list[Row]:
 
 def rows(results: Results) -> list[Row]:
     """Every row of the table, measured ones first, then the target checks."""
-    return (measured_rows(results) + dostep_rows(results) + batch_rows(results)
+    return (measured_rows(results) + dostep_rows(results) + engine_rows(results)
+            + batch_rows(results)
             + scaling_rows(results) + memory_rows(results))
 
 
