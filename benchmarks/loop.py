@@ -46,6 +46,12 @@ class CosimTimer:
         system = random_system(case)
         self.signal = random_signal(case, (horizon_steps + case.N + 4) * case.h)
         self.controller = make_controller(name, case, system, self.signal)
+        if engine != "python":          # the C twin built once, not at every run
+            from orchestrator.engine import compiled_twin
+
+            self.controller = compiled_twin(self.controller)
+        if engine == "python-core":     # the Python loop stepping the C core through ctypes
+            self.engine = "python"
         self.sim = CoSimulation(build_fmu(case, system))
         self.statuses: set[str] = set()
 
@@ -77,15 +83,20 @@ def cosim_sampler(name: str, case: Case, budget: Budget,
 
     K1 = N + 500 steps (every step after the first N sees a full delay window) and
     K2 = K1 + S with S >= K1 + 1000 calibrated so that the long run takes about
-    ``budget.seconds``; ``engine`` is passed to :meth:`CoSimulation.run`. A sample is
+    ``budget.seconds``; ``engine`` is passed to :meth:`CoSimulation.run` (``"python-core"``:
+    the Python loop with the controller's C twin, :class:`fmus.controller.CompiledController`,
+    called once per step through ctypes). A sample is
     (t(K2) - t(K1)) / S; statuses other than ``"ok"`` are
     collected in the sampler's ``statuses``.
     """
     k1 = case.N + 500
-    probe = CosimTimer(case, name, 0, engine)
+    probe = CosimTimer(case, name, 4 * k1, engine)
     first = probe.seconds(k1)
+    # per step from the difference of two lengths (a run's fixed cost, milliseconds, would
+    # otherwise dominate the estimate for the compiled engine's sub-microsecond steps)
+    per = (probe.seconds(4 * k1) - probe.seconds(k1)) / (3 * k1)
     probe.close()
-    extra = max(k1 + 1000, int(budget.seconds / max(first / k1, 1e-7)))
+    extra = max(k1 + 1000, int(budget.seconds / max(per, first / k1 / 1000, 1e-8)))
     timer = CosimTimer(case, name, k1 + extra, engine)
     timer.statuses |= probe.statuses
 

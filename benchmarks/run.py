@@ -53,6 +53,7 @@ class Plan:
     memory: tuple = ()                # (case, controllers) pairs
     literal: tuple = ()               # co-sim (case, controller) also timed vs the literal loop
     compiled: tuple = ()              # co-sim (case, controller) also run with engine="compiled"
+    core_loop: tuple = ()             # co-sim (case, controller) also in the Python loop + C core
     scaling: tuple = ()               # cases of the compiled engine's scaling table (U2)
     core_cases: tuple = ()            # (case, controller): the controller core alone
     budget: Budget = field(default_factory=Budget)
@@ -74,6 +75,7 @@ FULL = Plan(
     memory=((c(50, 3, 100000), CONTROLLERS),),
     literal=((c(2, 3, 1000), "U1"), (c(2, 3, 1000), "U2")),
     compiled=tuple((c(2, 3, 1000), name) for name in CONTROLLERS),
+    core_loop=((c(2, 3, 1000), "U1"),),
     scaling=tuple(c(n, p, N) for N in (100, 1000, 10000) for p in (3, 30) for n in (2, 10, 50)),
     core_cases=tuple((c(2, 3, 1000), name) for name in CONTROLLERS),
 )
@@ -83,7 +85,8 @@ QUICK = Plan(
     cosim=((c(2, 3, 100), ("U1",)),),
     dostep_steps=20_000, dostep_repeats=3, dostep_delays=(1000,),
     batch_samples=(1, 2), batch_controllers=("U1",),
-    compiled=((c(2, 3, 100), "U1"),), scaling=(c(2, 3, 100),),
+    compiled=((c(2, 3, 100), "U1"),), core_loop=((c(2, 3, 100), "U1"),),
+    scaling=(c(2, 3, 100),),
     core_cases=((c(2, 3, 100), "U1"),),
     budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
     cosim_budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
@@ -106,13 +109,15 @@ def measure_cosim(results: Results, plan: Plan) -> None:
                 ours.append(cosim_sampler(name, case, plan.budget))
                 samplers += [naive_sampler(name, case, plan.naive_budget, plant=True),
                              ours[-1]]
-                if (case, name) in plan.compiled:
-                    compiled.append((len(samplers), ("compiled", name, case),
-                                     len(samplers) - 2))
-                    ours.append(cosim_sampler(name, case, plan.budget, engine="compiled"))
-                    samplers.append(ours[-1])
+                naive_index, ours_index = len(samplers) - 2, len(samplers) - 1
+                for engine, wanted in (("compiled", plan.compiled),
+                                       ("python-core", plan.core_loop)):
+                    if (case, name) in wanted:
+                        compiled.append((len(samplers), (engine, name, case), naive_index))
+                        ours.append(cosim_sampler(name, case, plan.budget, engine=engine))
+                        samplers.append(ours[-1])
                 if (case, name) in plan.literal:
-                    literal.append((len(samplers), ("literal", name, case), len(samplers) - 1))
+                    literal.append((len(samplers), ("literal", name, case), ours_index))
                     samplers.append(naive_sampler(name, case, plan.naive_budget, plant=True,
                                                   literal=True))
         values = interleaved(samplers, plan.cosim_budget)

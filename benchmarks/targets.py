@@ -31,7 +31,8 @@ def measured_rows(results: Results) -> list[Row]:
         naive = results.naive.get((what, name, case))
         label = {"alone": f"{name} alone", "cosim": f"co-sim step {name}",
                  "literal": f"co-sim step {name} vs literal loop",
-                 "compiled": f"compiled engine step {name}"}[what]
+                 "compiled": f"compiled engine step {name}",
+                 "python-core": f"co-sim step {name}, Python loop + C core"}[what]
         target, ok = "", None
         if what == "compiled" and case == PAPER:
             speed = _ratio(naive, ours)
