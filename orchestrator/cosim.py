@@ -615,9 +615,12 @@ class CoSimulation:
         comp = fmu.component
         if self.fmi_version == 3:
             get_real, set_real, set_int, do_step = self._fmi3_calls(fmu)
-        else:
-            get_real, set_real = self._raw(fmu, "fmi2GetReal"), self._raw(fmu, "fmi2SetReal")
-            set_int, do_step = self._raw(fmu, "fmi2SetInteger"), self._raw(fmu, "fmi2DoStep")
+        elif self.fmi_call_logger is not None:       # fmpy's wrappers trace every call
+            get_real, set_real, set_int, do_step = (getattr(fmu, name) for name in (
+                "fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep"))
+        else:   # the bare ctypes functions; their status is checked inline below
+            get_real, set_real, set_int, do_step = (fmu._functions[name] for name in (
+                "fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep"))
         n_x = len(self.ports.states)
         # x and u_delayed are read with one fmi2GetReal per step
         outs = self._buffers(self.ports.states + self.ports.delayed_inputs)
@@ -629,36 +632,45 @@ class CoSimulation:
                            ctypes.c_int if integer_mode else ctypes.c_double)
         set_mode = set_int if integer_mode else set_real
         self.log_tail.clear()
-        get_real(comp, outs.vr, outs.n, outs.values)
+        _checked(get_real(comp, outs.vr, outs.n, outs.values), "GetReal")
         controller.reset(t0, x0=x_view.copy(), u_history=u_hist.copy())
         deadline = math.inf if limit is None else time.perf_counter() + limit
         X, U, UD, TAU, P = rec.x, rec.u, rec.ud, rec.tau, rec.p
         isfinite, clock = math.isfinite, time.perf_counter
         has_ud, mode_set = len(ud_view) > 0, None
+        out_vr, n_out, out_values = outs.vr, outs.n, outs.values
+        u_vr, n_u, u_values, u_view = us.vr, us.n, us.values, us.view
+        modes = sigmas.tolist()          # plain ints
         for k in range(n_steps + 1):
             t = t0 + k * h
             rec.t_fail = t
-            get_real(comp, outs.vr, outs.n, outs.values)
-            X[k] = x_view
+            if (status := get_real(comp, out_vr, n_out, out_values) or 0) > 1:
+                _checked(status, "GetReal")
+            xk = X[k]
+            xk[:] = x_view
             if has_ud:
                 UD[k] = ud_view
             rec.rows = k + 1
-            sigma = int(sigmas[k])
+            sigma = modes[k]
             if ms.n and sigma != mode_set:   # an FMU input keeps its value between steps
                 ms.values[0] = sigma
-                set_mode(comp, ms.vr, 1, ms.values)
+                _checked(set_mode(comp, ms.vr, 1, ms.values),
+                         "SetInteger" if integer_mode else "SetReal")
                 mode_set = sigma
-            U[k] = controller(t, X[k], sigma)
+            u = controller(t, xk, sigma)
+            U[k] = u
             TAU[k] = controller.tau
             if record_prediction:
                 P[k] = controller.prediction
-            us.view[:] = U[k]
-            if not (isfinite(sum(outs.values)) and isfinite(sum(us.values))):
-                return "diverged", _non_finite(X[k], U[k], k, t)
+            u_view[:] = u
+            if not (isfinite(sum(out_values)) and isfinite(sum(u_values))):
+                return "diverged", _non_finite(xk, U[k], k, t)
             if k == n_steps:
                 break
-            set_real(comp, us.vr, us.n, us.values)
-            do_step(comp, t, h, 1)
+            if (status := set_real(comp, u_vr, n_u, u_values) or 0) > 1:
+                _checked(status, "SetReal")
+            if (status := do_step(comp, t, h, 1) or 0) > 1:
+                _checked(status, "DoStep")
             if clock() > deadline:
                 return "timeout", f"wall-clock limit {limit:g} s reached at t = {t + h:g}"
         return "ok", ""
@@ -719,6 +731,13 @@ class _Recording:
         return SimulationResult.from_arrays(time_grid, self.x[:r], self.u[:r], self.ud[:r],
                                             sigmas[:r], self.tau[:r], self.p[:r],
                                             attrs=attrs, status=status, message=message)
+
+
+def _checked(status, name: str) -> None:
+    """Raise FMICallException, as fmpy does, for a status above fmi2Warning (FMI 3: the
+    wrappers of :meth:`CoSimulation._fmi3_calls` raise themselves and return None)."""
+    if status is not None and status > 1:
+        raise FMICallException(function=f"fmi2{name}", status=status)
 
 
 def one_blas_thread():
