@@ -740,19 +740,30 @@ def _checked(status, name: str) -> None:
         raise FMICallException(function=f"fmi2{name}", status=status)
 
 
+_BLAS: list = []      # the process's threadpoolctl controller, scanned once
+
+
 def one_blas_thread():
     """Context that limits the loaded BLAS libraries to one thread (threadpoolctl).
 
     The controllers' kernels are small; a multithreaded OpenBLAS is much slower on them on
-    a loaded machine (``benchmarks/README.md``). A no-op without threadpoolctl.
+    a loaded machine (``benchmarks/README.md``). The libraries are scanned once per
+    process (a scan costs milliseconds); a no-op when every BLAS pool already has one
+    thread (``OPENBLAS_NUM_THREADS=1``, the batch workers) or without threadpoolctl.
     """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        import contextlib
+    import contextlib
 
+    if not _BLAS:
+        try:
+            from threadpoolctl import ThreadpoolController
+
+            _BLAS.append(ThreadpoolController().select(user_api="blas"))
+        except Exception:  # noqa: BLE001 - threadpoolctl missing or failing: leave BLAS be
+            _BLAS.append(None)
+    blas = _BLAS[0]
+    if blas is None or all(lib.num_threads <= 1 for lib in blas.lib_controllers):
         return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
+    return blas.limit(limits=1)
 
 
 def _non_finite(x, u, k, t) -> str:
