@@ -32,20 +32,29 @@ GRID_D = (100, 1000, 10000)
 
 
 def scaling_table(cases, name: str, budget: Budget) -> dict:
-    """{case: (seconds per compiled step, core bytes)} for ``name`` on each case."""
+    """{case: (seconds per compiled step, core bytes)} for ``name`` on each case.
+
+    Runs record x, u, u_delayed and tau but not the prediction (``record_prediction=False``,
+    what a batch with summary storage needs: U2's recorded prediction is the average of p
+    mode predictions, O(p) by definition). Cases with the same n are sampled interleaved.
+    """
     from orchestrator.engine import compiled_twin
 
     out = {}
-    for case in cases:
-        sampler = cosim_sampler(name, case, budget, engine="compiled")
+    for n in sorted({case.n for case in cases}):
+        group = [case for case in cases if case.n == n]
+        samplers = [cosim_sampler(name, case, budget, engine="compiled",
+                                  record_prediction=False) for case in group]
         try:
-            step = interleaved([sampler], budget)[0]
+            steps = interleaved(samplers, budget)
         finally:
-            sampler.close()
-        system = random_system(case)
-        twin = compiled_twin(make_controller(name, case, system,
-                                             random_signal(case, (case.N + 10) * case.h)))
-        out[case] = (step, twin.nbytes)
+            for sampler in samplers:
+                sampler.close()
+        for case, step in zip(group, steps):
+            system = random_system(case)
+            twin = compiled_twin(make_controller(name, case, system,
+                                                 random_signal(case, (case.N + 10) * case.h)))
+            out[case] = (step, twin.nbytes)
     return out
 
 

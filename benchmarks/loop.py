@@ -39,10 +39,11 @@ def build_fmu(case: Case, system):
 class CosimTimer:
     """Runs of one case and controller, reusing one FMU instance and one controller."""
 
-    def __init__(self, case: Case, name: str, horizon_steps: int, engine: str = "python"):
+    def __init__(self, case: Case, name: str, horizon_steps: int, engine: str = "python",
+                 record_prediction: bool = True):
         from orchestrator.cosim import CoSimulation
 
-        self.case, self.engine = case, engine
+        self.case, self.engine, self.record_prediction = case, engine, record_prediction
         system = random_system(case)
         self.signal = random_signal(case, (horizon_steps + case.N + 4) * case.h)
         self.controller = make_controller(name, case, system, self.signal)
@@ -59,7 +60,7 @@ class CosimTimer:
         """Wall time of one complete run of ``steps`` steps."""
         start = time.perf_counter_ns()
         result = self.sim.run(self.controller, self.signal, self.case.h, steps * self.case.h,
-                              engine=self.engine)
+                              engine=self.engine, record_prediction=self.record_prediction)
         elapsed = (time.perf_counter_ns() - start) * 1e-9
         self.statuses.add(result.status)
         return elapsed
@@ -77,8 +78,8 @@ class CosimSampler(Sampler):
     close: object = None
 
 
-def cosim_sampler(name: str, case: Case, budget: Budget,
-                  engine: str = "python") -> CosimSampler:
+def cosim_sampler(name: str, case: Case, budget: Budget, engine: str = "python",
+                  record_prediction: bool = True) -> CosimSampler:
     """Sampler of the full co-simulation step: one run of K1 and one of K2 steps per sample.
 
     K1 = N + 500 steps (every step after the first N sees a full delay window) and
@@ -90,14 +91,14 @@ def cosim_sampler(name: str, case: Case, budget: Budget,
     collected in the sampler's ``statuses``.
     """
     k1 = case.N + 500
-    probe = CosimTimer(case, name, 4 * k1, engine)
+    probe = CosimTimer(case, name, 4 * k1, engine, record_prediction)
     first = probe.seconds(k1)
     # per step from the difference of two lengths (a run's fixed cost, milliseconds, would
     # otherwise dominate the estimate for the compiled engine's sub-microsecond steps)
     per = (probe.seconds(4 * k1) - probe.seconds(k1)) / (3 * k1)
     probe.close()
     extra = max(k1 + 1000, int(budget.seconds / max(per, first / k1 / 1000, 1e-8)))
-    timer = CosimTimer(case, name, k1 + extra, engine)
+    timer = CosimTimer(case, name, k1 + extra, engine, record_prediction)
     timer.statuses |= probe.statuses
 
     def sample() -> float:

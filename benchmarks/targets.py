@@ -96,7 +96,7 @@ def engine_rows(results: Results) -> list[Row]:
         rows.append(Row(f"C loop limit: {name} core step alone", case.label, us(step), "", "",
                         "", ""))
     for case, (step, nbytes) in results.extra.get("scaling", {}).items():
-        rows.append(Row("compiled engine step U2 (scaling)", case.label,
+        rows.append(Row("compiled engine step U2, no P recorded", case.label,
                         f"{us(step)}; core {nbytes / 2**20:.3g} MiB", "", "", "", ""))
     for args, seconds in results.extra.get("startup", {}).items():
         rows.append(Row(f"start-up: swdelay {args}", "fresh process", f"{seconds:.2f} s", "",
