@@ -12,6 +12,7 @@ timing contract of ``docs/architecture.md``: on the grid t_k = t0 + k h (integer
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import importlib.metadata
 import itertools
@@ -131,7 +132,13 @@ def sha256_file(path) -> str:
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of swdelay and the libraries a result depends on."""
+    """Versions of swdelay and the libraries a result depends on (a fresh copy)."""
+    return dict(_package_versions())
+
+
+@functools.cache
+def _package_versions() -> dict[str, str]:
+    """Looked up once per process: importlib.metadata costs milliseconds per run."""
     out = {"python": platform.python_version()}
     for name in ("swdelay", "fmpy", "numpy", "scipy", "pandas"):
         try:
