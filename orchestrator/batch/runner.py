@@ -189,4 +189,5 @@ def simulate_task(task: Task):
     sim = scenario.simulation
     cosim, fmu_sha = cosimulation(task)
     return cosim.run(controller, signal, sim.h, sim.T, start_values=scenario.start_values(),
-                     timeout=sim.timeout, attrs={"run_id": task.run_id, "fmu_sha256": fmu_sha})
+                     timeout=sim.timeout, attrs={"run_id": task.run_id, "fmu_sha256": fmu_sha},
+                     engine=task.spec.engine)

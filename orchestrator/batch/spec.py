@@ -29,6 +29,9 @@ SPEC_FORMAT = 2
 #: ran on the same plant and signal (the paired comparisons of :mod:`orchestrator.analysis`).
 CONTROLLER_KEYS = ("controller.type", "controller.use_dwell_time")
 
+#: The loop engines (as :data:`orchestrator.engine.ENGINES`, not imported here: fmpy).
+ENGINES = ("python", "compiled")
+
 def known_controllers() -> tuple[str, ...]:
     """The controller type names a scenario accepts (the one place batches ask)."""
     from controllers.registry import names
@@ -131,16 +134,23 @@ class RunSpec:
         Monte Carlo sample index k: the run's switching signal is drawn at random (with the
         scenario's dwell bounds) from ``numpy.random.SeedSequence(seed).spawn(N)[k]``,
         which is the same for every N > k. Without it the scenario's own signal is used.
+    engine : {"python", "compiled"}
+        The loop of :meth:`orchestrator.cosim.CoSimulation.run`. Part of the run id when it
+        is not the default ``"python"`` (so the ids of Python-loop runs are unchanged).
     """
 
     scenario: str
     overrides: tuple = ()
     seed: int | None = None
     sample: int | None = None
+    engine: str = "python"
 
     def __post_init__(self) -> None:
         if self.sample is not None and self.seed is None:
             raise ConfigurationError("sample: a Monte Carlo sample needs a seed")
+        if self.engine not in ENGINES:
+            raise ConfigurationError(f"engine: {self.engine!r} is not one of "
+                                     f"{', '.join(ENGINES)}")
         object.__setattr__(self, "overrides", _sorted_overrides(self.overrides))
 
     @property
@@ -167,9 +177,12 @@ class RunSpec:
             ``{"version": ..., "sha256": ...}``: the package version and the digest of its
             Python and C sources.
         """
-        return {"format": SPEC_FORMAT, "scenario_sha256": scenario_sha256,
-                "overrides": self.override_dict, "seed": self.seed, "sample": self.sample,
-                "fmu": fmu, "code": code}
+        payload = {"format": SPEC_FORMAT, "scenario_sha256": scenario_sha256,
+                   "overrides": self.override_dict, "seed": self.seed, "sample": self.sample,
+                   "fmu": fmu, "code": code}
+        if self.engine != "python":
+            payload["engine"] = self.engine
+        return payload
 
     def run_id(self, *, scenario_sha256: str, fmu: str, code: dict) -> str:
         """``run_id_of(self.payload(...))``, with the overrides serialised once per set.
@@ -181,7 +194,8 @@ class RunSpec:
         code_json = _code_json(code.get("sha256"), code.get("version"), len(code))
         sample = "null" if self.sample is None else int(self.sample)
         seed = "null" if self.seed is None else int(self.seed)
-        text = (f'{{"code":{code_json},"fmu":{_json_str(fmu)},'
+        engine = "" if self.engine == "python" else f'"engine":{_json_str(self.engine)},'
+        text = (f'{{"code":{code_json},{engine}"fmu":{_json_str(fmu)},'
                 f'"format":{SPEC_FORMAT},"overrides":{_overrides_json(self.overrides)},'
                 f'"sample":{sample},"scenario_sha256":{_json_str(scenario_sha256)},'
                 f'"seed":{seed}}}')
@@ -191,7 +205,8 @@ class RunSpec:
         """Digest shared by the runs that differ only in :data:`CONTROLLER_KEYS`."""
         sample = "null" if self.sample is None else int(self.sample)
         seed = "null" if self.seed is None else int(self.seed)
-        text = (f'{{"overrides":{_pair_overrides_json(self.overrides)},'
+        engine = "" if self.engine == "python" else f'"engine":{_json_str(self.engine)},'
+        text = (f'{{{engine}"overrides":{_pair_overrides_json(self.overrides)},'
                 f'"sample":{sample},"scenario_sha256":{_json_str(scenario_sha256)},'
                 f'"seed":{seed}}}')
         return hashlib.sha256(text.encode("ascii")).hexdigest()[:16]
@@ -206,6 +221,8 @@ class RunSpec:
         """Short text naming the spec in error messages."""
         over = " ".join(f"{k}={v}" for k, v in self.overrides)
         extra = f" seed={self.seed} sample={self.sample}" if self.sample is not None else ""
+        if self.engine != "python":
+            extra += f" engine={self.engine}"
         return f"{self.scenario}{' ' + over if over else ''}{extra}"
 
 
@@ -286,7 +303,7 @@ def _overrides_json(pairs: tuple) -> str:
 
 def montecarlo_specs(scenario: str, n: int, *, controllers: Sequence[str] = ("U1", "U2",
                      "exact"), seed: int = 0, no_dwell_too: bool = False,
-                     overrides: dict | None = None) -> list[RunSpec]:
+                     overrides: dict | None = None, engine: str = "python") -> list[RunSpec]:
     """Specs of an ``n``-sample Monte Carlo over random dwell-admissible signals.
 
     Every controller of sample k runs on the same signal (same ``seed`` and ``sample``).
@@ -318,11 +335,11 @@ def montecarlo_specs(scenario: str, n: int, *, controllers: Sequence[str] = ("U1
             if dwell_switch[ctrl]:
                 extra["controller.use_dwell_time"] = use
             variants.append(tuple((base | extra).items()))
-    return [RunSpec(scenario, over, seed, k) for k in range(n) for over in variants]
+    return [RunSpec(scenario, over, seed, k, engine) for k in range(n) for over in variants]
 
 
 def sweep_specs(scenario: str, grid: dict[str, Sequence], *,
-                overrides: dict | None = None) -> list[RunSpec]:
+                overrides: dict | None = None, engine: str = "python") -> list[RunSpec]:
     """Specs of the Cartesian product of ``grid`` (key -> values), last key fastest."""
     keys = list(grid)
     base = dict(overrides or {})
@@ -333,7 +350,7 @@ def sweep_specs(scenario: str, grid: dict[str, Sequence], *,
         if key == "controller.type":
             check_controllers(grid[key], "--grid controller.type")
         combos = [c | {key: v} for c in combos for v in grid[key]]
-    return [RunSpec(scenario, tuple((base | c).items())) for c in combos]
+    return [RunSpec(scenario, tuple((base | c).items()), engine=engine) for c in combos]
 
 
 def parse_grid_values(text: str, typer: Callable[[str], Any] | None = None) -> list:

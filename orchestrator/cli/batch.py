@@ -77,6 +77,10 @@ def _common(parser: argparse.ArgumentParser, store: str) -> None:
                         metavar="STATUS,...",
                         help="run again every run whose status is not ok, or only those "
                         "with the given statuses (e.g. worker_died,timeout)")
+    parser.add_argument("--engine", choices=("python", "compiled"), default="python",
+                        help="the loop of every run: python (the reference; default) or "
+                             "compiled (the whole run in one C call; swdelay's predictor "
+                             "controllers). Part of the run id")
     parser.add_argument("--store", choices=("summary", "decimated", "full"), default=store,
                         help="what is kept per run besides its record: summary (J, "
                         "stability, norms), decimated (+ about 1000 rows of the series) or "
@@ -208,9 +212,9 @@ def cmd_sweep(args) -> int:
         raise ConfigurationError("--grid: give at least one KEY=VALUES")
     grid, overrides = parse_grid(args.grid), parse_overrides(args.overrides)
     runner = check_grid_values(args.scenario, grid, overrides)
-    specs = sweep_specs(args.scenario, grid, overrides=overrides)
+    specs = sweep_specs(args.scenario, grid, overrides=overrides, engine=args.engine)
     batch = {"command": "sweep", "scenario": runner.content(args.scenario)[1],
-             "grid": grid, "overrides": overrides}
+             "grid": grid, "overrides": overrides, "engine": args.engine}
     return _run(specs, args, batch, runner)
 
 
@@ -250,9 +254,10 @@ def cmd_montecarlo(args) -> int:
     controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
     overrides = parse_overrides(args.overrides)
     specs = montecarlo_specs(args.scenario, args.n, controllers=controllers, seed=args.seed,
-                             no_dwell_too=args.no_dwell_too, overrides=overrides)
+                             no_dwell_too=args.no_dwell_too, overrides=overrides,
+                             engine=args.engine)
     batch = {"command": "montecarlo", "scenario": digest_of(scenario_content(args.scenario)),
-             "seed": args.seed, "overrides": overrides}
+             "seed": args.seed, "overrides": overrides, "engine": args.engine}
     return _run(specs, args, batch)
 
 
