@@ -117,16 +117,19 @@ def time_cosim(name: str, case: Case, budget: Budget) -> tuple[float, set]:
         sampler.close()
 
 
-def batch_seconds(workers: int, samples: int, controllers, seed: int = 7) -> float:
+def batch_seconds(workers: int, samples: int, controllers, seed: int = 7,
+                  engine: str = "python") -> float:
     """Wall seconds of a Monte Carlo batch of the paper scenario (T = 10, h = 1e-3).
 
     ``samples`` random dwell-admissible signals, each run with every controller in
     ``controllers``, on ``workers`` long-lived worker processes (``processes`` executor,
-    worker start-up included), into a fresh directory. Raises if a run failed.
+    worker start-up included), into a fresh directory, summary storage, with the loop
+    ``engine``. Raises if a run failed.
     """
     from orchestrator.batch import montecarlo_specs, run_batch
 
-    specs = montecarlo_specs("paper", samples, controllers=tuple(controllers), seed=seed)
+    specs = montecarlo_specs("paper", samples, controllers=tuple(controllers), seed=seed,
+                             engine=engine)
     with tempfile.TemporaryDirectory(prefix="swdelay-bench-batch-") as tmp:
         report = run_batch(specs, executor="processes", workers=workers, out_dir=tmp)
     bad = {k: v for k, v in report.statuses.items() if k != "ok"}
@@ -156,10 +159,11 @@ class Throughput:
     runs: tuple
 
 
-def batch_throughput(workers: int, samples: tuple, controllers) -> Throughput:
+def batch_throughput(workers: int, samples: tuple, controllers,
+                     engine: str = "python") -> Throughput:
     """Throughput of two batch sizes (``samples`` = (small, large)) on ``workers``."""
     runs = tuple(s * len(controllers) for s in samples)
-    small, large = (batch_seconds(workers, s, controllers) for s in samples)
+    small, large = (batch_seconds(workers, s, controllers, engine=engine) for s in samples)
     steady = (runs[1] - runs[0]) / (large - small) if large > small else None
     return Throughput(runs[1] / large, steady, runs)
 

@@ -49,6 +49,7 @@ class Plan:
     dostep_delays: tuple = (1000, 16382)   # D/h; 16382 = 2^14 - 2, the buffer's capacity edge
     dostep_repeats: int = 7
     batch_samples: tuple = (4, 12)   # Monte Carlo signals of the small and large batch
+    batch_samples_compiled: tuple = (20, 80)   # the same with engine="compiled"
     batch_controllers: tuple = CONTROLLERS
     memory: tuple = ()                # (case, controllers) pairs
     literal: tuple = ()               # co-sim (case, controller) also timed vs the literal loop
@@ -84,7 +85,7 @@ QUICK = Plan(
     alone=(c(2, 3, 100),),
     cosim=((c(2, 3, 100), ("U1",)),),
     dostep_steps=20_000, dostep_repeats=3, dostep_delays=(1000,),
-    batch_samples=(1, 2), batch_controllers=("U1",),
+    batch_samples=(1, 2), batch_controllers=("U1",), batch_samples_compiled=(1, 2),
     compiled=((c(2, 3, 100), "U1"),), core_loop=((c(2, 3, 100), "U1"),),
     scaling=(c(2, 3, 100),),
     core_cases=((c(2, 3, 100), "U1"),),
@@ -173,6 +174,8 @@ def measure_batch(results: Results, plan: Plan) -> None:
     for workers in (1, 2):
         results.extra[f"batch{workers}"] = batch_throughput(workers, plan.batch_samples,
                                                            plan.batch_controllers)
+        results.extra[f"batch{workers}-compiled"] = batch_throughput(
+            workers, plan.batch_samples_compiled, plan.batch_controllers, engine="compiled")
     for name in plan.batch_controllers:
         key = ("cosim", name, targets.PAPER)
         if key not in results.naive:

@@ -13,7 +13,8 @@ STEP_TARGET_S = 10e-6
 SPEEDUP_TARGET = 20.0
 P_RATIO_TARGET = 1.5
 DOSTEP_TARGET_NS = 1000.0
-BATCH_TARGET = 15.0
+BATCH_TARGET = 30.0            # issue 13: Python loop, 2 workers, summary storage
+BATCH_COMPILED_TARGET = 200.0
 COMPILED_STEP_TARGET_S = 0.3e-6
 COMPILED_SPEEDUP_TARGET = 300.0
 STARTUP_TARGET_S = 1.0
@@ -114,18 +115,21 @@ def batch_rows(results: Results) -> list[Row]:
     naive_rate = len(naive_steps) / (sum(naive_steps) * PAPER_STEPS) if naive_steps else None
     naive_text = f"{naive_rate:.3g} runs/s" if naive_rate else ""
     rows = []
-    for workers in (1, 2):
-        tp = results.extra[f"batch{workers}"]
-        what = f"Monte Carlo paper T=10 h=1e-3, {workers} worker{'s' if workers > 1 else ''}"
-        rows.append(Row(f"{what}, batch", f"{tp.runs[1]} runs, start-up included",
-                        f"{tp.batch:.3g} runs/s", naive_text, times(_ratio(tp.batch, naive_rate)),
-                        "", ""))
-        ok = tp.steady >= BATCH_TARGET if workers == 2 and tp.steady else None
-        steady = f"{tp.steady:.3g} runs/s" if tp.steady else "n/a (noise)"
-        rows.append(Row(f"{what}, steady", f"{tp.runs[1]} - {tp.runs[0]} runs", steady,
-                        naive_text,
-                        times(_ratio(tp.steady, naive_rate)),
-                        f">= {BATCH_TARGET:g} runs/s" if workers == 2 else "", status(ok)))
+    for engine, target in (("", BATCH_TARGET), ("-compiled", BATCH_COMPILED_TARGET)):
+        for workers in (1, 2):
+            tp = results.extra.get(f"batch{workers}{engine}")
+            if tp is None:
+                continue
+            what = (f"Monte Carlo paper T=10 h=1e-3, {workers} worker"
+                    f"{'s' if workers > 1 else ''}{', compiled engine' if engine else ''}")
+            rows.append(Row(f"{what}, batch", f"{tp.runs[1]} runs, start-up included",
+                            f"{tp.batch:.3g} runs/s", naive_text,
+                            times(_ratio(tp.batch, naive_rate)), "", ""))
+            ok = tp.steady >= target if workers == 2 and tp.steady else None
+            steady = f"{tp.steady:.3g} runs/s" if tp.steady else "n/a (noise)"
+            rows.append(Row(f"{what}, steady", f"{tp.runs[1]} - {tp.runs[0]} runs", steady,
+                            naive_text, times(_ratio(tp.steady, naive_rate)),
+                            f">= {target:g} runs/s" if workers == 2 else "", status(ok)))
     return rows
 
 
