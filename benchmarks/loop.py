@@ -39,20 +39,28 @@ def build_fmu(case: Case, system):
 class CosimTimer:
     """Runs of one case and controller, reusing one FMU instance and one controller."""
 
-    def __init__(self, case: Case, name: str, horizon_steps: int):
+    def __init__(self, case: Case, name: str, horizon_steps: int, engine: str = "python",
+                 record_prediction: bool = True):
         from orchestrator.cosim import CoSimulation
 
-        self.case = case
+        self.case, self.engine, self.record_prediction = case, engine, record_prediction
         system = random_system(case)
         self.signal = random_signal(case, (horizon_steps + case.N + 4) * case.h)
         self.controller = make_controller(name, case, system, self.signal)
+        if engine != "python":          # the C twin built once, not at every run
+            from orchestrator.engine import compiled_twin
+
+            self.controller = compiled_twin(self.controller)
+        if engine == "python-core":     # the Python loop stepping the C core through ctypes
+            self.engine = "python"
         self.sim = CoSimulation(build_fmu(case, system))
         self.statuses: set[str] = set()
 
     def seconds(self, steps: int) -> float:
         """Wall time of one complete run of ``steps`` steps."""
         start = time.perf_counter_ns()
-        result = self.sim.run(self.controller, self.signal, self.case.h, steps * self.case.h)
+        result = self.sim.run(self.controller, self.signal, self.case.h, steps * self.case.h,
+                              engine=self.engine, record_prediction=self.record_prediction)
         elapsed = (time.perf_counter_ns() - start) * 1e-9
         self.statuses.add(result.status)
         return elapsed
@@ -70,20 +78,27 @@ class CosimSampler(Sampler):
     close: object = None
 
 
-def cosim_sampler(name: str, case: Case, budget: Budget) -> CosimSampler:
+def cosim_sampler(name: str, case: Case, budget: Budget, engine: str = "python",
+                  record_prediction: bool = True) -> CosimSampler:
     """Sampler of the full co-simulation step: one run of K1 and one of K2 steps per sample.
 
     K1 = N + 500 steps (every step after the first N sees a full delay window) and
     K2 = K1 + S with S >= K1 + 1000 calibrated so that the long run takes about
-    ``budget.seconds``. A sample is (t(K2) - t(K1)) / S; statuses other than ``"ok"`` are
+    ``budget.seconds``; ``engine`` is passed to :meth:`CoSimulation.run` (``"python-core"``:
+    the Python loop with the controller's C twin, :class:`fmus.controller.CompiledController`,
+    called once per step through ctypes). A sample is
+    (t(K2) - t(K1)) / S; statuses other than ``"ok"`` are
     collected in the sampler's ``statuses``.
     """
     k1 = case.N + 500
-    probe = CosimTimer(case, name, 0)
+    probe = CosimTimer(case, name, 4 * k1, engine, record_prediction)
     first = probe.seconds(k1)
+    # per step from the difference of two lengths (a run's fixed cost, milliseconds, would
+    # otherwise dominate the estimate for the compiled engine's sub-microsecond steps)
+    per = (probe.seconds(4 * k1) - probe.seconds(k1)) / (3 * k1)
     probe.close()
-    extra = max(k1 + 1000, int(budget.seconds / max(first / k1, 1e-7)))
-    timer = CosimTimer(case, name, k1 + extra)
+    extra = max(k1 + 1000, int(budget.seconds / max(per, first / k1 / 1000, 1e-8)))
+    timer = CosimTimer(case, name, k1 + extra, engine, record_prediction)
     timer.statuses |= probe.statuses
 
     def sample() -> float:
@@ -102,16 +117,19 @@ def time_cosim(name: str, case: Case, budget: Budget) -> tuple[float, set]:
         sampler.close()
 
 
-def batch_seconds(workers: int, samples: int, controllers, seed: int = 7) -> float:
+def batch_seconds(workers: int, samples: int, controllers, seed: int = 7,
+                  engine: str = "python") -> float:
     """Wall seconds of a Monte Carlo batch of the paper scenario (T = 10, h = 1e-3).
 
     ``samples`` random dwell-admissible signals, each run with every controller in
     ``controllers``, on ``workers`` long-lived worker processes (``processes`` executor,
-    worker start-up included), into a fresh directory. Raises if a run failed.
+    worker start-up included), into a fresh directory, summary storage, with the loop
+    ``engine``. Raises if a run failed.
     """
     from orchestrator.batch import montecarlo_specs, run_batch
 
-    specs = montecarlo_specs("paper", samples, controllers=tuple(controllers), seed=seed)
+    specs = montecarlo_specs("paper", samples, controllers=tuple(controllers), seed=seed,
+                             engine=engine)
     with tempfile.TemporaryDirectory(prefix="swdelay-bench-batch-") as tmp:
         report = run_batch(specs, executor="processes", workers=workers, out_dir=tmp)
     bad = {k: v for k, v in report.statuses.items() if k != "ok"}
@@ -141,10 +159,11 @@ class Throughput:
     runs: tuple
 
 
-def batch_throughput(workers: int, samples: tuple, controllers) -> Throughput:
+def batch_throughput(workers: int, samples: tuple, controllers,
+                     engine: str = "python") -> Throughput:
     """Throughput of two batch sizes (``samples`` = (small, large)) on ``workers``."""
     runs = tuple(s * len(controllers) for s in samples)
-    small, large = (batch_seconds(workers, s, controllers) for s in samples)
+    small, large = (batch_seconds(workers, s, controllers, engine=engine) for s in samples)
     steady = (runs[1] - runs[0]) / (large - small) if large > small else None
     return Throughput(runs[1] / large, steady, runs)
 

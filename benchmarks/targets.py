@@ -13,7 +13,11 @@ STEP_TARGET_S = 10e-6
 SPEEDUP_TARGET = 20.0
 P_RATIO_TARGET = 1.5
 DOSTEP_TARGET_NS = 1000.0
-BATCH_TARGET = 15.0
+BATCH_TARGET = 30.0            # issue 13: Python loop, 2 workers, summary storage
+BATCH_COMPILED_TARGET = 200.0
+COMPILED_STEP_TARGET_S = 0.3e-6
+COMPILED_SPEEDUP_TARGET = 300.0
+STARTUP_TARGET_S = 1.0
 MEMORY_LIMIT = 12 * 2**30      # half of the 24 GiB machine
 
 
@@ -27,9 +31,15 @@ def measured_rows(results: Results) -> list[Row]:
     for (what, name, case), ours in results.ours.items():
         naive = results.naive.get((what, name, case))
         label = {"alone": f"{name} alone", "cosim": f"co-sim step {name}",
-                 "literal": f"co-sim step {name} vs literal loop"}[what]
+                 "literal": f"co-sim step {name} vs literal loop",
+                 "compiled": f"compiled engine step {name}",
+                 "python-core": f"co-sim step {name}, Python loop + C core"}[what]
         target, ok = "", None
-        if what == "cosim" and case == PAPER:
+        if what == "compiled" and case == PAPER:
+            speed = _ratio(naive, ours)
+            target = f"~{us(COMPILED_STEP_TARGET_S)}, >= {COMPILED_SPEEDUP_TARGET:g}x"
+            ok = speed is not None and speed >= COMPILED_SPEEDUP_TARGET
+        elif what == "cosim" and case == PAPER:
             speed = _ratio(naive, ours)
             target = f"<= {us(STEP_TARGET_S)}, >= {SPEEDUP_TARGET:g}x"
             ok = ours <= STEP_TARGET_S and speed is not None and speed >= SPEEDUP_TARGET
@@ -80,6 +90,22 @@ def dostep_rows(results: Results) -> list[Row]:
     return rows
 
 
+def engine_rows(results: Results) -> list[Row]:
+    """The compiled engine's scaling table (U2), the C limit and the CLI start-up."""
+    rows = []
+    for (name, case), step in results.extra.get("core", {}).items():
+        rows.append(Row(f"C loop limit: {name} core step alone", case.label, us(step), "", "",
+                        "", ""))
+    for case, (step, nbytes) in results.extra.get("scaling", {}).items():
+        rows.append(Row("compiled engine step U2, no P recorded", case.label,
+                        f"{us(step)}; core {nbytes / 2**20:.3g} MiB", "", "", "", ""))
+    for args, seconds in results.extra.get("startup", {}).items():
+        rows.append(Row(f"start-up: swdelay {args}", "fresh process", f"{seconds:.2f} s", "",
+                        "", f"< {STARTUP_TARGET_S:g} s (quiet machine)",
+                        status(seconds < STARTUP_TARGET_S)))
+    return rows
+
+
 def batch_rows(results: Results) -> list[Row]:
     """Monte Carlo runs/s on 1 and 2 workers vs the naive loop's runs/s (1 process)."""
     if "batch1" not in results.extra:
@@ -89,18 +115,21 @@ def batch_rows(results: Results) -> list[Row]:
     naive_rate = len(naive_steps) / (sum(naive_steps) * PAPER_STEPS) if naive_steps else None
     naive_text = f"{naive_rate:.3g} runs/s" if naive_rate else ""
     rows = []
-    for workers in (1, 2):
-        tp = results.extra[f"batch{workers}"]
-        what = f"Monte Carlo paper T=10 h=1e-3, {workers} worker{'s' if workers > 1 else ''}"
-        rows.append(Row(f"{what}, batch", f"{tp.runs[1]} runs, start-up included",
-                        f"{tp.batch:.3g} runs/s", naive_text, times(_ratio(tp.batch, naive_rate)),
-                        "", ""))
-        ok = tp.steady >= BATCH_TARGET if workers == 2 and tp.steady else None
-        steady = f"{tp.steady:.3g} runs/s" if tp.steady else "n/a (noise)"
-        rows.append(Row(f"{what}, steady", f"{tp.runs[1]} - {tp.runs[0]} runs", steady,
-                        naive_text,
-                        times(_ratio(tp.steady, naive_rate)),
-                        f">= {BATCH_TARGET:g} runs/s" if workers == 2 else "", status(ok)))
+    for engine, target in (("", BATCH_TARGET), ("-compiled", BATCH_COMPILED_TARGET)):
+        for workers in (1, 2):
+            tp = results.extra.get(f"batch{workers}{engine}")
+            if tp is None:
+                continue
+            what = (f"Monte Carlo paper T=10 h=1e-3, {workers} worker"
+                    f"{'s' if workers > 1 else ''}{', compiled engine' if engine else ''}")
+            rows.append(Row(f"{what}, batch", f"{tp.runs[1]} runs, start-up included",
+                            f"{tp.batch:.3g} runs/s", naive_text,
+                            times(_ratio(tp.batch, naive_rate)), "", ""))
+            ok = tp.steady >= target if workers == 2 and tp.steady else None
+            steady = f"{tp.steady:.3g} runs/s" if tp.steady else "n/a (noise)"
+            rows.append(Row(f"{what}, steady", f"{tp.runs[1]} - {tp.runs[0]} runs", steady,
+                            naive_text, times(_ratio(tp.steady, naive_rate)),
+                            f">= {target:g} runs/s" if workers == 2 else "", status(ok)))
     return rows
 
 
@@ -125,7 +154,8 @@ def memory_rows(results: Results) -> list[Row]:
 
 def rows(results: Results) -> list[Row]:
     """Every row of the table, measured ones first, then the target checks."""
-    return (measured_rows(results) + dostep_rows(results) + batch_rows(results)
+    return (measured_rows(results) + dostep_rows(results) + engine_rows(results)
+            + batch_rows(results)
             + scaling_rows(results) + memory_rows(results))
 
 

@@ -12,6 +12,7 @@ timing contract of ``docs/architecture.md``: on the grid t_k = t0 + k h (integer
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import importlib.metadata
 import itertools
@@ -131,7 +132,13 @@ def sha256_file(path) -> str:
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of swdelay and the libraries a result depends on."""
+    """Versions of swdelay and the libraries a result depends on (a fresh copy)."""
+    return dict(_package_versions())
+
+
+@functools.cache
+def _package_versions() -> dict[str, str]:
+    """Looked up once per process: importlib.metadata costs milliseconds per run."""
     out = {"python": platform.python_version()}
     for name in ("swdelay", "fmpy", "numpy", "scipy", "pandas"):
         try:
@@ -447,7 +454,8 @@ class CoSimulation:
 
     def run(self, controller, signal, h: float, T: float, *, start_values=None,
             u_history=None, t0: float = 0.0, timeout: float | None = None,
-            attrs: Mapping | None = None) -> SimulationResult:
+            attrs: Mapping | None = None, engine: str = "python",
+            record_prediction: bool = True) -> SimulationResult:
         """Run one closed loop from t0 to t0 + T with step h.
 
         Parameters
@@ -473,6 +481,14 @@ class CoSimulation:
             Wall-clock limit in seconds (default: the constructor's).
         attrs : mapping, optional
             Extra metadata merged into the result's ``attrs`` (e.g. the scenario).
+        engine : {"python", "compiled"}
+            ``"python"`` (the reference) calls ``controller`` at every grid point;
+            ``"compiled"`` runs the whole loop in one C call with the controller's C twin
+            (:mod:`orchestrator.engine`; swdelay's predictor controllers, FMI 2 FMUs).
+            Stored as ``attrs["engine"]``.
+        record_prediction : bool
+            Record the prediction column ``P`` (NaN otherwise; it is only read for the
+            recording).
 
         Returns
         -------
@@ -480,19 +496,28 @@ class CoSimulation:
             Status ``"ok"``, ``"diverged"`` (FMU divergence guard, non-finite state or
             control), ``"fmu_error"`` or ``"timeout"``; a failed run keeps its rows.
         """
+        from orchestrator.engine import check_compiled, check_engine, compiled_twin
+
         start_values = dict(start_values or {})
         self.check_start_values(start_values)
         n_steps = _n_steps(h, T)
         sigmas = self._check_loop(controller, signal, h, n_steps)
+        stepper = controller
+        if check_engine(engine) == "compiled":
+            check_compiled(self)
+            stepper = compiled_twin(controller)
         merged = {**self.default_start_values(), **start_values}
         u_hist = self._u_history(u_history, merged)
         rec = _Recording(n_steps, len(self.ports.states), len(self.ports.inputs))
         limit = self.timeout if timeout is None else timeout
         wall = time.perf_counter()
-        status, message = self._run_loop(controller, sigmas, h, t0, n_steps, start_values,
-                                         u_hist, limit, rec)
+        with one_blas_thread():
+            status, message = self._run_loop(stepper, sigmas, h, t0, n_steps, start_values,
+                                             u_hist, limit, rec, engine,
+                                             record_prediction)
         wall = time.perf_counter() - wall
         meta = self._attrs(controller, h, T, t0, merged, start_values, u_hist, wall)
+        meta["engine"] = engine
         meta.update(attrs or {})
         return rec.result(t0, h, sigmas, meta, status, message)
 
@@ -525,7 +550,8 @@ class CoSimulation:
             return np.array([float(merged[name]) for name in names])
         return np.zeros(m)
 
-    def _run_loop(self, controller, sigmas, h, t0, n_steps, start_values, u_hist, limit, rec):
+    def _run_loop(self, controller, sigmas, h, t0, n_steps, start_values, u_hist, limit, rec,
+                  engine="python", record_prediction=True):
         fmu = self._instance()
         initialized = False
         try:
@@ -538,8 +564,15 @@ class CoSimulation:
                 fmu.enterInitializationMode()
             fmu.exitInitializationMode()
             initialized = True
-            status, message = self._steps(fmu, controller, sigmas, h, t0, n_steps, u_hist,
-                                          limit, rec)
+            if engine == "compiled":
+                from orchestrator.engine import compiled_steps
+
+                status, message = compiled_steps(self, fmu, controller, sigmas, h, t0,
+                                                 n_steps, u_hist, limit, rec,
+                                                 record_prediction)
+            else:
+                status, message = self._steps(fmu, controller, sigmas, h, t0, n_steps,
+                                              u_hist, limit, rec, record_prediction)
         except FMICallException as exc:
             self._state = "broken"
             status, message = self._fmu_failure(exc, initialized, rec)
@@ -583,14 +616,18 @@ class CoSimulation:
 
         return call
 
-    def _steps(self, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, rec):
+    def _steps(self, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, rec,
+               record_prediction=True):
         """The loop of the timing contract; one preallocated ctypes array per port group."""
         comp = fmu.component
         if self.fmi_version == 3:
             get_real, set_real, set_int, do_step = self._fmi3_calls(fmu)
-        else:
-            get_real, set_real = self._raw(fmu, "fmi2GetReal"), self._raw(fmu, "fmi2SetReal")
-            set_int, do_step = self._raw(fmu, "fmi2SetInteger"), self._raw(fmu, "fmi2DoStep")
+        elif self.fmi_call_logger is not None:       # fmpy's wrappers trace every call
+            get_real, set_real, set_int, do_step = (getattr(fmu, name) for name in (
+                "fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep"))
+        else:   # the bare ctypes functions; their status is checked inline below
+            get_real, set_real, set_int, do_step = (fmu._functions[name] for name in (
+                "fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep"))
         n_x = len(self.ports.states)
         # x and u_delayed are read with one fmi2GetReal per step
         outs = self._buffers(self.ports.states + self.ports.delayed_inputs)
@@ -602,35 +639,45 @@ class CoSimulation:
                            ctypes.c_int if integer_mode else ctypes.c_double)
         set_mode = set_int if integer_mode else set_real
         self.log_tail.clear()
-        get_real(comp, outs.vr, outs.n, outs.values)
+        _checked(get_real(comp, outs.vr, outs.n, outs.values), "GetReal")
         controller.reset(t0, x0=x_view.copy(), u_history=u_hist.copy())
         deadline = math.inf if limit is None else time.perf_counter() + limit
         X, U, UD, TAU, P = rec.x, rec.u, rec.ud, rec.tau, rec.p
         isfinite, clock = math.isfinite, time.perf_counter
         has_ud, mode_set = len(ud_view) > 0, None
+        out_vr, n_out, out_values = outs.vr, outs.n, outs.values
+        u_vr, n_u, u_values, u_view = us.vr, us.n, us.values, us.view
+        modes = sigmas.tolist()          # plain ints
         for k in range(n_steps + 1):
             t = t0 + k * h
             rec.t_fail = t
-            get_real(comp, outs.vr, outs.n, outs.values)
-            X[k] = x_view
+            if (status := get_real(comp, out_vr, n_out, out_values) or 0) > 1:
+                _checked(status, "GetReal")
+            xk = X[k]
+            xk[:] = x_view
             if has_ud:
                 UD[k] = ud_view
             rec.rows = k + 1
-            sigma = int(sigmas[k])
+            sigma = modes[k]
             if ms.n and sigma != mode_set:   # an FMU input keeps its value between steps
                 ms.values[0] = sigma
-                set_mode(comp, ms.vr, 1, ms.values)
+                _checked(set_mode(comp, ms.vr, 1, ms.values),
+                         "SetInteger" if integer_mode else "SetReal")
                 mode_set = sigma
-            U[k] = controller(t, X[k], sigma)
+            u = controller(t, xk, sigma)
+            U[k] = u
             TAU[k] = controller.tau
-            P[k] = controller.prediction
-            us.view[:] = U[k]
-            if not (isfinite(sum(outs.values)) and isfinite(sum(us.values))):
-                return "diverged", _non_finite(X[k], U[k], k, t)
+            if record_prediction:
+                P[k] = controller.prediction
+            u_view[:] = u
+            if not (isfinite(sum(out_values)) and isfinite(sum(u_values))):
+                return "diverged", _non_finite(xk, U[k], k, t)
             if k == n_steps:
                 break
-            set_real(comp, us.vr, us.n, us.values)
-            do_step(comp, t, h, 1)
+            if (status := set_real(comp, u_vr, n_u, u_values) or 0) > 1:
+                _checked(status, "SetReal")
+            if (status := do_step(comp, t, h, 1) or 0) > 1:
+                _checked(status, "DoStep")
             if clock() > deadline:
                 return "timeout", f"wall-clock limit {limit:g} s reached at t = {t + h:g}"
         return "ok", ""
@@ -691,6 +738,39 @@ class _Recording:
         return SimulationResult.from_arrays(time_grid, self.x[:r], self.u[:r], self.ud[:r],
                                             sigmas[:r], self.tau[:r], self.p[:r],
                                             attrs=attrs, status=status, message=message)
+
+
+def _checked(status, name: str) -> None:
+    """Raise FMICallException, as fmpy does, for a status above fmi2Warning (FMI 3: the
+    wrappers of :meth:`CoSimulation._fmi3_calls` raise themselves and return None)."""
+    if status is not None and status > 1:
+        raise FMICallException(function=f"fmi2{name}", status=status)
+
+
+_BLAS: list = []      # the process's threadpoolctl controller, scanned once
+
+
+def one_blas_thread():
+    """Context that limits the loaded BLAS libraries to one thread (threadpoolctl).
+
+    The controllers' kernels are small; a multithreaded OpenBLAS is much slower on them on
+    a loaded machine (``benchmarks/README.md``). The libraries are scanned once per
+    process (a scan costs milliseconds); a no-op when every BLAS pool already has one
+    thread (``OPENBLAS_NUM_THREADS=1``, the batch workers) or without threadpoolctl.
+    """
+    import contextlib
+
+    if not _BLAS:
+        try:
+            from threadpoolctl import ThreadpoolController
+
+            _BLAS.append(ThreadpoolController().select(user_api="blas"))
+        except Exception:  # noqa: BLE001 - threadpoolctl missing or failing: leave BLAS be
+            _BLAS.append(None)
+    blas = _BLAS[0]
+    if blas is None or all(lib.num_threads <= 1 for lib in blas.lib_controllers):
+        return contextlib.nullcontext()
+    return blas.limit(limits=1)
 
 
 def _non_finite(x, u, k, t) -> str:
