@@ -263,14 +263,15 @@ def readable_log_axis(axis, lo: float, hi: float) -> None:
     """Label a log axis over data in [lo, hi] with plain numbers at readable steps.
 
     The default log axis labels only powers of ten, so a range inside one decade (J from
-    300 to 900) shows no number at all. Labels go at every digit (1..9 times 10^k) when
-    the data span at most one decade, at 1, 2 and 5 times 10^k up to three decades, and
-    at the powers of ten beyond.
+    300 to 900) shows no number at all. Labels go at 1, 2, 3, 5 and 7 times 10^k when the
+    data span at most one decade (6, 8 and 9 times 10^k would sit too close to their
+    neighbours for the labels not to overlap), at 1, 2 and 5 times 10^k up to three
+    decades, and at the powers of ten beyond.
     """
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     decades = np.log10(max(hi, 1e-300) / max(lo, 1e-300)) if lo > 0 and hi > 0 else 9.0
-    subs = (np.arange(1, 10) * 1.0 if decades <= 1 else (1.0, 2.0, 5.0) if decades <= 3
+    subs = ((1.0, 2.0, 3.0, 5.0, 7.0) if decades <= 1 else (1.0, 2.0, 5.0) if decades <= 3
             else (1.0,))
     axis.set_major_locator(LogLocator(base=10, subs=subs))
     axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
