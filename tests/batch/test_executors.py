@@ -128,7 +128,9 @@ def test_workers_that_die_while_starting_stop_the_batch_with_a_reason(tmp_path):
 def test_serial_watchdog_times_out_python_code(tmp_path):
     report = run_batch([RunSpec("fake", {"fake.spin": 5.0})], out_dir=tmp_path,
                        runner=FakeRunner(tmp_path), timeout=0.5)
-    assert report.statuses == {"timeout": 1} and report.wall_s < 4
+    assert report.statuses == {"timeout": 1}
+    (rec,) = _records(tmp_path).values()
+    assert "0.5 s" in rec["error"], rec["error"]      # the watchdog's limit, not the 5 s spin
 
 
 @pytest.mark.parametrize("kwargs, match", [
