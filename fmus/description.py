@@ -127,46 +127,60 @@ def scalar_variable_xml(v: dict) -> str:
     return f'    <ScalarVariable {attrs}>\n      <{v["type"]} {inner}/>\n    </ScalarVariable>'
 
 
-def model_description(spec: PlantSpec, guid: str, model_identifier: str,
-                      sources: tuple[str, ...]) -> str:
-    """Return the FMI 2.0 modelDescription.xml for the given spec, GUID and identifier."""
-    vs = variables(spec)
-    index = {v["name"]: i for i, v in enumerate(vs, start=1)}
-    outputs = [v for v in vs if v["causality"] == "output"]
-    unknown_out = "\n".join(f'      <Unknown index="{index[v["name"]]}" dependencies=""/>'
-                            for v in outputs)
+def _structure_rows(tag: str, attr: str, indent: str, unknowns) -> list[str]:
+    """ModelStructure elements ``<tag attr="k" dependencies="..."/>`` of (k, deps) pairs."""
+    return [f'{indent}<{tag} {attr}="{k}" dependencies="{" ".join(map(str, deps))}"/>'
+            for k, deps in unknowns]
 
-    def initial_dep(v):
-        name, k = v["name"].rstrip("]").split("[")
-        return index[f"x0[{k}]" if name == "x" else f"u_history[{k}]"]
 
-    unknown_init = "\n".join(
-        f'      <Unknown index="{index[v["name"]]}" dependencies="{initial_dep(v)}"/>'
-        for v in outputs)
-    files = "\n".join(f'        <File name="{name}"/>' for name in sources)
-    cats = "\n".join(f'    <Category name="{n}" description={quoteattr(d)}/>'
-                     for n, d in LOG_CATEGORIES)
-    stop = format_value(default_stop_time(spec))
-    desc = (f"Switched linear plant dX/dt = A_sigma X + B_sigma u(t - D) with n = "
-            f"{spec.n_states} states, m = {spec.n_inputs} inputs, p = {spec.n_modes} modes")
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription
-  fmiVersion="2.0"
-  modelName="{model_identifier}"
-  guid="{guid}"
-  description={quoteattr(desc)}
-  author={quoteattr(AUTHOR)}
-  version="{VERSION}"
-  copyright={quoteattr(COPYRIGHT)}
-  license="{LICENSE}"
-  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
-  generationDateAndTime="{generation_date()}"
-  variableNamingConvention="structured"
-  numberOfEventIndicators="0">
-  <CoSimulation
-    modelIdentifier="{model_identifier}"
+def model_description_xml(fmi_version: int, *, identifier: str, token: str,
+                          description: str, variables_xml, outputs, initial_unknowns,
+                          stop_time: float, step_size: float | None = None,
+                          variable_step: bool = True, fixed_step: float | None = None,
+                          sources: tuple[str, ...] = ()) -> str:
+    """The modelDescription.xml shared by the plant, controller and signal FMUs.
+
+    Parameters
+    ----------
+    fmi_version : int
+        2 (FMI 2.0, ``guid``) or 3 (FMI 3.0, ``instantiationToken``).
+    identifier : str
+        The model name and the CoSimulation modelIdentifier.
+    token : str
+        The GUID (FMI 2) or instantiation token (FMI 3).
+    description : str
+        The model's description attribute (quoted here).
+    variables_xml : iterable of str
+        The ModelVariables lines, already indented.
+    outputs, initial_unknowns : iterable of (int, sequence of int)
+        The ModelStructure: (index or value reference, dependencies) of each unknown;
+        FMI 2 indices, FMI 3 value references.
+    stop_time : float
+        The DefaultExperiment's stopTime.
+    step_size : float, optional
+        The DefaultExperiment's stepSize; omitted if None.
+    variable_step : bool
+        canHandleVariableCommunicationStepSize.
+    fixed_step : float, optional
+        FMI 3 only: the fixedInternalStepSize attribute, omitted if None.
+    sources : tuple of str
+        FMI 2 only: the CoSimulation SourceFiles.
+
+    Returns
+    -------
+    str
+        The XML document.
+    """
+    nl = "\n"
+    variable = "true" if variable_step else "false"
+    if fmi_version == 2:
+        files = nl.join(f'        <File name="{name}"/>' for name in sources)
+        head = (f'  fmiVersion="2.0"\n  modelName="{identifier}"\n  guid="{token}"')
+        tail = '\n  variableNamingConvention="structured"\n  numberOfEventIndicators="0">'
+        cosim = f"""  <CoSimulation
+    modelIdentifier="{identifier}"
     needsExecutionTool="false"
-    canHandleVariableCommunicationStepSize="true"
+    canHandleVariableCommunicationStepSize="{variable}"
     canInterpolateInputs="false"
     maxOutputDerivativeOrder="0"
     canRunAsynchronuously="false"
@@ -178,24 +192,86 @@ def model_description(spec: PlantSpec, guid: str, model_identifier: str,
     <SourceFiles>
 {files}
     </SourceFiles>
-  </CoSimulation>
+  </CoSimulation>"""
+        structure = nl.join([
+            "    <Outputs>", *_structure_rows("Unknown", "index", "      ", outputs),
+            "    </Outputs>", "    <InitialUnknowns>",
+            *_structure_rows("Unknown", "index", "      ", initial_unknowns),
+            "    </InitialUnknowns>"])
+    else:
+        head = (f'  fmiVersion="3.0"\n  modelName="{identifier}"\n'
+                f'  instantiationToken="{token}"')
+        tail = '\n  variableNamingConvention="structured">'
+        fixed = ("" if fixed_step is None
+                 else f'\n    fixedInternalStepSize="{format_value(fixed_step)}"')
+        cosim = f"""  <CoSimulation
+    modelIdentifier="{identifier}"
+    needsExecutionTool="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canGetAndSetFMUState="true"
+    canSerializeFMUState="true"
+    providesDirectionalDerivatives="false"
+    providesAdjointDerivatives="false"
+    providesPerElementDependencies="false"
+    canHandleVariableCommunicationStepSize="{variable}"{fixed}
+    maxOutputDerivativeOrder="0"
+    providesIntermediateUpdate="false"
+    canReturnEarlyAfterIntermediateUpdate="false"
+    hasEventMode="false"/>"""
+        structure = nl.join(
+            _structure_rows("Output", "valueReference", "    ", outputs)
+            + _structure_rows("InitialUnknown", "valueReference", "    ", initial_unknowns))
+    cats = nl.join(f'    <Category name="{n}" description={quoteattr(d)}/>'
+                   for n, d in LOG_CATEGORIES)
+    step = "" if step_size is None else f' stepSize="{format_value(step_size)}"'
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+{head}
+  description={quoteattr(description)}
+  author={quoteattr(AUTHOR)}
+  version="{VERSION}"
+  copyright={quoteattr(COPYRIGHT)}
+  license="{LICENSE}"
+  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
+  generationDateAndTime="{generation_date()}"{tail}
+{cosim}
   <LogCategories>
 {cats}
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{format_value(DEFAULT_STEP)}"/>
+  <DefaultExperiment startTime="0.0" stopTime="{format_value(stop_time)}"{step}/>
   <ModelVariables>
-{chr(10).join(scalar_variable_xml(v) for v in vs)}
+{nl.join(variables_xml)}
   </ModelVariables>
   <ModelStructure>
-    <Outputs>
-{unknown_out}
-    </Outputs>
-    <InitialUnknowns>
-{unknown_init}
-    </InitialUnknowns>
+{structure}
   </ModelStructure>
 </fmiModelDescription>
 """
+
+
+def _plant_text(spec: PlantSpec) -> str:
+    """The plant's description attribute, with its sizes."""
+    return (f"Switched linear plant dX/dt = A_sigma X + B_sigma u(t - D) with n = "
+            f"{spec.n_states} states, m = {spec.n_inputs} inputs, p = {spec.n_modes} modes")
+
+
+def model_description(spec: PlantSpec, guid: str, model_identifier: str,
+                      sources: tuple[str, ...]) -> str:
+    """Return the FMI 2.0 modelDescription.xml for the given spec, GUID and identifier."""
+    vs = variables(spec)
+    index = {v["name"]: i for i, v in enumerate(vs, start=1)}
+    outputs = [v for v in vs if v["causality"] == "output"]
+
+    def initial_dep(v):
+        name, k = v["name"].rstrip("]").split("[")
+        return index[f"x0[{k}]" if name == "x" else f"u_history[{k}]"]
+
+    return model_description_xml(
+        2, identifier=model_identifier, token=guid, description=_plant_text(spec),
+        variables_xml=[scalar_variable_xml(v) for v in vs],
+        outputs=[(index[v["name"]], ()) for v in outputs],
+        initial_unknowns=[(index[v["name"]], (initial_dep(v),)) for v in outputs],
+        stop_time=default_stop_time(spec), step_size=DEFAULT_STEP, sources=sources)
 
 
 def _fmi3_start(var, start: dict) -> str | None:
@@ -224,6 +300,11 @@ def _fmi3_variable_xml(var, start: dict) -> str:
     return f"    <{var.type} {attrs}>{dims}</{var.type}>"
 
 
+#: The FMI 3 independent variable, value reference 0, first of every FMI 3 FMU's variables.
+TIME_VARIABLE_FMI3 = ('    <Float64 name="time" valueReference="0" causality="independent" '
+                      'variability="continuous" description="simulation time"/>')
+
+
 def model_description_fmi3(spec: PlantSpec, token: str, model_identifier: str) -> str:
     """Return the FMI 3.0 modelDescription.xml: the same variables as arrays.
 
@@ -234,58 +315,14 @@ def model_description_fmi3(spec: PlantSpec, token: str, model_identifier: str) -
     table = plant_variables(spec.n_states, spec.n_inputs, spec.n_modes)
     by = {v.name: v for v in table}
     start = spec.start_values()
-    rows = ['    <Float64 name="time" valueReference="0" causality="independent" '
-            'variability="continuous" description="simulation time"/>']
-    rows += [_fmi3_variable_xml(v, start) for v in table]
     outputs = [v for v in table if v.causality == "output"]
-    structure = [f'    <Output valueReference="{v.vr3}" dependencies=""/>' for v in outputs]
-    structure += [f'    <InitialUnknown valueReference="{v.vr3}" dependencies="'
-                  f'{by["x0" if v.name == "x" else "u_history"].vr3}"/>' for v in outputs]
-    cats = "\n".join(f'    <Category name="{n}" description={quoteattr(d)}/>'
-                     for n, d in LOG_CATEGORIES)
-    stop = format_value(default_stop_time(spec))
-    desc = (f"Switched linear plant dX/dt = A_sigma X + B_sigma u(t - D) with n = "
-            f"{spec.n_states} states, m = {spec.n_inputs} inputs, p = {spec.n_modes} modes")
-    nl = "\n"
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription
-  fmiVersion="3.0"
-  modelName="{model_identifier}"
-  instantiationToken="{token}"
-  description={quoteattr(desc)}
-  author={quoteattr(AUTHOR)}
-  version="{VERSION}"
-  copyright={quoteattr(COPYRIGHT)}
-  license="{LICENSE}"
-  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
-  generationDateAndTime="{generation_date()}"
-  variableNamingConvention="structured">
-  <CoSimulation
-    modelIdentifier="{model_identifier}"
-    needsExecutionTool="false"
-    canBeInstantiatedOnlyOncePerProcess="false"
-    canGetAndSetFMUState="true"
-    canSerializeFMUState="true"
-    providesDirectionalDerivatives="false"
-    providesAdjointDerivatives="false"
-    providesPerElementDependencies="false"
-    canHandleVariableCommunicationStepSize="true"
-    maxOutputDerivativeOrder="0"
-    providesIntermediateUpdate="false"
-    canReturnEarlyAfterIntermediateUpdate="false"
-    hasEventMode="false"/>
-  <LogCategories>
-{cats}
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{format_value(DEFAULT_STEP)}"/>
-  <ModelVariables>
-{nl.join(rows)}
-  </ModelVariables>
-  <ModelStructure>
-{nl.join(structure)}
-  </ModelStructure>
-</fmiModelDescription>
-"""
+    return model_description_xml(
+        3, identifier=model_identifier, token=token, description=_plant_text(spec),
+        variables_xml=[TIME_VARIABLE_FMI3, *(_fmi3_variable_xml(v, start) for v in table)],
+        outputs=[(v.vr3, ()) for v in outputs],
+        initial_unknowns=[(v.vr3, (by["x0" if v.name == "x" else "u_history"].vr3,))
+                          for v in outputs],
+        stop_time=default_stop_time(spec), step_size=DEFAULT_STEP)
 
 
 def build_description_fmi3(model_identifier: str, sources: tuple[str, ...]) -> str:

@@ -20,7 +20,6 @@ import tempfile
 import uuid
 from collections.abc import Mapping
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -33,17 +32,15 @@ from fmus.controller.fmu_variables import (
     storage_offsets,
 )
 from fmus.description import (
-    AUTHOR,
     BUILDER_VERSION,
-    COPYRIGHT,
-    LICENSE,
-    LOG_CATEGORIES,
+    TIME_VARIABLE_FMI3,
     VERSION,
+    _fmi3_variable_xml,
     build_description_fmi3,
     build_txt,
-    format_value,
     generation_date,
     index_html,
+    model_description_xml,
     scalar_variable_xml,
 )
 from fmus.variables import FMI2_TYPES, c_table
@@ -228,132 +225,38 @@ def model_description(description: Mapping, start: Mapping[str, object], guid: s
         deps = [index["sigma"]] if var.name == "tau" else inputs
         at_init = history if var.name == "u" else []
         for name, _, _ in var.elements():
-            outs.append(f'      <Unknown index="{index[name]}" '
-                        f'dependencies="{" ".join(map(str, deps))}"/>')
-            init.append(f'      <Unknown index="{index[name]}" '
-                        f'dependencies="{" ".join(map(str, at_init))}"/>')
-    files = "\n".join(f'        <File name="{name}"/>' for name in C_SOURCES)
-    cats = "\n".join(f'    <Category name="{c}" description={quoteattr(d)}/>'
-                     for c, d in LOG_CATEGORIES)
-    h = format_value(start["h"])
-    stop = format_value(DEFAULT_SAMPLES * start["h"])
-    desc = (f"swdelay {kind} controller (u = +K x) sampled every h, with n = {n} states, "
+            outs.append((index[name], deps))
+            init.append((index[name], at_init))
+    return model_description_xml(
+        2, identifier=ident, token=guid, description=_text(kind, n, m, p),
+        variables_xml=[scalar_variable_xml(v) for v in rows], outputs=outs,
+        initial_unknowns=init, stop_time=DEFAULT_SAMPLES * start["h"],
+        step_size=start["h"], variable_step=False, sources=C_SOURCES)
+
+
+def _text(kind: str, n: int, m: int, p: int) -> str:
+    """The controller's description attribute, with its law and sizes."""
+    return (f"swdelay {kind} controller (u = +K x) sampled every h, with n = {n} states, "
             f"m = {m} inputs, p = {p} modes")
-    nl = "\n"
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription
-  fmiVersion="2.0"
-  modelName="{ident}"
-  guid="{guid}"
-  description={quoteattr(desc)}
-  author={quoteattr(AUTHOR)}
-  version="{VERSION}"
-  copyright={quoteattr(COPYRIGHT)}
-  license="{LICENSE}"
-  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
-  generationDateAndTime="{generation_date()}"
-  variableNamingConvention="structured"
-  numberOfEventIndicators="0">
-  <CoSimulation
-    modelIdentifier="{ident}"
-    needsExecutionTool="false"
-    canHandleVariableCommunicationStepSize="false"
-    canInterpolateInputs="false"
-    maxOutputDerivativeOrder="0"
-    canRunAsynchronuously="false"
-    canBeInstantiatedOnlyOncePerProcess="false"
-    canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="true"
-    canSerializeFMUstate="true"
-    providesDirectionalDerivative="false">
-    <SourceFiles>
-{files}
-    </SourceFiles>
-  </CoSimulation>
-  <LogCategories>
-{cats}
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{h}"/>
-  <ModelVariables>
-{nl.join(scalar_variable_xml(v) for v in rows)}
-  </ModelVariables>
-  <ModelStructure>
-    <Outputs>
-{nl.join(outs)}
-    </Outputs>
-    <InitialUnknowns>
-{nl.join(init)}
-    </InitialUnknowns>
-  </ModelStructure>
-</fmiModelDescription>
-"""
 
 
 def model_description_fmi3(description: Mapping, start: Mapping[str, object], token: str,
                            ident: str) -> str:
     """The FMI 3.0 modelDescription.xml: the same variables as arrays (value refs vr3)."""
-    from fmus.description import _fmi3_variable_xml
-
     kind, n, m, p, L = _dims(description)
     table = controller_variables(kind, n, m, p, L)
     by = {v.name: v for v in table}
-    rows = ['    <Float64 name="time" valueReference="0" causality="independent" '
-            'variability="continuous" description="simulation time"/>']
-    rows += [_fmi3_variable_xml(v, start) for v in table]
-    inputs = f"{by['x'].vr3} {by['sigma'].vr3}"
-    history = str(by["u_history"].vr3) if "u_history" in by else ""
-    structure = [f'    <Output valueReference="{by[name].vr3}" dependencies="'
-                 f'{by["sigma"].vr3 if name == "tau" else inputs}"/>'
-                 for name in ("u", "tau", "P")]
-    structure += [f'    <InitialUnknown valueReference="{by[name].vr3}" dependencies="'
-                  f'{history if name == "u" else ""}"/>' for name in ("u", "tau", "P")]
-    cats = "\n".join(f'    <Category name="{c}" description={quoteattr(d)}/>'
-                     for c, d in LOG_CATEGORIES)
-    h = format_value(start["h"])
-    stop = format_value(DEFAULT_SAMPLES * start["h"])
-    desc = (f"swdelay {kind} controller (u = +K x) sampled every h, with n = {n} states, "
-            f"m = {m} inputs, p = {p} modes")
-    nl = "\n"
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription
-  fmiVersion="3.0"
-  modelName="{ident}"
-  instantiationToken="{token}"
-  description={quoteattr(desc)}
-  author={quoteattr(AUTHOR)}
-  version="{VERSION}"
-  copyright={quoteattr(COPYRIGHT)}
-  license="{LICENSE}"
-  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
-  generationDateAndTime="{generation_date()}"
-  variableNamingConvention="structured">
-  <CoSimulation
-    modelIdentifier="{ident}"
-    needsExecutionTool="false"
-    canBeInstantiatedOnlyOncePerProcess="false"
-    canGetAndSetFMUState="true"
-    canSerializeFMUState="true"
-    providesDirectionalDerivatives="false"
-    providesAdjointDerivatives="false"
-    providesPerElementDependencies="false"
-    canHandleVariableCommunicationStepSize="false"
-    fixedInternalStepSize="{h}"
-    maxOutputDerivativeOrder="0"
-    providesIntermediateUpdate="false"
-    canReturnEarlyAfterIntermediateUpdate="false"
-    hasEventMode="false"/>
-  <LogCategories>
-{cats}
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="{stop}" stepSize="{h}"/>
-  <ModelVariables>
-{nl.join(rows)}
-  </ModelVariables>
-  <ModelStructure>
-{nl.join(structure)}
-  </ModelStructure>
-</fmiModelDescription>
-"""
+    inputs = (by["x"].vr3, by["sigma"].vr3)
+    history = (by["u_history"].vr3,) if "u_history" in by else ()
+    names = ("u", "tau", "P")
+    return model_description_xml(
+        3, identifier=ident, token=token, description=_text(kind, n, m, p),
+        variables_xml=[TIME_VARIABLE_FMI3, *(_fmi3_variable_xml(v, start) for v in table)],
+        outputs=[(by[name].vr3, (by["sigma"].vr3,) if name == "tau" else inputs)
+                 for name in names],
+        initial_unknowns=[(by[name].vr3, history if name == "u" else ()) for name in names],
+        stop_time=DEFAULT_SAMPLES * start["h"], step_size=start["h"], variable_step=False,
+        fixed_step=start["h"])
 
 
 # ---------------------------------------------------------------------- build and cache

@@ -11,20 +11,16 @@ import hashlib
 import tempfile
 import uuid
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from fmus import build as plant_build
 from fmus.description import (
-    AUTHOR,
     BUILDER_VERSION,
-    COPYRIGHT,
-    LICENSE,
-    LOG_CATEGORIES,
     VERSION,
     generation_date,
     index_html,
+    model_description_xml,
     scalar_variable_xml,
 )
 from fmus.variables import FMI2_TYPES, Variable, c_table, numbered
@@ -97,58 +93,13 @@ def _description(t, q, n_modes, guid, ident) -> str:
                              causality=var.causality, variability=var.variability,
                              initial=var.initial, description=text, start=start,
                              attrs=attrs))
-    params = " ".join(str(k) for k in range(2, len(rows) + 1))
-    cats = "\n".join(f'    <Category name="{c}" description={quoteattr(d)}/>'
-                     for c, d in LOG_CATEGORIES)
-    files = "\n".join(f'        <File name="{name}"/>' for name in C_SOURCES)
-    nl = "\n"
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription
-  fmiVersion="2.0"
-  modelName="{ident}"
-  guid="{guid}"
-  description="swdelay switching-signal source: sigma(t) from a table of instants and modes"
-  author={quoteattr(AUTHOR)}
-  version="{VERSION}"
-  copyright={quoteattr(COPYRIGHT)}
-  license="{LICENSE}"
-  generationTool="swdelay fmus/build.py {BUILDER_VERSION}"
-  generationDateAndTime="{generation_date()}"
-  variableNamingConvention="structured"
-  numberOfEventIndicators="0">
-  <CoSimulation
-    modelIdentifier="{ident}"
-    needsExecutionTool="false"
-    canHandleVariableCommunicationStepSize="true"
-    canInterpolateInputs="false"
-    maxOutputDerivativeOrder="0"
-    canRunAsynchronuously="false"
-    canBeInstantiatedOnlyOncePerProcess="false"
-    canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="true"
-    canSerializeFMUstate="true"
-    providesDirectionalDerivative="false">
-    <SourceFiles>
-{files}
-    </SourceFiles>
-  </CoSimulation>
-  <LogCategories>
-{cats}
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="{max(10.0, float(t[-1]))!r}"/>
-  <ModelVariables>
-{nl.join(scalar_variable_xml(v) for v in rows)}
-  </ModelVariables>
-  <ModelStructure>
-    <Outputs>
-      <Unknown index="1" dependencies=""/>
-    </Outputs>
-    <InitialUnknowns>
-      <Unknown index="1" dependencies="{params}"/>
-    </InitialUnknowns>
-  </ModelStructure>
-</fmiModelDescription>
-"""
+    return model_description_xml(
+        2, identifier=ident, token=guid,
+        description="swdelay switching-signal source: sigma(t) from a table of instants "
+                    "and modes",
+        variables_xml=[scalar_variable_xml(v) for v in rows], outputs=[(1, ())],
+        initial_unknowns=[(1, range(2, len(rows) + 1))],
+        stop_time=max(10.0, float(t[-1])), sources=C_SOURCES)
 
 
 def signal_fmu(instants, modes, n_modes: int) -> Path:
