@@ -8,7 +8,8 @@ the size only (``build-fmu --spec`` bakes a spec's values in as start values: a 
 FMU).  The same hash names the cached file, so a second request costs one ``stat``.
 The ``.fmu`` bytes are reproducible (fixed zip timestamps, order and modes), and builds
 go to a temporary file renamed into place with ``os.replace``, so concurrent builders of
-the same FMU never see a partial file.
+the same FMU never see a partial file (:mod:`fmus.packaging`, shared with the controller
+and signal FMUs).
 """
 
 from __future__ import annotations
@@ -16,40 +17,49 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
-import uuid
-import warnings
-import zipfile
 from pathlib import Path
 
 from fmus.description import (
     BUILDER_VERSION,
     VERSION,
-    build_description_fmi3,
-    build_txt,
     generation_date,
-    index_html,
     model_description,
     model_description_fmi3,
 )
+from fmus.packaging import (
+    CFLAGS,
+    FMI_VERSIONS,
+    ZIP_EPOCH,
+    cache_dir,
+    cached_build,
+    check_fmi_version,
+    copy_out,
+    guid_from,
+    package_fmu,
+    refuse_foreign,
+    writable_cache,
+    write_zip,
+)
 from fmus.spec import INTEGRATORS, PlantSpec
 from fmus.variables import c_table, plant_variables
-from swdelay.errors import ConfigurationError, DimensionError, FMUError
+from swdelay.errors import DimensionError
+
+#: Re-exported: the compile-and-zip primitives and the cache directory live in
+#: :mod:`fmus.packaging`; the plant's callers and tests know them from here.
+__all__ = ["CFLAGS", "FMI_VERSIONS", "ZIP_EPOCH", "build_plant_fmu", "cache_dir",
+           "cached_fmus", "clear_cache", "plant_fmu", "write_zip"]
 
 FMUS_DIR = Path(__file__).resolve().parent
 PLANT_DIR = FMUS_DIR / "plant"
 COMMON_DIR = FMUS_DIR / "common"
-FMI_VERSIONS = (2, 3)
-#: The C sources of an FMU besides its FMI glue (fmi2Functions.c or fmi3Functions.c).
-MODEL_SOURCES = ("fmu_state.c", "runtime.c", "linalg.c", "model.c", "state.c")
+#: The C sources of an FMU besides its FMI glue (fmi<v>Functions.c, fmi<v>Unsupported.c).
+MODEL_SOURCES = ("instance.c", "fmu_state.c", "runtime.c", "linalg.c", "model.c", "state.c")
 #: Where each shipped file lives in this package (the official FMI headers in include/).
 SOURCE_LOCATIONS = {
-    **{name: COMMON_DIR for name in ("fmi2Functions.c", "fmi3Functions.c", "fmu_state.c",
-                                     "runtime.c", "linalg.c", "runtime.h", "model.h",
-                                     "instance.h", "linalg.h")},
+    **{name: COMMON_DIR for name in ("fmi2Functions.c", "fmi2Unsupported.c",
+                                     "fmi3Functions.c", "fmi3Unsupported.c", "instance.c",
+                                     "fmu_state.c", "runtime.c", "linalg.c", "runtime.h",
+                                     "model.h", "instance.h", "linalg.h")},
     **{name: COMMON_DIR / "include" for name in (
         "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "fmi3Functions.h",
         "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")},
@@ -57,15 +67,18 @@ SOURCE_LOCATIONS = {
 }
 
 
+def glue_sources(fmi_version: int = 2) -> tuple[str, str]:
+    """The generic FMI glue of one FMI version: its functions and the ones it refuses."""
+    return f"fmi{fmi_version}Functions.c", f"fmi{fmi_version}Unsupported.c"
+
+
 def c_sources(fmi_version: int = 2) -> tuple[str, ...]:
     """Every C source of an FMI 2 or FMI 3 FMU, in its flat ``sources/`` tree."""
-    return (f"fmi{fmi_version}Functions.c", *MODEL_SOURCES)
+    return (*glue_sources(fmi_version), *MODEL_SOURCES)
 
 
 #: The C sources of the FMI 2 FMU (what C harnesses link).
 C_SOURCES = c_sources(2)
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
-          "-Wpedantic", "-Werror")
 _memo: dict[tuple[str, str], Path] = {}
 
 
@@ -91,7 +104,8 @@ def source_files(fmi_version: int = 2) -> dict[str, bytes]:
 def _builder_files() -> dict[str, bytes]:
     """The Python that writes the FMU's bytes: a change to it is a new FMU too."""
     return {f"builder/{name}": (FMUS_DIR / name).read_bytes()
-            for name in ("build.py", "description.py", "variables.py", "spec.py")}
+            for name in ("build.py", "packaging.py", "description.py", "variables.py",
+                         "spec.py")}
 
 
 def _c_list(values) -> str:
@@ -143,37 +157,10 @@ def content_hash(spec: PlantSpec, bake: bool = False, fmi_version: int = 2) -> s
 
 def guid_for(spec: PlantSpec, bake: bool = False, fmi_version: int = 2) -> str:
     """The FMU's GUID (FMI 3: instantiationToken), derived from :func:`content_hash`."""
-    digest = bytes.fromhex(content_hash(spec, bake, fmi_version))[:16]
-    return "{" + str(uuid.UUID(bytes=digest, version=4)) + "}"
+    return guid_from(content_hash(spec, bake, fmi_version))
 
 
-# ---------------------------------------------------------------------- compile and zip
-def _compiler() -> str:
-    cc = os.environ.get("CC", "gcc")
-    if shutil.which(cc) is None:
-        raise FMUError(f"C compiler {cc!r} not found; install gcc or set CC to a C99 compiler")
-    return cc
-
-
-def compile_binary(src_dir: Path, out: Path, fmi_version: int = 2,
-                   sources: tuple[str, ...] | None = None, what: str = "the plant FMU") -> None:
-    """Compile the C sources in ``src_dir`` (which holds config.h) into ``out``.
-
-    ``sources`` defaults to the plant's (:func:`c_sources`); ``what`` names the FMU in the
-    error message.
-
-    Raises
-    ------
-    FMUError
-        With the compiler's messages if compilation fails.
-    """
-    sources = c_sources(fmi_version) if sources is None else sources
-    cmd = [_compiler(), *CFLAGS, "-I.", *sources, "-o", str(out.resolve()), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=src_dir)
-    if proc.returncode != 0:
-        raise FMUError(f"compiling {what} failed ({' '.join(cmd)}):\n{proc.stderr}")
-
-
+# ---------------------------------------------------------------------- build
 def write_sources(spec: PlantSpec, guid: str, dest: Path, fmi_version: int = 2) -> None:
     """Write the flat source tree (C files, headers, config.h) into ``dest``."""
     dest.mkdir(parents=True, exist_ok=True)
@@ -182,110 +169,19 @@ def write_sources(spec: PlantSpec, guid: str, dest: Path, fmi_version: int = 2) 
     (dest / "config.h").write_text(config_header(spec, guid), encoding="utf-8")
 
 
-#: Every entry gets this time stamp (the zip epoch) and these permissions.
-ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
-
-
-def write_zip(root: Path, target: Path) -> None:
-    """Zip the tree under ``root`` into ``target`` reproducibly, created with the umask.
-
-    Entries are sorted, stamped ZIP_EPOCH with mode 0644 and deflated, so the same tree
-    gives the same bytes.  ``target`` is written through a temporary file in its folder
-    (opened with mode 0666 minus the umask) and renamed into place.
-    """
-    partial = target.parent / f".{target.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.part"
-    fd = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
-            for path in sorted(p for p in root.rglob("*") if p.is_file()):
-                info = zipfile.ZipInfo(path.relative_to(root).as_posix(), ZIP_EPOCH)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o100644 << 16
-                info.create_system = 3
-                zf.writestr(info, path.read_bytes())
-        os.replace(partial, target)
-    finally:
-        if partial.exists():
-            partial.unlink()
-
-
 def _build(spec: PlantSpec, target: Path, bake: bool, fmi_version: int) -> None:
     guid = guid_for(spec, bake, fmi_version)
     ident = model_identifier(*_dims(spec))
     sources = c_sources(fmi_version)
-    with tempfile.TemporaryDirectory(prefix="swdelay-build-") as tmp:
-        root = Path(tmp)
-        write_sources(spec, guid, root / "sources", fmi_version)
-        platform = "linux64" if fmi_version == 2 else "x86_64-linux"
-        binary = root / "binaries" / platform / f"{ident}.so"
-        binary.parent.mkdir(parents=True)
-        compile_binary(root / "sources", binary, fmi_version)
-        docs = root / "documentation"
-        docs.mkdir()
-        readme = (PLANT_DIR / "readme.md").read_text(encoding="utf-8")
-        (docs / "readme.md").write_text(readme, encoding="utf-8")
-        (docs / "index.html").write_text(index_html(readme, ident), encoding="utf-8")
-        (docs / "build.txt").write_text(build_txt(ident, fmi_version), encoding="utf-8")
-        if fmi_version == 2:
-            xml = model_description(spec, guid, ident, sources)
-        else:
-            xml = model_description_fmi3(spec, guid, ident)
-            (root / "sources" / "buildDescription.xml").write_text(
-                build_description_fmi3(ident, sources), encoding="utf-8")
-        (root / "modelDescription.xml").write_text(xml, encoding="utf-8")
-        write_zip(root, target)
-
-
-@contextlib.contextmanager
-def _build_lock(path: Path):
-    """Serialize builders of one FMU across processes (POSIX advisory lock).
-
-    Correctness does not depend on it (the FMU is renamed into place atomically); it only
-    stops concurrent workers from all compiling the same FMU.
-    """
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: every builder compiles, the last rename wins
-        yield
-        return
-    with open(path.with_suffix(".lock"), "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+    xml = (model_description(spec, guid, ident, sources) if fmi_version == 2
+           else model_description_fmi3(spec, guid, ident))
+    package_fmu(target, ident=ident, fmi_version=fmi_version,
+                files=source_files(fmi_version), config_h=config_header(spec, guid),
+                sources=sources, readme=(PLANT_DIR / "readme.md").read_text(encoding="utf-8"),
+                model_description=xml, what="the plant FMU")
 
 
 # ---------------------------------------------------------------------- the cache
-def cache_dir() -> Path:
-    """``$SWDELAY_CACHE`` if set, else ``~/.cache/swdelay``; FMUs live in its ``fmus/``."""
-    root = os.environ.get("SWDELAY_CACHE")
-    return (Path(root) if root else Path.home() / ".cache" / "swdelay") / "fmus"
-
-
-def _writable_cache() -> Path:
-    """The cache directory, created if needed; ConfigurationError naming it if unusable."""
-    path = cache_dir()
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / f".probe.{os.getpid()}.{uuid.uuid4().hex[:8]}"
-        probe.touch()
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigurationError(f"FMU cache {path}: not writable ({exc.strerror or exc}); "
-                                 "set SWDELAY_CACHE to a writable directory") from exc
-    return path
-
-
-def _intact(path: Path) -> bool:
-    """True if ``path`` is a readable zip whose members pass their CRC check."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            return zf.testzip() is None and "modelDescription.xml" in zf.namelist()
-    except (OSError, zipfile.BadZipFile, EOFError, ValueError):
-        return False
-
-
 def cached_fmus() -> list[Path]:
     """The ``.fmu`` files in the cache."""
     root = cache_dir()
@@ -306,24 +202,17 @@ def clear_cache() -> int:
 
 
 def _cached(spec: PlantSpec, bake: bool, fmi_version: int = 2) -> Path:
-    if fmi_version not in FMI_VERSIONS:
-        raise ConfigurationError(f"fmi_version: {fmi_version!r} is not one of {FMI_VERSIONS}")
+    check_fmi_version(fmi_version)
     key = (str(cache_dir()), spec.digest if bake else repr(_dims(spec)), str(fmi_version))
     path = _memo.get(key)
     if path is not None and path.is_file():
         return path
-    root = _writable_cache()
     n, m, p = _dims(spec)
     kind = ("baked-" if bake else "") + f"fmi{fmi_version}"
     digest = content_hash(spec, bake, fmi_version)[:20]
-    path = root / f"{model_identifier(n, m, p)}-{kind}-{digest}.fmu"
-    with _build_lock(path):
-        if path.is_file() and not _intact(path):
-            warnings.warn(f"cached FMU {path} is damaged; rebuilding it", RuntimeWarning,
-                          stacklevel=3)
-            path.unlink()
-        if not path.is_file():      # another process may have built it meanwhile
-            _build(spec if bake else PlantSpec.default(n, m, p), path, bake, fmi_version)
+    path = writable_cache() / f"{model_identifier(n, m, p)}-{kind}-{digest}.fmu"
+    built = spec if bake else PlantSpec.default(n, m, p)
+    cached_build(path, lambda target: _build(built, target, bake, fmi_version))
     _memo[key] = path
     return path
 
@@ -345,16 +234,6 @@ def plant_fmu(spec: PlantSpec, fmi_version: int = 2) -> Path:
         If no C compiler is found or compilation fails.
     """
     return _cached(spec, bake=False, fmi_version=fmi_version)
-
-
-def _made_by_us(path: Path) -> bool:
-    """True if ``path`` is an FMU written by this builder (safe to replace)."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            head = zf.read("modelDescription.xml")[:2000]
-    except (OSError, KeyError, zipfile.BadZipFile, EOFError, ValueError):
-        return False
-    return b'generationTool="swdelay fmus/build.py' in head
 
 
 def build_plant_fmu(n_states: int, n_inputs: int, n_modes: int, out: str | Path | None = None,
@@ -405,20 +284,7 @@ def build_plant_fmu(n_states: int, n_inputs: int, n_modes: int, out: str | Path 
     out = None if out is None else Path(out)
     if out is not None and out.is_dir():
         out = out / f"{model_identifier(*got)}.fmu"
-    if out is not None and out.exists() and not force and not _made_by_us(out):
-        raise ConfigurationError(f"{out}: exists and is not an FMU written by swdelay; "
-                                 "refusing to overwrite it (use --force)")
+    if out is not None:
+        refuse_foreign(out, force)
     cached = _cached(spec, bake, fmi_version)
-    if out is None:
-        return cached
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.parent / f".{out.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.part"
-    fd = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "wb") as dst, open(cached, "rb") as src:
-            shutil.copyfileobj(src, dst)
-        os.replace(partial, out)
-    finally:
-        if partial.exists():
-            partial.unlink()
-    return out
+    return cached if out is None else copy_out(cached, out)

@@ -14,16 +14,13 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import os
-import shutil
-import tempfile
-import uuid
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from fmus import build as plant_build
+from fmus import packaging
 from fmus.controller.fmu_variables import (
     DISCRETIZATION_CODES,
     HISTORY_CODES,
@@ -36,10 +33,7 @@ from fmus.description import (
     TIME_VARIABLE_FMI3,
     VERSION,
     _fmi3_variable_xml,
-    build_description_fmi3,
-    build_txt,
     generation_date,
-    index_html,
     model_description_xml,
     scalar_variable_xml,
 )
@@ -48,13 +42,14 @@ from swdelay.errors import ConfigurationError, DimensionError
 
 CONTROLLER_DIR = Path(__file__).resolve().parent
 COMMON_DIR = plant_build.COMMON_DIR
-_MODEL_SOURCES = ("fmu_state.c", "runtime.c", "linalg.c", "predictor.c", "step.c", "params.c",
-                  "tables.c", "sums.c", "state.c", "model.c", "model_state.c")
+_MODEL_SOURCES = ("instance.c", "fmu_state.c", "runtime.c", "linalg.c", "predictor.c",
+                  "step.c", "params.c", "tables.c", "sums.c", "state.c", "model.c",
+                  "model_state.c")
 
 
 def c_sources(fmi_version: int = 2) -> tuple[str, ...]:
     """The C sources of the FMI 2 or FMI 3 controller FMU, in its flat ``sources/``."""
-    return (f"fmi{fmi_version}Functions.c", *_MODEL_SOURCES)
+    return (*plant_build.glue_sources(fmi_version), *_MODEL_SOURCES)
 
 
 #: The C sources of the FMI 2 controller FMU (what C harnesses link).
@@ -264,12 +259,12 @@ def content_hash(description: Mapping, start: Mapping[str, object],
                  fmi_version: int = 2) -> str:
     """SHA-256 over the sources, the builders, the law and sizes and the start values."""
     h = hashlib.sha256(f"swdelay-controller/{FMU_BUILDER_VERSION}/{BUILDER_VERSION}/"
-                       f"{VERSION}/{generation_date()}/{' '.join(plant_build.CFLAGS)}/"
+                       f"{VERSION}/{generation_date()}/{' '.join(packaging.CFLAGS)}/"
                        f"fmi{fmi_version}/".encode())
     builders = {name: (path / name).read_bytes() for path, name in (
         (CONTROLLER_DIR, "fmu.py"), (CONTROLLER_DIR, "fmu_variables.py"),
         (plant_build.FMUS_DIR, "variables.py"), (plant_build.FMUS_DIR, "description.py"),
-        (plant_build.FMUS_DIR, "build.py"))}
+        (plant_build.FMUS_DIR, "build.py"), (plant_build.FMUS_DIR, "packaging.py"))}
     for name, data in sorted({**source_files(fmi_version), **builders}.items()):
         h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     h.update(repr(_dims(description)).encode())
@@ -279,36 +274,15 @@ def content_hash(description: Mapping, start: Mapping[str, object],
 
 def _build(description: Mapping, start: Mapping[str, object], target: Path,
            fmi_version: int) -> None:
-    digest = bytes.fromhex(content_hash(description, start, fmi_version))[:16]
-    guid = "{" + str(uuid.UUID(bytes=digest, version=4)) + "}"
+    guid = packaging.guid_from(content_hash(description, start, fmi_version))
     ident = model_identifier(*_dims(description))
-    with tempfile.TemporaryDirectory(prefix="swdelay-ctrl-fmu-") as tmp:
-        root = Path(tmp)
-        src = root / "sources"
-        src.mkdir()
-        for name, data in source_files(fmi_version).items():
-            (src / name).write_bytes(data)
-        (src / "config.h").write_text(config_header(description, start, guid),
-                                      encoding="utf-8")
-        platform = "linux64" if fmi_version == 2 else "x86_64-linux"
-        binary = root / "binaries" / platform / f"{ident}.so"
-        binary.parent.mkdir(parents=True)
-        plant_build.compile_binary(src, binary, fmi_version, c_sources(fmi_version),
-                                   what="the controller FMU")
-        docs = root / "documentation"
-        docs.mkdir()
-        readme = (CONTROLLER_DIR / "readme.md").read_text(encoding="utf-8")
-        (docs / "readme.md").write_text(readme, encoding="utf-8")
-        (docs / "index.html").write_text(index_html(readme, ident), encoding="utf-8")
-        (docs / "build.txt").write_text(build_txt(ident, fmi_version), encoding="utf-8")
-        if fmi_version == 2:
-            xml = model_description(description, start, guid, ident)
-        else:
-            xml = model_description_fmi3(description, start, guid, ident)
-            (src / "buildDescription.xml").write_text(
-                build_description_fmi3(ident, c_sources(3)), encoding="utf-8")
-        (root / "modelDescription.xml").write_text(xml, encoding="utf-8")
-        plant_build.write_zip(root, target)
+    xml = (model_description(description, start, guid, ident) if fmi_version == 2
+           else model_description_fmi3(description, start, guid, ident))
+    packaging.package_fmu(
+        target, ident=ident, fmi_version=fmi_version, files=source_files(fmi_version),
+        config_h=config_header(description, start, guid), sources=c_sources(fmi_version),
+        readme=(CONTROLLER_DIR / "readme.md").read_text(encoding="utf-8"),
+        model_description=xml, what="the controller FMU")
 
 
 def controller_fmu(description: Mapping, u_history=None, fmi_version: int = 2) -> Path:
@@ -332,20 +306,13 @@ def controller_fmu(description: Mapping, u_history=None, fmi_version: int = 2) -
     FMUError
         If no C compiler is found or compilation fails.
     """
-    if fmi_version not in plant_build.FMI_VERSIONS:
-        raise ConfigurationError(f"fmi_version: {fmi_version!r} is not one of "
-                                 f"{plant_build.FMI_VERSIONS}")
+    packaging.check_fmi_version(fmi_version)
     start = start_values(description, u_history)
-    root = plant_build._writable_cache()
     ident = model_identifier(*_dims(description))
     digest = content_hash(description, start, fmi_version)[:20]
-    path = root / f"{ident}-fmi{fmi_version}-{digest}.fmu"
-    with plant_build._build_lock(path):
-        if path.is_file() and not plant_build._intact(path):
-            path.unlink()
-        if not path.is_file():
-            _build(description, start, path, fmi_version)
-    return path
+    path = packaging.writable_cache() / f"{ident}-fmi{fmi_version}-{digest}.fmu"
+    return packaging.cached_build(
+        path, lambda target: _build(description, start, target, fmi_version))
 
 
 def build_controller_fmu(description: Mapping, out: str | Path, *, u_history=None,
@@ -358,16 +325,5 @@ def build_controller_fmu(description: Mapping, out: str | Path, *, u_history=Non
     out = Path(out)
     if out.is_dir():
         out = out / f"{model_identifier(*_dims(description))}.fmu"
-    if out.exists() and not force and not plant_build._made_by_us(out):
-        raise ConfigurationError(f"{out}: exists and is not an FMU written by swdelay; "
-                                 "refusing to overwrite it (use --force)")
-    cached = controller_fmu(description, u_history, fmi_version)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.parent / f".{out.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.part"
-    try:
-        shutil.copyfile(cached, partial)
-        os.replace(partial, out)
-    finally:
-        if partial.exists():
-            partial.unlink()
-    return out
+    packaging.refuse_foreign(out, force)
+    return packaging.copy_out(controller_fmu(description, u_history, fmi_version), out)

@@ -8,18 +8,16 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import tempfile
-import uuid
 from pathlib import Path
 
 import numpy as np
 
 from fmus import build as plant_build
+from fmus import packaging
 from fmus.description import (
     BUILDER_VERSION,
     VERSION,
     generation_date,
-    index_html,
     model_description_xml,
     scalar_variable_xml,
 )
@@ -27,7 +25,7 @@ from fmus.variables import FMI2_TYPES, Variable, c_table, numbered
 from swdelay.errors import ConfigurationError, DimensionError
 
 SIGNAL_DIR = Path(__file__).resolve().parent
-C_SOURCES = ("fmi2Functions.c", "fmu_state.c", "runtime.c", "model.c")
+C_SOURCES = (*plant_build.glue_sources(2), "instance.c", "fmu_state.c", "runtime.c", "model.c")
 SIGNAL_BUILDER_VERSION = "1"
 
 
@@ -46,8 +44,8 @@ def signal_variables(length: int, n_modes: int) -> tuple[Variable, ...]:
 @functools.cache
 def source_files() -> dict[str, bytes]:
     """The C sources and headers of ``sources/``, by name."""
-    keep = ("fmi2Functions.c", "fmu_state.c", "runtime.c", "runtime.h", "model.h",
-            "instance.h", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+    keep = (*C_SOURCES, "runtime.h", "model.h", "instance.h", "fmi2Functions.h",
+            "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
     files = {k: v for k, v in plant_build.source_files(2).items() if k in keep}
     files.update({name: (SIGNAL_DIR / name).read_bytes() for name in ("model.c", "readme.md")})
     return files
@@ -114,35 +112,19 @@ def signal_fmu(instants, modes, n_modes: int) -> Path:
     """
     t, q = _table(instants, modes, int(n_modes))
     h = hashlib.sha256(f"swdelay-signal/{SIGNAL_BUILDER_VERSION}/{BUILDER_VERSION}/{VERSION}/"
-                       f"{generation_date()}/{' '.join(plant_build.CFLAGS)}/".encode())
-    for name, data in sorted({**source_files(),
-                              "build.py": (SIGNAL_DIR / "build.py").read_bytes()}.items()):
+                       f"{generation_date()}/{' '.join(packaging.CFLAGS)}/".encode())
+    builders = {name: (where / name).read_bytes() for where, name in (
+        (SIGNAL_DIR, "build.py"), (plant_build.FMUS_DIR, "packaging.py"))}
+    for name, data in sorted({**source_files(), **builders}.items()):
         h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     h.update(repr((t.tolist(), q.tolist(), int(n_modes))).encode())
     digest = h.hexdigest()
     ident = model_identifier(t.size, int(n_modes))
-    path = plant_build._writable_cache() / f"{ident}-fmi2-{digest[:20]}.fmu"
-    with plant_build._build_lock(path):
-        if path.is_file() and not plant_build._intact(path):
-            path.unlink()
-        if not path.is_file():
-            guid = "{" + str(uuid.UUID(bytes=bytes.fromhex(digest)[:16], version=4)) + "}"
-            with tempfile.TemporaryDirectory(prefix="swdelay-signal-") as tmp:
-                root = Path(tmp)
-                src = root / "sources"
-                src.mkdir()
-                for name, data in source_files().items():
-                    (src / name).write_bytes(data)
-                (src / "config.h").write_text(_config(t, q, int(n_modes), guid))
-                binary = root / "binaries" / "linux64" / f"{ident}.so"
-                binary.parent.mkdir(parents=True)
-                plant_build.compile_binary(src, binary, 2, C_SOURCES, what="the signal FMU")
-                docs = root / "documentation"
-                docs.mkdir()
-                readme = (SIGNAL_DIR / "readme.md").read_text(encoding="utf-8")
-                (docs / "readme.md").write_text(readme, encoding="utf-8")
-                (docs / "index.html").write_text(index_html(readme, ident), encoding="utf-8")
-                (root / "modelDescription.xml").write_text(
-                    _description(t, q, int(n_modes), guid, ident), encoding="utf-8")
-                plant_build.write_zip(root, path)
-    return path
+    guid = packaging.guid_from(digest)
+    path = packaging.writable_cache() / f"{ident}-fmi2-{digest[:20]}.fmu"
+    return packaging.cached_build(path, lambda target: packaging.package_fmu(
+        target, ident=ident, fmi_version=2, files=source_files(),
+        config_h=_config(t, q, int(n_modes), guid), sources=C_SOURCES,
+        readme=(SIGNAL_DIR / "readme.md").read_text(encoding="utf-8"),
+        model_description=_description(t, q, int(n_modes), guid, ident),
+        what="the signal FMU"))
