@@ -49,12 +49,13 @@ def stable_spec(p: int = 3, D: float = 1.0):
 def build(spec, dest: Path) -> Path:
     """Compile ``fmu_dostep.c`` with the plant sources for ``spec``; return the executable."""
     from fmus import build as fb
+    from fmus import packaging
 
     src = dest / "sources"
     fb.write_sources(spec, fb.guid_for(spec), src)
     flags = [f for f in fb.CFLAGS if f not in SHARED_ONLY]
     exe = dest / "fmu_dostep"
-    cmd = [fb._compiler(), *flags, f"-I{src}", str(HERE / "fmu_dostep.c"),
+    cmd = [packaging.compiler(), *flags, f"-I{src}", str(HERE / "fmu_dostep.c"),
            *(str(src / c) for c in fb.C_SOURCES), "-o", str(exe), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
