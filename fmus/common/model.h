@@ -1,5 +1,5 @@
-/* The interface between the generic FMI glue (fmi2Functions.c, fmi3Functions.c) and a
- * model.  The glue owns the FMI state machine, time, argument checks, logging set-up and
+/* The interface between the generic FMI glue (fmi2Functions.c, fmi3Functions.c and the
+ * instance they share, instance.c) and a model.  The glue owns the FMI state machine, time, argument checks, logging set-up and
  * FMU-state objects; the model owns its variables and equations and implements every
  * function declared below.
  *

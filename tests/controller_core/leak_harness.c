@@ -15,27 +15,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "../support/leak.h"
 #include "predictor.h"
 
 #define N_MODES 3
-static long n_failures, n_alloc, n_free, n_calls, fail_at = -1;
+static long n_failures;
 static char msg[512];
-
-/* Counts blocks; with fail_at >= 0 the fail_at-th call returns NULL (allocation failure). */
-static void *counting_calloc(size_t nobj, size_t size)
-{
-    void *p;
-    if (n_calls++ == fail_at) return NULL;
-    p = calloc(nobj, size);
-    if (p != NULL) n_alloc++;
-    return p;
-}
-
-static void counting_free(void *p)
-{
-    if (p != NULL) n_free++;
-    free(p);
-}
 
 #define EXPECT(call, want) do { int s_ = (call); if (s_ != (want)) { \
     fprintf(stderr, "line %d: %s returned %d, expected %d (%s)\n", __LINE__, #call, s_, \

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from core_support import TOL, normwise, twin
+from core_support import twin
+from support.systems import TOL, normwise
 
 import controllers.exact
 from controllers import _tables, predictors
@@ -149,7 +150,7 @@ def test_reset_restarts_identically(system):
 @pytest.mark.parametrize("kind", ["U1", "U2", "exact"])
 def test_long_horizon_default_settings(kind, plant_expm):
     """D/h = 10000 (the paper with h = 1e-4): both libraries' default sums, 2.5 D long."""
-    from core_support import paper_system
+    from support.systems import paper_system
 
     system = paper_system()
     system.h = 1e-4

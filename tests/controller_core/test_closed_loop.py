@@ -11,7 +11,8 @@ and the random n = 3, m = 2, p = 4 system with a nonzero input history.
 from __future__ import annotations
 
 import pytest
-from core_support import TOL, normwise, twin
+from core_support import twin
+from support.systems import TOL, normwise
 
 import controllers.exact
 from controllers import predictors
@@ -95,7 +96,7 @@ def test_closed_loop_against_scipy_expm_oracle(sims, system, kind, dwell):
 
 def test_paper_u1_closed_loop_is_stable_and_equal(sims, plant_expm):
     """A quick (not slow) instance: the paper's U1 loop, J equal and the state decaying."""
-    from core_support import paper_system
+    from support.systems import paper_system
 
     from orchestrator.results import is_stable
 

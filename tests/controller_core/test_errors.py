@@ -12,7 +12,8 @@ import ctypes
 
 import numpy as np
 import pytest
-from core_support import paper_system, twin
+from core_support import twin
+from support.systems import paper_system
 
 from fmus.controller import CompiledController, library_path
 from fmus.controller.compiled import _library, _Params

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from core_support import TOL, normwise, twin
+from core_support import twin
 from scipy.signal import place_poles
+from support.systems import TOL, normwise
 
 from controllers import _tables, predictors
 from controllers.exact import ExactPredictor

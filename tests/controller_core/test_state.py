@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from core_support import paper_system, random_system, twin
+from core_support import twin
+from support.systems import paper_system, random_system
 
 from swdelay.errors import ConfigurationError
 

@@ -15,35 +15,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
+#include "../support/fmi2_leak.h"
 #include "config.h"
-
-static long n_alloc, n_free, n_failures, n_calls, fail_at = -1;
-
-static void *counting_calloc(size_t nobj, size_t size)
-{
-    void *p;
-    if (n_calls++ == fail_at) return NULL;
-    p = calloc(nobj, size);
-    if (p != NULL) n_alloc++;
-    return p;
-}
-
-static void counting_free(void *p)
-{
-    if (p != NULL) n_free++;
-    free(p);
-}
-
-static void quiet_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                         fmi2String category, fmi2String message, ...)
-{
-    (void)env; (void)name; (void)status; (void)category; (void)message;
-}
-
-#define EXPECT(call, want) do { fmi2Status s_ = (call); if (s_ != (want)) { \
-    fprintf(stderr, "line %d: %s returned %d, expected %d\n", __LINE__, #call, (int)s_, \
-            (int)(want)); n_failures++; } } while (0)
 
 static double h_of(fmi2Component c)
 {
@@ -128,8 +101,6 @@ static void allocation_failures(const fmi2CallbackFunctions *cb)
 {
     for (long k = 0; k < 80; ++k) {
         fmi2Component c;
-        fmi2FMUstate s = NULL, t = NULL;
-        size_t size = 0;
         n_calls = 0;
         fail_at = k;
         c = fmi2Instantiate("alloc", fmi2CoSimulation, MODEL_GUID, "", cb, fmi2False, fmi2False);
@@ -146,15 +117,7 @@ static void allocation_failures(const fmi2CallbackFunctions *cb)
                 if (fmi2DoStep(c, i * h, h, fmi2True) != fmi2OK) break;
             }
         }
-        if (fmi2GetFMUstate(c, &s) == fmi2OK
-            && fmi2SerializedFMUstateSize(c, s, &size) == fmi2OK) {
-            fmi2Byte *blob = (fmi2Byte *)malloc(size);
-            if (fmi2SerializeFMUstate(c, s, blob, size) == fmi2OK
-                && fmi2DeSerializeFMUstate(c, blob, size, &t) == fmi2OK)
-                fmi2SetFMUstate(c, t);
-            free(blob);
-        }
-        if (k % 2) fmi2FreeFMUstate(c, &s);
+        try_state_round_trip(c, k % 2);
         fmi2FreeInstance(c);
     }
     fail_at = -1;
@@ -163,14 +126,14 @@ static void allocation_failures(const fmi2CallbackFunctions *cb)
 int main(int argc, char **argv)
 {
     int cycles = argc > 1 ? atoi(argv[1]) : 1000;
-    fmi2CallbackFunctions cb = {quiet_logger, counting_calloc, counting_free, NULL, NULL};
 
     for (int cycle = 0; cycle < cycles; ++cycle) {
-        fmi2Component c = fmi2Instantiate("leak", fmi2CoSimulation, MODEL_GUID, "", &cb,
-                                          fmi2False, cycle % 2 ? fmi2True : fmi2False);
+        fmi2Component c = fmi2Instantiate("leak", fmi2CoSimulation, MODEL_GUID, "",
+                                          &counting_callbacks, fmi2False,
+                                          cycle % 2 ? fmi2True : fmi2False);
         double h;
-        if (fmi2Instantiate("bad", fmi2CoSimulation, "{wrong}", "", &cb, fmi2False,
-                            fmi2False) != NULL) n_failures++;
+        if (fmi2Instantiate("bad", fmi2CoSimulation, "{wrong}", "", &counting_callbacks,
+                            fmi2False, fmi2False) != NULL) n_failures++;
         if (c == NULL) { n_failures++; continue; }
         initialize(c);
         h = h_of(c);
@@ -182,12 +145,6 @@ int main(int argc, char **argv)
         fmi2FreeInstance(c);
     }
     fmi2FreeInstance(NULL);
-    allocation_failures(&cb);
-    printf("controller cycles %d allocs %ld frees %ld failures %ld\n", cycles, n_alloc, n_free,
-           n_failures);
-    if (n_alloc != n_free) {
-        fprintf(stderr, "leak: %ld blocks not freed\n", n_alloc - n_free);
-        return 2;
-    }
-    return n_failures ? 1 : 0;
+    allocation_failures(&counting_callbacks);
+    return leak_report("controller ", cycles);
 }

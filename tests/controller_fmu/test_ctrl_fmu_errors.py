@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmu_systems import paper_system
+from support.systems import paper_system
 
 from fmus.controller.fmu import controller_fmu
 from orchestrator.fmu_controller import FMUController

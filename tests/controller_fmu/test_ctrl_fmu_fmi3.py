@@ -7,7 +7,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from fmu_systems import paper_system, random_system
+from support.systems import paper_system, random_system
 
 from fmus.controller.fmu import controller_fmu
 from orchestrator.fmu_controller import FMUController

@@ -12,7 +12,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from fmu_systems import random_system
+from support.systems import random_system
 
 from fmus.controller.fmu import C_SOURCES, controller_fmu
 

@@ -11,7 +11,7 @@ input history.
 from __future__ import annotations
 
 import pytest
-from fmu_systems import SYSTEMS, TOL, columns, normwise, use_plant_expm
+from support.systems import SYSTEMS, TOL, columns, normwise, use_plant_expm
 
 from fmus import plant_fmu
 from fmus.controller.fmu import controller_fmu

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmu_systems import paper_system, random_system
+from support.systems import paper_system, random_system
 
 from fmus import plant_fmu
 from fmus.controller.fmu import controller_fmu

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fmu_systems import random_system
+from support.systems import random_system
 
 from fmus.controller.fmu import controller_fmu
 from orchestrator.fmu_controller import FMUController

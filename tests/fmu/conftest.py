@@ -6,12 +6,12 @@ so the tests never touch the user's cache.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
 from plant_helpers import BuiltFMU, Plant
+from support.cache import private_cache  # noqa: F401 (autouse: this folder's own cache)
 
 from fmus import PlantSpec, build_plant_fmu
 
@@ -23,20 +23,8 @@ def _build(root: Path, n: int, m: int, p: int, spec: PlantSpec | None = None,
     return BuiltFMU(path, unzipdir, read_model_description(str(path)))
 
 
-@pytest.fixture(scope="session", autouse=True)
-def private_cache(tmp_path_factory):
-    """Point the FMU cache at a fresh directory for the whole session."""
-    old = os.environ.get("SWDELAY_CACHE")
-    os.environ["SWDELAY_CACHE"] = str(tmp_path_factory.mktemp("swdelay-cache"))
-    yield Path(os.environ["SWDELAY_CACHE"])
-    if old is None:
-        os.environ.pop("SWDELAY_CACHE", None)
-    else:
-        os.environ["SWDELAY_CACHE"] = old
-
-
 @pytest.fixture(scope="session")
-def fmu_root(tmp_path_factory, private_cache):
+def fmu_root(tmp_path_factory, private_cache):  # noqa: F811 (the fixture imported above)
     return tmp_path_factory.mktemp("fmus")
 
 

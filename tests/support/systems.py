@@ -1,6 +1,9 @@
-"""The two systems of the acceptance tests (as tests/controller_core): the paper's
-Section 4 example and a random n = 3, m = 2, p = 4 system with a nonzero input history,
-with their Python controllers, plus helpers to compare two runs."""
+"""The two systems of the acceptance tests (tests/controller_core, tests/controller_fmu).
+
+The paper's Section 4 example (n = 2, m = 1, p = 3) and a random n = 3, m = 2, p = 4
+system with a nonzero input history, with their Python controllers
+(:meth:`System.python`) and plant specs, plus the norm-wise comparison of two runs.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +22,8 @@ TOL = 1e-12
 
 @dataclass
 class System:
+    """A switched plant with gains, averages, a dwell-admissible signal and a history."""
+
     name: str
     A: np.ndarray
     B: np.ndarray
@@ -34,17 +39,26 @@ class System:
     u_history: np.ndarray
     T: float
 
-    def python(self, kind, *, use_dwell_time=True, discretization="exact"):
+    def python(self, kind, *, use_dwell_time=True, discretization="exact", history="own",
+               delay=None):
         """The Python controller (``controllers``) of this system."""
-        common = {"delay": self.D, "h": self.h, "discretization": discretization}
+        delay = self.D if delay is None else delay
+        common = {"delay": delay, "h": self.h, "discretization": discretization}
+        hist = {"history": history, "true_delay": self.D if history == "published" else None}
         if kind == "U1":
             return predictors.AveragePredictor(self.A, self.B, self.A_bar, self.B_bar,
                                                self.K_bar, tau_d=self.tau_d,
-                                               use_dwell_time=use_dwell_time, **common)
+                                               use_dwell_time=use_dwell_time, **common, **hist)
         if kind == "U2":
             return predictors.AveragingPredictor(self.A, self.B, self.K, tau_d=self.tau_d,
-                                                 use_dwell_time=use_dwell_time, **common)
-        return exact.ExactPredictor(self.A, self.B, self.K, signal=self.signal, **common)
+                                                 use_dwell_time=use_dwell_time, **common,
+                                                 **hist)
+        if kind == "exact":
+            return exact.ExactPredictor(self.A, self.B, self.K, signal=self.signal, **common,
+                                        **hist)
+        if kind == "single-mode":
+            return predictors.SingleModePredictor(self.A, self.B, self.K, mode=2, **common)
+        return predictors.StateFeedback(self.A, self.B, self.K, h=self.h)
 
     def plant_spec(self):
         from fmus.spec import PlantSpec
@@ -80,16 +94,19 @@ SYSTEMS = {"paper": paper_system, "random": random_system}
 
 
 def use_plant_expm(monkeypatch) -> None:
-    """Build the Python controllers' tables from the plant's expm (as the FMU does).
+    """Make the Python controllers build their tables from the core's (the plant's) expm.
 
-    scipy's expm and the plant's differ by an ulp or two, which the paper's example
-    amplifies to ~2e-12 of the closed-loop state (tests/controller_core/conftest.py).
+    scipy's expm and the plant's differ by an ulp or two; the paper's example amplifies
+    that through |K_bar e^{A_bar D} B_bar| = 175 into ~2e-12 of the closed-loop state.
+    With the same exponential the remaining difference is the rounding of the table
+    products and sums, which is what the acceptance test bounds.
     """
     monkeypatch.setattr(predictors, "zoh", zoh)
     monkeypatch.setattr(exact, "zoh", zoh)
 
 
 def columns(result, base):
+    """The columns ``base[1]``, ``base[2]``, ... of a run's data frame, as an array."""
     return result.df[[c for c in result.df.columns if c.startswith(base + "[")]].to_numpy()
 
 

@@ -1,0 +1,7 @@
+"""The root of the test folders: its presence puts ``tests/`` on ``sys.path``.
+
+pytest's default (prepend) import mode inserts the folder of a ``conftest.py`` that is not
+in a package, so every test folder can import the shared helpers of :mod:`support`
+(systems, the private FMU cache, the C leak-harness headers) whichever folder is run.
+Nothing here is a fixture: each folder opts into what it needs in its own conftest.
+"""
