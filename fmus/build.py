@@ -28,8 +28,6 @@ from fmus.description import (
 )
 from fmus.packaging import (
     CFLAGS,
-    FMI_VERSIONS,
-    ZIP_EPOCH,
     cache_dir,
     cached_build,
     check_fmi_version,
@@ -38,16 +36,10 @@ from fmus.packaging import (
     package_fmu,
     refuse_foreign,
     writable_cache,
-    write_zip,
 )
 from fmus.spec import INTEGRATORS, PlantSpec
 from fmus.variables import c_table, plant_variables
 from swdelay.errors import DimensionError
-
-#: Re-exported: the compile-and-zip primitives and the cache directory live in
-#: :mod:`fmus.packaging`; the plant's callers and tests know them from here.
-__all__ = ["CFLAGS", "FMI_VERSIONS", "ZIP_EPOCH", "build_plant_fmu", "cache_dir",
-           "cached_fmus", "clear_cache", "plant_fmu", "write_zip"]
 
 FMUS_DIR = Path(__file__).resolve().parent
 PLANT_DIR = FMUS_DIR / "plant"

@@ -14,7 +14,7 @@ import pytest
 from fmpy import read_model_description
 from plant_helpers import ERROR, OK
 
-from fmus import PlantSpec, build_plant_fmu, plant_fmu
+from fmus import PlantSpec, build_plant_fmu, packaging, plant_fmu
 from fmus import build as fb
 from swdelay.errors import ConfigurationError
 
@@ -58,7 +58,7 @@ def test_two_builds_give_equal_bytes(cache, tmp_path, monkeypatch):
     with zipfile.ZipFile(plant_fmu(spec)) as zf:
         infos = zf.infolist()
     assert [i.filename for i in infos] == sorted(i.filename for i in infos)
-    assert {i.date_time for i in infos} == {fb.ZIP_EPOCH}
+    assert {i.date_time for i in infos} == {packaging.ZIP_EPOCH}
 
 
 @pytest.mark.parametrize(("umask", "mode"), [(0o022, 0o644), (0o077, 0o600)])
