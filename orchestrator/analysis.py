@@ -18,15 +18,18 @@ the same plant and switching signal. "Stable" is the verdict recorded by the bat
 :func:`orchestrator.results.is_stable` (decay ratio below
 :data:`~orchestrator.results.STABLE_DECAY_RATIO`).
 
-The table is read column-wise from ``runs.parquet`` through ``pyarrow.dataset`` (rebuilt
-from the records first, streaming), never as one dict per record, so 100,000 runs fit in a
-few tens of MB. Every record that cannot be used (a damaged or missing series file) is
-named in :attr:`Summary.unreadable` and in ``summary.md``; none is dropped silently.
+The records are streamed from ``records.sqlite`` in bounded batches into the few NumPy
+columns the statistics need, never as one dict or Python string per record: at 100,000
+runs they take about 5 MB (see :func:`load_runs`); ``runs.parquet``, the user-facing
+table, is rebuilt first when stale. Every record that cannot be used (a damaged or
+missing series file) is named in :attr:`Summary.unreadable` and in ``summary.md``; none
+is dropped silently.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,7 +39,7 @@ import pandas as pd
 from controllers.registry import uses_dwell_time
 from orchestrator.batch.spec import CONTROLLER_KEYS
 from orchestrator.results import STABLE_DECAY_RATIO
-from orchestrator.store import DB_NAME, SUMMARY_COLUMNS, RunStore, atomic_write
+from orchestrator.store import DB_NAME, SUMMARY_COLUMNS, RunStore, atomic_write, param_dtypes
 from swdelay.errors import ConfigurationError
 
 #: Quantiles of J reported in the table.
@@ -85,22 +88,70 @@ def variant_of(controller, use_dwell_time) -> str:
     return str(controller)
 
 
-#: Columns of runs.parquet that summarize reads (besides the swept parameters).
-_READ = ("controller", "use_dwell_time", "seed", "sample", "status", "J", "stable",
-         "pair_key")
+#: Rows per batch when streaming the records.
+SCAN_BATCH = 16_384
+
+
+def _codes(values, index: dict) -> np.ndarray:
+    """Code of each value in ``index`` (value -> code, extended as new values appear);
+    -1 for None."""
+    return np.array([-1 if v is None else index.setdefault(v, len(index)) for v in values],
+                    dtype=np.int32)
+
+
+def _categorical(codes: np.ndarray, index: dict) -> pd.Categorical:
+    return pd.Categorical.from_codes(codes, categories=list(index))
+
+
+def _ints(values) -> tuple[np.ndarray, np.ndarray]:
+    """(int64 values with 0 for None, mask of the None) of SQLite integers."""
+    mask = np.array([v is None for v in values], dtype=bool)
+    return np.array([0 if v is None else v for v in values], dtype=np.int64), mask
+
+
+def _nullable(parts: list[tuple], dtype: str):
+    """A pandas nullable array (``Int64``, ``boolean``) of :func:`_ints` parts."""
+    data = np.concatenate([d for d, _ in parts])
+    mask = np.concatenate([m for _, m in parts])
+    if dtype == "boolean":
+        return pd.arrays.BooleanArray(data != 0, mask)
+    return pd.arrays.IntegerArray(data, mask)
+
+
+def _param_column(sets: list[dict], key: str, dtype: str, codes: np.ndarray):
+    """Column ``key`` of the rows from the distinct params ``sets`` and each row's code."""
+    values = [p.get(key) for p in sets]
+    if dtype == "string":
+        text = [v if v is None or isinstance(v, str) else json.dumps(v) for v in values]
+        index: dict = {}
+        return _categorical(_codes(text, index)[codes], index)
+    if dtype == "float64":
+        return np.array([np.nan if v is None else float(v) for v in values])[codes]
+    return pd.array(values, dtype=dtype).take(codes)
 
 
 def load_runs(out_dir) -> tuple[pd.DataFrame, dict[str, str]]:
-    """(the batch's summary table with a ``variant`` column, unreadable records).
+    """(the batch's runs as compact columns with a ``variant`` column, unreadable records).
 
-    ``runs.parquet`` is rebuilt from the records first when no batch holds the directory.
-    Rows whose series file is damaged or missing are left out of the table and returned
-    by run id with the reason.
+    The rows are streamed from ``records.sqlite`` in run-id order, :data:`SCAN_BATCH` at a
+    time (:meth:`~orchestrator.store.RunStore.summary_columns`), into the columns the
+    statistics need and nothing else: J as float64, ``stable`` as bool (a missing verdict
+    counts as not stable), ``seed``, ``sample`` and ``use_dwell_time`` as nullable ints and
+    booleans, the strings as categorical codes; ``pair_key`` arrives as an integer code
+    made by SQLite and the swept parameters once per distinct set, so no Python object per
+    row is kept. ``runs.parquet`` is rebuilt first (when stale and no batch holds the
+    directory) so that it matches. Rows whose series file is damaged or missing are left
+    out and returned by run id with the reason.
     """
     root = Path(out_dir)
     if not (root / DB_NAME).is_file():
         raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no {DB_NAME}; "
                                  "no run records)")
+    names = ("controller", "use_dwell_time", "seed", "sample", "status", "J", "stable",
+             "pair_key", "params")
+    parts: dict[str, list] = {n: [] for n in names}
+    controllers: dict = {}
+    statuses: dict = {}
     with RunStore(root, create=False) as store:
         if not store.count():
             raise ConfigurationError(f"{str(out_dir)!r}: no run records")
@@ -111,13 +162,43 @@ def load_runs(out_dir) -> tuple[pd.DataFrame, dict[str, str]]:
             if not store.summary_path.is_file():
                 raise
         unreadable = store.damaged()
-        names = [n for n in store.read_summary_schema() if n not in SUMMARY_COLUMNS]
-        runs = store.read_summary(list(_READ) + names, exclude=unreadable)
-    combos = runs[["controller", "use_dwell_time"]].drop_duplicates()
-    names = {(c, d): variant_of(c, d) for c, d in combos.itertuples(index=False)}
-    runs["variant"] = pd.Categorical(
-        [names[key] for key in zip(runs["controller"], runs["use_dwell_time"])])
+        sets, batches = store.summary_columns(exclude=unreadable, batch=SCAN_BATCH)
+        for chunk in batches:
+            ctrl, dwell, seed, sample, status, J, stable, pair, params = zip(*chunk)
+            parts["controller"].append(_codes(ctrl, controllers))
+            parts["status"].append(_codes(status, statuses))
+            parts["use_dwell_time"].append(_ints(dwell))
+            parts["seed"].append(_ints(seed))
+            parts["sample"].append(_ints(sample))
+            parts["J"].append(np.array(J, dtype=float))
+            parts["stable"].append(np.array([v == 1 for v in stable], dtype=bool))
+            parts["pair_key"].append(np.array(pair, dtype=np.int64))
+            parts["params"].append(np.array(params, dtype=np.int64))
+    joined = {k: np.concatenate(v) for k, v in parts.items()
+              if k not in ("use_dwell_time", "seed", "sample")}
+    runs = pd.DataFrame({
+        "controller": _categorical(joined["controller"], controllers),
+        "use_dwell_time": _nullable(parts["use_dwell_time"], "boolean"),
+        "seed": _nullable(parts["seed"], "Int64"),
+        "sample": _nullable(parts["sample"], "Int64"),
+        "status": _categorical(joined["status"], statuses),
+        "J": joined["J"], "stable": joined["stable"], "pair_key": joined["pair_key"]})
+    for key, dtype in param_dtypes(sets).items():
+        runs[key] = _param_column(sets, key, dtype, joined["params"])
+    runs["variant"] = _variants(runs["controller"], runs["use_dwell_time"])
     return runs, unreadable
+
+
+def _variants(controller: pd.Categorical, use_dwell) -> pd.Categorical:
+    """The variant of each row, from the few distinct (controller, use_dwell_time)."""
+    dwell = use_dwell.to_numpy(dtype=float, na_value=np.nan)
+    ctrl = np.asarray(pd.Categorical(controller).codes)
+    combo = ctrl.astype(np.int64) * 3 + np.where(np.isnan(dwell), 2, dwell).astype(np.int64)
+    keys, first, inverse = np.unique(combo, return_index=True, return_inverse=True)
+    names = [variant_of(controller[i], use_dwell.iloc[i]) for i in first]
+    labels = sorted(set(names), key=names.index)
+    codes = np.array([labels.index(n) for n in names], dtype=np.int32)[inverse]
+    return pd.Categorical.from_codes(codes, categories=labels)
 
 
 def _group_columns(runs: pd.DataFrame) -> list[str]:
@@ -135,12 +216,12 @@ def variant_stats(runs: pd.DataFrame) -> pd.DataFrame:
     """Per variant (and swept-parameter value): counts, fraction stable, quantiles of J."""
     keys = ["variant"] + _group_columns(runs)
     rows = []
-    for key, grp in runs.groupby(keys, sort=False, dropna=False):
+    for key, grp in runs.groupby(keys, sort=False, dropna=False, observed=True):
         key = key if isinstance(key, tuple) else (key,)
         J = grp.loc[grp["status"] == "ok", "J"].to_numpy(dtype=float)
         row = dict(zip(keys, key))
         row.update(runs=len(grp), ok=int((grp["status"] == "ok").sum()),
-                   stable=float(grp["stable"].fillna(False).astype(bool).mean()),
+                   stable=float(grp["stable"].mean()),
                    mean=float(J.mean()) if J.size else np.nan)
         qs = np.quantile(J, QUANTILES) if J.size else [np.nan] * len(QUANTILES)
         row.update({_qname(q): float(v) for q, v in zip(QUANTILES, qs)})
@@ -155,25 +236,42 @@ def _qname(q: float) -> str:
     return "median" if q == 0.5 else f"q{round(q * 100):02d}"
 
 
-def paired_table(runs: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(wide J table indexed by pair_key with one column per variant, comparisons)."""
-    ok = runs[runs["status"] == "ok"]
-    wide = ok.pivot_table(index="pair_key", columns="variant", values="J", aggfunc="first")
-    rows = []
+def _first_j_per_pair(runs: pd.DataFrame, ok: np.ndarray, variant: str
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(sorted pair codes, J of the first finished run of ``variant`` with each code)."""
+    mask = ok & (runs["variant"] == variant).to_numpy() & (runs["pair_key"].to_numpy() >= 0)
+    J = runs["J"].to_numpy()[mask]
+    keep = ~np.isnan(J)
+    keys, first = np.unique(runs["pair_key"].to_numpy()[mask][keep], return_index=True)
+    return keys, J[keep][first]
+
+
+def paired_table(runs: pd.DataFrame) -> tuple[dict, pd.DataFrame]:
+    """(J of A and of B on their common pairs, by comparison (A, B); the comparisons).
+
+    Runs pair up by ``pair_key``; of several finished runs of one variant with the same
+    key the first (in run-id order) counts.
+    """
+    ok = (runs["status"] == "ok").to_numpy()
+    per_variant = {v: _first_j_per_pair(runs, ok, v) for v in runs["variant"].unique()}
+    both, rows = {}, []
     for a, b in COMPARISONS:
-        if a not in wide or b not in wide:
+        if a not in per_variant or b not in per_variant:
             continue
-        both = wide[[a, b]].dropna()
-        if both.empty:
+        (ka, ja), (kb, jb) = per_variant[a], per_variant[b]
+        _, ia, ib = np.intersect1d(ka, kb, assume_unique=True, return_indices=True)
+        if not ia.size:
             continue
-        ratio = both[a] / both[b]
-        rows.append({"A": a, "B": b, "pairs": len(both),
-                     "median J_A/J_B": float(ratio.median()),
-                     "q05 J_A/J_B": float(ratio.quantile(0.05)),
-                     "q95 J_A/J_B": float(ratio.quantile(0.95)),
-                     "fraction J_A < J_B": float((both[a] < both[b]).mean()),
-                     "median J_A - J_B": float((both[a] - both[b]).median())})
-    return wide, pd.DataFrame(rows)
+        ja, jb = ja[ia], jb[ib]
+        ratio = ja / jb
+        both[(a, b)] = (ja, jb)
+        rows.append({"A": a, "B": b, "pairs": int(ia.size),
+                     "median J_A/J_B": float(np.median(ratio)),
+                     "q05 J_A/J_B": float(np.quantile(ratio, 0.05)),
+                     "q95 J_A/J_B": float(np.quantile(ratio, 0.95)),
+                     "fraction J_A < J_B": float(np.mean(ja < jb)),
+                     "median J_A - J_B": float(np.median(ja - jb))})
+    return both, pd.DataFrame(rows)
 
 
 def markdown_table(df: pd.DataFrame, digits: int = 4) -> str:
@@ -191,7 +289,8 @@ def markdown_table(df: pd.DataFrame, digits: int = 4) -> str:
 
 
 def _describe(runs: pd.DataFrame) -> str:
-    counts = runs["status"].value_counts()
+    counts = runs["status"].value_counts(sort=False).sort_values(ascending=False,
+                                                                 kind="stable")
     statuses = ", ".join(f"{k} {v}" for k, v in counts.items())
     drawn = runs.dropna(subset=["sample"])
     signals = len(drawn[["seed", "sample"]].drop_duplicates())
@@ -224,7 +323,7 @@ def _panels(runs: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     if not keys:
         return [("", runs)]
     out = []
-    for key, grp in runs.groupby(keys, sort=True, dropna=False):
+    for key, grp in runs.groupby(keys, sort=True, dropna=False, observed=True):
         key = key if isinstance(key, tuple) else (key,)
         out.append((", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
                               for k, v in zip(keys, key)), grp))
@@ -279,7 +378,7 @@ def readable_log_axis(axis, lo: float, hi: float) -> None:
     axis.set_minor_formatter(NullFormatter())
 
 
-def _figure_scatter(wide: pd.DataFrame, pairs: pd.DataFrame, path: Path) -> Path | None:
+def _figure_scatter(both: dict, pairs: pd.DataFrame, path: Path) -> Path | None:
     from matplotlib.figure import Figure
 
     if pairs.empty:
@@ -290,9 +389,9 @@ def _figure_scatter(wide: pd.DataFrame, pairs: pd.DataFrame, path: Path) -> Path
     fig = Figure(figsize=(3.6 * cols, 3.4 * rows), layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
     for ax, (_, p) in zip(axes, pairs.iterrows()):
-        both = wide[[p["A"], p["B"]]].dropna()
-        ax.scatter(both[p["B"]], both[p["A"]], s=6, alpha=0.5)
-        lo, hi = float(both.min().min()), float(both.max().max())
+        ja, jb = both[(p["A"], p["B"])]
+        ax.scatter(jb, ja, s=6, alpha=0.5)
+        lo, hi = float(min(ja.min(), jb.min())), float(max(ja.max(), jb.max()))
         ax.plot([lo, hi], [lo, hi], color="k", lw=0.8)
         ax.set(xscale="log", yscale="log", xlabel=f"J {p['B']}", ylabel=f"J {p['A']}",
                title=f"{p['A']} vs {p['B']}: {p['fraction J_A < J_B']:.0%} below")
@@ -323,11 +422,11 @@ def summarize(out_dir) -> Summary:
     root = Path(out_dir)
     runs, unreadable = load_runs(root)
     stats = variant_stats(runs)
-    wide, pairs = paired_table(runs)
+    both, pairs = paired_table(runs)
     text = _markdown(runs, stats, pairs, unreadable)
     files = [atomic_write(root / "summary.md", lambda p: Path(p).write_text(text))]
     files.append(_figure_distributions(runs, root / "j_distributions.png"))
-    scatter = _figure_scatter(wide, pairs, root / "paired_scatter.png")
+    scatter = _figure_scatter(both, pairs, root / "paired_scatter.png")
     if scatter is None:
         with contextlib.suppress(FileNotFoundError):
             (root / "paired_scatter.png").unlink()

@@ -35,7 +35,7 @@ import math
 import os
 import sqlite3
 import uuid
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import pandas as pd
@@ -405,6 +405,60 @@ class RunStore:
                 out[record["run_id"]] = record
         return out
 
+    def summary_columns(self, exclude: Iterable[str] = (), batch: int = SUMMARY_CHUNK
+                        ) -> tuple[list[dict], Iterator[list[tuple]]]:
+        """The columns :mod:`orchestrator.analysis` needs, streamed in run-id order.
+
+        Parameters
+        ----------
+        exclude : iterable of str
+            Run ids left out (the damaged ones).
+        batch : int
+            Rows per yielded list.
+
+        Returns
+        -------
+        param_sets : list of dict
+            The distinct ``params`` of the rows; a row's ``params`` code indexes this list.
+        rows : iterator of list of tuple
+            ``(controller, use_dwell_time, seed, sample, status, J, stable, pair, params)``
+            per row, where ``pair`` is a dense integer code of ``pair_key`` (equal keys,
+            equal codes; -1 for none) and ``params`` the index into ``param_sets``. Both
+            codes are computed by SQLite, so no key string per row reaches Python. The
+            whole read is one snapshot (a read transaction, WAL mode).
+        """
+        self.db.execute("BEGIN")
+        try:
+            for ddl in ("DROP TABLE IF EXISTS temp.skip", "DROP TABLE IF EXISTS temp.sets",
+                        "CREATE TEMP TABLE skip (run_id TEXT PRIMARY KEY)"):
+                self.db.execute(ddl)
+            self.db.executemany("INSERT OR IGNORE INTO skip VALUES (?)",
+                                ((r,) for r in exclude))
+            self.db.execute("CREATE TEMP TABLE sets AS SELECT DISTINCT params FROM runs "
+                            "WHERE run_id NOT IN skip")
+            self.db.execute("CREATE INDEX temp.sets_params ON sets (params)")
+            sets = [json.loads(t) if t else {} for (t,) in self.db.execute(
+                "SELECT params FROM sets ORDER BY rowid")]
+            cur = self.db.execute(
+                "SELECT controller, use_dwell_time, seed, sample, status, J, stable, "
+                "CASE WHEN pair_key IS NULL THEN -1 "
+                "ELSE dense_rank() OVER (ORDER BY pair_key) END, sets.rowid - 1 "
+                "FROM runs JOIN sets ON runs.params IS sets.params "
+                "WHERE run_id NOT IN skip ORDER BY run_id")
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+
+        def rows():
+            try:
+                while chunk := cur.fetchmany(batch):
+                    yield chunk
+            finally:
+                cur.close()
+                self.db.execute("COMMIT")
+
+        return sets, rows()
+
     def _last_change(self) -> int:
         """Largest rowid: grows with every commit (INSERT OR REPLACE gives a new rowid)."""
         return self.db.execute("SELECT coalesce(max(rowid), 0) FROM runs").fetchone()[0]
@@ -425,12 +479,9 @@ class RunStore:
             row = self.db.execute("SELECT value FROM meta WHERE key = 'summary'").fetchone()
             if row is not None and row[0] == last:
                 return self.count()
-        kinds: dict[str, set] = {}
-        for (text,) in self.db.execute("SELECT DISTINCT params FROM runs"):
-            for key, value in (json.loads(text) if text else {}).items():
-                kinds.setdefault(key, set()).add(_kind_of(value))
-        keys = sorted(set(kinds) - set(SUMMARY_COLUMNS))
-        dtypes = {k: _param_dtype(kinds[k]) for k in keys}
+        dtypes = param_dtypes(json.loads(text) if text else {} for (text,) in
+                              self.db.execute("SELECT DISTINCT params FROM runs"))
+        keys = list(dtypes)
         schema = pa.Schema.from_pandas(summary_frame([], dtypes), preserve_index=False)
         names = list(SUMMARY_COLUMNS)
         total = [0]
@@ -506,6 +557,20 @@ def _kind_of(value) -> str:
     if isinstance(value, float):
         return "float"
     return "other"
+
+
+def param_dtypes(param_sets: Iterable[dict]) -> dict[str, str]:
+    """Column dtype of each swept parameter (sorted by key) over the given params dicts.
+
+    ``boolean``, ``Int64`` or ``float64`` when every non-null value is of that kind (ints
+    and floats mixed give ``float64``), else ``string``; keys that are also summary
+    columns are left out.
+    """
+    kinds: dict[str, set] = {}
+    for params in param_sets:
+        for key, value in params.items():
+            kinds.setdefault(key, set()).add(_kind_of(value))
+    return {k: _param_dtype(kinds[k]) for k in sorted(set(kinds) - set(SUMMARY_COLUMNS))}
 
 
 def _param_dtype(kinds: set) -> str:

@@ -124,3 +124,69 @@ def test_log_axes_carry_readable_labels_inside_the_data_range(lo, hi, expected):
     ticks = [t for t in ax.yaxis.get_majorticklocs() if lo * (1 - 1e-9) <= t <= hi * (1 + 1e-9)]
     labels = [ax.yaxis.get_major_formatter()(t) for t in ticks]
     assert labels == expected
+
+
+def _random_batch(tmp_path, rng):
+    """300 records: 4 variants x 2 delays x ~38 signals, some failed, some unstable, some
+    without a verdict, two with a damaged series file, in shuffled commit order."""
+    store = RunStore(tmp_path)
+    rows = []
+    for d in (0.99, 1.01):
+        for k in range(38):
+            for ctrl, dwell in (("U1", True), ("U1", False), ("U2", True), ("exact", True)):
+                if len(rows) == 300:
+                    break
+                status = rng.choice(["ok"] * 9 + ["diverged"])
+                rows.append({"run_id": f"{rng.integers(1 << 60):016x}", "controller": ctrl,
+                             "use_dwell_time": dwell, "seed": 7, "sample": k,
+                             "status": str(status),
+                             "J": float(rng.lognormal(6, 0.5)) if status == "ok" else None,
+                             "stable": [True, False, None][rng.integers(3)],
+                             "pair_key": f"{d}-{k}", "params": {
+                                 "plant.D": d, "controller.type": ctrl,
+                                 "controller.use_dwell_time": dwell}})
+    for i in rng.permutation(len(rows)):
+        store.commit(rows[i], data=b"PAR1" + b"\0" * 8 + b"PAR1" if i < 2 else None)
+    for i in range(2):                                  # damage the two series files
+        store.series_path(rows[i]["run_id"]).write_bytes(b"torn")
+    store.close()
+    return tmp_path, {rows[0]["run_id"], rows[1]["run_id"]}
+
+
+def test_streamed_statistics_equal_a_direct_pandas_computation(tmp_path):
+    """Oracle: pandas on runs.parquet (groupby quantiles, pivot_table of pairs)."""
+    import pandas as pd
+
+    out, damaged = _random_batch(tmp_path, np.random.default_rng(3))
+    s = summarize(out)
+    assert set(s.unreadable) == damaged
+    df = pd.read_parquet(out / "runs.parquet")
+    df = df[~df["run_id"].isin(damaged)]
+    df["variant"] = [variant_of(c, d) for c, d in zip(df["controller"], df["use_dwell_time"])]
+    assert len(s.runs) == len(df) == 298
+    for (variant, delay), grp in df.groupby(["variant", "plant.D"]):
+        row = s.stats[(s.stats["variant"] == variant) & (s.stats["plant.D"] == delay)]
+        assert len(row) == 1
+        row = row.iloc[0]
+        J = grp.loc[grp["status"] == "ok", "J"]
+        assert (row["runs"], row["ok"]) == (len(grp), len(J))
+        assert row["stable"] == grp["stable"].fillna(False).astype(bool).mean()
+        assert row["mean"] == pytest.approx(J.mean(), rel=1e-14)
+        for q in (0.05, 0.25, 0.5, 0.75, 0.95):
+            name = "median" if q == 0.5 else f"q{round(q * 100):02d}"
+            assert row[name] == J.quantile(q)
+    wide = df[df["status"] == "ok"].pivot_table(index="pair_key", columns="variant",
+                                                 values="J", aggfunc="first")
+    assert len(s.pairs) == 4            # U1/U1 no dwell, U1/U2, U1/exact, U2/exact
+    for _, p in s.pairs.iterrows():
+        both = wide[[p["A"], p["B"]]].dropna()
+        ratio = both[p["A"]] / both[p["B"]]
+        assert p["pairs"] == len(both)
+        assert p["median J_A/J_B"] == ratio.median()
+        assert (p["q05 J_A/J_B"], p["q95 J_A/J_B"]) == (ratio.quantile(0.05),
+                                                        ratio.quantile(0.95))
+        assert p["fraction J_A < J_B"] == (both[p["A"]] < both[p["B"]]).mean()
+        assert p["median J_A - J_B"] == (both[p["A"]] - both[p["B"]]).median()
+    statuses = df["status"].value_counts()
+    assert f"298 runs (ok {statuses['ok']}, diverged {statuses['diverged']}); 38 random " \
+        "switching signals (seed 7)." in s.markdown
