@@ -113,17 +113,29 @@ SUMMARIZE = """
 import json, resource, sys, time
 t = time.perf_counter()
 from orchestrator.analysis import summarize
-s = summarize(sys.argv[1])
-print(json.dumps({"wall": time.perf_counter() - t, "runs": len(s.runs),
+if sys.argv[2] == "baseline":      # the imports and one empty figure saved, no records
+    from matplotlib.figure import Figure
+    Figure().savefig(sys.argv[1] + "/empty.png")
+    runs = 0
+else:
+    runs = len(summarize(sys.argv[1]).runs)
+print(json.dumps({"wall": time.perf_counter() - t, "runs": runs,
                   "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
 
 
-def summarize_child(out: Path) -> dict:
+def summarize_child(out: Path, what: str = "summarize") -> dict:
+    """Wall time and peak RSS of ``summarize(out)`` in a fresh interpreter; with
+    ``what="baseline"`` of its imports alone (plus drawing one empty figure)."""
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    proc = subprocess.run([sys.executable, "-c", SUMMARIZE, str(out)], env=env,
+    proc = subprocess.run([sys.executable, "-c", SUMMARIZE, str(out), what], env=env,
                           capture_output=True, text=True, check=True)
     return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def load_average() -> str:
+    """The 1, 5 and 15 minute load averages (the machine is shared: read timings with it)."""
+    return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
 def paper_montecarlo(n: int, tmp: Path) -> None:
@@ -145,6 +157,8 @@ def main(argv=None) -> None:
     parser.add_argument("--mc", type=int, default=10, help="paper Monte Carlo samples")
     parser.add_argument("--skip-mc", action="store_true")
     args = parser.parse_args(argv)
+    print(f"load average at start (1, 5, 15 min): {load_average()} on {os.cpu_count()} "
+          "CPUs", flush=True)
     with tempfile.TemporaryDirectory(prefix="swdelay-bench-") as tmp:
         tmp = Path(tmp)
         print("1. driver overhead (no-op runner, 2 workers):", flush=True)
@@ -161,12 +175,18 @@ def main(argv=None) -> None:
         print(f"   no-op resume of {args.records} completed records: {wall:.2f} s", flush=True)
         res = summarize_child(big)
         size = sum(p.stat().st_size for p in big.rglob("*") if p.is_file())
+        with tempfile.TemporaryDirectory(prefix="swdelay-bench-") as empty:
+            base = summarize_child(Path(empty), "baseline")
         print(f"3. summarize on {res['runs']} records: {res['wall']:.2f} s, peak RSS "
               f"{res['rss_mb']:.0f} MB (directory {size / 1e6:.1f} MB = "
               f"{size / args.records:.0f} B per run)", flush=True)
+        print(f"   baseline, its imports alone and one empty figure: {base['wall']:.2f} s, "
+              f"peak RSS {base['rss_mb']:.0f} MB; the records add "
+              f"{res['rss_mb'] - base['rss_mb']:.0f} MB", flush=True)
         if not args.skip_mc:
             print("4. real runs:", flush=True)
             paper_montecarlo(args.mc, tmp)
+    print(f"load average at end (1, 5, 15 min): {load_average()}", flush=True)
 
 
 if __name__ == "__main__":

@@ -72,6 +72,8 @@ _SQL_TYPES = {"string": "TEXT", "json": "TEXT", "boolean": "INTEGER", "Int64": "
 _ALL = {**SUMMARY_COLUMNS, **EXTRA_COLUMNS}
 _TMP_MARK = ".tmp-"
 DB_NAME = "records.sqlite"
+_INSERT = "INSERT OR REPLACE INTO runs ({}) VALUES ({})".format(
+    ", ".join(f'"{k}"' for k in _ALL), ", ".join("?" * len(_ALL)))
 SUMMARY_CHUNK = 5_000
 
 
@@ -165,6 +167,20 @@ def _sql_value(value, kind: str):
     return value
 
 
+def _converter(kind: str) -> Callable:
+    """:func:`_sql_value` for one column kind, with a fast path for the common types."""
+    generic = lambda v: _sql_value(v, kind)  # noqa: E731
+    if kind == "float64":
+        return lambda v: v if type(v) is float and v == v else generic(v)
+    if kind == "string":
+        return lambda v: v if v is None or type(v) is str else generic(v)
+    if kind == "Int64":
+        return lambda v: v if v is None or type(v) is int else generic(v)
+    if kind == "boolean":
+        return lambda v: v if v is None else 1 if v is True else 0 if v is False else generic(v)
+    return generic
+
+
 def _json_value(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -187,6 +203,10 @@ def _row_dict(names: list[str], row: tuple) -> dict:
             value = bool(value)
         out[name] = value
     return out
+
+
+#: (column, converter to its SQL value), in column order.
+_CONVERTERS = [(name, _converter(kind)) for name, kind in _ALL.items()]
 
 
 class RunStore:
@@ -307,22 +327,52 @@ class RunStore:
         dict
             The row as stored.
         """
-        if record.get("status") not in STATUSES:
-            raise ConfigurationError(f"status: {record.get('status')!r} is not one of "
-                                     f"{STATUSES}")
-        run_id = record["run_id"]
-        row = dict(record, series=None, series_size=None, series_sha256=None)
-        if data:
-            path = self.series_path(run_id)
-            path.parent.mkdir(exist_ok=True)
-            atomic_write(path, lambda p: Path(p).write_bytes(data))
-            row.update(series=path.relative_to(self.root).as_posix(), series_size=len(data),
-                       series_sha256=hashlib.sha256(data).hexdigest())
-        names = list(_ALL)
-        values = [_sql_value(row.get(k), _ALL[k]) for k in names]
-        self.db.execute(f"INSERT OR REPLACE INTO runs ({', '.join(map(_q, names))}) VALUES "
-                        f"({', '.join('?' * len(names))})", values)
-        return _row_dict(names, values)
+        (values,) = self.commit_many([(record, data)])
+        return _row_dict(list(_ALL), values)
+
+    def commit_many(self, items: Iterable[tuple[dict, bytes | None]]) -> list[list]:
+        """Commit several runs: every series file first (each atomically), then all rows in
+        one SQLite transaction (all or none of them).
+
+        Parameters
+        ----------
+        items : iterable of (record, data)
+            As the arguments of :meth:`commit`.
+
+        Returns
+        -------
+        list of list
+            The SQL values of each row, in column order.
+
+        Raises
+        ------
+        ConfigurationError
+            For a record without a valid status; nothing is then committed.
+        """
+        items = list(items)
+        for record, _ in items:
+            if record.get("status") not in STATUSES:
+                raise ConfigurationError(f"status: {record.get('status')!r} is not one of "
+                                         f"{STATUSES}")
+        rows = []
+        for record, data in items:
+            row = dict(record, series=None, series_size=None, series_sha256=None)
+            if data:
+                path = self.series_path(record["run_id"])
+                path.parent.mkdir(exist_ok=True)
+                atomic_write(path, lambda p, data=data: Path(p).write_bytes(data))
+                row.update(series=path.relative_to(self.root).as_posix(),
+                           series_size=len(data), series_sha256=hashlib.sha256(data).hexdigest())
+            rows.append([convert(row.get(k)) for k, convert in _CONVERTERS])
+        if rows:
+            self.db.execute("BEGIN")
+            try:
+                self.db.executemany(_INSERT, rows)
+            except BaseException:
+                self.db.execute("ROLLBACK")
+                raise
+            self.db.execute("COMMIT")
+        return rows
 
     # -- reading ------------------------------------------------------------------------
 

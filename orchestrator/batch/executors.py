@@ -54,16 +54,17 @@ CONNECT_TIMEOUT = 10.0
 
 #: Target wall time of one Dask task (a chunk of runs), and the largest chunk.
 CHUNK_SECONDS = 0.25
-MAX_CHUNK = 64
+MAX_CHUNK = 256
 
 #: Dask tasks in flight per worker thread.
 IN_FLIGHT_PER_THREAD = 2
 
 
-def run_serial(tasks: Sequence[Task], runner, *, timeout=None, **_) -> Iterator[Outcome]:
-    """Yield the outcome of each task run in this process, in order."""
+def run_serial(tasks: Sequence[Task], runner, *, timeout=None, **_
+               ) -> Iterator[list[Outcome]]:
+    """Yield ``[outcome]`` of each task run in this process, in order."""
     for task in tasks:
-        yield execute(task, runner, timeout)
+        yield [execute(task, runner, timeout)]
 
 
 def _worker_main(conn, runner) -> None:
@@ -154,8 +155,11 @@ class ProcessPool:
         busy = slot.pending and self.timeout
         slot.deadline = time.monotonic() + self.timeout if busy else math.inf
 
+    def _chunk(self) -> int:
+        return 1 if self.timeout and not self.mean_wall else chunk_size(self.mean_wall)
+
     def _assign(self, slot: _Slot, queue: deque) -> None:
-        size = 1 if self.timeout and not self.mean_wall else chunk_size(self.mean_wall)
+        size = self._chunk()
         batch = [queue.popleft()]
         while queue and len(batch) < size and batch[-1][1] == 1 and queue[0][1] == 1:
             batch.append(queue.popleft())
@@ -250,8 +254,9 @@ class ProcessPool:
                     "runs are kept, rerun the same batch to resume")
             self._replace(slot, queue)
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
-        """Yield one outcome per task, in completion order."""
+    def run(self, tasks: Sequence[Task]) -> Iterator[list[Outcome]]:
+        """Yield the outcomes of the tasks in completion order, a list of those that arrived
+        together at a time (one outcome per task in all)."""
         queue = deque((t, 1) for t in tasks)
         self.slots = [self._spawn() for _ in range(min(self.workers, len(queue)))]
         try:
@@ -260,9 +265,11 @@ class ProcessPool:
         finally:
             self.close()
 
-    def _round(self, queue: deque) -> Iterator[Outcome]:
+    def _round(self, queue: deque) -> Iterator[list[Outcome]]:
         for slot in self.slots:
             if slot.ready and not slot.pending and queue:
+                # only an idle worker gets work: one that is sending outcomes while the
+                # driver sends it tasks could fill both pipes and deadlock
                 self._assign(slot, queue)
         busy = [s for s in self.slots if s.pending]
         starting = [s for s in self.slots if not s.ready]
@@ -272,12 +279,14 @@ class ProcessPool:
                             timeout=max(0.0, wait_s - time.monotonic())))
         for slot in starting:
             self._start_up(slot, ready, queue)
-        for slot in busy:
-            yield from self._poll(slot, ready, queue)
+        outs = [out for slot in busy for out in self._poll(slot, ready, queue)]
+        if outs:
+            yield outs
 
 
 def run_processes(tasks, runner, *, workers=None, timeout=None, retries=2, **_):
-    """Yield outcomes from a :class:`ProcessPool` of ``workers`` (default: CPU count)."""
+    """Yield lists of outcomes from a :class:`ProcessPool` of ``workers`` (default: CPU
+    count)."""
     pool = ProcessPool(workers or os.cpu_count() or 1, runner, timeout=timeout,
                        retries=retries)
     yield from pool.run(tasks)
@@ -388,8 +397,9 @@ class DaskRunner:
         return max(1, sum(self.client.nthreads().values()))
 
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
-        """Yield one outcome per task, in completion order."""
+    def run(self, tasks: Sequence[Task]) -> Iterator[list[Outcome]]:
+        """Yield the outcomes of the tasks in completion order, those of the chunks that
+        finished together as one list (one outcome per task in all)."""
         from distributed import wait
 
         fresh, retry = deque(tasks), deque()
@@ -416,10 +426,13 @@ class DaskRunner:
             # distributed.wait returns as soon as one is done (as_completed's iterator
             # polls every 100 ms, which capped short runs at a few hundred per second)
             done, _ = wait(list(futures.values()), return_when="FIRST_COMPLETED")
+            outs = []
             for fut in done:
                 chunk, attempt = jobs.pop(fut.key)
                 del futures[fut.key]
-                yield from self._collect(fut, chunk, attempt, retry)
+                outs.extend(self._collect(fut, chunk, attempt, retry))
+            if outs:
+                yield outs
             if time.monotonic() - checked > 2.0:
                 limit, checked = IN_FLIGHT_PER_THREAD * self._threads(), time.monotonic()
 
@@ -455,7 +468,10 @@ class DaskRunner:
 @contextlib.contextmanager
 def open_executor(executor: str, runner, *, workers=None, scheduler=None, timeout=None,
                   retries=2, connect_timeout: float = CONNECT_TIMEOUT):
-    """Start an executor; yield ``run(tasks) -> iterator of Outcome``; stop it on exit.
+    """Start an executor; yield ``run(tasks)``; stop it on exit.
+
+    ``run(tasks)`` yields lists of :class:`~orchestrator.batch.tasks.Outcome`: those that
+    arrived together (one chunk or one round of the pool), to be committed together.
 
     Raises
     ------

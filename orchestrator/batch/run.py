@@ -10,7 +10,8 @@ Order of work, so that bad input costs nothing and leaves nothing behind:
 3. the executor is started (a Dask scheduler that is unreachable or has no workers fails
    here, within ``connect_timeout``);
 4. only then is the directory created, locked and the manifest written; the missing runs
-   are executed and each outcome committed as it arrives.
+   are executed and the outcomes committed as they arrive (those that arrive together,
+   one Dask chunk or one round of the process pool, in one SQLite transaction).
 """
 
 from __future__ import annotations
@@ -265,10 +266,10 @@ def _run(db: RunStore, tasks: list[Task], ids: list[str], run, rerun, store: str
 def _execute(db: RunStore, todo: list[Task], run, statuses: Counter, progress: bool) -> float:
     start = time.perf_counter()
     with _progress(len(todo), progress) as bar:
-        for out in (run(todo) if todo else ()):
-            db.commit(out.record, out.data)
-            statuses[out.record["status"]] += 1
-            bar.update(1)
+        for outs in (run(todo) if todo else ()):
+            db.commit_many((out.record, out.data) for out in outs)
+            statuses.update(out.record["status"] for out in outs)
+            bar.update(len(outs))
             bad = {k: v for k, v in statuses.items() if k != "ok"}
             if bad:
                 bar.set_postfix(bad, refresh=False)

@@ -64,6 +64,25 @@ def test_commit_and_read_back(tmp_path):
         store.commit(_record("r2", status="weird"))
 
 
+def test_commit_many_is_one_transaction_and_converts_like_commit(tmp_path):
+    import numpy as np
+
+    store = RunStore(tmp_path)
+    numpy_typed = _record("n", J=np.float64(2.5), seed=np.int64(3), use_dwell_time=np.bool_(False),
+                          stable=True, max_state_norm=float("inf"))
+    plain = _record("p", J=2.5, seed=3, use_dwell_time=False, stable=True,
+                    max_state_norm=float("inf"))
+    store.commit_many([(numpy_typed, None), (plain, None)])
+    n, p = store.read_record("n"), store.read_record("p")
+    assert {k: v for k, v in n.items() if k != "run_id"} == \
+        {k: v for k, v in p.items() if k != "run_id"}
+    assert (n["J"], n["seed"], n["use_dwell_time"], n["max_state_norm"]) == \
+        (2.5, 3, False, float("inf"))
+    with pytest.raises(ConfigurationError, match="status: 'weird'"):
+        store.commit_many([(_record("a"), None), (_record("b", status="weird"), None)])
+    assert store.read_record("a") is None and store.count() == 2     # none of the two
+
+
 def _parquet_bytes(tmp_path, rows=200):
     path = tmp_path / "src.parquet"
     pd.DataFrame({"time": range(rows), "x[1]": [0.5] * rows}).to_parquet(path)
