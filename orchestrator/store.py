@@ -402,19 +402,20 @@ class RunStore:
         verify : bool
             Also compare each series file's sha256 with its record.
         """
-        wanted = None if run_ids is None else set(run_ids)
-        done, damaged = {}, {}
-        cur = self.db.execute("SELECT run_id, status, series, series_size, series_sha256 "
-                              "FROM runs")
-        while rows := cur.fetchmany(50_000):
-            for rid, status, series, size, sha in rows:
-                if wanted is not None and rid not in wanted:
-                    continue
-                reason = self.check(series, size, sha, verify) if series else ""
-                if reason:
-                    damaged[rid] = reason
-                else:
-                    done[rid] = status
+        done = dict(self.db.execute("SELECT run_id, status FROM runs WHERE series IS NULL"))
+        damaged = {}
+        for rid, status, series, size, sha in self.db.execute(
+                "SELECT run_id, status, series, series_size, series_sha256 FROM runs "
+                "WHERE series IS NOT NULL"):
+            reason = self.check(series, size, sha, verify)
+            if reason:
+                damaged[rid] = reason
+            else:
+                done[rid] = status
+        if run_ids is not None:
+            wanted = set(run_ids)
+            done = {r: s for r, s in done.items() if r in wanted}
+            damaged = {r: s for r, s in damaged.items() if r in wanted}
         return done, damaged
 
     def damaged(self, verify: bool = False) -> dict[str, str]:

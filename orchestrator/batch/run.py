@@ -239,24 +239,39 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
         with open_executor(executor, runner, **options) as run:   # may fail: nothing made
             with RunStore(out_dir) as db, db.lock():
                 db.write_manifest(manifest)
-                return _run(db, tasks, ids, run, rerun, store, progress, ({}, {}))
+                return _run(db, tasks, ids, run, _split(tasks, {}, rerun, store), progress,
+                            {})
     with RunStore(out_dir, create=False) as db, db.lock():
         manifest = _check_manifest(db.manifest(), described, out_dir, append)
         db.clean_temp()
-        done, damaged = db.completion(ids, verify)
-        if not any(t.run_id not in done or done[t.run_id] in rerun for t in tasks):
+        done, damaged = db.completion(verify=verify)     # every row: one pass below
+        todo, statuses = _split(tasks, done, rerun, store)
+        if damaged:
+            wanted = set(ids)
+            damaged = {r: why for r, why in damaged.items() if r in wanted}
+        if not todo:
             executor = "serial"        # nothing to run: start no pool, no cluster
         with open_executor(executor, runner, **options) as run:
             db.write_manifest(manifest)
-            return _run(db, tasks, ids, run, rerun, store, progress, (done, damaged))
+            return _run(db, tasks, ids, run, (todo, statuses), progress, damaged)
 
 
-def _run(db: RunStore, tasks: list[Task], ids: list[str], run, rerun, store: str,
-         progress: bool, completion: tuple) -> BatchReport:
-    done, damaged = completion
-    todo = [t.with_store(store) for t in tasks if t.run_id not in done
-            or done[t.run_id] in rerun]
-    statuses = Counter(s for s in done.values() if s not in rerun)
+def _split(tasks: list[Task], done: dict[str, str], rerun, store: str
+           ) -> tuple[list[Task], Counter]:
+    """(the tasks to run, at storage level ``store``; status counts of the others)."""
+    todo, statuses = [], Counter()
+    for task in tasks:
+        status = done.get(task.run_id)
+        if status is None or status in rerun:
+            todo.append(task.with_store(store))
+        else:
+            statuses[status] += 1
+    return todo, statuses
+
+
+def _run(db: RunStore, tasks: list[Task], ids: list[str], run, split: tuple,
+         progress: bool, damaged: dict) -> BatchReport:
+    todo, statuses = split
     skipped = sum(statuses.values())
     wall = _execute(db, todo, run, statuses, progress)
     db.write_summary(if_stale=True)

@@ -191,15 +191,14 @@ class RunSpec:
         sorted order: code, fmu, format, overrides, sample, scenario_sha256, seed); a test
         compares both ways.
         """
-        code_json = _code_json(code.get("sha256"), code.get("version"), len(code))
         sample = "null" if self.sample is None else int(self.sample)
         seed = "null" if self.seed is None else int(self.seed)
-        engine = "" if self.engine == "python" else f'"engine":{_json_str(self.engine)},'
-        text = (f'{{"code":{code_json},{engine}"fmu":{_json_str(fmu)},'
-                f'"format":{SPEC_FORMAT},"overrides":{_overrides_json(self.overrides)},'
-                f'"sample":{sample},"scenario_sha256":{_json_str(scenario_sha256)},'
-                f'"seed":{seed}}}')
-        return hashlib.sha256(text.encode("ascii")).hexdigest()
+        head = _id_head(code.get("sha256"), code.get("version"), len(code), self.engine, fmu,
+                        self.overrides)
+        h = head.copy()
+        h.update(f'{sample},"scenario_sha256":{_json_str(scenario_sha256)},"seed":{seed}}}'
+                 .encode("ascii"))
+        return h.hexdigest()
 
     def pair_key(self, scenario_sha256: str) -> str:
         """Digest shared by the runs that differ only in :data:`CONTROLLER_KEYS`."""
@@ -210,6 +209,13 @@ class RunSpec:
                 f'"sample":{sample},"scenario_sha256":{_json_str(scenario_sha256)},'
                 f'"seed":{seed}}}')
         return hashlib.sha256(text.encode("ascii")).hexdigest()[:16]
+
+    def _sample(self, k: int) -> RunSpec:
+        """This validated spec with sample ``k``: a copy made without re-validating (the
+        Monte Carlo builder makes 100,000 of them)."""
+        copy = object.__new__(RunSpec)
+        copy.__dict__.update(self.__dict__, sample=k)
+        return copy
 
     def signal_seed(self) -> np.random.SeedSequence | None:
         """``SeedSequence(seed).spawn(N)[sample]`` for any N > sample (None without one)."""
@@ -276,6 +282,31 @@ def _pair_overrides_json(pairs: tuple) -> str:
         return _overrides_json(tuple((k, v) for k, v in pairs if k not in CONTROLLER_KEYS))
 
 
+_HEADS: dict = {}
+
+
+def _id_head(code_sha, version, size: int, engine: str, fmu: str, overrides: tuple):
+    """sha256 state after the run-id text up to ``"sample":`` (the part shared by every
+    sample of one variant), memoised."""
+    key = (code_sha, version, size, engine, fmu, overrides)
+    try:
+        return _HEADS[key]
+    except KeyError:
+        pass
+    except TypeError:              # an unhashable value (an array override)
+        key = None
+    engine_json = "" if engine == "python" else f'"engine":{_json_str(engine)},'
+    text = (f'{{"code":{_code_json(code_sha, version, size)},{engine_json}'
+            f'"fmu":{_json_str(fmu)},"format":{SPEC_FORMAT},'
+            f'"overrides":{_overrides_json(overrides)},"sample":')
+    head = hashlib.sha256(text.encode("ascii"))
+    if key is not None:
+        if len(_HEADS) > 10_000:
+            _HEADS.clear()
+        _HEADS[key] = head
+    return head
+
+
 @functools.lru_cache(maxsize=8)
 def _code_json(sha256, version, size: int) -> str:
     code = {"sha256": sha256, "version": version}
@@ -335,7 +366,8 @@ def montecarlo_specs(scenario: str, n: int, *, controllers: Sequence[str] = ("U1
             if dwell_switch[ctrl]:
                 extra["controller.use_dwell_time"] = use
             variants.append(tuple((base | extra).items()))
-    return [RunSpec(scenario, over, seed, k, engine) for k in range(n) for over in variants]
+    variants = [RunSpec(scenario, over, seed, 0, engine) for over in variants]  # validated
+    return [v._sample(k) for k in range(n) for v in variants]
 
 
 def sweep_specs(scenario: str, grid: dict[str, Sequence], *,

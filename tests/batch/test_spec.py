@@ -101,6 +101,11 @@ def test_montecarlo_specs_pair_controllers_on_one_signal():
     assert first[0].pair_key("x") != specs[-1].pair_key("x")
     # run k of a batch of N is run k of a batch of M >= k
     assert montecarlo_specs("paper", 7, seed=5)[:6] == montecarlo_specs("paper", 2, seed=5)
+    # the fast copies equal specs built (and validated) one by one, ids included
+    built = [RunSpec("paper", s.overrides, 5, s.sample) for s in specs]
+    assert specs == built and [hash(s) for s in specs] == [hash(s) for s in built]
+    ids = {"scenario_sha256": "a" * 64, "fmu": "f" * 64, "code": {"sha256": "c", "version": "1"}}
+    assert [s.run_id(**ids) for s in specs] == [run_id_of(s.payload(**ids)) for s in built]
 
 
 def test_sweep_specs_and_grid_values():
