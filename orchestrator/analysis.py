@@ -39,7 +39,14 @@ import pandas as pd
 from controllers.registry import uses_dwell_time
 from orchestrator.batch.spec import CONTROLLER_KEYS
 from orchestrator.results import STABLE_DECAY_RATIO
-from orchestrator.store import DB_NAME, SUMMARY_COLUMNS, RunStore, atomic_write, param_dtypes
+from orchestrator.store import (
+    DB_NAME,
+    SUMMARY_COLUMNS,
+    RunStore,
+    atomic_write,
+    param_dtypes,
+    refuse_old_layout,
+)
 from swdelay.errors import ConfigurationError
 
 #: Quantiles of J reported in the table.
@@ -144,6 +151,7 @@ def load_runs(out_dir) -> tuple[pd.DataFrame, dict[str, str]]:
     out and returned by run id with the reason.
     """
     root = Path(out_dir)
+    refuse_old_layout(root)
     if not (root / DB_NAME).is_file():
         raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no {DB_NAME}; "
                                  "no run records)")

@@ -209,6 +209,23 @@ def _row_dict(names: list[str], row: tuple) -> dict:
 _CONVERTERS = [(name, _converter(kind)) for name, kind in _ALL.items()]
 
 
+def refuse_old_layout(out_dir) -> None:
+    """Refuse, with one line, a batch directory of the first layout (``records/*.json``,
+    before ``records.sqlite``): it is neither read nor migrated, and nothing in it changes.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the directory and what to do.
+    """
+    root = Path(out_dir)
+    if (root / "records").is_dir() and not (root / DB_NAME).is_file():
+        raise ConfigurationError(
+            f"{str(root)!r} holds a batch in the old layout (records/*.json, written by "
+            f"swdelay before {DB_NAME}); this swdelay neither reads nor migrates it: run "
+            "the batch again with a new --out (the old directory is left unchanged)")
+
+
 class RunStore:
     """Per-run records (SQLite) and time series (sharded Parquet) under one directory.
 
@@ -224,6 +241,7 @@ class RunStore:
         self.root = Path(out_dir)
         self.runs_dir = self.root / "runs"
         db = self.root / DB_NAME
+        refuse_old_layout(self.root)
         if not create and not db.is_file():
             raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no {DB_NAME})")
         if create:

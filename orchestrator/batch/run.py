@@ -27,7 +27,7 @@ from orchestrator.batch.executors import CONNECT_TIMEOUT, EXECUTORS, open_execut
 from orchestrator.batch.identity import code_identity
 from orchestrator.batch.spec import RunSpec
 from orchestrator.batch.tasks import Task
-from orchestrator.store import DB_NAME, STATUSES, STORE_LEVELS, RunStore
+from orchestrator.store import DB_NAME, STATUSES, STORE_LEVELS, RunStore, refuse_old_layout
 from swdelay.errors import ConfigurationError
 
 MANIFEST_FORMAT = 1
@@ -229,10 +229,8 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
         {t.scenario_sha256[:16] for t in tasks})}, code=code_identity())
     options = dict(workers=workers, scheduler=scheduler, timeout=timeout, retries=retries,
                    connect_timeout=connect_timeout)
+    refuse_old_layout(out_dir)
     if not (out_dir / DB_NAME).is_file():
-        if (out_dir / "records").is_dir():
-            raise ConfigurationError(f"--out {str(out_dir)!r} was written by an older "
-                                     "swdelay (records/*.json); use a new --out")
         manifest = _check_manifest(None, described, out_dir, append)
         if not tasks:
             return BatchReport(out_dir, 0, 0, 0, Counter(), 0.0, ids, {})

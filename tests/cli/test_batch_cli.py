@@ -90,3 +90,29 @@ def test_sweep_records_every_swept_parameter(tmp_path, capsys):
     for col in ("run_id", "controller", "use_dwell_time", "seed", "status", "J",
                 "final_state_norm", "max_state_norm", "wall_s", "error"):
         assert col in table.columns
+
+
+def _snapshot(root):
+    return {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("argv", [
+    ["montecarlo", "paper", "-n", "1", "--controllers", "U1", *FAST],
+    ["summarize"],
+])
+def test_an_old_layout_directory_is_refused_in_one_line_and_left_unchanged(tmp_path, capsys,
+                                                                           argv):
+    old = tmp_path / "old"                        # the first landing's layout
+    (old / "records").mkdir(parents=True)
+    (old / "runs").mkdir()
+    (old / "records" / "ab12.json").write_text('{"run_id": "ab12", "status": "ok"}')
+    (old / "runs" / "ab12.parquet").write_bytes(b"PAR1....PAR1")
+    (old / "runs.parquet").write_bytes(b"PAR1....PAR1")
+    before = _snapshot(old)
+    argv = [*argv, "--out", str(old)] if argv[0] != "summarize" else [*argv, str(old)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert f"{str(old)!r} holds a batch in the old layout" in err
+    assert "run the batch again with a new --out" in err
+    assert _snapshot(old) == before
