@@ -153,10 +153,16 @@ def _random_batch(tmp_path, rng):
     return tmp_path, {rows[0]["run_id"], rows[1]["run_id"]}
 
 
-def test_streamed_statistics_equal_a_direct_pandas_computation(tmp_path):
-    """Oracle: pandas on runs.parquet (groupby quantiles, pivot_table of pairs)."""
+@pytest.mark.parametrize("scan_batch", [7, 16_384])
+def test_streamed_statistics_equal_a_direct_pandas_computation(tmp_path, monkeypatch,
+                                                               scan_batch):
+    """Oracle: pandas on runs.parquet (groupby quantiles, pivot_table of pairs), whatever
+    the size of the batches the records are streamed in."""
     import pandas as pd
 
+    import orchestrator.analysis
+
+    monkeypatch.setattr(orchestrator.analysis, "SCAN_BATCH", scan_batch)
     out, damaged = _random_batch(tmp_path, np.random.default_rng(3))
     s = summarize(out)
     assert set(s.unreadable) == damaged

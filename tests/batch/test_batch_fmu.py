@@ -44,6 +44,29 @@ def test_prepare_is_deterministic_and_invalid_specs_get_ids():
         prepare_spec(RunSpec("no-such-scenario"))
 
 
+def test_a_scenario_is_read_once_and_validated_once_per_set_of_overrides(monkeypatch):
+    """Issue 10, seen 8: spec preparation was a full Scenario.load per run. The real
+    functions are wrapped only to count their calls."""
+    import orchestrator.batch.runner as runner_module
+
+    calls = {"content": 0, "validate": 0}
+    for name, key in (("scenario_content", "content"), ("scenario_of", "validate")):
+        real = getattr(runner_module, name)
+
+        def counted(*args, _real=real, _key=key):
+            calls[_key] += 1
+            return _real(*args)
+
+        monkeypatch.setattr(runner_module, name, counted)
+    specs = montecarlo_specs("paper", 40, controllers=("U1", "U2", "exact"), seed=2,
+                             no_dwell_too=True)
+    runner = ScenarioRunner()
+    tasks = [runner.prepare(s) for s in specs]
+    assert len({t.run_id for t in tasks}) == 200
+    assert calls == {"content": 1, "validate": 5}       # 1 file, 5 controller variants
+    assert len({id(t.content) for t in tasks}) == 1      # one content shared by all
+
+
 def test_monte_carlo_signal_respects_the_dwell_bounds_and_grid():
     spec = RunSpec("paper", SHORT, seed=4, sample=2)
     scenario = load_scenario(spec)

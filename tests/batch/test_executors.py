@@ -173,3 +173,35 @@ def test_dask_local_cluster_failures_and_identity(tmp_path):
     assert serial.executed == 6
     for rid, rec in _records(tmp_path / "s").items():
         assert json.dumps(rec["J"]) == json.dumps(recs[rid]["J"])
+
+
+@pytest.mark.slow
+def test_dask_submission_is_bounded_and_chunked(tmp_path):
+    """Issue 10, seen 8: every Dask task was submitted at once. A real (in-process)
+    LocalCluster; the client's submit is wrapped only to count the futures outstanding."""
+    from distributed import Client, LocalCluster
+
+    from orchestrator.batch.executors import IN_FLIGHT_PER_THREAD, MAX_CHUNK, DaskRunner
+
+    runner = FakeRunner(tmp_path)
+    tasks = [runner.prepare(s) for s in montecarlo_specs("fake", 600, controllers=("U1",),
+                                                          seed=4)]
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=":0") as cluster, Client(cluster) as client:
+        submitted, outstanding = [], []
+        real_submit = client.submit
+
+        def counting_submit(*args, **kwargs):
+            outstanding.append(sum(not f.done() for f in submitted))
+            fut = real_submit(*args, **kwargs)
+            submitted.append(fut)
+            return fut
+
+        client.submit = counting_submit
+        batches = list(DaskRunner(client, runner).run(tasks))
+    outcomes = [o for batch in batches for o in batch]
+    assert sorted(o.record["run_id"] for o in outcomes) == sorted(t.run_id for t in tasks)
+    assert {o.record["status"] for o in outcomes} == {"ok"}
+    assert max(outstanding) < IN_FLIGHT_PER_THREAD * 2          # 2 worker threads
+    assert len(submitted) < len(tasks) / 4                      # short runs travel chunked
+    assert max(len(b) for b in batches) <= IN_FLIGHT_PER_THREAD * 2 * MAX_CHUNK

@@ -227,3 +227,12 @@ def test_storage_levels_keep_what_they_say(tmp_path):
             assert len(df) <= DECIMATED_ROWS + 1 and df["time"].iloc[-1] == 500.0
             assert df["time"].iloc[0] == 0.0
     assert sizes["decimated"] < sizes["full"]
+    # issue 10, seen 8: one result shipped to the driver was 664 kB (the full series)
+    import pickle
+
+    from orchestrator.batch import execute
+
+    task = runner.prepare(spec[0])
+    shipped = {level: len(pickle.dumps(execute(task.with_store(level), runner)))
+               for level in ("summary", "full")}
+    assert shipped["summary"] < 4096 < shipped["full"]
