@@ -153,9 +153,18 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
+def _json_text(value) -> str:
+    """JSON of a params or attrs dict: sorted keys, non-finite floats as null, NumPy
+    scalars as Python numbers."""
+    try:                     # plain builtin values (the common case) need no conversion
+        return json.dumps(value or {}, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError):
+        return json.dumps(_json_value(value or {}), sort_keys=True, allow_nan=False)
+
+
 def _sql_value(value, kind: str):
     if kind == "json":
-        return json.dumps(_json_value(value or {}), sort_keys=True, allow_nan=False)
+        return _json_text(value)
     if value is None or value is pd.NA:
         return None
     if hasattr(value, "item"):
@@ -178,6 +187,8 @@ def _converter(kind: str) -> Callable:
         return lambda v: v if v is None or type(v) is int else generic(v)
     if kind == "boolean":
         return lambda v: v if v is None else 1 if v is True else 0 if v is False else generic(v)
+    if kind == "json":
+        return _json_text
     return generic
 
 
