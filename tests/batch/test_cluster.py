@@ -83,14 +83,18 @@ def test_unusable_scheduler_addresses_fail_fast_and_create_nothing(tmp_path, add
     assert not (tmp_path / "out").exists()
 
 
-def test_cli_unreachable_scheduler_is_one_line_rc_2(tmp_path):
+@pytest.mark.parametrize("address, expected", [
+    ("tcp://127.0.0.1:{port}", "cannot connect within 2 s"),
+    ("not a url::", "malformed address"),
+])
+def test_cli_unusable_scheduler_is_one_line_rc_2(tmp_path, address, expected):
     out = tmp_path / "out"
     proc = subprocess.run(
         [sys.executable, "-m", "orchestrator", "montecarlo", "paper", "-n", "1",
-         "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
+         "--executor", "dask", "--scheduler", address.format(port=_free_port()),
          "--connect-timeout", "2", "--no-progress", "--out", str(out)],
         cwd=ROOT, env=worker_env(), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "cannot connect within 2 s" in lines[0], proc.stderr
+    assert len(lines) == 1 and expected in lines[0], proc.stderr
     assert not out.exists()

@@ -29,7 +29,10 @@ def _j(out):
 
 
 @pytest.mark.slow
-def test_editing_the_scenario_mid_batch_changes_no_stored_result(tmp_path):
+@pytest.mark.parametrize("action", ["edit", "delete"])
+def test_editing_the_scenario_mid_batch_changes_no_stored_result(tmp_path, action):
+    """Issue 10, seen 1: the edited file's results were stored under the original ids, and
+    a worker that found no file recorded a permanent config_invalid."""
     work = tmp_path / "work"
     work.mkdir()
     (work / "my.toml").write_text(SCENARIO)
@@ -42,7 +45,10 @@ def test_editing_the_scenario_mid_batch_changes_no_stored_result(tmp_path):
     deadline = time.monotonic() + 120
     while not db.is_file() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.02)
-    (work / "my.toml").write_text(SCENARIO.replace("D = 1.0", "D = 0.5"))
+    if action == "edit":
+        (work / "my.toml").write_text(SCENARIO.replace("D = 1.0", "D = 0.5"))
+    else:
+        (work / "my.toml").unlink()
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
     assert "ok 8" in stdout
@@ -55,11 +61,15 @@ def test_editing_the_scenario_mid_batch_changes_no_stored_result(tmp_path):
     assert ref.returncode == 0, ref.stderr
     assert _j(work / "mc") == _j(tmp_path / "ref") and len(_j(tmp_path / "ref")) == 8
 
-    # the edited file is other content: other ids, and refused in the same directory
+    # the edited file is other content: other ids, and refused in the same directory; a
+    # deleted one is named
     again = subprocess.run(cmd, cwd=work, env=worker_env(), capture_output=True, text=True,
                            timeout=300)
     assert again.returncode == 2
-    assert "holds a different batch" in again.stderr and "--append" in again.stderr
+    if action == "edit":
+        assert "holds a different batch" in again.stderr and "--append" in again.stderr
+    else:
+        assert "my.toml" in again.stderr and len(again.stderr.strip().splitlines()) == 1
 
 
 def _full_batch(tmp_path):
