@@ -8,8 +8,8 @@ Prints, never asserts (timings on a shared machine vary; compare the ratios of o
    (LocalCluster), 2 workers each;
 2. a no-op resume of N completed records (N = 100,000 by default): the wall time of
    ``run_batch`` when every run is already complete;
-3. ``summarize`` on those N records: wall time and peak RSS (in a child process, so the
-   RSS is its own);
+3. ``summarize`` on those N records: wall time and peak RSS (its own ``VmHWM``, in a child
+   process), next to the peak RSS of its imports alone;
 4. a Monte Carlo of the paper scenario (T = 10, 2 workers, summary storage): runs/s and
    the time per co-simulation step it implies (wall x workers / (runs x steps)).
 
@@ -110,7 +110,7 @@ def resume(n: int, out: Path) -> float:
 
 
 SUMMARIZE = """
-import json, resource, sys, time
+import json, sys, time
 t = time.perf_counter()
 from orchestrator.analysis import summarize
 if sys.argv[2] == "baseline":      # the imports and one empty figure saved, no records
@@ -119,14 +119,20 @@ if sys.argv[2] == "baseline":      # the imports and one empty figure saved, no 
     runs = 0
 else:
     runs = len(summarize(sys.argv[1]).runs)
+hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0]
 print(json.dumps({"wall": time.perf_counter() - t, "runs": runs,
-                  "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "rss_mb": int(hwm.split()[1]) / 1024}))
 """
 
 
 def summarize_child(out: Path, what: str = "summarize") -> dict:
     """Wall time and peak RSS of ``summarize(out)`` in a fresh interpreter; with
-    ``what="baseline"`` of its imports alone (plus drawing one empty figure)."""
+    ``what="baseline"`` of its imports alone (plus drawing one empty figure).
+
+    The peak is the child's ``VmHWM`` (high-water mark of its own memory map), not
+    ``getrusage().ru_maxrss``: Linux carries ``ru_maxrss`` across fork and exec, so a
+    child of this (large) benchmark process would report at least the parent's RSS.
+    """
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     proc = subprocess.run([sys.executable, "-c", SUMMARIZE, str(out), what], env=env,
                           capture_output=True, text=True, check=True)

@@ -40,6 +40,7 @@ from controllers.registry import uses_dwell_time
 from orchestrator.batch.spec import CONTROLLER_KEYS
 from orchestrator.results import STABLE_DECAY_RATIO
 from orchestrator.store import (
+    CODED_COLUMNS,
     DB_NAME,
     SUMMARY_COLUMNS,
     RunStore,
@@ -99,30 +100,21 @@ def variant_of(controller, use_dwell_time) -> str:
 SCAN_BATCH = 16_384
 
 
-def _codes(values, index: dict) -> np.ndarray:
-    """Code of each value in ``index`` (value -> code, extended as new values appear);
-    -1 for None."""
-    return np.array([-1 if v is None else index.setdefault(v, len(index)) for v in values],
-                    dtype=np.int32)
+def _categorical(codes: np.ndarray, values: list) -> pd.Categorical:
+    """Categorical of codes into ``values``, keeping only the values that occur (in the
+    order of their first occurrence); -1 stays missing."""
+    present = np.unique(codes[codes >= 0], return_index=True)
+    order = present[0][np.argsort(present[1])] if codes.size else present[0]
+    remap = np.full(len(values) + 1, -1, dtype=np.int32)
+    remap[order] = np.arange(order.size, dtype=np.int32)
+    return pd.Categorical.from_codes(remap[codes], categories=[values[i] for i in order])
 
 
-def _categorical(codes: np.ndarray, index: dict) -> pd.Categorical:
-    return pd.Categorical.from_codes(codes, categories=list(index))
-
-
-def _ints(values) -> tuple[np.ndarray, np.ndarray]:
-    """(int64 values with 0 for None, mask of the None) of SQLite integers."""
-    mask = np.array([v is None for v in values], dtype=bool)
-    return np.array([0 if v is None else v for v in values], dtype=np.int64), mask
-
-
-def _nullable(parts: list[tuple], dtype: str):
-    """A pandas nullable array (``Int64``, ``boolean``) of :func:`_ints` parts."""
-    data = np.concatenate([d for d, _ in parts])
-    mask = np.concatenate([m for _, m in parts])
+def _nullable(data: np.ndarray, null: np.ndarray, dtype: str):
+    """A pandas nullable array (``Int64``, ``boolean``) from values and a null mask."""
     if dtype == "boolean":
-        return pd.arrays.BooleanArray(data != 0, mask)
-    return pd.arrays.IntegerArray(data, mask)
+        return pd.arrays.BooleanArray(data == 1, null)
+    return pd.arrays.IntegerArray(data, null)
 
 
 def _param_column(sets: list[dict], key: str, dtype: str, codes: np.ndarray):
@@ -130,8 +122,10 @@ def _param_column(sets: list[dict], key: str, dtype: str, codes: np.ndarray):
     values = [p.get(key) for p in sets]
     if dtype == "string":
         text = [v if v is None or isinstance(v, str) else json.dumps(v) for v in values]
-        index: dict = {}
-        return _categorical(_codes(text, index)[codes], index)
+        distinct = sorted({t for t in text if t is not None}, key=text.index)
+        per_set = np.array([-1 if t is None else distinct.index(t) for t in text] + [-1],
+                           dtype=np.int32)
+        return _categorical(per_set[codes], distinct)
     if dtype == "float64":
         return np.array([np.nan if v is None else float(v) for v in values])[codes]
     return pd.array(values, dtype=dtype).take(codes)
@@ -141,25 +135,20 @@ def load_runs(out_dir) -> tuple[pd.DataFrame, dict[str, str]]:
     """(the batch's runs as compact columns with a ``variant`` column, unreadable records).
 
     The rows are streamed from ``records.sqlite`` in run-id order, :data:`SCAN_BATCH` at a
-    time (:meth:`~orchestrator.store.RunStore.summary_columns`), into the columns the
-    statistics need and nothing else: J as float64, ``stable`` as bool (a missing verdict
-    counts as not stable), ``seed``, ``sample`` and ``use_dwell_time`` as nullable ints and
-    booleans, the strings as categorical codes; ``pair_key`` arrives as an integer code
-    made by SQLite and the swept parameters once per distinct set, so no Python object per
-    row is kept. ``runs.parquet`` is rebuilt first (when stale and no batch holds the
-    directory) so that it matches. Rows whose series file is damaged or missing are left
-    out and returned by run id with the reason.
+    time (:meth:`~orchestrator.store.RunStore.summary_columns`), as NumPy arrays of the
+    columns the statistics need and nothing else: J as float64, ``stable`` as bool (a
+    missing verdict counts as not stable), ``seed``, ``sample`` and ``use_dwell_time`` as
+    nullable ints and booleans, the strings and ``pair_key`` as integer codes made by
+    SQLite, the swept parameters once per distinct set; no Python object per row is kept.
+    ``runs.parquet`` is rebuilt first (when stale and no batch holds the directory) so that
+    it matches. Rows whose series file is damaged or missing are left out and returned by
+    run id with the reason.
     """
     root = Path(out_dir)
     refuse_old_layout(root)
     if not (root / DB_NAME).is_file():
         raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no {DB_NAME}; "
                                  "no run records)")
-    names = ("controller", "use_dwell_time", "seed", "sample", "status", "J", "stable",
-             "pair_key", "params")
-    parts: dict[str, list] = {n: [] for n in names}
-    controllers: dict = {}
-    statuses: dict = {}
     with RunStore(root, create=False) as store:
         if not store.count():
             raise ConfigurationError(f"{str(out_dir)!r}: no run records")
@@ -170,29 +159,23 @@ def load_runs(out_dir) -> tuple[pd.DataFrame, dict[str, str]]:
             if not store.summary_path.is_file():
                 raise
         unreadable = store.damaged()
-        sets, batches = store.summary_columns(exclude=unreadable, batch=SCAN_BATCH)
-        for chunk in batches:
-            ctrl, dwell, seed, sample, status, J, stable, pair, params = zip(*chunk)
-            parts["controller"].append(_codes(ctrl, controllers))
-            parts["status"].append(_codes(status, statuses))
-            parts["use_dwell_time"].append(_ints(dwell))
-            parts["seed"].append(_ints(seed))
-            parts["sample"].append(_ints(sample))
-            parts["J"].append(np.array(J, dtype=float))
-            parts["stable"].append(np.array([v == 1 for v in stable], dtype=bool))
-            parts["pair_key"].append(np.array(pair, dtype=np.int64))
-            parts["params"].append(np.array(params, dtype=np.int64))
-    joined = {k: np.concatenate(v) for k, v in parts.items()
-              if k not in ("use_dwell_time", "seed", "sample")}
+        values, batches = store.summary_columns(exclude=unreadable, batch=SCAN_BATCH)
+        parts = list(batches)
+    ints = np.concatenate([i for i, _ in parts]) if parts else np.zeros(
+        (0, len(CODED_COLUMNS)), dtype=np.int64)
+    col = {name: ints[:, k] for k, name in enumerate(CODED_COLUMNS)}
     runs = pd.DataFrame({
-        "controller": _categorical(joined["controller"], controllers),
-        "use_dwell_time": _nullable(parts["use_dwell_time"], "boolean"),
-        "seed": _nullable(parts["seed"], "Int64"),
-        "sample": _nullable(parts["sample"], "Int64"),
-        "status": _categorical(joined["status"], statuses),
-        "J": joined["J"], "stable": joined["stable"], "pair_key": joined["pair_key"]})
+        "controller": _categorical(col["controller"], values["controller"]),
+        "use_dwell_time": _nullable(col["use_dwell_time"], col["use_dwell_time"] == 2,
+                                    "boolean"),
+        "seed": _nullable(col["seed"], col["seed_null"] == 1, "Int64"),
+        "sample": _nullable(col["sample"], col["sample_null"] == 1, "Int64"),
+        "status": _categorical(col["status"], values["status"]),
+        "J": np.concatenate([j for _, j in parts]) if parts else np.zeros(0),
+        "stable": col["stable"] == 1, "pair_key": col["pair"]})
+    sets = values["params"]
     for key, dtype in param_dtypes(sets).items():
-        runs[key] = _param_column(sets, key, dtype, joined["params"])
+        runs[key] = _param_column(sets, key, dtype, col["params"])
     runs["variant"] = _variants(runs["controller"], runs["use_dwell_time"])
     return runs, unreadable
 

@@ -38,6 +38,7 @@ import uuid
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from swdelay.errors import ConfigurationError
@@ -46,6 +47,10 @@ from swdelay.errors import ConfigurationError
 #: match the run id; nothing was computed).
 STATUSES = ("ok", "config_invalid", "fmu_error", "diverged", "timeout", "worker_died",
             "mismatch")
+
+#: Columns of the integer arrays of :meth:`RunStore.summary_columns`, in order.
+CODED_COLUMNS = ("controller", "status", "params", "use_dwell_time", "seed", "seed_null",
+                 "sample", "sample_null", "stable", "pair")
 
 #: Storage levels: what is kept of each run besides its record.
 STORE_LEVELS = ("summary", "decimated", "full")
@@ -486,26 +491,30 @@ class RunStore:
         return out
 
     def summary_columns(self, exclude: Iterable[str] = (), batch: int = SUMMARY_CHUNK
-                        ) -> tuple[list[dict], Iterator[list[tuple]]]:
-        """The columns :mod:`orchestrator.analysis` needs, streamed in run-id order.
+                        ) -> tuple[dict[str, list], Iterator[tuple[np.ndarray, np.ndarray]]]:
+        """The columns :mod:`orchestrator.analysis` needs, streamed in run-id order as
+        NumPy arrays.
 
         Parameters
         ----------
         exclude : iterable of str
             Run ids left out (the damaged ones).
         batch : int
-            Rows per yielded list.
+            Rows per yielded pair of arrays.
 
         Returns
         -------
-        param_sets : list of dict
-            The distinct ``params`` of the rows; a row's ``params`` code indexes this list.
-        rows : iterator of list of tuple
-            ``(controller, use_dwell_time, seed, sample, status, J, stable, pair, params)``
-            per row, where ``pair`` is a dense integer code of ``pair_key`` (equal keys,
-            equal codes; -1 for none) and ``params`` the index into ``param_sets``. Both
-            codes are computed by SQLite, so no key string per row reaches Python. The
-            whole read is one snapshot (a read transaction, WAL mode).
+        values : dict
+            ``controller``, ``status`` and ``params`` (as dicts): the distinct values that
+            the codes below index.
+        batches : iterator of (ints, J)
+            ``ints`` has one int64 row per run with the columns :data:`CODED_COLUMNS`: the
+            codes of controller, status and params (-1 for null), ``use_dwell_time`` (2
+            for null), ``seed`` and ``sample`` (0 for null) with their null flags,
+            ``stable`` (1 when true) and ``pair``, a dense code of ``pair_key`` (equal
+            keys, equal codes; -1 for null); ``J`` is float64 (NaN for null). SQLite
+            computes every code, so no string per run reaches Python. The whole read is
+            one snapshot (a read transaction, WAL mode).
         """
         self.db.execute("BEGIN")
         try:
@@ -517,27 +526,41 @@ class RunStore:
             self.db.execute("CREATE TEMP TABLE sets AS SELECT DISTINCT params FROM runs "
                             "WHERE run_id NOT IN skip")
             self.db.execute("CREATE INDEX temp.sets_params ON sets (params)")
-            sets = [json.loads(t) if t else {} for (t,) in self.db.execute(
-                "SELECT params FROM sets ORDER BY rowid")]
+            values = {
+                "params": [json.loads(t) if t else {} for (t,) in self.db.execute(
+                    "SELECT params FROM sets ORDER BY rowid")],
+                "controller": [c for (c,) in self.db.execute(
+                    "SELECT DISTINCT controller FROM runs WHERE controller IS NOT NULL AND "
+                    "run_id NOT IN skip")],
+                "status": list(STATUSES)}
+
+            def case(column):
+                whens = " ".join(f"WHEN ? THEN {i}" for i in range(len(values[column])))
+                return f"CASE {column} {whens} ELSE -1 END" if whens else "-1"
+
             cur = self.db.execute(
-                "SELECT controller, use_dwell_time, seed, sample, status, J, stable, "
+                f"SELECT {case('controller')}, {case('status')}, sets.rowid - 1, "
+                "ifnull(use_dwell_time, 2), ifnull(seed, 0), seed IS NULL, "
+                "ifnull(sample, 0), sample IS NULL, stable IS 1, "
                 "CASE WHEN pair_key IS NULL THEN -1 "
-                "ELSE dense_rank() OVER (ORDER BY pair_key) END, sets.rowid - 1 "
+                "ELSE dense_rank() OVER (ORDER BY pair_key) END, J "
                 "FROM runs JOIN sets ON runs.params IS sets.params "
-                "WHERE run_id NOT IN skip ORDER BY run_id")
+                "WHERE run_id NOT IN skip ORDER BY run_id",
+                values["controller"] + values["status"])
         except BaseException:
             self.db.execute("ROLLBACK")
             raise
 
-        def rows():
+        def batches():
             try:
-                while chunk := cur.fetchmany(batch):
-                    yield chunk
+                while rows := cur.fetchmany(batch):
+                    yield (np.array([r[:-1] for r in rows], dtype=np.int64),
+                           np.array([r[-1] for r in rows], dtype=float))
             finally:
                 cur.close()
                 self.db.execute("COMMIT")
 
-        return sets, rows()
+        return values, batches()
 
     def _last_change(self) -> int:
         """Largest rowid: grows with every commit (INSERT OR REPLACE gives a new rowid)."""
