@@ -34,13 +34,25 @@ import json
 import math
 import os
 import sqlite3
-import uuid
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from orchestrator.durable import (  # noqa: F401 - atomic_write, sha256_file re-exported
+    TMP_MARK,
+    atomic_write,
+    fsync_dir,
+    parquet_footer_ok,
+    sha256_file,
+)
+from orchestrator.summary_table import (  # noqa: F401 - summary_frame re-exported
+    SUMMARY_COLUMNS,
+    arrow_column,
+    param_dtypes,
+    summary_frame,
+)
 from swdelay.errors import ConfigurationError
 
 #: Every status a record can carry (``mismatch``: the worker's code or content did not
@@ -55,18 +67,6 @@ CODED_COLUMNS = ("controller", "status", "params", "use_dwell_time", "seed", "se
 #: Storage levels: what is kept of each run besides its record.
 STORE_LEVELS = ("summary", "decimated", "full")
 
-#: Columns of ``runs.parquet`` in this order (swept parameters follow, sorted by key).
-SUMMARY_COLUMNS = {
-    "run_id": "string", "controller": "string", "use_dwell_time": "boolean",
-    "seed": "Int64", "sample": "Int64", "status": "string", "J": "float64",
-    "final_state_norm": "float64", "max_state_norm": "float64",
-    "initial_state_norm": "float64", "decay_ratio": "float64", "stable": "boolean",
-    "wall_s": "float64", "error": "string",
-    "attempts": "Int64", "pair_key": "string", "fmu_sha256": "string",
-    "host": "string", "pid": "Int64", "finished": "string",
-    "J_trapezoid": "float64", "series": "string",
-}
-
 #: Further columns of records.sqlite (JSON text for params and attrs).
 EXTRA_COLUMNS = {"params": "json", "attrs": "json", "scenario": "string",
                  "scenario_sha256": "string", "version": "string", "store": "string",
@@ -75,87 +75,10 @@ EXTRA_COLUMNS = {"params": "json", "attrs": "json", "scenario": "string",
 _SQL_TYPES = {"string": "TEXT", "json": "TEXT", "boolean": "INTEGER", "Int64": "INTEGER",
               "float64": "REAL"}
 _ALL = {**SUMMARY_COLUMNS, **EXTRA_COLUMNS}
-_TMP_MARK = ".tmp-"
 DB_NAME = "records.sqlite"
 _INSERT = "INSERT OR REPLACE INTO runs ({}) VALUES ({})".format(
     ", ".join(f'"{k}"' for k in _ALL), ", ".join("?" * len(_ALL)))
 SUMMARY_CHUNK = 5_000
-
-
-def fsync_dir(path: Path) -> None:
-    """fsync a directory so a rename inside it survives a power cut."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def atomic_write(path: Path, write: Callable[[Path], object]) -> Path:
-    """Write ``path`` atomically: ``write(tmp)``, fsync, ``os.replace``, fsync the directory.
-
-    Parameters
-    ----------
-    path : pathlib.Path
-        Final name.
-    write : callable
-        ``write(tmp_path)`` creates the file at the temporary path (same directory).
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``. On any error the temporary file is removed and the error re-raised; the
-        final name is then either absent or still holds its previous complete content.
-    """
-    path = Path(path)
-    tmp = path.with_name(f"{path.name}{_TMP_MARK}{uuid.uuid4().hex}")
-    try:
-        write(tmp)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    fsync_dir(path.parent)
-    return path
-
-
-def parquet_footer_ok(path: Path, size: int | None = None) -> str:
-    """"" if ``path`` looks like a whole Parquet file, else the reason it does not.
-
-    Checks the size (when given), the leading and trailing ``PAR1`` magic and that the
-    footer length fits in the file; cheap (two small reads), no parsing.
-    """
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except FileNotFoundError:
-        return "series file missing"
-    try:
-        actual = os.fstat(fd).st_size
-        if size is not None and actual != size:
-            return f"series file has {actual} bytes; the record says {size}"
-        if actual < 12:
-            return f"series file has {actual} bytes; not a Parquet file"
-        head, tail = os.pread(fd, 4, 0), os.pread(fd, 8, actual - 8)
-    finally:
-        os.close(fd)
-    footer = int.from_bytes(tail[:4], "little")
-    if head != b"PAR1" or tail[4:] != b"PAR1" or footer + 12 > actual:
-        return "series file has no valid Parquet footer"
-    return ""
-
-
-def sha256_file(path: Path) -> str:
-    """sha256 hex digest of a file, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _json_text(value) -> str:
@@ -323,7 +246,7 @@ class RunStore:
         for d in dirs:
             with os.scandir(d) as entries:
                 for entry in entries:
-                    if _TMP_MARK in entry.name:
+                    if TMP_MARK in entry.name:
                         os.unlink(entry.path)
                         removed += 1
         return removed
@@ -596,9 +519,9 @@ class RunStore:
                 while rows := cur.fetchmany(SUMMARY_CHUNK):
                     columns = list(zip(*rows))
                     params = [json.loads(t) if t else {} for t in columns[-1]]
-                    arrays = [_arrow(col, SUMMARY_COLUMNS[n]) for n, col in
+                    arrays = [arrow_column(col, SUMMARY_COLUMNS[n]) for n, col in
                               zip(names, columns)]
-                    arrays += [_arrow([p.get(k) for p in params], dtypes[k]) for k in keys]
+                    arrays += [arrow_column([p.get(k) for p in params], dtypes[k]) for k in keys]
                     writer.write_table(pa.Table.from_arrays(arrays, schema=schema))
                     total[0] += len(rows)
 
@@ -632,84 +555,5 @@ class RunStore:
         return dataset.to_table(columns=columns, filter=where).to_pandas()
 
 
-def _arrow(values, dtype: str):
-    """An Arrow array of one summary column from SQLite values (or parameter values)."""
-    import pyarrow as pa
-
-    if dtype == "boolean":
-        return pa.array([None if v is None else bool(v) for v in values], pa.bool_())
-    if dtype == "Int64":
-        return pa.array(values, pa.int64())
-    if dtype == "float64":
-        return pa.array([None if v is None else float(v) for v in values], pa.float64())
-    return pa.array([v if v is None or isinstance(v, str) else json.dumps(v)
-                     for v in values], pa.string())
-
-
 def _q(name: str) -> str:
     return f'"{name}"'
-
-
-def _kind_of(value) -> str:
-    if value is None:
-        return "none"
-    if isinstance(value, bool):
-        return "bool"
-    if isinstance(value, int):
-        return "int"
-    if isinstance(value, float):
-        return "float"
-    return "other"
-
-
-def param_dtypes(param_sets: Iterable[dict]) -> dict[str, str]:
-    """Column dtype of each swept parameter (sorted by key) over the given params dicts.
-
-    ``boolean``, ``Int64`` or ``float64`` when every non-null value is of that kind (ints
-    and floats mixed give ``float64``), else ``string``; keys that are also summary
-    columns are left out.
-    """
-    kinds: dict[str, set] = {}
-    for params in param_sets:
-        for key, value in params.items():
-            kinds.setdefault(key, set()).add(_kind_of(value))
-    return {k: _param_dtype(kinds[k]) for k in sorted(set(kinds) - set(SUMMARY_COLUMNS))}
-
-
-def _param_dtype(kinds: set) -> str:
-    present = kinds - {"none"}
-    if present == {"bool"}:
-        return "boolean"
-    if present == {"int"}:
-        return "Int64"
-    if present and present <= {"int", "float"}:
-        return "float64"
-    return "string"
-
-
-def summary_frame(rows: list[dict], dtypes: dict[str, str] | None = None) -> pd.DataFrame:
-    """The summary table of records: :data:`SUMMARY_COLUMNS`, then one column per param.
-
-    Parameters
-    ----------
-    rows : list of dict
-        Records; swept parameters are under ``params`` (override key -> value).
-    dtypes : dict, optional
-        Parameter column -> dtype; inferred from ``rows`` when omitted.
-    """
-    base = {col: [r.get(col) for r in rows] for col in SUMMARY_COLUMNS}
-    frame = pd.DataFrame(base).astype(SUMMARY_COLUMNS)
-    if dtypes is None:
-        kinds: dict[str, set] = {}
-        for r in rows:
-            for k, v in (r.get("params") or {}).items():
-                kinds.setdefault(k, set()).add(_kind_of(v))
-        dtypes = {k: _param_dtype(kinds[k]) for k in sorted(set(kinds) - set(SUMMARY_COLUMNS))}
-    for key, dtype in dtypes.items():
-        values = [(r.get("params") or {}).get(key) for r in rows]
-        if dtype == "string":
-            values = [v if v is None or isinstance(v, str) else json.dumps(v) for v in values]
-        elif dtype == "float64":
-            values = [math.nan if v is None else float(v) for v in values]
-        frame[key] = pd.Series(values, dtype=dtype)
-    return frame
