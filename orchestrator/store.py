@@ -34,12 +34,25 @@ import json
 import math
 import os
 import sqlite3
-import uuid
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
+from orchestrator.durable import (  # noqa: F401 - atomic_write, sha256_file re-exported
+    TMP_MARK,
+    atomic_write,
+    fsync_dir,
+    parquet_footer_ok,
+    sha256_file,
+)
+from orchestrator.summary_table import (  # noqa: F401 - summary_frame re-exported
+    SUMMARY_COLUMNS,
+    arrow_column,
+    param_dtypes,
+    summary_frame,
+)
 from swdelay.errors import ConfigurationError
 
 #: Every status a record can carry (``mismatch``: the worker's code or content did not
@@ -47,20 +60,12 @@ from swdelay.errors import ConfigurationError
 STATUSES = ("ok", "config_invalid", "fmu_error", "diverged", "timeout", "worker_died",
             "mismatch")
 
+#: Columns of the integer arrays of :meth:`RunStore.summary_columns`, in order.
+CODED_COLUMNS = ("controller", "status", "params", "use_dwell_time", "seed", "seed_null",
+                 "sample", "sample_null", "stable", "pair")
+
 #: Storage levels: what is kept of each run besides its record.
 STORE_LEVELS = ("summary", "decimated", "full")
-
-#: Columns of ``runs.parquet`` in this order (swept parameters follow, sorted by key).
-SUMMARY_COLUMNS = {
-    "run_id": "string", "controller": "string", "use_dwell_time": "boolean",
-    "seed": "Int64", "sample": "Int64", "status": "string", "J": "float64",
-    "final_state_norm": "float64", "max_state_norm": "float64",
-    "initial_state_norm": "float64", "decay_ratio": "float64", "stable": "boolean",
-    "wall_s": "float64", "error": "string",
-    "attempts": "Int64", "pair_key": "string", "fmu_sha256": "string",
-    "host": "string", "pid": "Int64", "finished": "string",
-    "J_trapezoid": "float64", "series": "string",
-}
 
 #: Further columns of records.sqlite (JSON text for params and attrs).
 EXTRA_COLUMNS = {"params": "json", "attrs": "json", "scenario": "string",
@@ -70,90 +75,24 @@ EXTRA_COLUMNS = {"params": "json", "attrs": "json", "scenario": "string",
 _SQL_TYPES = {"string": "TEXT", "json": "TEXT", "boolean": "INTEGER", "Int64": "INTEGER",
               "float64": "REAL"}
 _ALL = {**SUMMARY_COLUMNS, **EXTRA_COLUMNS}
-_TMP_MARK = ".tmp-"
 DB_NAME = "records.sqlite"
+_INSERT = "INSERT OR REPLACE INTO runs ({}) VALUES ({})".format(
+    ", ".join(f'"{k}"' for k in _ALL), ", ".join("?" * len(_ALL)))
 SUMMARY_CHUNK = 5_000
 
 
-def fsync_dir(path: Path) -> None:
-    """fsync a directory so a rename inside it survives a power cut."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def atomic_write(path: Path, write: Callable[[Path], object]) -> Path:
-    """Write ``path`` atomically: ``write(tmp)``, fsync, ``os.replace``, fsync the directory.
-
-    Parameters
-    ----------
-    path : pathlib.Path
-        Final name.
-    write : callable
-        ``write(tmp_path)`` creates the file at the temporary path (same directory).
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``. On any error the temporary file is removed and the error re-raised; the
-        final name is then either absent or still holds its previous complete content.
-    """
-    path = Path(path)
-    tmp = path.with_name(f"{path.name}{_TMP_MARK}{uuid.uuid4().hex}")
-    try:
-        write(tmp)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    fsync_dir(path.parent)
-    return path
-
-
-def parquet_footer_ok(path: Path, size: int | None = None) -> str:
-    """"" if ``path`` looks like a whole Parquet file, else the reason it does not.
-
-    Checks the size (when given), the leading and trailing ``PAR1`` magic and that the
-    footer length fits in the file; cheap (two small reads), no parsing.
-    """
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except FileNotFoundError:
-        return "series file missing"
-    try:
-        actual = os.fstat(fd).st_size
-        if size is not None and actual != size:
-            return f"series file has {actual} bytes; the record says {size}"
-        if actual < 12:
-            return f"series file has {actual} bytes; not a Parquet file"
-        head, tail = os.pread(fd, 4, 0), os.pread(fd, 8, actual - 8)
-    finally:
-        os.close(fd)
-    footer = int.from_bytes(tail[:4], "little")
-    if head != b"PAR1" or tail[4:] != b"PAR1" or footer + 12 > actual:
-        return "series file has no valid Parquet footer"
-    return ""
-
-
-def sha256_file(path: Path) -> str:
-    """sha256 hex digest of a file, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+def _json_text(value) -> str:
+    """JSON of a params or attrs dict: sorted keys, non-finite floats as null, NumPy
+    scalars as Python numbers."""
+    try:                     # plain builtin values (the common case) need no conversion
+        return json.dumps(value or {}, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError):
+        return json.dumps(_json_value(value or {}), sort_keys=True, allow_nan=False)
 
 
 def _sql_value(value, kind: str):
     if kind == "json":
-        return json.dumps(_json_value(value or {}), sort_keys=True, allow_nan=False)
+        return _json_text(value)
     if value is None or value is pd.NA:
         return None
     if hasattr(value, "item"):
@@ -163,6 +102,22 @@ def _sql_value(value, kind: str):
     if isinstance(value, float) and math.isnan(value):
         return None
     return value
+
+
+def _converter(kind: str) -> Callable:
+    """:func:`_sql_value` for one column kind, with a fast path for the common types."""
+    generic = lambda v: _sql_value(v, kind)  # noqa: E731
+    if kind == "float64":
+        return lambda v: v if type(v) is float and v == v else generic(v)
+    if kind == "string":
+        return lambda v: v if v is None or type(v) is str else generic(v)
+    if kind == "Int64":
+        return lambda v: v if v is None or type(v) is int else generic(v)
+    if kind == "boolean":
+        return lambda v: v if v is None else 1 if v is True else 0 if v is False else generic(v)
+    if kind == "json":
+        return _json_text
+    return generic
 
 
 def _json_value(value):
@@ -189,6 +144,27 @@ def _row_dict(names: list[str], row: tuple) -> dict:
     return out
 
 
+#: (column, converter to its SQL value), in column order.
+_CONVERTERS = [(name, _converter(kind)) for name, kind in _ALL.items()]
+
+
+def refuse_old_layout(out_dir) -> None:
+    """Refuse, with one line, a batch directory of the first layout (``records/*.json``,
+    before ``records.sqlite``): it is neither read nor migrated, and nothing in it changes.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the directory and what to do.
+    """
+    root = Path(out_dir)
+    if (root / "records").is_dir() and not (root / DB_NAME).is_file():
+        raise ConfigurationError(
+            f"{str(root)!r} holds a batch in the old layout (records/*.json, written by "
+            f"swdelay before {DB_NAME}); this swdelay neither reads nor migrates it: run "
+            "the batch again with a new --out (the old directory is left unchanged)")
+
+
 class RunStore:
     """Per-run records (SQLite) and time series (sharded Parquet) under one directory.
 
@@ -204,6 +180,7 @@ class RunStore:
         self.root = Path(out_dir)
         self.runs_dir = self.root / "runs"
         db = self.root / DB_NAME
+        refuse_old_layout(self.root)
         if not create and not db.is_file():
             raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no {DB_NAME})")
         if create:
@@ -269,7 +246,7 @@ class RunStore:
         for d in dirs:
             with os.scandir(d) as entries:
                 for entry in entries:
-                    if _TMP_MARK in entry.name:
+                    if TMP_MARK in entry.name:
                         os.unlink(entry.path)
                         removed += 1
         return removed
@@ -307,22 +284,52 @@ class RunStore:
         dict
             The row as stored.
         """
-        if record.get("status") not in STATUSES:
-            raise ConfigurationError(f"status: {record.get('status')!r} is not one of "
-                                     f"{STATUSES}")
-        run_id = record["run_id"]
-        row = dict(record, series=None, series_size=None, series_sha256=None)
-        if data:
-            path = self.series_path(run_id)
-            path.parent.mkdir(exist_ok=True)
-            atomic_write(path, lambda p: Path(p).write_bytes(data))
-            row.update(series=path.relative_to(self.root).as_posix(), series_size=len(data),
-                       series_sha256=hashlib.sha256(data).hexdigest())
-        names = list(_ALL)
-        values = [_sql_value(row.get(k), _ALL[k]) for k in names]
-        self.db.execute(f"INSERT OR REPLACE INTO runs ({', '.join(map(_q, names))}) VALUES "
-                        f"({', '.join('?' * len(names))})", values)
-        return _row_dict(names, values)
+        (values,) = self.commit_many([(record, data)])
+        return _row_dict(list(_ALL), values)
+
+    def commit_many(self, items: Iterable[tuple[dict, bytes | None]]) -> list[list]:
+        """Commit several runs: every series file first (each atomically), then all rows in
+        one SQLite transaction (all or none of them).
+
+        Parameters
+        ----------
+        items : iterable of (record, data)
+            As the arguments of :meth:`commit`.
+
+        Returns
+        -------
+        list of list
+            The SQL values of each row, in column order.
+
+        Raises
+        ------
+        ConfigurationError
+            For a record without a valid status; nothing is then committed.
+        """
+        items = list(items)
+        for record, _ in items:
+            if record.get("status") not in STATUSES:
+                raise ConfigurationError(f"status: {record.get('status')!r} is not one of "
+                                         f"{STATUSES}")
+        rows = []
+        for record, data in items:
+            row = dict(record, series=None, series_size=None, series_sha256=None)
+            if data:
+                path = self.series_path(record["run_id"])
+                path.parent.mkdir(exist_ok=True)
+                atomic_write(path, lambda p, data=data: Path(p).write_bytes(data))
+                row.update(series=path.relative_to(self.root).as_posix(),
+                           series_size=len(data), series_sha256=hashlib.sha256(data).hexdigest())
+            rows.append([convert(row.get(k)) for k, convert in _CONVERTERS])
+        if rows:
+            self.db.execute("BEGIN")
+            try:
+                self.db.executemany(_INSERT, rows)
+            except BaseException:
+                self.db.execute("ROLLBACK")
+                raise
+            self.db.execute("COMMIT")
+        return rows
 
     # -- reading ------------------------------------------------------------------------
 
@@ -352,19 +359,20 @@ class RunStore:
         verify : bool
             Also compare each series file's sha256 with its record.
         """
-        wanted = None if run_ids is None else set(run_ids)
-        done, damaged = {}, {}
-        cur = self.db.execute("SELECT run_id, status, series, series_size, series_sha256 "
-                              "FROM runs")
-        while rows := cur.fetchmany(50_000):
-            for rid, status, series, size, sha in rows:
-                if wanted is not None and rid not in wanted:
-                    continue
-                reason = self.check(series, size, sha, verify) if series else ""
-                if reason:
-                    damaged[rid] = reason
-                else:
-                    done[rid] = status
+        done = dict(self.db.execute("SELECT run_id, status FROM runs WHERE series IS NULL"))
+        damaged = {}
+        for rid, status, series, size, sha in self.db.execute(
+                "SELECT run_id, status, series, series_size, series_sha256 FROM runs "
+                "WHERE series IS NOT NULL"):
+            reason = self.check(series, size, sha, verify)
+            if reason:
+                damaged[rid] = reason
+            else:
+                done[rid] = status
+        if run_ids is not None:
+            wanted = set(run_ids)
+            done = {r: s for r, s in done.items() if r in wanted}
+            damaged = {r: s for r, s in damaged.items() if r in wanted}
         return done, damaged
 
     def damaged(self, verify: bool = False) -> dict[str, str]:
@@ -405,6 +413,78 @@ class RunStore:
                 out[record["run_id"]] = record
         return out
 
+    def summary_columns(self, exclude: Iterable[str] = (), batch: int = SUMMARY_CHUNK
+                        ) -> tuple[dict[str, list], Iterator[tuple[np.ndarray, np.ndarray]]]:
+        """The columns :mod:`orchestrator.analysis` needs, streamed in run-id order as
+        NumPy arrays.
+
+        Parameters
+        ----------
+        exclude : iterable of str
+            Run ids left out (the damaged ones).
+        batch : int
+            Rows per yielded pair of arrays.
+
+        Returns
+        -------
+        values : dict
+            ``controller``, ``status`` and ``params`` (as dicts): the distinct values that
+            the codes below index.
+        batches : iterator of (ints, J)
+            ``ints`` has one int64 row per run with the columns :data:`CODED_COLUMNS`: the
+            codes of controller, status and params (-1 for null), ``use_dwell_time`` (2
+            for null), ``seed`` and ``sample`` (0 for null) with their null flags,
+            ``stable`` (1 when true) and ``pair``, a dense code of ``pair_key`` (equal
+            keys, equal codes; -1 for null); ``J`` is float64 (NaN for null). SQLite
+            computes every code, so no string per run reaches Python. The whole read is
+            one snapshot (a read transaction, WAL mode).
+        """
+        self.db.execute("BEGIN")
+        try:
+            for ddl in ("DROP TABLE IF EXISTS temp.skip", "DROP TABLE IF EXISTS temp.sets",
+                        "CREATE TEMP TABLE skip (run_id TEXT PRIMARY KEY)"):
+                self.db.execute(ddl)
+            self.db.executemany("INSERT OR IGNORE INTO skip VALUES (?)",
+                                ((r,) for r in exclude))
+            self.db.execute("CREATE TEMP TABLE sets AS SELECT DISTINCT params FROM runs "
+                            "WHERE run_id NOT IN skip")
+            self.db.execute("CREATE INDEX temp.sets_params ON sets (params)")
+            values = {
+                "params": [json.loads(t) if t else {} for (t,) in self.db.execute(
+                    "SELECT params FROM sets ORDER BY rowid")],
+                "controller": [c for (c,) in self.db.execute(
+                    "SELECT DISTINCT controller FROM runs WHERE controller IS NOT NULL AND "
+                    "run_id NOT IN skip")],
+                "status": list(STATUSES)}
+
+            def case(column):
+                whens = " ".join(f"WHEN ? THEN {i}" for i in range(len(values[column])))
+                return f"CASE {column} {whens} ELSE -1 END" if whens else "-1"
+
+            cur = self.db.execute(
+                f"SELECT {case('controller')}, {case('status')}, sets.rowid - 1, "
+                "ifnull(use_dwell_time, 2), ifnull(seed, 0), seed IS NULL, "
+                "ifnull(sample, 0), sample IS NULL, stable IS 1, "
+                "CASE WHEN pair_key IS NULL THEN -1 "
+                "ELSE dense_rank() OVER (ORDER BY pair_key) END, J "
+                "FROM runs JOIN sets ON runs.params IS sets.params "
+                "WHERE run_id NOT IN skip ORDER BY run_id",
+                values["controller"] + values["status"])
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+
+        def batches():
+            try:
+                while rows := cur.fetchmany(batch):
+                    yield (np.array([r[:-1] for r in rows], dtype=np.int64),
+                           np.array([r[-1] for r in rows], dtype=float))
+            finally:
+                cur.close()
+                self.db.execute("COMMIT")
+
+        return values, batches()
+
     def _last_change(self) -> int:
         """Largest rowid: grows with every commit (INSERT OR REPLACE gives a new rowid)."""
         return self.db.execute("SELECT coalesce(max(rowid), 0) FROM runs").fetchone()[0]
@@ -425,12 +505,9 @@ class RunStore:
             row = self.db.execute("SELECT value FROM meta WHERE key = 'summary'").fetchone()
             if row is not None and row[0] == last:
                 return self.count()
-        kinds: dict[str, set] = {}
-        for (text,) in self.db.execute("SELECT DISTINCT params FROM runs"):
-            for key, value in (json.loads(text) if text else {}).items():
-                kinds.setdefault(key, set()).add(_kind_of(value))
-        keys = sorted(set(kinds) - set(SUMMARY_COLUMNS))
-        dtypes = {k: _param_dtype(kinds[k]) for k in keys}
+        dtypes = param_dtypes(json.loads(text) if text else {} for (text,) in
+                              self.db.execute("SELECT DISTINCT params FROM runs"))
+        keys = list(dtypes)
         schema = pa.Schema.from_pandas(summary_frame([], dtypes), preserve_index=False)
         names = list(SUMMARY_COLUMNS)
         total = [0]
@@ -442,9 +519,9 @@ class RunStore:
                 while rows := cur.fetchmany(SUMMARY_CHUNK):
                     columns = list(zip(*rows))
                     params = [json.loads(t) if t else {} for t in columns[-1]]
-                    arrays = [_arrow(col, SUMMARY_COLUMNS[n]) for n, col in
+                    arrays = [arrow_column(col, SUMMARY_COLUMNS[n]) for n, col in
                               zip(names, columns)]
-                    arrays += [_arrow([p.get(k) for p in params], dtypes[k]) for k in keys]
+                    arrays += [arrow_column([p.get(k) for p in params], dtypes[k]) for k in keys]
                     writer.write_table(pa.Table.from_arrays(arrays, schema=schema))
                     total[0] += len(rows)
 
@@ -478,70 +555,5 @@ class RunStore:
         return dataset.to_table(columns=columns, filter=where).to_pandas()
 
 
-def _arrow(values, dtype: str):
-    """An Arrow array of one summary column from SQLite values (or parameter values)."""
-    import pyarrow as pa
-
-    if dtype == "boolean":
-        return pa.array([None if v is None else bool(v) for v in values], pa.bool_())
-    if dtype == "Int64":
-        return pa.array(values, pa.int64())
-    if dtype == "float64":
-        return pa.array([None if v is None else float(v) for v in values], pa.float64())
-    return pa.array([v if v is None or isinstance(v, str) else json.dumps(v)
-                     for v in values], pa.string())
-
-
 def _q(name: str) -> str:
     return f'"{name}"'
-
-
-def _kind_of(value) -> str:
-    if value is None:
-        return "none"
-    if isinstance(value, bool):
-        return "bool"
-    if isinstance(value, int):
-        return "int"
-    if isinstance(value, float):
-        return "float"
-    return "other"
-
-
-def _param_dtype(kinds: set) -> str:
-    present = kinds - {"none"}
-    if present == {"bool"}:
-        return "boolean"
-    if present == {"int"}:
-        return "Int64"
-    if present and present <= {"int", "float"}:
-        return "float64"
-    return "string"
-
-
-def summary_frame(rows: list[dict], dtypes: dict[str, str] | None = None) -> pd.DataFrame:
-    """The summary table of records: :data:`SUMMARY_COLUMNS`, then one column per param.
-
-    Parameters
-    ----------
-    rows : list of dict
-        Records; swept parameters are under ``params`` (override key -> value).
-    dtypes : dict, optional
-        Parameter column -> dtype; inferred from ``rows`` when omitted.
-    """
-    base = {col: [r.get(col) for r in rows] for col in SUMMARY_COLUMNS}
-    frame = pd.DataFrame(base).astype(SUMMARY_COLUMNS)
-    if dtypes is None:
-        kinds: dict[str, set] = {}
-        for r in rows:
-            for k, v in (r.get("params") or {}).items():
-                kinds.setdefault(k, set()).add(_kind_of(v))
-        dtypes = {k: _param_dtype(kinds[k]) for k in sorted(set(kinds) - set(SUMMARY_COLUMNS))}
-    for key, dtype in dtypes.items():
-        values = [(r.get("params") or {}).get(key) for r in rows]
-        if dtype == "string":
-            values = [v if v is None or isinstance(v, str) else json.dumps(v) for v in values]
-        elif dtype == "float64":
-            values = [math.nan if v is None else float(v) for v in values]
-        frame[key] = pd.Series(values, dtype=dtype)
-    return frame

@@ -10,7 +10,8 @@ Order of work, so that bad input costs nothing and leaves nothing behind:
 3. the executor is started (a Dask scheduler that is unreachable or has no workers fails
    here, within ``connect_timeout``);
 4. only then is the directory created, locked and the manifest written; the missing runs
-   are executed and each outcome committed as it arrives.
+   are executed and the outcomes committed as they arrive (those that arrive together,
+   one Dask chunk or one round of the process pool, in one SQLite transaction).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from orchestrator.batch.executors import CONNECT_TIMEOUT, EXECUTORS, open_execut
 from orchestrator.batch.identity import code_identity
 from orchestrator.batch.spec import RunSpec
 from orchestrator.batch.tasks import Task
-from orchestrator.store import DB_NAME, STATUSES, STORE_LEVELS, RunStore
+from orchestrator.store import DB_NAME, STATUSES, STORE_LEVELS, RunStore, refuse_old_layout
 from swdelay.errors import ConfigurationError
 
 MANIFEST_FORMAT = 1
@@ -228,34 +229,47 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
         {t.scenario_sha256[:16] for t in tasks})}, code=code_identity())
     options = dict(workers=workers, scheduler=scheduler, timeout=timeout, retries=retries,
                    connect_timeout=connect_timeout)
+    refuse_old_layout(out_dir)
     if not (out_dir / DB_NAME).is_file():
-        if (out_dir / "records").is_dir():
-            raise ConfigurationError(f"--out {str(out_dir)!r} was written by an older "
-                                     "swdelay (records/*.json); use a new --out")
         manifest = _check_manifest(None, described, out_dir, append)
         if not tasks:
             return BatchReport(out_dir, 0, 0, 0, Counter(), 0.0, ids, {})
         with open_executor(executor, runner, **options) as run:   # may fail: nothing made
             with RunStore(out_dir) as db, db.lock():
                 db.write_manifest(manifest)
-                return _run(db, tasks, ids, run, rerun, store, progress, ({}, {}))
+                return _run(db, tasks, ids, run, _split(tasks, {}, rerun, store), progress,
+                            {})
     with RunStore(out_dir, create=False) as db, db.lock():
         manifest = _check_manifest(db.manifest(), described, out_dir, append)
         db.clean_temp()
-        done, damaged = db.completion(ids, verify)
-        if not any(t.run_id not in done or done[t.run_id] in rerun for t in tasks):
+        done, damaged = db.completion(verify=verify)     # every row: one pass below
+        todo, statuses = _split(tasks, done, rerun, store)
+        if damaged:
+            wanted = set(ids)
+            damaged = {r: why for r, why in damaged.items() if r in wanted}
+        if not todo:
             executor = "serial"        # nothing to run: start no pool, no cluster
         with open_executor(executor, runner, **options) as run:
             db.write_manifest(manifest)
-            return _run(db, tasks, ids, run, rerun, store, progress, (done, damaged))
+            return _run(db, tasks, ids, run, (todo, statuses), progress, damaged)
 
 
-def _run(db: RunStore, tasks: list[Task], ids: list[str], run, rerun, store: str,
-         progress: bool, completion: tuple) -> BatchReport:
-    done, damaged = completion
-    todo = [t.with_store(store) for t in tasks if t.run_id not in done
-            or done[t.run_id] in rerun]
-    statuses = Counter(s for s in done.values() if s not in rerun)
+def _split(tasks: list[Task], done: dict[str, str], rerun, store: str
+           ) -> tuple[list[Task], Counter]:
+    """(the tasks to run, at storage level ``store``; status counts of the others)."""
+    todo, statuses = [], Counter()
+    for task in tasks:
+        status = done.get(task.run_id)
+        if status is None or status in rerun:
+            todo.append(task.with_store(store))
+        else:
+            statuses[status] += 1
+    return todo, statuses
+
+
+def _run(db: RunStore, tasks: list[Task], ids: list[str], run, split: tuple,
+         progress: bool, damaged: dict) -> BatchReport:
+    todo, statuses = split
     skipped = sum(statuses.values())
     wall = _execute(db, todo, run, statuses, progress)
     db.write_summary(if_stale=True)
@@ -265,10 +279,10 @@ def _run(db: RunStore, tasks: list[Task], ids: list[str], run, rerun, store: str
 def _execute(db: RunStore, todo: list[Task], run, statuses: Counter, progress: bool) -> float:
     start = time.perf_counter()
     with _progress(len(todo), progress) as bar:
-        for out in (run(todo) if todo else ()):
-            db.commit(out.record, out.data)
-            statuses[out.record["status"]] += 1
-            bar.update(1)
+        for outs in (run(todo) if todo else ()):
+            db.commit_many((out.record, out.data) for out in outs)
+            statuses.update(out.record["status"] for out in outs)
+            bar.update(len(outs))
             bad = {k: v for k, v in statuses.items() if k != "ok"}
             if bad:
                 bar.set_postfix(bad, refresh=False)
