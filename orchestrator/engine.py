@@ -93,14 +93,10 @@ def compiled_twin(controller):
             f"engine='compiled': controller {cls.__module__}.{cls.__qualname__} has no "
             f"compiled twin (the C core runs {', '.join(KINDS)} of swdelay's controllers); "
             "use engine='python'")
-    from controllers._tables import SlidingSum
-
     d = describe()
-    # the Python controller's zero-order holds and its direct/running choice of sums
-    # (the core's own default, CTRL_DIRECT_SIZE = 1024, switches U2 at p = 30 to p
-    # running sums per step: 5-8x slower at n = 2 than the direct sum)
-    return CompiledController.like(d, zoh=_zoh_of(cls.__module__, d),
-                                   direct_max=SlidingSum.direct_size)
+    # the Python controller's zero-order holds, so that both step the same coefficients;
+    # the core's own direct/running choice of window sums (CTRL_DIRECT_SIZE, core.h)
+    return CompiledController.like(d, zoh=_zoh_of(cls.__module__, d))
 
 
 def _zoh_of(module: str, d: dict) -> dict:

@@ -29,9 +29,16 @@ typedef struct {
 } Powers;
 
 /* Default of ctrl_params.direct_max: windows of at most this many coefficients (terms n m)
- * are summed directly.  Python's SlidingSum.direct_size is 16384 because a NumPy call
- * costs a microsecond; in C the running form's bookkeeping is a few dozen flops. */
-#define CTRL_DIRECT_SIZE 1024
+ * are summed directly, longer ones in running (Horner) form.  Python's
+ * SlidingSum.direct_size is 16384 because a NumPy call costs a microsecond; in C a direct
+ * sum costs about 0.3 ns per coefficient and a running update some 50-100 ns of
+ * bookkeeping, so the break-even is near a hundred coefficients (benchmarks/README.md,
+ * "Compiled engine"). */
+#define CTRL_DIRECT_SIZE 128
+/* The cost of one running sum's update in units of directly summed coefficients, besides
+ * its 2 (n^2 + n m) flops: what the choice between U2's folded input sum (O(N m^2),
+ * independent of p) and its q running tails weighs. */
+#define CTRL_RUNNING_TERMS 256
 /* Full recomputation of a running sum every this many steps (SlidingSum.refresh). */
 #define CTRL_REFRESH 512
 
@@ -74,7 +81,9 @@ struct ctrl_controller {
     int q;                  /* averaged triples: 1 (U1, single mode) or p (U2) */
     int64_t n_top;          /* largest n_tau: min(n_d, N) with dwell logic, else 0 */
     int with_seven;         /* the (7) part X(t + tau) is used */
-    int full;               /* n_top == N: (7) projected through M(N) */
+    int full;               /* n_top == N: at tau = D_c, u = M(N) X(t + D_c) with the (7)
+                               part from seven_sums, or projected through M(N) (full_G,
+                               full_D) when that window is summed directly */
     double *M;              /* (n_top + 1, m, n): M(nt) = (1/q) sum K_i E_i^(N - nt) */
     /* "flat" tables: (rows, Q m), column block b holds the coefficient of age Q - 1 - b */
     double *c;              /* m x (N + 1) m: c(l) = (1/q) sum K_i F_i(l) */

@@ -189,10 +189,12 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
     }
     if ((c->c = tbl_flat_reversed(&c->mem, stackc, N + 1, m, m, 1.0)) == NULL) goto done;
     c->pred_direct = (N + 1) * n * m <= cfg->direct_max;
-    /* u's input sum: the folded c(l) costs (N + 1) m^2 per step, q running sums about
-     * 4 q (n^2 + n m); take the cheaper (the running form keeps U2's cost below p-free) */
+    /* u's input sum: the folded c(l) costs (N + 1) m^2 terms per step, independent of p;
+     * q running tails about q (CTRL_RUNNING_TERMS + 2 (n^2 + n m)); take the cheaper, so
+     * that U2's step never costs more than the p-independent folded sum */
     c->u_running = (N + 1) * n * m > cfg->direct_max
-                   && 4.0 * c->q * (n * n + n * m) < (double)(N + 1) * m * m;
+                   && c->q * (CTRL_RUNNING_TERMS + 2.0 * (n * n + n * m))
+                      < (double)(N + 1) * m * m;
     for (int a = 0; a < c->q; ++a) c->pred_direct = c->pred_direct && c->avg_pw[a].table;
     if (c->pred_direct) {
         /* small problems: the recorded prediction is two products on averaged tables */
@@ -220,8 +222,10 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
         if (sliding_new(c, &c->seven_sums[s], c->seven_cols[s], c->seven_Q, &c->seven_pw[s],
                         n) != 0)
             goto done;
-        if (top == N) {
-            /* tau = D_c: k + n_tau moves with k, so (7) is projected through M(N) once */
+        c->full = top == N;
+        if (top == N && (N + 1) * n * m <= cfg->direct_max) {
+            /* tau = D_c: k + n_tau moves with k; a short (7) window is projected through
+             * M(N) once (else u = M(N) X(t + D_c) with the running seven_sums) */
             const double *MN = c->M + (size_t)N * mn;
             int64_t W = (N + 1) * m;
             double *I = C, *EN = C + nn, *tmp = C + 2 * nn;
@@ -243,7 +247,6 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
                             acc += MN[r * n + l] * c->seven_cols[s][l * W + b * m + col];
                         c->full_D[s][r * W + b * m + col] = acc;
                     }
-            c->full = 1;
         }
     }
     st = CTRL_OK;

@@ -79,8 +79,9 @@ typedef struct {
     void (*release)(void *ptr);                   /* and its free; both NULL: calloc/free */
     int64_t direct_max;     /* windows of at most this many coefficients (terms n m) are
                                summed directly, longer ones in running (Horner) form; 0 gives
-                               the default 16384 of controllers._tables.SlidingSum, -1 forces
-                               the running form everywhere (for tests) */
+                               the core's default CTRL_DIRECT_SIZE (128, measured: core.h;
+                               Python's SlidingSum uses 16384 because a NumPy call costs a
+                               microsecond), -1 forces the running form everywhere */
     /* Optional zero-order holds used instead of the core's own plant_expm, e.g. those of
      * the Python controller being mirrored, so that both step the same coefficients:
      * zoh_E (p, n, n) and zoh_G (p, n, m) of the modes, zoh_E_bar (n, n) and zoh_G_bar

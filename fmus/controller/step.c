@@ -117,11 +117,20 @@ static void step_linear(ctrl_controller *c, int64_t k, const double *x, double *
     int s = c->s0 - 1;
     const double *Xt;
 
-    if (nt == N && c->full && c->with_seven) {
+    if (nt == N && c->full && c->with_seven && c->full_G[s] != NULL) {
         tbl_matmul(c->full_G[s], x, u, m, n, 1);
         window_dot(c, c->full_D[s], m, N + 1, e, k - N, k - e, u, 1);
         c->Xt_valid = 0;
         c->S_key_valid = 0;
+    } else if (nt == N && c->full && c->with_seven) {
+        /* X(t + D_c) = E_s^N x + the running (7) sum over [k - N, k - e] */
+        int64_t jf = k - 1 + (c->cfg.shift < 0 ? c->cfg.shift : 0);
+        tbl_powers_apply(&c->seven_pw[s], N, x, 1, c->Xt, c->v3);
+        sums_value(c, &c->seven_sums[s], k, k - N, k - e, jf, c->v2);
+        for (int i = 0; i < n; ++i) c->Xt[i] += c->v2[i];
+        c->Xt_valid = 1;
+        c->S_key_valid = 0;
+        tbl_matmul(c->M + (size_t)N * m * n, c->Xt, u, m, n, 1);
     } else {
         if (c->with_seven) {
             const double *S;
