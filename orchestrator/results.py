@@ -15,7 +15,6 @@ import csv
 import io
 import json
 import math
-from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -59,7 +58,6 @@ def to_jsonable(obj):
     return json.loads(json.dumps(obj, default=_json_default))
 
 
-@dataclass
 class SimulationResult:
     """The outcome of one closed-loop run.
 
@@ -68,7 +66,9 @@ class SimulationResult:
     df : pandas.DataFrame
         Columns ``time``, ``x[i]``, ``u[i]``, ``u_delayed[i]``, ``sigma``, ``tau``, ``P[i]``,
         one row per grid point (see the module docstring for the exact meaning of each row).
-        A failed run keeps the rows recorded before the failure.
+        A failed run keeps the rows recorded before the failure. A result made by
+        :meth:`from_arrays` builds it on first access, so that what reads only the views
+        below (a batch's summary record) never pays for it.
     attrs : dict
         JSON-serialisable metadata: ``h``, ``T``, ``D``, ``plant`` (``A``, ``B``, ``D``,
         ``u_history`` when known), ``controller`` (its ``describe()``), ``scenario``,
@@ -79,32 +79,60 @@ class SimulationResult:
         Why the run stopped early (empty when ``status == "ok"``).
     """
 
-    df: pd.DataFrame
-    attrs: dict = field(default_factory=dict)
-    status: str = "ok"
-    message: str = ""
+    def __init__(self, df: pd.DataFrame | None = None, attrs: dict | None = None,
+                 status: str = "ok", message: str = "", *, arrays: dict | None = None):
+        if status not in STATUSES:
+            raise ConfigurationError(f"status: {status!r} is not one of {STATUSES}")
+        if (df is None) == (arrays is None):
+            raise ConfigurationError("SimulationResult: give df or arrays (not both)")
+        self._df, self._arrays = df, arrays
+        self.attrs = {} if attrs is None else attrs
+        self.status, self.message = status, message
 
-    def __post_init__(self) -> None:
-        if self.status not in STATUSES:
-            raise ConfigurationError(f"status: {self.status!r} is not one of {STATUSES}")
+    def __repr__(self) -> str:
+        return f"SimulationResult({self.summary()!r})"
 
     # -- construction -----------------------------------------------------------------
 
     @classmethod
     def from_arrays(cls, time, x, u, u_delayed, sigma, tau, P, *, attrs=None,
                     status="ok", message="") -> SimulationResult:
-        """Build a result from recorded arrays (rows = grid points, ``x`` shape (K+1, n))."""
-        n, m = x.shape[1], u.shape[1]
-        data = {"time": time}
-        data.update(zip(state_names(n), x.T))
-        data.update(zip(input_names(m), u.T))
-        data.update(zip(input_names(m, "u_delayed"), u_delayed.T))
-        data["sigma"] = np.asarray(sigma, dtype=np.int16)
-        data["tau"] = tau
-        data.update(zip(input_names(n, "P"), P.T))
-        return cls(pd.DataFrame(data), dict(attrs or {}), status, message)
+        """Build a result from recorded arrays (rows = grid points, ``x`` shape (K+1, n)).
+
+        The arrays are kept read-only, as recorded; :attr:`df` is made from them on first
+        access (and from then on the views read the DataFrame).
+        """
+        arrays = {"time": np.asarray(time, dtype=float), "x": np.asarray(x, dtype=float),
+                  "u": np.asarray(u, dtype=float),
+                  "u_delayed": np.asarray(u_delayed, dtype=float),
+                  "sigma": np.asarray(sigma, dtype=np.int16), "tau": np.asarray(tau, dtype=float),
+                  "P": np.asarray(P, dtype=float)}
+        for arr in arrays.values():
+            arr.flags.writeable = False
+        return cls(attrs=dict(attrs or {}), status=status, message=message, arrays=arrays)
+
+    @property
+    def df(self) -> pd.DataFrame:
+        """The recording as a DataFrame (see the class docstring)."""
+        if self._df is None:
+            a = self._arrays
+            n, m = a["x"].shape[1], a["u"].shape[1]
+            data = {"time": a["time"]}
+            data.update(zip(state_names(n), a["x"].T))
+            data.update(zip(input_names(m), a["u"].T))
+            data.update(zip(input_names(m, "u_delayed"), a["u_delayed"].T))
+            data["sigma"] = a["sigma"]
+            data["tau"] = a["tau"]
+            data.update(zip(input_names(n, "P"), a["P"].T))
+            self._df, self._arrays = pd.DataFrame(data), None
+        return self._df
 
     # -- views ------------------------------------------------------------------------
+
+    @property
+    def n_rows(self) -> int:
+        """Rows recorded (``len(df)``, without making the DataFrame)."""
+        return len(self._arrays["time"]) if self._df is None else len(self._df)
 
     @property
     def ok(self) -> bool:
@@ -114,17 +142,26 @@ class SimulationResult:
     @property
     def x(self) -> np.ndarray:
         """States x(t_k), shape (rows, n)."""
+        if self._df is None:
+            return self._arrays["x"]
         return self.df[[c for c in self.df.columns if c.startswith("x[")]].to_numpy()
 
     @property
     def u(self) -> np.ndarray:
         """Commanded controls u_k, shape (rows, m)."""
+        if self._df is None:
+            return self._arrays["u"]
         return self.df[[c for c in self.df.columns if c.startswith("u[")]].to_numpy()
 
     @property
     def time(self) -> np.ndarray:
         """Grid points t_k."""
-        return self.df["time"].to_numpy()
+        return self._arrays["time"] if self._df is None else self.df["time"].to_numpy()
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Modes sigma_k."""
+        return self._arrays["sigma"] if self._df is None else self.df["sigma"].to_numpy()
 
     def stability(self, threshold: float | None = None) -> dict:
         """The stability verdict of :func:`is_stable` with the numbers behind it.
@@ -143,8 +180,8 @@ class SimulationResult:
             ``max_x_norm`` (max |x| over the recorded rows).
         """
         threshold = STABLE_DECAY_RATIO if threshold is None else float(threshold)
-        T = float(self.attrs.get("T", self.time[-1] if len(self.df) else math.nan))
-        norm = np.linalg.norm(self.x, axis=1) if len(self.df) else np.array([math.nan])
+        T = float(self.attrs.get("T", self.time[-1] if self.n_rows else math.nan))
+        norm = np.linalg.norm(self.x, axis=1) if self.n_rows else np.array([math.nan])
         ratio = decay_ratio(self.time, self.x, T) if self.ok else math.inf
         return {"stable": bool(self.ok and is_stable(self.time, self.x, T, threshold)),
                 "decay_ratio": float(ratio), "threshold": threshold, "T": T,
@@ -152,10 +189,10 @@ class SimulationResult:
 
     def summary(self) -> str:
         """One line: status, rows, final time, final |x| and J (when ok)."""
-        x_end = float(np.linalg.norm(self.x[-1])) if len(self.df) else math.nan
+        x_end = float(np.linalg.norm(self.x[-1])) if self.n_rows else math.nan
         j = f", J = {self.cost():.6g}" if self.ok and "plant" in self.attrs else ""
-        t_end = self.time[-1] if len(self.df) else math.nan
-        text = f"{self.status}: {len(self.df)} rows to t = {t_end:g}, |x(end)| = {x_end:.3g}{j}"
+        t_end = self.time[-1] if self.n_rows else math.nan
+        text = f"{self.status}: {self.n_rows} rows to t = {t_end:g}, |x(end)| = {x_end:.3g}{j}"
         return text + (f" ({self.message})" if self.message else "")
 
     # -- cost J (141) -----------------------------------------------------------------
@@ -193,7 +230,7 @@ class SimulationResult:
         if method == "trapezoid":
             return _trapezoid_terms(self.time, self.x, self.u)
         if method == "exact":
-            return _exact_terms(self.time, self.x, self.u, self.df["sigma"].to_numpy(),
+            return _exact_terms(self.time, self.x, self.u, self.sigma,
                                 _plant_attrs(self.attrs), float(self.attrs["h"]))
         raise ConfigurationError(f"method: {method!r} is not 'exact' or 'trapezoid'")
 
@@ -338,11 +375,12 @@ def _exact_terms(t, x, u, sigma, plant, h) -> tuple[float, float]:
     delta = D - N * h
     delta = 0.0 if delta < 1e-9 * h else delta
     padded = np.vstack([np.tile(u_hist, (N + 1, 1)), u[:K]])   # padded[j + N + 1] = u_j
-    late = padded[np.arange(K) + 1]          # u_{k-N} acts on [t_k + delta, t_{k+1})
-    early = padded[np.arange(K)]             # u_{k-N-1} acts on [t_k, t_k + delta)
+    late = padded[1:K + 1]                   # u_{k-N} acts on [t_k + delta, t_{k+1})
+    early = padded[:K]                       # u_{k-N-1} acts on [t_k, t_k + delta)
+    modes = np.asarray(sigma[:K], dtype=np.intp)
     j_x = 0.0
-    for mode in np.unique(sigma[:K]):
-        rows = np.flatnonzero(sigma[:K] == mode)
+    for mode in np.flatnonzero(np.bincount(modes)):
+        rows = np.flatnonzero(modes == mode)
         Ai, Bi = np.ascontiguousarray(A[mode - 1]), np.ascontiguousarray(B[mode - 1])
         xk = x[rows]
         if delta > 0:
@@ -356,10 +394,16 @@ def _exact_terms(t, x, u, sigma, plant, h) -> tuple[float, float]:
 def _segment_integral(A, B, x0, v, s) -> float:
     W = _gram_cached(A.tobytes(), B.tobytes(), A.shape[0], B.shape[1], float(s))
     z = np.hstack([x0, v])
-    return float(np.einsum("ki,ij,kj->", z, W, z))
+    return float(np.sum((z @ W) * z))
 
 
-def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None) -> float:
+def state_norms(x: np.ndarray) -> np.ndarray:
+    """|x_k| of every row (the Euclidean norm, as ``np.linalg.norm(x, axis=1)``)."""
+    return np.linalg.norm(x, axis=1)
+
+
+def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None, *,
+                norms: np.ndarray | None = None) -> float:
     """Growth of the state norm over the second half of the horizon.
 
     ``max |x(t)|`` over [3T/4, T] divided by ``max |x(t)|`` over [T/4, T/2].
@@ -376,6 +420,8 @@ def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None) -> floa
     x : ndarray, shape (K+1, n)
     T : float, optional
         The horizon the run was meant to reach (default: the last time).
+    norms : ndarray, shape (K+1,), optional
+        :func:`state_norms` of ``x`` when the caller has them already.
 
     Returns
     -------
@@ -387,7 +433,7 @@ def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None) -> floa
     T = float(time[-1]) if T is None else T
     if time[-1] < T * (1 - 1e-9):
         return math.inf
-    norm = np.linalg.norm(x, axis=1)
+    norm = state_norms(x) if norms is None else norms
     early = norm[(time >= T / 4) & (time <= T / 2)].max()
     late = norm[time >= 3 * T / 4].max()
     if not np.isfinite(late):
@@ -402,7 +448,8 @@ STABLE_DECAY_RATIO = 0.5
 
 
 def is_stable(time: np.ndarray, x: np.ndarray, T: float | None = None,
-              threshold: float = STABLE_DECAY_RATIO) -> bool:
+              threshold: float = STABLE_DECAY_RATIO, *, norms: np.ndarray | None = None
+              ) -> bool:
     """The project's one finite-horizon stability verdict.
 
     A run is called stable when it reached T and ``decay_ratio(time, x, T) < threshold``
@@ -415,9 +462,11 @@ def is_stable(time: np.ndarray, x: np.ndarray, T: float | None = None,
         As for :func:`decay_ratio`.
     threshold : float
         Largest decay ratio still called stable (default :data:`STABLE_DECAY_RATIO`).
+    norms : ndarray, optional
+        As for :func:`decay_ratio`.
 
     Returns
     -------
     bool
     """
-    return bool(decay_ratio(time, x, T) < threshold)
+    return bool(decay_ratio(time, x, T, norms=norms) < threshold)

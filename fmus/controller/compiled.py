@@ -251,6 +251,7 @@ class CompiledController:
         self._lib.ctrl_dims(handle, None, None, None, ctypes.byref(N), None)
         self._N = int(N.value)
         self.delay = self._N * self.h
+        self._given = {"delay": delay, "direct_max": int(direct_max)}
         self._params = {"kind": kind, **{k: v for k, v in keep.items()},
                         "tau_d": None if tau_d is None else float(tau_d),
                         "use_dwell_time": bool(use_dwell_time),
@@ -319,6 +320,29 @@ class CompiledController:
         if kind != "state-feedback":
             kwargs["delay"] = d["delay"]
         return cls(kind, d["A"], d["B"], h=d["h"], signal=signal, **kwargs, **options)
+
+    def with_signal(self, signal) -> CompiledController:
+        """The same exact predictor looking ahead in another switching signal.
+
+        Every other parameter (and the zero-order holds given to this one) is reused, so
+        the twin of an exact predictor built for ``signal`` is obtained without building
+        the Python controller (a batch worker's cached design, one per Monte Carlo
+        sample). The tables are rebuilt by the core (a fraction of a millisecond).
+
+        Raises
+        ------
+        ConfigurationError
+            For another kind of controller, or a signal the core refuses.
+        """
+        if self.name != "exact":
+            raise ConfigurationError(f"with_signal: the {self.name} controller does not look "
+                                     "ahead in a signal; only the exact predictor does")
+        p = self._params
+        zoh = {key[4:]: p[key] for key in ("zoh_E", "zoh_G") if key in p}
+        return type(self)("exact", p["A"], p["B"], p["K"], delay=self._given["delay"],
+                          h=self.h, discretization=p["discretization"], history=p["history"],
+                          true_delay=p["true_delay"], signal=signal,
+                          direct_max=self._given["direct_max"], zoh=zoh or None)
 
     def __del__(self):
         handle, self._handle = getattr(self, "_handle", None), None

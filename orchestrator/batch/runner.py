@@ -146,6 +146,8 @@ def monte_carlo_signal(scenario, spec: RunSpec):
 
 _COSIMS: dict[str, tuple[Any, str]] = {}
 _SCENARIOS: dict[tuple, Any] = {}
+_DESIGNS: dict[tuple, Design] = {}
+_CACHE_SIZE = 64
 
 
 def cosimulation(task: Task):
@@ -170,24 +172,105 @@ def cosimulation(task: Task):
     return _COSIMS[task.fmu]
 
 
+def _key(task: Task) -> tuple:
+    return (task.scenario_sha256, _overrides_json(task.spec.overrides),
+            task.spec.sample is None)
+
+
 def _scenario(task: Task):
-    key = (task.scenario_sha256, _overrides_json(task.spec.overrides),
-           task.spec.sample is None)
+    key = _key(task)
     if key not in _SCENARIOS:
-        if len(_SCENARIOS) > 64:
+        if len(_SCENARIOS) > _CACHE_SIZE:
             _SCENARIOS.clear()
         _SCENARIOS[key] = scenario_of(task.content, task.spec)
     return _SCENARIOS[key]
 
 
+class Design:
+    """One scenario's designed controller, reused by every run of it in this worker.
+
+    The samples of a Monte Carlo differ only in their switching signal: the gains (pole
+    placement), the averages (8)-(9), the coefficient tables and the compiled twin are
+    those of the scenario and its overrides. A law that does not read the signal (U1, U2,
+    state feedback, ...) is built once and reset by each run (``CoSimulation.run`` calls
+    ``reset``); a law that does (``needs_signal``: the exact predictor) gets each run's
+    signal -- the Python law rebuilt by the scenario, the compiled twin by
+    :meth:`fmus.controller.CompiledController.with_signal` from the same zero-order holds,
+    without the Python law. ``tests/engine/test_worker_cache.py`` checks that the records
+    and series equal those of uncached runs bit for bit.
+    """
+
+    def __init__(self, scenario):
+        from controllers import registry
+
+        self.scenario = scenario
+        self.needs_signal = registry.get(scenario.controller_config.type).needs_signal
+        self._python = None
+        self._twin = None
+        self._describe = None
+
+    def python(self, signal):
+        """The Python controller for a run on ``signal``."""
+        if self.needs_signal:
+            return self.scenario.controller(signal=signal)
+        if self._python is None:
+            self._python = self.scenario.controller()
+        return self._python
+
+    def compiled(self, signal):
+        """(compiled twin, the Python law's ``describe()``) for a run on ``signal``."""
+        from orchestrator.engine import compiled_twin
+
+        if self._twin is None:
+            python = self.python(signal)
+            self._twin, self._describe = compiled_twin(python), python.describe()
+            return self._twin, self._describe
+        if not self.needs_signal:
+            return self._twin, self._describe
+        describe = dict(self._describe)
+        describe["signal"] = {
+            "instants": np.asarray(signal.instants, dtype=float).reshape(-1).tolist(),
+            "modes": np.asarray(signal.modes).reshape(-1).tolist()}
+        return self._twin.with_signal(signal), describe
+
+
+def design(task: Task) -> Design:
+    """The :class:`Design` of the task's scenario and overrides in this process."""
+    key = _key(task)
+    if key not in _DESIGNS:
+        if len(_DESIGNS) > _CACHE_SIZE:
+            _DESIGNS.clear()
+        _DESIGNS[key] = Design(_scenario(task))
+    return _DESIGNS[key]
+
+
+def clear_caches() -> None:
+    """Forget this process's scenarios, designs and co-simulations (tests, benchmarks)."""
+    _SCENARIOS.clear()
+    _DESIGNS.clear()
+    for cosim, _ in _COSIMS.values():
+        cosim.close()
+    _COSIMS.clear()
+
+
 def simulate_task(task: Task):
-    """Worker side of :class:`ScenarioRunner`: simulate one task, return the result."""
-    scenario = _scenario(task)
+    """Worker side of :class:`ScenarioRunner`: simulate one task, return the result.
+
+    The prediction column is recorded only when the series are kept (``decimated`` and
+    ``full`` storage); a ``summary`` record never reads it.
+    """
+    plan = design(task)
+    scenario = plan.scenario
     signal = (monte_carlo_signal(scenario, task.spec) if task.spec.sample is not None
               else scenario.signal())
-    controller = scenario.controller(signal=signal)
+    attrs = {"run_id": task.run_id}
+    if task.spec.engine == "compiled":
+        controller, attrs["controller"] = plan.compiled(signal)
+    else:
+        controller = plan.python(signal)
     sim = scenario.simulation
     cosim, fmu_sha = cosimulation(task)
+    attrs["fmu_sha256"] = fmu_sha
     return cosim.run(controller, signal, sim.h, sim.T, start_values=scenario.start_values(),
-                     timeout=sim.timeout, attrs={"run_id": task.run_id, "fmu_sha256": fmu_sha},
-                     engine=task.spec.engine)
+                     timeout=sim.timeout, attrs=attrs, engine=task.spec.engine,
+                     record_prediction=task.store != "summary")

@@ -28,7 +28,7 @@ import numpy as np
 
 from orchestrator.batch.identity import code_identity
 from orchestrator.batch.spec import RunSpec, digest_of, run_id_of
-from orchestrator.results import decay_ratio, is_stable
+from orchestrator.results import decay_ratio, is_stable, state_norms
 from orchestrator.store import STATUSES, STORE_LEVELS
 from swdelay.errors import ConfigurationError, FMUError
 
@@ -205,18 +205,18 @@ def result_record(task: Task, result, wall_s: float) -> dict:
     record = base_record(task, status, getattr(result, "message", "") or "")
     record["attrs"] = _compact_attrs(result.attrs)
     record["fmu_sha256"] = result.attrs.get("fmu_sha256", record["fmu_sha256"])
-    x = result.x
+    x, norms = result.x, None
     if len(x):
-        norms = np.linalg.norm(x, axis=1)
+        norms = state_norms(x)
         finite = norms[np.isfinite(norms)]
         record.update(final_state_norm=float(norms[-1]), initial_state_norm=float(norms[0]),
                       max_state_norm=float(finite.max()) if finite.size else math.inf)
     if status == "ok":
         record["J"] = float(result.cost(task.info.get("cost_method", "exact")))
         record["J_trapezoid"] = float(result.cost("trapezoid"))
-        T = task.info.get("T")
-        record["decay_ratio"] = decay_ratio(result.time, x, T)
-        record["stable"] = is_stable(result.time, x, T)
+        T, time_ = task.info.get("T"), result.time
+        record["decay_ratio"] = decay_ratio(time_, x, T, norms=norms)
+        record["stable"] = is_stable(time_, x, T, norms=norms)
     record["wall_s"] = wall_s
     return record
 
