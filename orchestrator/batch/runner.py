@@ -208,6 +208,12 @@ class Design:
         self._python = None
         self._twin = None
         self._describe = None
+        self._start_values = scenario.start_values()
+
+    @property
+    def start_values(self) -> dict:
+        """The plant FMU's start values (a copy: the run may not change the design's)."""
+        return dict(self._start_values)
 
     def python(self, signal):
         """The Python controller for a run on ``signal``."""
@@ -271,6 +277,6 @@ def simulate_task(task: Task):
     sim = scenario.simulation
     cosim, fmu_sha = cosimulation(task)
     attrs["fmu_sha256"] = fmu_sha
-    return cosim.run(controller, signal, sim.h, sim.T, start_values=scenario.start_values(),
+    return cosim.run(controller, signal, sim.h, sim.T, start_values=plan.start_values,
                      timeout=sim.timeout, attrs=attrs, engine=task.spec.engine,
                      record_prediction=task.store != "summary")

@@ -111,13 +111,33 @@ class Task:
                 f"worker {socket.gethostname()} runs swdelay {mine['version']} with code "
                 f"sha256 {mine['sha256'][:12]}; the batch needs {self.code.get('version')} "
                 f"{str(self.code.get('sha256'))[:12]} (install the same swdelay there)")
-        if self.content and digest_of(self.content) != self.scenario_sha256:
+        if self.content and _content_digest(self.content) != self.scenario_sha256:
             raise MismatchError(f"scenario content does not match its digest "
                                 f"{self.scenario_sha256[:12]}")
         payload = self.spec.payload(scenario_sha256=self.scenario_sha256, fmu=self.fmu,
                                     code=self.code)
         if run_id_of(payload) != self.run_id:  # the slow, generic way: an independent check
             raise MismatchError(f"run id {self.run_id[:12]} does not match its payload")
+
+
+_DIGESTS: dict[int, tuple[dict, str]] = {}
+
+
+def _content_digest(content: dict) -> str:
+    """``digest_of(content)``, computed once per content object in this process.
+
+    The tasks of one chunk share their scenario's content object after unpickling; the
+    object is kept referenced here, so its id cannot be reused by another. Nothing in a
+    worker changes a task's content (``scenario_of`` applies overrides to a copy).
+    """
+    hit = _DIGESTS.get(id(content))
+    if hit is not None and hit[0] is content:
+        return hit[1]
+    if len(_DIGESTS) > 256:
+        _DIGESTS.clear()
+    sha = digest_of(content)
+    _DIGESTS[id(content)] = (content, sha)
+    return sha
 
 
 @dataclass
