@@ -106,6 +106,27 @@ def engine_rows(results: Results) -> list[Row]:
     return rows
 
 
+def engine_scaling_rows(results: Results) -> list[Row]:
+    """Ratios of the compiled engine's scaling table (U2, no P): p = 30 / p = 3 at each n and
+    D/h, and D/h x10 at each n and p (linear in D/h: at most 10x)."""
+    table = {case: step for case, (step, _) in results.extra.get("scaling", {}).items()
+             if step and step > 0}       # a difference of two runs can vanish in the noise
+    rows = []
+    for case, step in sorted(table.items(), key=lambda kv: (kv[0].N, kv[0].n, kv[0].p)):
+        wide = Case(case.n, case.m, 30, case.N)
+        if case.p == 3 and wide in table:
+            ratio = table[wide] / step
+            rows.append(Row("compiled U2: cost p=30 / p=3", f"{case.label} -> p=30",
+                            times(ratio), "", "", f"<= {P_RATIO_TARGET:g}x",
+                            status(ratio <= P_RATIO_TARGET)))
+        longer = Case(case.n, case.m, case.p, case.N * 10)
+        if longer in table:
+            ratio = table[longer] / step
+            rows.append(Row("compiled U2: cost D/h x10", f"{case.label} -> D/h={longer.N}",
+                            times(ratio), "", "", "<= 10x", status(ratio <= 10.0)))
+    return rows
+
+
 def batch_rows(results: Results) -> list[Row]:
     """Monte Carlo runs/s on 1 and 2 workers vs the naive loop's runs/s (1 process)."""
     if "batch1" not in results.extra:
@@ -155,7 +176,7 @@ def memory_rows(results: Results) -> list[Row]:
 def rows(results: Results) -> list[Row]:
     """Every row of the table, measured ones first, then the target checks."""
     return (measured_rows(results) + dostep_rows(results) + engine_rows(results)
-            + batch_rows(results)
+            + engine_scaling_rows(results) + batch_rows(results)
             + scaling_rows(results) + memory_rows(results))
 
 
