@@ -1,9 +1,9 @@
 """The compiled engine's own measurements: its scaling table, the C limit, CLI start-up.
 
 - :func:`scaling_table`: per-step cost of ``engine="compiled"`` runs (U2 by default) over
-  D/h x p x n, as (run of K2 steps - run of K1 steps) / (K2 - K1) like the co-sim rows,
-  and the bytes the controller core holds (its tables, history and scratch:
-  ``CompiledController.nbytes``), the memory that grows with D/h.
+  D/h x p x n, as (run of K2 steps - run of K1 steps) / (K2 - K1) like the co-sim rows
+  but in the process's CPU time, and the bytes the controller core holds (its tables,
+  history and scratch: ``CompiledController.nbytes``), the memory that grows with D/h.
 - :func:`core_step_s`: the controller core alone, ``ctrl_step_many`` without recording,
   per step -- with the FMI traffic of one step measured from C (``fmu_dostep.py``) the
   limit of a closed loop in C.
@@ -20,10 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.loop import cosim_sampler
 from benchmarks.measure import make_controller
 from benchmarks.systems import Case, random_signal, random_system
-from benchmarks.timing import Budget, interleaved
+from benchmarks.timing import Budget
 
 ROOT = Path(__file__).resolve().parents[1]
 GRID_N = (2, 10, 50)
@@ -31,35 +30,61 @@ GRID_P = (3, 30)
 GRID_D = (100, 1000, 10000)
 
 
+def _cpu_seconds(timer, steps: int) -> float:
+    """CPU time of this process for one complete compiled run of ``steps`` steps."""
+    start = time.process_time_ns()
+    result = timer.sim.run(timer.controller, timer.signal, timer.case.h,
+                           steps * timer.case.h, engine=timer.engine,
+                           record_prediction=timer.record_prediction)
+    timer.statuses.add(result.status)
+    return (time.process_time_ns() - start) * 1e-9
+
+
 def scaling_table(cases, name: str, budget: Budget) -> dict:
     """{case: (seconds per compiled step, core bytes)} for ``name`` on each case.
 
     Runs record x, u, u_delayed and tau but not the prediction (``record_prediction=False``,
     what a batch with summary storage needs: U2's recorded prediction is the average of p
-    mode predictions, O(p) by definition). Cases with the same n are sampled interleaved.
+    mode predictions, O(p) by definition). A step is (run of K2 steps - run of K1 steps)
+    / (K2 - K1), K1 = D/h + 500, K2 - K1 >= 20 000 calibrated to about ``budget.seconds``,
+    median over ``budget.repeats`` pairs, in **CPU time of the process**
+    (``time.process_time_ns``): the whole run is one single-threaded C call, so the CPU time
+    is the step's own cost, while the wall time of sub-microsecond steps on a shared
+    machine measures the other processes' load. Cases with the same n are sampled in
+    turn, round after round.
     """
-    from orchestrator.engine import compiled_twin
+    from benchmarks.loop import CosimTimer
 
     out = {}
     for n in sorted({case.n for case in cases}):
         group = [case for case in cases if case.n == n]
-        samplers = [cosim_sampler(name, case, budget, engine="compiled",
-                                  record_prediction=False) for case in group]
+        timers, spans = [], []
         try:
-            steps = interleaved(samplers, budget)
+            for case in group:
+                k1 = case.N + 500
+                probe = CosimTimer(case, name, 4 * k1, "compiled", record_prediction=False)
+                per = max((_cpu_seconds(probe, 4 * k1) - _cpu_seconds(probe, k1)) / (3 * k1),
+                          1e-8)
+                probe.close()
+                extra = max(20_000, int(budget.seconds / per))
+                timers.append(CosimTimer(case, name, k1 + extra, "compiled",
+                                         record_prediction=False))
+                spans.append((k1, extra))
+            samples = [[] for _ in group]
+            for _ in range(max(3, budget.repeats)):
+                for i, (timer, (k1, extra)) in enumerate(zip(timers, spans)):
+                    short = _cpu_seconds(timer, k1)
+                    samples[i].append((_cpu_seconds(timer, k1 + extra) - short) / extra)
         finally:
-            for sampler in samplers:
-                sampler.close()
-        for case, step in zip(group, steps):
-            system = random_system(case)
-            twin = compiled_twin(make_controller(name, case, system,
-                                                 random_signal(case, (case.N + 10) * case.h)))
-            out[case] = (step, twin.nbytes)
+            for timer in timers:
+                timer.close()
+        for case, timer, values in zip(group, timers, samples):
+            out[case] = (statistics.median(values), timer.controller.nbytes)
     return out
 
 
 def core_step_s(name: str, case: Case, steps: int = 200_000, repeats: int = 5) -> float:
-    """Median seconds per step of the controller core alone (open loop, no recording)."""
+    """Median CPU seconds per step of the controller core alone (open loop, no recording)."""
     from orchestrator.engine import compiled_twin
 
     system = random_system(case)
@@ -72,9 +97,9 @@ def core_step_s(name: str, case: Case, steps: int = 200_000, repeats: int = 5) -
     twin.step_many(xs, sig[:steps], record=False)       # warm-up
     times = []
     for r in range(1, repeats + 1):
-        start = time.perf_counter_ns()
+        start = time.process_time_ns()      # CPU time: the call is single-threaded C
         twin.step_many(xs, sig[r * steps:(r + 1) * steps], record=False)
-        times.append((time.perf_counter_ns() - start) * 1e-9 / steps)
+        times.append((time.process_time_ns() - start) * 1e-9 / steps)
     return statistics.median(times)
 
 
@@ -87,3 +112,45 @@ def startup_s(args: tuple[str, ...], repeats: int = 3) -> float:
                        capture_output=True, check=True)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
+
+
+def batch_cpu_per_run(samples: tuple, controllers, engine: str, workers: int = 2,
+                      seed: int = 11) -> float:
+    """CPU seconds per run of a paper Monte Carlo, driver and workers together.
+
+    Two batches (``samples`` = (small, large) signals, each run with every controller, T =
+    10, summary storage, ``processes`` executor with ``workers`` workers) in a child
+    process each; the child's own and its exited workers' CPU time
+    (``RUSAGE_SELF + RUSAGE_CHILDREN``) of the larger minus the smaller, per extra run.
+    ``workers / cpu_per_run`` is then the rate the batch reaches on idle cores -- what
+    a shared machine's wall clock cannot show.
+    """
+    cpu = []
+    for size in samples:
+        proc = subprocess.run([sys.executable, "-c", _BATCH_CPU, engine, str(size),
+                               str(workers), str(seed), ",".join(controllers)], cwd=ROOT,
+                              capture_output=True, text=True, check=True)
+        cpu.append(float(proc.stdout.strip().splitlines()[-1]))
+    runs = [s * len(controllers) for s in samples]
+    return (cpu[1] - cpu[0]) / (runs[1] - runs[0])
+
+
+_BATCH_CPU = """
+import resource, sys, tempfile
+from orchestrator.batch import montecarlo_specs, run_batch
+
+def main():
+    engine, size, workers, seed, names = sys.argv[1:6]
+    specs = montecarlo_specs("paper", int(size), controllers=tuple(names.split(",")),
+                             seed=int(seed), engine=engine)
+    with tempfile.TemporaryDirectory() as tmp:
+        report = run_batch(specs, executor="processes", workers=int(workers), out_dir=tmp,
+                           store="summary")
+    assert set(report.statuses) == {"ok"}, report.statuses
+    cpu = sum(getattr(resource.getrusage(who), f) for who in
+              (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN) for f in ("ru_utime", "ru_stime"))
+    print(cpu)
+
+if __name__ == "__main__":
+    main()
+"""

@@ -50,6 +50,9 @@ class Plan:
     dostep_repeats: int = 7
     batch_samples: tuple = (4, 12)   # Monte Carlo signals of the small and large batch
     batch_samples_compiled: tuple = (20, 80)   # the same with engine="compiled"
+    batch_cpu_samples: tuple = (4, 16)        # CPU per run (benchmarks.engine), Python loop
+    batch_cpu_samples_compiled: tuple = (20, 220)   # and compiled: 600 extra runs, so that
+    # the per-batch start-up's own spread (about 0.5 CPU s) stays small against them
     batch_controllers: tuple = CONTROLLERS
     memory: tuple = ()                # (case, controllers) pairs
     literal: tuple = ()               # co-sim (case, controller) also timed vs the literal loop
@@ -86,6 +89,7 @@ QUICK = Plan(
     cosim=((c(2, 3, 100), ("U1",)),),
     dostep_steps=20_000, dostep_repeats=3, dostep_delays=(1000,),
     batch_samples=(1, 2), batch_controllers=("U1",), batch_samples_compiled=(1, 2),
+    batch_cpu_samples=(1, 2), batch_cpu_samples_compiled=(1, 3),
     compiled=((c(2, 3, 100), "U1"),), core_loop=((c(2, 3, 100), "U1"),),
     scaling=(c(2, 3, 100),),
     core_cases=((c(2, 3, 100), "U1"),),
@@ -176,10 +180,21 @@ def measure_batch(results: Results, plan: Plan) -> None:
                                                            plan.batch_controllers)
         results.extra[f"batch{workers}-compiled"] = batch_throughput(
             workers, plan.batch_samples_compiled, plan.batch_controllers, engine="compiled")
+    measure_batch_cpu(results, plan)
     for name in plan.batch_controllers:
         key = ("cosim", name, targets.PAPER)
         if key not in results.naive:
             results.naive[key] = time_naive(name, targets.PAPER, plan.naive_budget, plant=True)
+
+
+def measure_batch_cpu(results: Results, plan: Plan) -> None:
+    """CPU seconds per Monte Carlo run, driver and 2 workers together, for each engine."""
+    from benchmarks.engine import batch_cpu_per_run
+
+    for engine, samples in (("python", plan.batch_cpu_samples),
+                            ("compiled", plan.batch_cpu_samples_compiled)):
+        results.extra[f"batch-cpu-{engine}"] = batch_cpu_per_run(
+            samples, plan.batch_controllers, engine)
 
 
 def measure_memory(results: Results, plan: Plan) -> None:

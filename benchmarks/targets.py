@@ -151,6 +151,15 @@ def batch_rows(results: Results) -> list[Row]:
             rows.append(Row(f"{what}, steady", f"{tp.runs[1]} - {tp.runs[0]} runs", steady,
                             naive_text, times(_ratio(tp.steady, naive_rate)),
                             f">= {target:g} runs/s" if workers == 2 else "", status(ok)))
+        cpu = results.extra.get(f"batch-cpu-{'compiled' if engine else 'python'}")
+        if cpu:
+            rate = 2 / cpu
+            label = "compiled engine" if engine else "Python loop"
+            rows.append(Row(f"Monte Carlo paper T=10, 2 workers, {label}, CPU per run",
+                            "driver + workers, extra runs of the larger batch",
+                            f"{cpu * 1e3:.3g} ms = {rate:.3g} runs/s on 2 idle cores",
+                            naive_text, times(_ratio(rate, naive_rate)),
+                            f">= {target:g} runs/s", status(rate >= target)))
     return rows
 
 
