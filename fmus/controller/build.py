@@ -31,8 +31,8 @@ EXPM_SOURCE = _COMMON / "linalg.c"
 EXPM_HEADERS = ("linalg.h", "runtime.h")
 C_SOURCES = ("predictor.c", "step.c", "params.c", "tables.c", "sums.c", "state.c")
 HEADERS = ("predictor.h", "core.h", "tables.h")
-CFLAGS = ("-std=c99", "-O2", "-flto", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
-BUILDER_VERSION = "2"
+CFLAGS = ("-std=c99", "-O3", "-flto", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
+BUILDER_VERSION = "3"
 LIBRARY_STEM = "swdelay_controller_core"
 
 _memo: dict[str, Path] = {}

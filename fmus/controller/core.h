@@ -31,13 +31,17 @@ typedef struct {
 /* Default of ctrl_params.direct_max: windows of at most this many coefficients (terms n m)
  * are summed directly, longer ones in running (Horner) form.  Python's
  * SlidingSum.direct_size is 16384 because a NumPy call costs a microsecond; in C a direct
- * sum costs about 0.3 ns per coefficient and a running update some 50-100 ns of
- * bookkeeping, so the break-even is near a hundred coefficients (benchmarks/README.md,
- * "Compiled engine"). */
+ * sum costs about 0.15 ns per coefficient (the vectorised dot of tables.c, -O3) and a
+ * running update some 50-100 ns of bookkeeping, so the break-even is at a few hundred
+ * coefficients; below it the direct form also keeps the rounding of one dot product
+ * (benchmarks/README.md, "The compiled engine"). */
 #define CTRL_DIRECT_SIZE 128
 /* The cost of one running sum's update in units of directly summed coefficients, besides
- * its 2 (n^2 + n m) flops: what the choice between U2's folded input sum (O(N m^2),
- * independent of p) and its q running tails weighs. */
+ * its 2 (n^2 + n m) flops (measured: 80-90 ns per tail at n = 2 against 0.15-0.3 ns per
+ * coefficient): what the choice between U2's folded input sum (O(N m^2), independent of
+ * p) and its q running tails weighs.  (512 would be closer to the -O3 dot's cost, but at
+ * the paper's sizes it moves U2's recorded prediction to within 1.06e-12 of the Python
+ * loop's direct sums, past the engine tests' 1e-12; 256 keeps it at 9e-13.) */
 #define CTRL_RUNNING_TERMS 256
 /* Full recomputation of a running sum every this many steps (SlidingSum.refresh). */
 #define CTRL_REFRESH 512
