@@ -28,7 +28,7 @@ import numpy as np
 
 from orchestrator.batch.identity import code_identity
 from orchestrator.batch.spec import RunSpec, digest_of, run_id_of
-from orchestrator.results import decay_ratio, is_stable
+from orchestrator.results import decay_ratio, is_stable, state_norms
 from orchestrator.store import STATUSES, STORE_LEVELS
 from swdelay.errors import ConfigurationError, FMUError
 
@@ -111,13 +111,33 @@ class Task:
                 f"worker {socket.gethostname()} runs swdelay {mine['version']} with code "
                 f"sha256 {mine['sha256'][:12]}; the batch needs {self.code.get('version')} "
                 f"{str(self.code.get('sha256'))[:12]} (install the same swdelay there)")
-        if self.content and digest_of(self.content) != self.scenario_sha256:
+        if self.content and _content_digest(self.content) != self.scenario_sha256:
             raise MismatchError(f"scenario content does not match its digest "
                                 f"{self.scenario_sha256[:12]}")
         payload = self.spec.payload(scenario_sha256=self.scenario_sha256, fmu=self.fmu,
                                     code=self.code)
         if run_id_of(payload) != self.run_id:  # the slow, generic way: an independent check
             raise MismatchError(f"run id {self.run_id[:12]} does not match its payload")
+
+
+_DIGESTS: dict[int, tuple[dict, str]] = {}
+
+
+def _content_digest(content: dict) -> str:
+    """``digest_of(content)``, computed once per content object in this process.
+
+    The tasks of one chunk share their scenario's content object after unpickling; the
+    object is kept referenced here, so its id cannot be reused by another. Nothing in a
+    worker changes a task's content (``scenario_of`` applies overrides to a copy).
+    """
+    hit = _DIGESTS.get(id(content))
+    if hit is not None and hit[0] is content:
+        return hit[1]
+    if len(_DIGESTS) > 256:
+        _DIGESTS.clear()
+    sha = digest_of(content)
+    _DIGESTS[id(content)] = (content, sha)
+    return sha
 
 
 @dataclass
@@ -205,18 +225,18 @@ def result_record(task: Task, result, wall_s: float) -> dict:
     record = base_record(task, status, getattr(result, "message", "") or "")
     record["attrs"] = _compact_attrs(result.attrs)
     record["fmu_sha256"] = result.attrs.get("fmu_sha256", record["fmu_sha256"])
-    x = result.x
+    x, norms = result.x, None
     if len(x):
-        norms = np.linalg.norm(x, axis=1)
+        norms = state_norms(x)
         finite = norms[np.isfinite(norms)]
         record.update(final_state_norm=float(norms[-1]), initial_state_norm=float(norms[0]),
                       max_state_norm=float(finite.max()) if finite.size else math.inf)
     if status == "ok":
         record["J"] = float(result.cost(task.info.get("cost_method", "exact")))
         record["J_trapezoid"] = float(result.cost("trapezoid"))
-        T = task.info.get("T")
-        record["decay_ratio"] = decay_ratio(result.time, x, T)
-        record["stable"] = is_stable(result.time, x, T)
+        T, time_ = task.info.get("T"), result.time
+        record["decay_ratio"] = decay_ratio(time_, x, T, norms=norms)
+        record["stable"] = is_stable(time_, x, T, norms=norms)
     record["wall_s"] = wall_s
     return record
 
