@@ -13,13 +13,10 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import importlib.metadata
-import itertools
 import logging
 import math
 import platform
-import re
 import shutil
 import time
 import weakref
@@ -31,63 +28,33 @@ from pathlib import Path
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
+from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
+from orchestrator import fmu_values
+from orchestrator.fmi_glue import (
+    FMU_LOGGER,
+    LEVELS,
+    LOG_ROUTES,
+    STATUS,
+    Buffers,
+    checked,
+    elements,
+    indexed,
+    instance_name,
+    loop_calls,
+    shared_callbacks,
+)
 from orchestrator.results import SimulationResult
+from orchestrator.store import sha256_file
 from swdelay.errors import ConfigurationError, DimensionError, FMUError
 
-FMU_LOGGER = logging.getLogger("swdelay.fmu")
+#: Earlier names of :data:`orchestrator.fmi_glue.LOG_ROUTES` and
+#: :func:`orchestrator.fmi_glue.shared_callbacks`, still imported from here by tests.
+_LOG_ROUTES, _shared_callbacks = LOG_ROUTES, shared_callbacks
 
-# fmpy's native logger proxy (fmpy.logging.addLoggerProxy) keeps ONE process-wide pointer
-# to the last Python logger it was given, and fmpy's own default callbacks go through it
-# too. So the callbacks are created once per process and never freed, and each message is
-# routed to its CoSimulation by instance name (a per-object callback would leave a
-# dangling pointer once that object is collected: a segfault in the next FMU that logs).
-_LOG_ROUTES: dict[bytes, weakref.ref] = {}
-_INSTANCE_NUMBERS = itertools.count(1)
-_CALLBACKS: list[fmi2CallbackFunctions] = []
-
-
-def _route_log(env, instance, status, category, message) -> None:
-    text = message.decode("utf-8", "replace") if message else ""
-    cat = category.decode("utf-8", "replace") if category else ""
-    ref = _LOG_ROUTES.get(instance or b"")
-    sim = ref() if ref is not None else None
-    if sim is not None:
-        sim._log(status, cat, text)
-    else:
-        name = instance.decode("utf-8", "replace") if instance else "?"
-        FMU_LOGGER.log(_LEVELS.get(status, logging.ERROR), "%s [%s] %s", name, cat, text)
-
-
-def _shared_callbacks() -> fmi2CallbackFunctions:
-    """The process-wide FMI callbacks (logger routed by instance name, calloc/free)."""
-    if not _CALLBACKS:
-        from fmpy import calloc, free
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(_route_log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(callbacks))
-        except (ImportError, OSError, AttributeError):  # messages arrive unformatted
-            pass
-        _CALLBACKS.append(callbacks)
-    return _CALLBACKS[0]
-_LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR,
-           4: logging.CRITICAL}
-_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-_INDEXED = re.compile(r"^(?P<base>[A-Za-z_]\w*)\[(?P<idx>[\d,\s]+)\]$")
+__all__ = ["CoSimulation", "PortMap", "one_blas_thread", "package_versions", "sha256_file",
+           "FMU_LOGGER"]
 
 
 @dataclass(frozen=True)
@@ -113,24 +80,6 @@ class PortMap:
     delayed_inputs: Sequence[str] | None = None
 
 
-def _indexed(names, base: str) -> list[str]:
-    found = []
-    for name in names:
-        match = _INDEXED.match(name)
-        if match and match["base"] == base and "," not in match["idx"]:
-            found.append((int(match["idx"]), name))
-    return [name for _, name in sorted(found)]
-
-
-def sha256_file(path) -> str:
-    """SHA-256 of a file, hex."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
 def package_versions() -> dict[str, str]:
     """Versions of swdelay and the libraries a result depends on (a fresh copy)."""
     return dict(_package_versions())
@@ -145,57 +94,6 @@ def _package_versions() -> dict[str, str]:
             out[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             out[name] = "unknown"
-    return out
-
-
-class _Buffers:
-    """ctypes value-reference and value arrays allocated once, with NumPy views.
-
-    ``size`` is the number of values (FMI 3: a value reference of an array takes all
-    its elements); by default one per value reference.
-    """
-
-    def __init__(self, vrs: Sequence[int], ctype=ctypes.c_double, size: int | None = None):
-        self.n = len(vrs)
-        size = self.n if size is None else size
-        self.vr = (ctypes.c_uint * max(self.n, 1))(*vrs)
-        self.values = (ctype * max(size, 1))()
-        self.view = np.ctypeslib.as_array(self.values)[:size]
-
-
-@dataclass(frozen=True)
-class _Element:
-    """One element of an FMI 3 variable, named and typed like an FMI 2 scalar."""
-
-    name: str
-    type: str
-    causality: str
-    variability: str
-    initial: str | None
-    start: str | None
-    valueReference: int
-    index: int
-    size: int
-
-
-_FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer"}
-
-
-def _elements(md) -> dict[str, _Element]:
-    """Every element of an FMI 3 model's variables by FMI 2 style name (``A[1,2,1]``)."""
-    out = {}
-    for var in md.modelVariables:
-        dims = [int(d.start) for d in var.dimensions]
-        size = int(np.prod(dims)) if dims else 1
-        starts = str(var.start).split() if var.start is not None else [None] * size
-        names = ([var.name] if not dims else
-                 [f"{var.name}[{','.join(str(i + 1) for i in idx)}]"
-                  for idx in np.ndindex(*dims)])
-        for k, name in enumerate(names):
-            out[name] = _Element(name, _FMI3_TYPES.get(var.type, var.type), var.causality,
-                                 var.variability, var.initial,
-                                 starts[k] if k < len(starts) else None,
-                                 var.valueReference, k, size)
     return out
 
 
@@ -244,7 +142,7 @@ class CoSimulation:
             raise ConfigurationError(f"{self.fmu_path.name}: FMI {md.fmiVersion}; "
                                      "CoSimulation drives FMI 2.0 and 3.0 FMUs")
         self.fmi_version = int(md.fmiVersion[0])
-        self.variables = (_elements(md) if self.fmi_version == 3
+        self.variables = (elements(md) if self.fmi_version == 3
                           else {v.name: v for v in md.modelVariables})
         self.ports = self._resolve_ports(ports or PortMap())
         self.sha256 = sha256_file(self.fmu_path)
@@ -252,18 +150,18 @@ class CoSimulation:
         self._fmu: FMU2Slave | None = None
         self._state = "closed"        # closed | fresh | used | broken
         self.log_tail: deque[str] = deque(maxlen=50)
-        self._instance_name = f"swdelay-{next(_INSTANCE_NUMBERS)}"
-        _LOG_ROUTES[self._instance_name.encode()] = weakref.ref(self)
-        self._callbacks = _shared_callbacks()
+        self._instance_name = instance_name()
+        LOG_ROUTES[self._instance_name.encode()] = weakref.ref(self)
+        self._callbacks = shared_callbacks()
 
     # -- setup ------------------------------------------------------------------------
 
     def _resolve_ports(self, ports: PortMap) -> PortMap:
         names = list(self.variables)
-        states = list(ports.states) if ports.states is not None else _indexed(names, "x")
-        inputs = list(ports.inputs) if ports.inputs is not None else _indexed(names, "u")
+        states = list(ports.states) if ports.states is not None else indexed(names, "x")
+        inputs = list(ports.inputs) if ports.inputs is not None else indexed(names, "u")
         delayed = (list(ports.delayed_inputs) if ports.delayed_inputs is not None
-                   else _indexed(names, "u_delayed"))
+                   else indexed(names, "u_delayed"))
         mode = ports.mode
         if mode == "sigma" and mode not in self.variables:
             mode = None                # the default port is optional
@@ -281,6 +179,9 @@ class CoSimulation:
                                     f"expected {causality!r}")
                 elif role != "mode" and var.type != "Real":
                     problems.append(f"{role} port {name!r}: type {var.type}, expected Real")
+        if delayed and len(delayed) != len(inputs):
+            problems.append(f"delayed input ports {list(delayed)}: {len(delayed)} given for "
+                            f"{len(inputs)} inputs; expected none or one per input")
         if not states:
             problems.append(f"{self.fmu_path.name}: no state outputs (x[i]); pass "
                             "ports=PortMap(states=[...])")
@@ -295,8 +196,8 @@ class CoSimulation:
 
     def _log(self, status: int, category: str, text: str) -> None:
         """Keep the FMU's message for error reports and forward it to ``swdelay.fmu``."""
-        self.log_tail.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
-        FMU_LOGGER.log(_LEVELS.get(status, logging.ERROR), "%s [%s] %s",
+        self.log_tail.append(f"[{STATUS[status] if 0 <= status < 6 else status}] {text}")
+        FMU_LOGGER.log(LEVELS.get(status, logging.ERROR), "%s [%s] %s",
                        self.fmu_path.stem, category, text)
 
     def _arrays(self, names) -> list[int] | None:
@@ -312,10 +213,10 @@ class CoSimulation:
             k += first.size
         return vrs
 
-    def _buffers(self, names, ctype=ctypes.c_double) -> _Buffers:
+    def _buffers(self, names, ctype=ctypes.c_double) -> Buffers:
         if self.fmi_version == 3:
-            return _Buffers(self._arrays(names), ctype, size=len(names))
-        return _Buffers([self.variables[v].valueReference for v in names], ctype)
+            return Buffers(self._arrays(names), ctype, size=len(names))
+        return Buffers([self.variables[v].valueReference for v in names], ctype)
 
     def _instance(self) -> FMU2Slave:
         """Return a ready instance: instantiate once, fmi2Reset between runs."""
@@ -387,68 +288,14 @@ class CoSimulation:
 
     def check_start_values(self, start_values: Mapping[str, object]) -> None:
         """Raise ConfigurationError listing every unknown or non-settable name."""
-        problems = []
-        for name, value in start_values.items():
-            var = self.variables.get(name)
-            if var is None:
-                close = [n for n in self.variables if n.split("[")[0] == name.split("[")[0]]
-                hint = f" (e.g. {close[0]!r})" if close else ""
-                problems.append(f"start value {name!r}: no such variable in "
-                                f"{self.fmu_path.name}{hint}")
-            elif not _settable(var):
-                problems.append(f"start value {name!r}: causality {var.causality!r}, "
-                                f"variability {var.variability!r} cannot be set")
-            elif var.type in ("Real",) and not _is_real(value):
-                problems.append(f"start value {name!r}: expected a real number, got {value!r}")
-            elif var.type in ("Integer", "Enumeration") and not _is_int(value):
-                problems.append(f"start value {name!r}: expected an integer, got {value!r}")
-        if problems:
-            raise ConfigurationError(problems)
+        fmu_values.check_start_values(self.variables, self.fmu_path.name, start_values)
 
-    def _apply_start_values(self, fmu: FMU2Slave, start_values: Mapping[str, object]) -> None:
-        if self.fmi_version == 3:
-            self._apply_start_values_fmi3(fmu, start_values)
-            return
-        groups: dict[str, tuple[list[int], list]] = {}
-        for name, value in start_values.items():
-            var = self.variables[name]
-            vrs, vals = groups.setdefault(var.type, ([], []))
-            vrs.append(var.valueReference)
-            vals.append(value)
-        setters = {"Real": fmu.setReal, "Integer": fmu.setInteger,
-                   "Enumeration": fmu.setInteger, "Boolean": fmu.setBoolean,
-                   "String": fmu.setString}
-        for kind, (vrs, vals) in groups.items():
-            if kind == "Real":
-                vals = [float(v) for v in vals]
-            elif kind in ("Integer", "Enumeration"):
-                vals = [int(v) for v in vals]
-            setters[kind](vrs, vals)
-
-    def _apply_start_values_fmi3(self, fmu: FMU3Slave, start_values) -> None:
-        """Set whole arrays: the given elements over the start values of the others."""
-        arrays: dict[int, list] = {}
-        for name, value in start_values.items():
-            var = self.variables[name]
-            if var.valueReference not in arrays:
-                arrays[var.valueReference] = [
-                    _parse_start(v) for v in self.variables.values()
-                    if v.valueReference == var.valueReference]
-            arrays[var.valueReference][var.index] = value
-        for vr, values in arrays.items():
-            kind = next(v.type for v in self.variables.values() if v.valueReference == vr)
-            if kind == "Real":
-                fmu.setFloat64([vr], [float(v) for v in values])
-            else:
-                fmu.setInt32([vr], [int(v) for v in values])
+    def _apply_start_values(self, fmu, start_values: Mapping[str, object]) -> None:
+        fmu_values.apply_start_values(fmu, self.variables, self.fmi_version, start_values)
 
     def default_start_values(self) -> dict[str, object]:
         """Start values declared in the model description (parameters and inputs)."""
-        out = {}
-        for name, var in self.variables.items():
-            if var.start is not None and _settable(var):
-                out[name] = _parse_start(var)
-        return out
+        return fmu_values.default_start_values(self.variables)
 
     # -- running ----------------------------------------------------------------------
 
@@ -508,7 +355,8 @@ class CoSimulation:
             stepper = compiled_twin(controller)
         merged = {**self.default_start_values(), **start_values}
         u_hist = self._u_history(u_history, merged)
-        rec = _Recording(n_steps, len(self.ports.states), len(self.ports.inputs))
+        rec = _Recording(n_steps, len(self.ports.states), len(self.ports.inputs),
+                         len(self.ports.delayed_inputs), interleaved=engine != "compiled")
         limit = self.timeout if timeout is None else timeout
         wall = time.perf_counter()
         with one_blas_thread():
@@ -597,109 +445,75 @@ class CoSimulation:
         diverged = any("diverged" in line for line in list(self.log_tail)[-5:])
         return ("diverged" if diverged else "fmu_error"), text
 
-    def _raw(self, fmu: FMU2Slave, name: str):
-        """The ctypes function fmpy configured, called without fmpy's per-call wrapper.
-
-        fmpy's ``_call`` costs a few microseconds per call; here the status is checked
-        inline instead (anything above Warning raises ``FMICallException`` as fmpy does).
-        With an ``fmi_call_logger`` the wrapped method is used so that every call is traced.
-        """
-        if self.fmi_call_logger is not None:
-            return getattr(fmu, name)
-        func = fmu._functions[name]
-
-        def call(*args, _func=func, _name=name):
-            status = _func(*args)
-            if status > 1:
-                raise FMICallException(function=_name, status=status)
-            return status
-
-        return call
-
     def _steps(self, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, rec,
                record_prediction=True):
-        """The loop of the timing contract; one preallocated ctypes array per port group."""
-        comp = fmu.component
-        if self.fmi_version == 3:
-            get_real, set_real, set_int, do_step = self._fmi3_calls(fmu)
-        elif self.fmi_call_logger is not None:       # fmpy's wrappers trace every call
-            get_real, set_real, set_int, do_step = (getattr(fmu, name) for name in (
-                "fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep"))
-        else:   # the bare ctypes functions; their status is checked inline below
-            get_real, set_real, set_int, do_step = (fmu._functions[name] for name in (
-                "fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep"))
-        n_x = len(self.ports.states)
-        # x and u_delayed are read with one fmi2GetReal per step
-        outs = self._buffers(self.ports.states + self.ports.delayed_inputs)
-        x_view, ud_view = outs.view[:n_x], outs.view[n_x:]
-        us = self._buffers(self.ports.inputs)
-        mode_var = self.variables.get(self.ports.mode) if self.ports.mode else None
+        """The loop of the timing contract, with the FMU reading and writing the recording.
+
+        One ``fmi2GetReal`` per step writes x(t_k) and u_delayed(t_k) straight into row k
+        of the recording, ``fmi2SetReal`` reads u_k from it, ``fmi2SetInteger`` runs only
+        when sigma changes (an FMU input keeps its value); the calls are the FMU's own
+        functions on addresses (:func:`orchestrator.fmi_glue.loop_calls`), their status
+        checked here (above Warning raises ``FMICallException``, as fmpy does). Row k is
+        checked for finiteness after the controller call: a non-finite x, u_delayed or
+        u_k stops the run at step k with status ``"diverged"``.
+        """
+        comp, ports = fmu.component, self.ports
+        outs = self._buffers(ports.states + ports.delayed_inputs)
+        us = self._buffers(ports.inputs)
+        mode_var = self.variables.get(ports.mode) if ports.mode else None
         integer_mode = mode_var is not None and mode_var.type != "Real"
-        ms = self._buffers([self.ports.mode] if mode_var else [],
+        ms = self._buffers([ports.mode] if mode_var else [],
                            ctypes.c_int if integer_mode else ctypes.c_double)
+        out_vr, u_vr, mode_vr = (ctypes.addressof(b.vr) for b in (outs, us, ms))
+        get_real, set_real, set_int, do_step = loop_calls(
+            fmu, self.fmi_version, self.fmi_call_logger is not None,
+            {out_vr: outs.size, u_vr: us.size, mode_vr: ms.size})
         set_mode = set_int if integer_mode else set_real
+        get_name, set_name, int_name, step_name = _CALL_NAMES[self.fmi_version]
+        mode_name = int_name if integer_mode else set_name
+        mode_values, mode_address = ms.values, ctypes.addressof(ms.values)
+        X, U, TAU, P, block = rec.x, rec.u, rec.tau, rec.p, rec.block
+        base, stride = block.ctypes.data, block.strides[0]
+        u_offset = U.ctypes.data - base
+        n_out, n_u, has_mode = outs.n, us.n, ms.n > 0
         self.log_tail.clear()
-        _checked(get_real(comp, outs.vr, outs.n, outs.values), "GetReal")
-        controller.reset(t0, x0=x_view.copy(), u_history=u_hist.copy())
+        checked(get_real(comp, out_vr, n_out, base), get_name)
+        controller.reset(t0, x0=X[0].copy(), u_history=u_hist.copy())
         deadline = math.inf if limit is None else time.perf_counter() + limit
-        X, U, UD, TAU, P = rec.x, rec.u, rec.ud, rec.tau, rec.p
-        isfinite, clock = math.isfinite, time.perf_counter
-        has_ud, mode_set = len(ud_view) > 0, None
-        out_vr, n_out, out_values = outs.vr, outs.n, outs.values
-        u_vr, n_u, u_values, u_view = us.vr, us.n, us.values, us.view
-        modes = sigmas.tolist()          # plain ints
-        for k in range(n_steps + 1):
-            t = t0 + k * h
-            rec.t_fail = t
-            if (status := get_real(comp, out_vr, n_out, out_values) or 0) > 1:
-                _checked(status, "GetReal")
-            xk = X[k]
-            xk[:] = x_view
-            if has_ud:
-                UD[k] = ud_view
-            rec.rows = k + 1
-            sigma = modes[k]
-            if ms.n and sigma != mode_set:   # an FMU input keeps its value between steps
-                ms.values[0] = sigma
-                _checked(set_mode(comp, ms.vr, 1, ms.values),
-                         "SetInteger" if integer_mode else "SetReal")
-                mode_set = sigma
-            u = controller(t, xk, sigma)
-            U[k] = u
-            TAU[k] = controller.tau
-            if record_prediction:
-                P[k] = controller.prediction
-            u_view[:] = u
-            if not (isfinite(sum(out_values)) and isfinite(sum(u_values))):
-                return "diverged", _non_finite(xk, U[k], k, t)
-            if k == n_steps:
-                break
-            if (status := set_real(comp, u_vr, n_u, u_values) or 0) > 1:
-                _checked(status, "SetReal")
-            if (status := do_step(comp, t, h, 1) or 0) > 1:
-                _checked(status, "DoStep")
-            if clock() > deadline:
-                return "timeout", f"wall-clock limit {limit:g} s reached at t = {t + h:g}"
+        isfinite, clock, modes, mode_set = math.isfinite, time.perf_counter, sigmas.tolist(), None
+        k = rows = 0
+        try:
+            for k in range(n_steps + 1):
+                t = t0 + k * h
+                row = base + k * stride
+                if (status := get_real(comp, out_vr, n_out, row)) > 1:
+                    checked(status, get_name)
+                rows = k + 1
+                sigma = modes[k]
+                if has_mode and sigma != mode_set:
+                    mode_values[0] = sigma
+                    if (status := set_mode(comp, mode_vr, 1, mode_address)) > 1:
+                        checked(status, mode_name)
+                    mode_set = sigma
+                xk = X[k]
+                U[k] = controller(t, xk, sigma)
+                TAU[k] = controller.tau
+                if record_prediction:
+                    P[k] = controller.prediction
+                if not isfinite(sum(values := block[k].tolist())) and not all(
+                        map(isfinite, values)):
+                    return "diverged", _non_finite(xk, U[k], k, t)
+                if k == n_steps:
+                    break
+                if (status := set_real(comp, u_vr, n_u, row + u_offset)) > 1:
+                    checked(status, set_name)
+                if (status := do_step(comp, t, h, 1)) > 1:
+                    checked(status, step_name)
+                if clock() > deadline:
+                    return "timeout", f"wall-clock limit {limit:g} s reached at t = {t + h:g}"
+        finally:
+            rec.rows, rec.t_fail = rows, t0 + k * h
         return "ok", ""
-
-    def _fmi3_calls(self, fmu: FMU3Slave):
-        """fmi3GetFloat64, fmi3SetFloat64, fmi3SetInt32, fmi3DoStep called like their FMI 2
-        counterparts (a buffer holds whole arrays, so nValues is its length)."""
-        get, set_, set_int = (self._raw(fmu, name) for name in (
-            "fmi3GetFloat64", "fmi3SetFloat64", "fmi3SetInt32"))
-        step = self._raw(fmu, "fmi3DoStep")
-        flags = [ctypes.c_bool() for _ in range(3)]
-        last = ctypes.c_double()
-        refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
-
-        def sized(func):
-            return lambda comp, vr, nvr, values: func(comp, vr, nvr, values,
-                                                      len(values) if nvr else 0)
-
-        def do_step(comp, t, h, no_set):
-            return step(comp, t, h, bool(no_set), *refs)
-
-        return sized(get), sized(set_), sized(set_int), do_step
 
     def _attrs(self, controller, h, T, t0, merged, start_values, u_hist, wall) -> dict:
         describe = getattr(controller, "describe", None)
@@ -711,7 +525,7 @@ class CoSimulation:
                           "mode": self.ports.mode,
                           "delayed_inputs": list(self.ports.delayed_inputs)},
                 "wall_time_s": wall}
-        plant = _plant_from_values(merged, len(self.ports.states), len(self.ports.inputs))
+        plant = fmu_values.plant_from_values(merged, len(self.ports.states), len(self.ports.inputs))
         if plant is not None:
             plant["u_history"] = u_hist.tolist()
             meta["plant"] = plant
@@ -719,14 +533,30 @@ class CoSimulation:
         return meta
 
 
-class _Recording:
-    """Preallocated arrays for one run; ``rows`` counts the grid points recorded."""
+_CALL_NAMES = {2: ("fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep"),
+               3: ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3SetInt32", "fmi3DoStep")}
 
-    def __init__(self, n_steps: int, n: int, m: int):
+
+class _Recording:
+    """Preallocated arrays for one run; ``rows`` counts the grid points recorded.
+
+    The Python loop records x, u_delayed and u of step k in one row of :attr:`block`
+    (``[x | u_delayed | u]``, u_delayed left out when the FMU has none), which the FMU
+    reads and writes in place; :attr:`x`, :attr:`ud` and :attr:`u` are views of it. With
+    ``interleaved=False`` (the compiled engine) they are separate C-contiguous arrays.
+    """
+
+    def __init__(self, n_steps: int, n: int, m: int, n_delayed: int | None = None,
+                 interleaved: bool = True):
         rows = n_steps + 1
-        self.x = np.full((rows, n), np.nan)
-        self.u = np.full((rows, m), np.nan)
-        self.ud = np.full((rows, m), np.nan)
+        n_ud = m if n_delayed is None else n_delayed
+        if interleaved:
+            self.block = np.full((rows, n + n_ud + m), np.nan)
+            self.x, self.u = self.block[:, :n], self.block[:, n + n_ud:]
+            self.ud = self.block[:, n:n + m] if n_ud else np.full((rows, m), np.nan)
+        else:
+            self.block = None
+            self.x, self.u, self.ud = (np.full((rows, w), np.nan) for w in (n, m, m))
         self.tau = np.full(rows, np.nan)
         self.p = np.full((rows, n), np.nan)
         self.rows = 0
@@ -738,13 +568,6 @@ class _Recording:
         return SimulationResult.from_arrays(time_grid, self.x[:r], self.u[:r], self.ud[:r],
                                             sigmas[:r], self.tau[:r], self.p[:r],
                                             attrs=attrs, status=status, message=message)
-
-
-def _checked(status, name: str) -> None:
-    """Raise FMICallException, as fmpy does, for a status above fmi2Warning (FMI 3: the
-    wrappers of :meth:`CoSimulation._fmi3_calls` raise themselves and return None)."""
-    if status is not None and status > 1:
-        raise FMICallException(function=f"fmi2{name}", status=status)
 
 
 _BLAS: list = []      # the process's threadpoolctl controller, scanned once
@@ -790,58 +613,7 @@ def _n_steps(h: float, T: float) -> int:
     return int(n)
 
 
-def _settable(var) -> bool:
-    if var.variability == "constant" or var.causality in ("independent", "calculatedParameter"):
-        return False
-    if var.causality in ("parameter", "input"):
-        return True
-    return var.initial in ("exact", "approx")
-
-
-def _is_real(value) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, bool) and math.isfinite(float(value))
-
-
-def _is_int(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool) or (
-        isinstance(value, float) and value.is_integer())
-
-
-def _parse_start(var):
-    if var.type == "Real":
-        return float(var.start)
-    if var.type in ("Integer", "Enumeration"):
-        return int(var.start)
-    if var.type == "Boolean":
-        return var.start in (True, "true", "1", 1)
-    return var.start
-
-
 def _jsonable(obj):
     from orchestrator.results import to_jsonable
 
     return to_jsonable(obj)
-
-
-def _plant_from_values(values: Mapping[str, object], n: int, m: int) -> dict | None:
-    """A, B, D of the swdelay plant from ``A[i,r,c]``, ``B[i,r,c]``, ``D`` values, if any."""
-    entries: dict[str, dict[tuple[int, ...], float]] = {"A": {}, "B": {}}
-    for name, value in values.items():
-        match = _INDEXED.match(name)
-        if match and match["base"] in entries:
-            idx = tuple(int(i) for i in match["idx"].split(","))
-            if len(idx) == 3:
-                entries[match["base"]][idx] = float(value)
-    if "D" not in values or not entries["A"] or not entries["B"]:
-        return None
-    p = max(i for i, _, _ in entries["A"])
-    A, B = np.zeros((p, n, n)), np.zeros((p, n, m))
-    try:
-        for (i, r, c), v in entries["A"].items():
-            A[i - 1, r - 1, c - 1] = v
-        for (i, r, c), v in entries["B"].items():
-            B[i - 1, r - 1, c - 1] = v
-    except IndexError:
-        return None
-    return {"A": A.tolist(), "B": B.tolist(), "D": float(values["D"])}

@@ -23,7 +23,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from orchestrator.cosim import _INSTANCE_NUMBERS, _LOG_ROUTES, _shared_callbacks
+from orchestrator.fmi_glue import LOG_ROUTES, instance_name, shared_callbacks
 from swdelay.errors import ConfigurationError, DimensionError, FMUError
 
 LOGGER = logging.getLogger("swdelay.fmu")
@@ -98,8 +98,8 @@ class FMUController:
         self._outbuf = (ctypes.c_double * len(self._vr_out))()
         self._sbuf = (ctypes.c_int * 1)()
         self.log_tail: deque[str] = deque(maxlen=50)
-        self._instance_name = f"swdelay-ctrl-{next(_INSTANCE_NUMBERS)}"
-        _LOG_ROUTES[self._instance_name.encode()] = weakref.ref(self)
+        self._instance_name = instance_name("swdelay-ctrl")
+        LOG_ROUTES[self._instance_name.encode()] = weakref.ref(self)
         self._unzipdir: str | None = None
         self._fmu: FMU2Slave | None = None
         self._instantiated = False
@@ -209,7 +209,7 @@ class FMUController:
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
                               modelIdentifier=md.coSimulation.modelIdentifier,
                               instanceName=self._instance_name)
-        self._fmu.instantiate(callbacks=_shared_callbacks())
+        self._fmu.instantiate(callbacks=shared_callbacks())
         self._instantiated = True
         return self._fmu
 

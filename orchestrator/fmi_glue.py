@@ -1,0 +1,236 @@
+"""fmpy glue shared by the loops: FMI callbacks and log routing, FMI 3 elements, raw calls.
+
+Everything here sits between :mod:`fmpy` and the loops of :mod:`orchestrator.cosim` and
+:mod:`orchestrator.fmu_controller`: the process-wide FMI 2 callbacks whose logger routes
+each message to its instance (:data:`LOG_ROUTES`, :func:`shared_callbacks`), unique
+instance names (:func:`instance_name`), FMI 3 arrays seen element by element like FMI 2
+scalars (:func:`elements`), ctypes value buffers (:class:`Buffers`), and the loop's FMI
+calls on plain addresses (:func:`loop_calls`).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import itertools
+import logging
+import re
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+
+FMU_LOGGER = logging.getLogger("swdelay.fmu")
+LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR,
+          4: logging.CRITICAL}
+STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+INDEXED = re.compile(r"^(?P<base>[A-Za-z_]\w*)\[(?P<idx>[\d,\s]+)\]$")
+
+# fmpy's native logger proxy (fmpy.logging.addLoggerProxy) keeps ONE process-wide pointer
+# to the last Python logger it was given, and fmpy's own default callbacks go through it
+# too. So the callbacks are created once per process and never freed, and each message is
+# routed to its owner by instance name (a per-object callback would leave a dangling
+# pointer once that object is collected: a segfault in the next FMU that logs).
+#: Instance name (bytes) -> weak reference to the object whose ``_log(status, category,
+#: text)`` receives that instance's messages.
+LOG_ROUTES: dict[bytes, weakref.ref] = {}
+_INSTANCE_NUMBERS = itertools.count(1)
+_CALLBACKS: list[fmi2CallbackFunctions] = []
+
+
+def instance_name(prefix: str = "swdelay") -> str:
+    """A process-unique FMI instance name, ``prefix-<number>``."""
+    return f"{prefix}-{next(_INSTANCE_NUMBERS)}"
+
+
+def _route_log(env, instance, status, category, message) -> None:
+    text = message.decode("utf-8", "replace") if message else ""
+    cat = category.decode("utf-8", "replace") if category else ""
+    ref = LOG_ROUTES.get(instance or b"")
+    owner = ref() if ref is not None else None
+    if owner is not None:
+        owner._log(status, cat, text)
+    else:
+        name = instance.decode("utf-8", "replace") if instance else "?"
+        FMU_LOGGER.log(LEVELS.get(status, logging.ERROR), "%s [%s] %s", name, cat, text)
+
+
+def shared_callbacks() -> fmi2CallbackFunctions:
+    """The process-wide FMI 2 callbacks (logger routed by instance name, calloc/free)."""
+    if not _CALLBACKS:
+        from fmpy import calloc, free
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(_route_log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(callbacks))
+        except (ImportError, OSError, AttributeError):  # messages arrive unformatted
+            pass
+        _CALLBACKS.append(callbacks)
+    return _CALLBACKS[0]
+
+
+def indexed(names, base: str) -> list[str]:
+    """The names ``base[i]`` (one index) among ``names``, in index order."""
+    found = []
+    for name in names:
+        match = INDEXED.match(name)
+        if match and match["base"] == base and "," not in match["idx"]:
+            found.append((int(match["idx"]), name))
+    return [name for _, name in sorted(found)]
+
+
+class Buffers:
+    """ctypes value-reference and value arrays allocated once, with NumPy views.
+
+    ``size`` is the number of values (FMI 3: a value reference of an array takes all
+    its elements); by default one per value reference.
+    """
+
+    def __init__(self, vrs: Sequence[int], ctype=ctypes.c_double, size: int | None = None):
+        self.n = len(vrs)
+        size = self.n if size is None else size
+        self.size = size
+        self.vr = (ctypes.c_uint * max(self.n, 1))(*vrs)
+        self.values = (ctype * max(size, 1))()
+        self.view = np.ctypeslib.as_array(self.values)[:size]
+
+
+@dataclass(frozen=True)
+class Element:
+    """One element of an FMI 3 variable, named and typed like an FMI 2 scalar."""
+
+    name: str
+    type: str
+    causality: str
+    variability: str
+    initial: str | None
+    start: str | None
+    valueReference: int
+    index: int
+    size: int
+
+
+_FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer"}
+
+
+def elements(md) -> dict[str, Element]:
+    """Every element of an FMI 3 model's variables by FMI 2 style name (``A[1,2,1]``)."""
+    out = {}
+    for var in md.modelVariables:
+        dims = [int(d.start) for d in var.dimensions]
+        size = int(np.prod(dims)) if dims else 1
+        starts = str(var.start).split() if var.start is not None else [None] * size
+        names = ([var.name] if not dims else
+                 [f"{var.name}[{','.join(str(i + 1) for i in idx)}]"
+                  for idx in np.ndindex(*dims)])
+        for k, name in enumerate(names):
+            out[name] = Element(name, _FMI3_TYPES.get(var.type, var.type), var.causality,
+                                var.variability, var.initial,
+                                starts[k] if k < len(starts) else None,
+                                var.valueReference, k, size)
+    return out
+
+
+class LoopCalls(NamedTuple):
+    """The loop's four FMI calls, on plain integer addresses.
+
+    ``get_real(component, vr, n_vr, values)``, ``set_real`` and ``set_int`` alike
+    (``vr`` and ``values`` are addresses), ``do_step(component, t, h, 1)``; each returns
+    the FMI status, which the loop checks (:func:`checked`).
+    """
+
+    get_real: object
+    set_real: object
+    set_int: object
+    do_step: object
+
+
+_vp, _size, _int, _double = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int, ctypes.c_double
+_FMI2_VALUES = ctypes.CFUNCTYPE(_int, _vp, _vp, _size, _vp)
+_FMI2_DO_STEP = ctypes.CFUNCTYPE(_int, _vp, _double, _double, _int)
+_FMI3_VALUES = ctypes.CFUNCTYPE(_int, _vp, _vp, _size, _vp, _size)
+_FMI3_DO_STEP = ctypes.CFUNCTYPE(_int, _vp, _double, _double, ctypes.c_bool, _vp, _vp, _vp,
+                                 _vp)
+
+
+def _address(func) -> int:
+    return ctypes.cast(func, _vp).value
+
+
+def loop_calls(fmu, fmi_version: int, traced: bool, sizes: dict[int, int]) -> LoopCalls:
+    """The FMI calls of the loop for ``fmu`` (an fmpy slave), on integer addresses.
+
+    Untraced FMI 2, they are the functions fmpy loaded from the FMU's library,
+    re-declared with ``void *`` arguments, so that the loop passes the addresses of its
+    recording rows straight to the FMU: no ctypes object is made and no value copied per
+    call (fmpy's own wrapper costs a few microseconds per call). ``traced`` (an
+    ``fmi_call_logger``) goes through fmpy's wrappers instead, so that every call is
+    logged; they raise :class:`fmpy.fmi1.FMICallException` themselves. FMI 3 calls take
+    the number of values too: ``sizes`` maps each value-reference address the loop uses
+    to its number of values (whole arrays).
+    """
+    funcs = fmu._functions
+    if fmi_version == 2 and not traced:
+        return LoopCalls(*(_FMI2_VALUES(_address(funcs[name])) for name in (
+            "fmi2GetReal", "fmi2SetReal", "fmi2SetInteger")),
+            _FMI2_DO_STEP(_address(funcs["fmi2DoStep"])))
+    if fmi_version == 2:
+        def traced2(method, ctype):
+            def call(c, vr, nvr, address):
+                return method(c, (ctypes.c_uint * nvr).from_address(vr), nvr,
+                              (ctype * max(sizes[vr], 1)).from_address(address))
+            return call
+
+        return LoopCalls(traced2(fmu.fmi2GetReal, _double), traced2(fmu.fmi2SetReal, _double),
+                         traced2(fmu.fmi2SetInteger, _int),
+                         lambda c, t, h, flag: fmu.fmi2DoStep(c, t, h, flag))
+    return _fmi3_calls(fmu, traced, sizes)
+
+
+def _fmi3_calls(fmu, traced: bool, sizes: dict[int, int]) -> LoopCalls:
+    """fmi3GetFloat64, fmi3SetFloat64, fmi3SetInt32, fmi3DoStep called like the FMI 2
+    calls (the number of values of a group is ``sizes[vr]``)."""
+    flags = [ctypes.c_bool() for _ in range(3)]
+    last = ctypes.c_double()
+    if traced:
+        def values(method, ctype):
+            def call(c, vr, nvr, address):
+                return method(c, (ctypes.c_uint * nvr).from_address(vr), nvr,
+                              (ctype * max(sizes[vr], 1)).from_address(address), sizes[vr])
+            return call
+
+        refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
+        return LoopCalls(values(fmu.fmi3GetFloat64, _double),
+                         values(fmu.fmi3SetFloat64, _double),
+                         values(fmu.fmi3SetInt32, ctypes.c_int32),
+                         lambda c, t, h, flag: fmu.fmi3DoStep(c, t, h, bool(flag), *refs))
+    funcs = fmu._functions
+
+    def untraced(name):
+        func = _FMI3_VALUES(_address(funcs[name]))
+        return lambda c, vr, nvr, address: func(c, vr, nvr, address, sizes[vr])
+
+    step = _FMI3_DO_STEP(_address(funcs["fmi3DoStep"]))
+    refs = [ctypes.addressof(f) for f in flags] + [ctypes.addressof(last)]
+    return LoopCalls(untraced("fmi3GetFloat64"), untraced("fmi3SetFloat64"),
+                     untraced("fmi3SetInt32"),
+                     lambda c, t, h, flag: step(c, t, h, bool(flag), *refs))
+
+
+def checked(status, name: str) -> None:
+    """Raise FMICallException, as fmpy does, for a status above Warning."""
+    if status is not None and status > 1:
+        raise FMICallException(function=name, status=status)
