@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
+from math import isfinite
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -30,6 +31,8 @@ if TYPE_CHECKING:
 #: Relative tolerance (in units of h) for recognising t as a grid point t0 + k h.
 GRID_RTOL = 1e-6
 EPS = float(np.finfo(float).eps)
+_ULPS = 8 * EPS
+_FLOAT64 = np.dtype(np.float64)
 
 
 class Controller(ABC):
@@ -113,6 +116,7 @@ class Controller(ABC):
         self._n_d = n_d
         self._use_dwell = bool(use_dwell_time) and n_d is not None
         self._x_shape = (self.n_states,)
+        self._grid_abs = GRID_RTOL * self.h
         self._parameters = dict(parameters or {})
         self.reset()
 
@@ -168,11 +172,13 @@ class Controller(ABC):
         """
         k = self._k
         # fast paths for the common, valid call; anything unusual takes the checked path
-        if not (isinstance(t, float) and abs(t - (self._t0 + k * self.h)) <= self._grid_tol(t)):
+        if not (isinstance(t, float)
+                and abs(t - (self._t0 + k * self.h)) <= self._grid_abs + _ULPS * abs(t)):
             k = self._grid_index(t)
-        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == self._x_shape:
+        if type(x) is np.ndarray and x.dtype is _FLOAT64 and x.shape == self._x_shape:
             x = x.copy()
-            if not np.isfinite(x).all():
+            # one sum is finite iff every entry is, short of an overflow (then checked)
+            if not isfinite(sum(x.tolist())):
                 x = self._state_vector(x, f"x at t = {float(t)!r}")
         else:
             x = self._state_vector(x, f"x at t = {float(t)!r}")
@@ -184,8 +190,11 @@ class Controller(ABC):
                 # in the exact discretisation; compat U1 keeps its one-term sum)
                 self._k0, self._s0 = k, sigma
             self._sigma_prev = sigma
-        self._n_tau = self._tau_steps(k)
-        self.tau = self._n_tau * self.h
+        if self._use_dwell:
+            self._n_tau = n_tau = min(max(0, self._k0 + self._n_d - k), self._N)
+            self.tau = n_tau * self.h
+        else:
+            self.tau = 0.0
         self._x, self._prediction = x, None
         u = self.step(k, x, sigma)
         self._k = k + 1
@@ -283,7 +292,7 @@ class Controller(ABC):
 
     def _grid_tol(self, t: float) -> float:
         """GRID_RTOL h, widened by a few ulps of t so that late grid points still match."""
-        return GRID_RTOL * self.h + 8 * EPS * abs(t)
+        return self._grid_abs + _ULPS * abs(t)
 
     def _grid_index(self, t) -> int:
         try:
