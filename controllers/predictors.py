@@ -71,6 +71,7 @@ class _LinearPredictor(Controller):
         self._hist = InputHistory(B.shape[2], N, shift)
         self._shift = shift
         self._q = len(averaged)
+        self._stacked = self._stacked_tables(N, n_top)
 
     def _average_tables(self, averaged, h, N, n_top):
         """M(n_tau) and c(l) of (4)/(12), averaged over triples, and each triple's columns.
@@ -126,10 +127,31 @@ class _LinearPredictor(Controller):
             self._full = [(self._M[N] @ self._seven_powers[s].apply(N, np.eye(n)),
                            self._M[N] @ self._seven_cols[s]) for s in range(p)]
 
+    def _stacked_tables(self, N, n_top):
+        """[M(n_tau); averaged E^(N - n_tau)] and [c; averaged input columns], or None.
+
+        For small problems (the averaged power table and input columns of
+        :meth:`predict` exist, and tau < D_c) u_k and the prediction share their two
+        products: ``y = H[n_tau] X_t + W[:, (n_tau + e) m:] window``, u_k = y[:m] and
+        P = y[m:]; the c columns are shifted by e blocks so that both parts read the same
+        window. The prediction then costs n more rows in the same two calls.
+        """
+        if self._pred_direct is None or self._full is not None:
+            return None
+        powers, flat = self._pred_direct
+        m = self._M.shape[1]
+        H = np.concatenate([self._M, powers[N - np.arange(n_top + 1)]], axis=1)
+        W = np.zeros((m + flat.shape[0], flat.shape[1]))
+        W[:m, self._e * m:] = self._c[:, :flat.shape[1] - self._e * m]
+        W[m:] = flat
+        return H, W
+
     @property
     def nbytes(self) -> int:
         """Bytes held by the precomputed tables and the ring buffer."""
         total = self._M.nbytes + self._c.nbytes + self._hist.nbytes
+        if self._stacked is not None:
+            total += self._stacked[0].nbytes + self._stacked[1].nbytes
         total += sum(pw.nbytes for pw in self._avg_powers + self._seven_powers)
         total += sum(G.nbytes + Dc.nbytes for G, Dc in self._full or [])
         flats = {id(S.flat): S.flat.nbytes for S in self._tail_sums + self._seven_sums}
@@ -147,11 +169,26 @@ class _LinearPredictor(Controller):
             S.clear()
 
     def step(self, k, x, sigma):
-        """u_k of (4) or (12); the prediction is left to :meth:`predict`."""
+        """u_k of (4) or (12); the prediction is left to :meth:`predict` (small problems:
+        computed with u_k, see :meth:`_stacked_tables`)."""
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
         hist.begin_step(k)
         nt = self._n_tau
         s = self._s0 - 1
+        if self._stacked is not None:
+            H, W = self._stacked
+            Xt = x
+            if self._with_seven:
+                S = self._dwell_sum(k, nt, s)
+                if nt or type(S) is np.ndarray:     # else E^0 x + 0.0, x itself
+                    Xt = self._seven_powers[s].table[nt].dot(x) + S
+            y = H[nt].dot(Xt)
+            if nt <= N - e:
+                y += W[:, (nt + e) * m:].dot(hist.window(k - N + nt, k - e))
+            u = y[:m]
+            self._stacked_P = y[m:]
+            hist.end_step(k, u)
+            return u
         if nt == N and self._full is not None and self._with_seven:
             G, Dc = self._full[s]
             Q = Dc.shape[1] // m
@@ -200,6 +237,8 @@ class _LinearPredictor(Controller):
         averaged triples: 1 for U1, p for U2), with a full O(q N n m) recomputation every
         512 steps; read only now and then, each read costs O(q N n m).
         """
+        if self._stacked is not None:
+            return self._stacked_P
         k, nt, Xt, x, s = self._last
         N, e, hist = self._N, self._e, self._hist
         jf = k - 1 + min(self._shift, 0)
