@@ -86,7 +86,7 @@ class MatrixPowers:
     def apply(self, q: int, v: np.ndarray) -> np.ndarray:
         """Return ``E^q v`` (v of shape (n,) or (n, k))."""
         if self.table is not None:
-            return np.dot(self.table[q], v)
+            return self.table[q].dot(v)
         out = v
         bit = 0
         while q:
@@ -121,6 +121,7 @@ class InputHistory:
         self.L = self.N + max(self.shift, 0) + 2
         self.buf = np.zeros((2 * self.L, n_inputs))
         self.flat = self.buf.reshape(-1)
+        self._pair = self.buf.reshape(2, self.L, n_inputs)   # slots i and i + L
         self.m = n_inputs
         self.pending = None
         self.pending_k = -1
@@ -146,9 +147,7 @@ class InputHistory:
             self.pending_k = k
 
     def _write(self, j: int, value) -> None:
-        i = j % self.L
-        self.buf[i] = value
-        self.buf[i + self.L] = value
+        self._pair[:, j % self.L] = value
 
     def window(self, ja: int, jb: int) -> np.ndarray:
         """Return formula indices ja..jb (oldest first) as a flat view of length (jb-ja+1) m."""
@@ -188,6 +187,7 @@ class SlidingSum:
     def __init__(self, E: np.ndarray, flat: np.ndarray, m: int):
         self.E, self.flat, self.m = E, flat, m
         self.Q = flat.shape[1] // m
+        self._nm = flat.shape[0] * m
         self._powers: dict[int, np.ndarray] = {}
         self.clear()
 
@@ -204,9 +204,10 @@ class SlidingSum:
         if jb < ja:
             self.state = None
             return np.zeros(self.E.shape[0])
-        if (jb - ja + 1) * self.flat.shape[0] * self.m <= self.direct_size:
+        if (jb - ja + 1) * self._nm <= self.direct_size:
             self.state = None
-            return np.dot(self._cols(jb - ja, 0), hist.window(ja, jb))
+            m = self.m
+            return self.flat[:, (self.Q - 1 - jb + ja) * m:self.Q * m].dot(hist.window(ja, jb))
         jf = min(jf, jb)
         H = self._final_part(k, ja, jf, hist)
         out = H if jb == jf or H is None else np.dot(self._power(jb - jf), H)

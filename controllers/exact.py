@@ -176,7 +176,7 @@ class ExactPredictor(Controller):
             ja, jb = a - N, b - N - e
             if seg == 0 or seg == last:
                 sums = self._first_sums if seg == 0 else self._last_sums
-                P = P + sums[i].value(k, ja, jb, jf, hist)
+                P += sums[i].value(k, ja, jb, jf, hist)     # P is a fresh array here
                 continue
             key = (a, b)
             value = self._interior.get(key)
@@ -185,10 +185,10 @@ class ExactPredictor(Controller):
                 value = np.dot(self._cols[i][:, first * m:], hist.window(ja, jb))
             if jb <= jf:
                 cache[key] = value
-            P = P + value
+            P += value
         self._interior = cache
         self._P = P
-        u = np.dot(self._K[self._mode_at(k + N + 1 - e) - 1], P)
+        u = self._K[self._mode_at(k + N + 1 - e) - 1].dot(P)
         hist.end_step(k, u)
         return u
 

@@ -220,7 +220,7 @@ class _LinearPredictor(Controller):
         Q = C.shape[1] // m
         if key == self._S_key and self._S_final and self._S_k == k - 1:
             r = Q - 1 - (nt + 1 - e)
-            self._S = self._S - np.dot(C[:, r * m:(r + 1) * m], hist.value(k - 1 - N))
+            self._S = self._S - C[:, r * m:(r + 1) * m].dot(hist.value(k - 1 - N))
         else:
             self._S = np.dot(C[:, (Q - 1 - nt + e) * m:Q * m], hist.window(ja, jb))
             self._S_key = key
