@@ -1,0 +1,61 @@
+"""The lean loop's shortcuts change nothing a user sees.
+
+- The predictors' stacked tables (u_k and the prediction from the same two products,
+  :meth:`controllers.predictors._LinearPredictor._stacked_tables`) against the unstacked
+  path they replace (separate products in ``step`` and ``predict``, still the path of
+  large problems): the paper example in the closed loop, x, u and P to 1e-12 relative.
+- The traced loop (``fmi_call_logger``: fmpy's wrappers, every call logged) against the
+  untraced one (the FMU's functions on addresses): identical results.
+- Port groups the recording cannot hold are refused up front.
+"""
+
+import numpy as np
+import pytest
+
+from orchestrator.cosim import CoSimulation, PortMap
+from swdelay.errors import ConfigurationError
+
+H = 1e-3
+RTOL = 1e-12
+
+
+def _relative_error(a, b):
+    scale = np.maximum(np.max(np.abs(b), axis=0), 1e-300)
+    return float(np.max(np.abs(a - b) / scale))
+
+
+@pytest.mark.parametrize("law", ["U1", "U2"])
+@pytest.mark.parametrize("overrides", [{}, {"controller.use_dwell_time": False},
+                                       {"controller.discretization": "compat"}])
+def test_stacked_tables_agree_with_the_unstacked_path(paper, paper_sim, law, overrides):
+    scenario = paper.with_overrides(overrides) if overrides else paper
+    signal = scenario.signal()
+    fast = scenario.controller(law)
+    reference = scenario.controller(law)
+    assert fast._stacked is not None            # the shortcut is what is being tested
+    reference._stacked = None                   # the separate products of step/predict
+    runs = [paper_sim.run(c, signal, H, 8.0, start_values=scenario.start_values())
+            for c in (fast, reference)]
+    assert [r.status for r in runs] == ["ok", "ok"]
+    for columns in (["x[1]", "x[2]"], ["u[1]"], ["P[1]", "P[2]"]):
+        a, b = (r.df[columns].to_numpy() for r in runs)
+        assert _relative_error(a, b) <= RTOL, columns
+
+
+def test_traced_loop_logs_every_call_and_changes_nothing(paper, paper_fmu):
+    lines = []
+    controller = paper.controller()
+    with CoSimulation(paper_fmu, fmi_call_logger=lines.append) as traced, \
+            CoSimulation(paper_fmu) as plain:
+        runs = [sim.run(controller, paper.signal(), H, 0.05, start_values=paper.start_values())
+                for sim in (traced, plain)]
+    assert runs[0].df.equals(runs[1].df)
+    steps = 50
+    for name, count in (("fmi2GetReal", steps + 2), ("fmi2SetReal", steps),
+                        ("fmi2DoStep", steps)):
+        assert sum(line.startswith(name + "(") for line in lines) >= count, name
+
+
+def test_delayed_inputs_must_match_the_inputs(paper_fmu):
+    with pytest.raises(ConfigurationError, match=r"1 given for 0 inputs"):
+        CoSimulation(paper_fmu, PortMap(inputs=[], delayed_inputs=["u_delayed[1]"]))
