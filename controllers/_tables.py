@@ -9,6 +9,8 @@ below that of a step-by-step recursion.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 #: Largest table of full n x n matrix powers kept in memory (bytes); above it powers are
@@ -125,6 +127,11 @@ class InputHistory:
         self.m = n_inputs
         self.pending = None
         self.pending_k = -1
+        self._zero = 0.0
+
+    def use_floats(self) -> None:
+        """Take the values to write as lists of Python floats (scalar stores, no arrays)."""
+        self._zero = [0.0] * self.m
 
     def reset(self, u_history: np.ndarray) -> None:
         """Fill every slot with ``u_history`` and forget pending writes."""
@@ -138,7 +145,7 @@ class InputHistory:
             self._write(self.pending_k + self.shift, self.pending)
             self.pending = None
         if self.shift <= 0:
-            self._write(k, 0.0)
+            self._write(k, self._zero)
 
     def end_step(self, k: int, u: np.ndarray) -> None:
         """Remember u_k; it is committed by the next :meth:`begin_step`."""
@@ -147,7 +154,14 @@ class InputHistory:
             self.pending_k = k
 
     def _write(self, j: int, value) -> None:
-        self._pair[:, j % self.L] = value
+        if type(value) is list:         # a few Python floats: scalar stores are cheaper
+            i = (j % self.L) * self.m
+            far, flat = i + self.L * self.m, self.flat
+            for d, v in enumerate(value):
+                flat[i + d] = v
+                flat[far + d] = v
+        else:
+            self._pair[:, j % self.L] = value
 
     def window(self, ja: int, jb: int) -> np.ndarray:
         """Return formula indices ja..jb (oldest first) as a flat view of length (jb-ja+1) m."""
@@ -157,6 +171,11 @@ class InputHistory:
     def value(self, j: int) -> np.ndarray:
         """Return the single value at formula index j, shape (m,)."""
         return self.buf[j % self.L]
+
+    def value_floats(self, j: int) -> list[float]:
+        """:meth:`value` as a list of Python floats."""
+        i = (j % self.L) * self.m
+        return self.flat[i:i + self.m].tolist()
 
     @property
     def nbytes(self) -> int:
@@ -242,3 +261,22 @@ class SlidingSum:
             age = 0
         self.state = (k, ja, jf, H, age)
         return H
+
+
+@functools.cache
+def affine(rows: int, cols: int, subtract: bool = False):
+    """``f(A, x, b)`` = A x + b (or b - A x) on Python floats, unrolled for these sizes.
+
+    ``A`` is a flat row-major sequence of rows * cols floats, ``x`` and ``b`` sequences;
+    the result is a list. Below a dozen or so entries NumPy's cost per call (about a
+    microsecond) exceeds the arithmetic many times, and a generic Python loop is slower
+    still, so the few products of a small step are written out once per size. Each row
+    is summed left to right, as ``(A[i, 0] x[0] + A[i, 1] x[1] + ...) + b[i]``.
+    """
+    rows_text = []
+    for i in range(rows):
+        dot = " + ".join(f"A[{i * cols + j}] * x[{j}]" for j in range(cols)) or "0.0"
+        rows_text.append(f"b[{i}] - ({dot})" if subtract else f"{dot} + b[{i}]")
+    namespace: dict = {}
+    exec(f"def f(A, x, b):\n    return [{', '.join(rows_text)}]", namespace)  # noqa: S102
+    return namespace["f"]

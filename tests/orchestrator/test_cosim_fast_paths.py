@@ -1,9 +1,10 @@
 """The lean loop's shortcuts change nothing a user sees.
 
-- The predictors' stacked tables (u_k and the prediction from the same two products,
-  :meth:`controllers.predictors._LinearPredictor._stacked_tables`) against the unstacked
-  path they replace (separate products in ``step`` and ``predict``, still the path of
-  large problems): the paper example in the closed loop, x, u and P to 1e-12 relative.
+- The predictors' small-problem shortcuts -- stacked tables (u_k and the prediction from
+  the same two products, ``_LinearPredictor._stacked_tables``) and, on top of them, the
+  step on Python floats (``_float_tables``) -- against the NumPy path they replace
+  (separate products in ``step`` and ``predict``, still the path of large problems): the
+  paper example in the closed loop, x, u and P to 1e-12 relative.
 - The traced loop (``fmi_call_logger``: fmpy's wrappers, every call logged) against the
   untraced one (the FMU's functions on addresses): identical results.
 - Port groups the recording cannot hold are refused up front.
@@ -27,13 +28,18 @@ def _relative_error(a, b):
 @pytest.mark.parametrize("law", ["U1", "U2"])
 @pytest.mark.parametrize("overrides", [{}, {"controller.use_dwell_time": False},
                                        {"controller.discretization": "compat"}])
-def test_stacked_tables_agree_with_the_unstacked_path(paper, paper_sim, law, overrides):
+@pytest.mark.parametrize("shortcut", ["floats", "stacked"])
+def test_small_step_shortcuts_agree_with_the_numpy_path(paper, paper_sim, law, overrides,
+                                                        shortcut):
     scenario = paper.with_overrides(overrides) if overrides else paper
     signal = scenario.signal()
     fast = scenario.controller(law)
     reference = scenario.controller(law)
-    assert fast._stacked is not None            # the shortcut is what is being tested
-    reference._stacked = None                   # the separate products of step/predict
+    # the shortcuts are what is being tested: on by default at the paper's sizes
+    assert fast._stacked is not None and fast._floats is not None
+    if shortcut == "stacked":
+        fast._floats = None                     # stacked tables, NumPy products
+    reference._stacked = reference._floats = None   # separate products in step/predict
     runs = [paper_sim.run(c, signal, H, 8.0, start_values=scenario.start_values())
             for c in (fast, reference)]
     assert [r.status for r in runs] == ["ok", "ok"]

@@ -1,0 +1,81 @@
+"""The small-problem shortcuts of U1 and U2 agree with the NumPy path they replace.
+
+Oracle: the same controller with both shortcuts switched off, i.e. the separate NumPy
+products of ``step`` and ``predict`` that large problems still use (and that
+``test_predictors_reference.py`` checks against the independent slow reference at
+n = 3, m = 2, where the float step does not apply). The shortcuts are the stacked tables
+(``_stacked``: u_k and the prediction from the same two products) and the step on Python
+floats (``_floats``). Driven by random states and random switching, every u_k and
+prediction must agree to 1e-12 relative, in both discretisations, with and without dwell
+knowledge, and in both history alignments.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import reference as ref
+
+from controllers import AveragePredictor, AveragingPredictor
+
+H = 0.05
+N = 40
+TAU_D = 25 * H          # n_d < N: tau < D_c, where the shortcuts apply
+STEPS = 400
+RTOL = 1e-12
+
+
+def _controllers(law, n, m, **options):
+    rng = np.random.default_rng(n * 10 + m)
+    A, B, K = ref.random_system(rng, p=3, n=n, m=m)
+    if law == "U1":
+        A_bar = A[0] + 0.05 * rng.normal(size=A[0].shape)
+        return [AveragePredictor(A, B, A_bar, B[0], K[0], **options) for _ in range(3)]
+    return [AveragingPredictor(A, B, K, **options) for _ in range(3)]
+
+
+CASES = list(itertools.product(["U1", "U2"], [(2, 1), (3, 1), (2, 2)], ["exact", "compat"],
+                               [True, False], ["own", "published"]))
+
+
+@pytest.mark.parametrize(("law", "sizes", "discretization", "use_dwell", "history"), CASES)
+def test_shortcuts_agree_with_the_numpy_path(law, sizes, discretization, use_dwell, history):
+    n, m = sizes
+    floats, stacked, numpy_path = _controllers(
+        law, n, m, delay=N * H, h=H, tau_d=TAU_D, use_dwell_time=use_dwell,
+        discretization=discretization, history=history,
+        true_delay=(N + 3) * H if history == "published" else None)
+    assert floats._floats is not None and stacked._stacked is not None
+    stacked._floats = None
+    numpy_path._stacked = numpy_path._floats = None
+    rng = np.random.default_rng(7)
+    u_history = rng.normal(size=m)
+    sigmas = ref.random_modes(rng, 3, STEPS, 1, 60)
+    for ctrl in (floats, stacked, numpy_path):
+        ctrl.reset(0.0, u_history=u_history)
+    out = {id(c): ([], []) for c in (floats, stacked, numpy_path)}
+    for k in range(STEPS):
+        x = rng.normal(size=n)
+        for ctrl in (floats, stacked, numpy_path):
+            u = ctrl(k * H, x, int(sigmas[k]))
+            out[id(ctrl)][0].append(u)
+            out[id(ctrl)][1].append(ctrl.prediction)
+    want_u, want_p = (np.array(v) for v in out[id(numpy_path)])
+    for ctrl in (floats, stacked):
+        got_u, got_p = (np.array(v) for v in out[id(ctrl)])
+        for got, want in ((got_u, want_u), (got_p, want_p)):
+            scale = np.max(np.abs(want))
+            assert np.max(np.abs(got - want)) <= RTOL * scale
+
+
+def test_no_shortcut_when_tau_reaches_the_delay():
+    """With D_c <= tau_d the step takes the projected (7) path; no shortcut is built."""
+    ctrl, *_ = _controllers("U1", 2, 1, delay=N * H, h=H, tau_d=(N + 5) * H)
+    assert ctrl._stacked is None and ctrl._floats is None
+
+
+def test_no_float_step_above_the_size_limit():
+    ctrl, *_ = _controllers("U2", 3, 2, delay=N * H, h=H, tau_d=TAU_D)
+    assert ctrl._stacked is not None and ctrl._floats is None
