@@ -16,10 +16,12 @@ from controllers._tables import (
     InputHistory,
     MatrixPowers,
     SlidingSum,
+    affine,
     column_powers,
     flat_reversed,
 )
 from controllers.base import Controller
+from controllers.predictors import FLOAT_ENTRIES, FLOAT_SIZE
 from controllers.protocol import ControllerInputs
 from swdelay.constants import DISCRETIZATIONS, HISTORIES
 from swdelay.errors import ConfigurationError
@@ -94,6 +96,9 @@ class ExactPredictor(Controller):
             self._first_sums.append(SlidingSum(E_i, self._cols[-1], m))
             self._last_sums.append(SlidingSum(E_i, self._cols[-1], m))
         self._hist = InputHistory(m, N, shift)
+        self._floats = self._float_tables(n, m, p, N)
+        if self._floats is not None:
+            self._hist.use_floats()
         super().__init__(n_states=n, n_inputs=m, n_modes=p, h=h, delay_steps=N,
                          parameters=params)
 
@@ -103,6 +108,23 @@ class ExactPredictor(Controller):
         return cls(inputs.A, inputs.B, inputs.K, signal=inputs.signal, delay=inputs.delay,
                    h=inputs.h, discretization=inputs.discretization,
                    history=inputs.history, true_delay=inputs.true_delay)
+
+    def _float_tables(self, n, m, p, N):
+        """The power tables E_i^q and the gains as tuples of Python floats, or None.
+
+        For the smallest problems (``n (n + m) <= FLOAT_SIZE``, at most
+        ``FLOAT_ENTRIES`` numbers) the segment transitions and u = K P run on Python
+        floats (:func:`controllers._tables.affine`, rows summed left to right as in the
+        NumPy products); the window sums stay NumPy products.
+        """
+        entries = p * (N + 1) * n * n
+        if (n * (n + m) > FLOAT_SIZE or entries > FLOAT_ENTRIES
+                or any(pw.table is None for pw in self._powers)):
+            return None
+        powers = [[tuple(t) for t in pw.table.reshape(N + 1, -1).tolist()]
+                  for pw in self._powers]
+        gains = [tuple(K_i.ravel().tolist()) for K_i in self._K]
+        return powers, gains, affine(n, n), affine(m, n), [0.0] * m
 
     @property
     def nbytes(self) -> int:
@@ -165,6 +187,8 @@ class ExactPredictor(Controller):
         hist.begin_step(k)
         i1 = bisect_right(sw, k + N - e, i0)
         bounds = [k, *sw[i0 + 1:i1], k + N]
+        if self._floats is not None:
+            return self._step_floats(k, x, i0, bounds)
         P = x
         jf = k - 1 + min(self._hist.shift, 0)
         last = i1 - i0 - 1
@@ -192,6 +216,37 @@ class ExactPredictor(Controller):
         hist.end_step(k, u)
         return u
 
+    def _step_floats(self, k, x, i0, bounds):
+        """:meth:`step` with the transitions and the gain on Python floats (see
+        :meth:`_float_tables`); returns u_k as a list."""
+        powers, gains, transition, gain, zeros = self._floats
+        hist, N, e, modes = self._hist, self._N, self._e, self._sw_modes
+        P = x.tolist()
+        jf = k - 1 + min(hist.shift, 0)
+        last = len(bounds) - 2
+        cache = {}
+        for seg in range(last + 1):
+            a, b = bounds[seg], bounds[seg + 1]
+            i = modes[i0 + seg] - 1
+            ja, jb = a - N, b - N - e
+            if seg == 0 or seg == last:
+                sums = self._first_sums if seg == 0 else self._last_sums
+                P = transition(powers[i][b - a], P, sums[i].value(k, ja, jb, jf, hist).tolist())
+                continue
+            key = (a, b)
+            value = self._interior.get(key)
+            if value is None:
+                first = N - (b - a) + e
+                value = np.dot(self._cols[i][:, first * self.n_inputs:], hist.window(ja, jb))
+            if jb <= jf:
+                cache[key] = value
+            P = transition(powers[i][b - a], P, value.tolist())
+        self._interior = cache
+        self._P = P
+        u = gain(gains[self._mode_at(k + N + 1 - e) - 1], P, zeros)
+        hist.end_step(k, u)
+        return u
+
     def predict(self) -> np.ndarray:
         """P = x(t_k + D_c) of (18), computed by :meth:`step`."""
-        return self._P
+        return np.array(self._P) if type(self._P) is list else self._P

@@ -79,3 +79,35 @@ def test_no_shortcut_when_tau_reaches_the_delay():
 def test_no_float_step_above_the_size_limit():
     ctrl, *_ = _controllers("U2", 3, 2, delay=N * H, h=H, tau_d=TAU_D)
     assert ctrl._stacked is not None and ctrl._floats is None
+
+
+@pytest.mark.parametrize("sums", ["direct", "running"])
+@pytest.mark.parametrize(("sizes", "discretization", "history"),
+                         list(itertools.product([(2, 1), (3, 1), (2, 2)], ["exact", "compat"],
+                                                ["own", "published"])))
+def test_exact_float_step_agrees_with_the_numpy_path(monkeypatch, sizes, discretization,
+                                                     history, sums):
+    from controllers import ExactPredictor, _tables
+
+    monkeypatch.setattr(_tables.SlidingSum, "direct_size", 10**12 if sums == "direct" else 0)
+    n, m = sizes
+    rng = np.random.default_rng(3)
+    A, B, K = ref.random_system(rng, p=3, n=n, m=m)
+    sigmas = ref.random_modes(rng, 3, STEPS + N + 2, 1, 30)
+    signal = ref.signal_from_steps(sigmas, H)
+    floats, numpy_path = (ExactPredictor(
+        A, B, K, delay=N * H, h=H, signal=signal, discretization=discretization,
+        history=history, true_delay=(N + 3) * H if history == "published" else None)
+        for _ in range(2))
+    assert floats._floats is not None
+    numpy_path._floats = None
+    u_history = rng.normal(size=m)
+    got, want = [], []
+    for ctrl, out in ((floats, got), (numpy_path, want)):
+        ctrl.reset(0.0, u_history=u_history)
+        states = np.random.default_rng(11)
+        for k in range(STEPS):
+            u = ctrl(k * H, states.normal(size=n), int(sigmas[k]))
+            out.append(np.concatenate([u, ctrl.prediction]))
+    got, want = np.array(got), np.array(want)
+    assert np.max(np.abs(got - want)) <= RTOL * np.max(np.abs(want))
