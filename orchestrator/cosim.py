@@ -7,22 +7,23 @@ timing contract of ``docs/architecture.md``: on the grid t_k = t0 + k h (integer
 (1) reads x(t_k), (2) sets sigma(t_k), (3) calls the controller, (4) sets u = u_k and
 (5) calls doStep(t_k, h). The FMU is extracted once and one instance is reused across runs
 (``fmi2Reset``); the FMU's log goes to the :mod:`logging` logger ``"swdelay.fmu"``.
+
+Around it: :mod:`orchestrator.ports` (which variables are x, u, sigma, u_delayed),
+:mod:`orchestrator.fmu_values` (start values), :mod:`orchestrator.fmi_glue` (fmpy
+callbacks, log routing, FMI 3 elements, the loop's FMI calls on addresses) and
+:mod:`orchestrator.environment` (library versions, BLAS threads).
 """
 
 from __future__ import annotations
 
 import ctypes
-import functools
-import importlib.metadata
 import logging
 import math
-import platform
 import shutil
 import time
 import weakref
 from collections import deque
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
 from orchestrator import fmu_values
+from orchestrator.environment import one_blas_thread, package_versions
 from orchestrator.fmi_glue import (
     FMU_LOGGER,
     LEVELS,
@@ -40,11 +42,11 @@ from orchestrator.fmi_glue import (
     Buffers,
     checked,
     elements,
-    indexed,
     instance_name,
     loop_calls,
     shared_callbacks,
 )
+from orchestrator.ports import PortMap, resolve_ports, whole_arrays
 from orchestrator.results import SimulationResult
 from orchestrator.store import sha256_file
 from swdelay.errors import ConfigurationError, DimensionError, FMUError
@@ -55,46 +57,6 @@ _LOG_ROUTES, _shared_callbacks = LOG_ROUTES, shared_callbacks
 
 __all__ = ["CoSimulation", "PortMap", "one_blas_thread", "package_versions", "sha256_file",
            "FMU_LOGGER"]
-
-
-@dataclass(frozen=True)
-class PortMap:
-    """FMU variable names of the loop's ports.
-
-    Parameters
-    ----------
-    states : sequence of str, optional
-        Real outputs read as x (default: every ``x[i]`` of the FMU, in index order).
-    inputs : sequence of str, optional
-        Real inputs set to u (default: every ``u[i]``).
-    mode : str or None
-        Integer (or Real) input set to sigma; ``None`` for an FMU without one
-        (default ``"sigma"``).
-    delayed_inputs : sequence of str or None, optional
-        Outputs recorded as ``u_delayed`` (default: every ``u_delayed[i]``, if any).
-    """
-
-    states: Sequence[str] | None = None
-    inputs: Sequence[str] | None = None
-    mode: str | None = "sigma"
-    delayed_inputs: Sequence[str] | None = None
-
-
-def package_versions() -> dict[str, str]:
-    """Versions of swdelay and the libraries a result depends on (a fresh copy)."""
-    return dict(_package_versions())
-
-
-@functools.cache
-def _package_versions() -> dict[str, str]:
-    """Looked up once per process: importlib.metadata costs milliseconds per run."""
-    out = {"python": platform.python_version()}
-    for name in ("swdelay", "fmpy", "numpy", "scipy", "pandas"):
-        try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = "unknown"
-    return out
 
 
 class CoSimulation:
@@ -157,42 +119,7 @@ class CoSimulation:
     # -- setup ------------------------------------------------------------------------
 
     def _resolve_ports(self, ports: PortMap) -> PortMap:
-        names = list(self.variables)
-        states = list(ports.states) if ports.states is not None else indexed(names, "x")
-        inputs = list(ports.inputs) if ports.inputs is not None else indexed(names, "u")
-        delayed = (list(ports.delayed_inputs) if ports.delayed_inputs is not None
-                   else indexed(names, "u_delayed"))
-        mode = ports.mode
-        if mode == "sigma" and mode not in self.variables:
-            mode = None                # the default port is optional
-        problems = []
-        for role, group, causality in (("state", states, "output"), ("input", inputs, "input"),
-                                       ("delayed input", delayed, "output"),
-                                       ("mode", [mode] if mode else [], "input")):
-            for name in group:
-                var = self.variables.get(name)
-                if var is None:
-                    problems.append(f"{role} port {name!r}: no such variable in "
-                                    f"{self.fmu_path.name}")
-                elif var.causality != causality:
-                    problems.append(f"{role} port {name!r}: causality {var.causality!r}, "
-                                    f"expected {causality!r}")
-                elif role != "mode" and var.type != "Real":
-                    problems.append(f"{role} port {name!r}: type {var.type}, expected Real")
-        if delayed and len(delayed) != len(inputs):
-            problems.append(f"delayed input ports {list(delayed)}: {len(delayed)} given for "
-                            f"{len(inputs)} inputs; expected none or one per input")
-        if not states:
-            problems.append(f"{self.fmu_path.name}: no state outputs (x[i]); pass "
-                            "ports=PortMap(states=[...])")
-        if self.fmi_version == 3 and not problems:
-            for group in (states, inputs, delayed):
-                if self._arrays(group) is None:
-                    problems.append(f"ports {list(group)}: an FMI 3 port group must be whole "
-                                    "arrays, element by element in order")
-        if problems:
-            raise ConfigurationError(problems)
-        return PortMap(tuple(states), tuple(inputs), mode, tuple(delayed))
+        return resolve_ports(self.variables, self.fmu_path.name, self.fmi_version, ports)
 
     def _log(self, status: int, category: str, text: str) -> None:
         """Keep the FMU's message for error reports and forward it to ``swdelay.fmu``."""
@@ -200,22 +127,9 @@ class CoSimulation:
         FMU_LOGGER.log(LEVELS.get(status, logging.ERROR), "%s [%s] %s",
                        self.fmu_path.stem, category, text)
 
-    def _arrays(self, names) -> list[int] | None:
-        """FMI 3: the value references of the whole arrays ``names`` are, or None."""
-        vrs, k = [], 0
-        while k < len(names):
-            first = self.variables[names[k]]
-            run = [v.name for v in self.variables.values()
-                   if v.valueReference == first.valueReference]
-            if first.index != 0 or list(names[k:k + first.size]) != run:
-                return None
-            vrs.append(first.valueReference)
-            k += first.size
-        return vrs
-
     def _buffers(self, names, ctype=ctypes.c_double) -> Buffers:
         if self.fmi_version == 3:
-            return Buffers(self._arrays(names), ctype, size=len(names))
+            return Buffers(whole_arrays(self.variables, names), ctype, size=len(names))
         return Buffers([self.variables[v].valueReference for v in names], ctype)
 
     def _instance(self) -> FMU2Slave:
@@ -568,32 +482,6 @@ class _Recording:
         return SimulationResult.from_arrays(time_grid, self.x[:r], self.u[:r], self.ud[:r],
                                             sigmas[:r], self.tau[:r], self.p[:r],
                                             attrs=attrs, status=status, message=message)
-
-
-_BLAS: list = []      # the process's threadpoolctl controller, scanned once
-
-
-def one_blas_thread():
-    """Context that limits the loaded BLAS libraries to one thread (threadpoolctl).
-
-    The controllers' kernels are small; a multithreaded OpenBLAS is much slower on them on
-    a loaded machine (``benchmarks/README.md``). The libraries are scanned once per
-    process (a scan costs milliseconds); a no-op when every BLAS pool already has one
-    thread (``OPENBLAS_NUM_THREADS=1``, the batch workers) or without threadpoolctl.
-    """
-    import contextlib
-
-    if not _BLAS:
-        try:
-            from threadpoolctl import ThreadpoolController
-
-            _BLAS.append(ThreadpoolController().select(user_api="blas"))
-        except Exception:  # noqa: BLE001 - threadpoolctl missing or failing: leave BLAS be
-            _BLAS.append(None)
-    blas = _BLAS[0]
-    if blas is None or all(lib.num_threads <= 1 for lib in blas.lib_controllers):
-        return contextlib.nullcontext()
-    return blas.limit(limits=1)
 
 
 def _non_finite(x, u, k, t) -> str:
