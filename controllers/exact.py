@@ -12,6 +12,7 @@ from bisect import bisect_right
 import numpy as np
 
 from controllers import _checks
+from controllers._small_step import FLOAT_ENTRIES, FLOAT_SIZE
 from controllers._tables import (
     InputHistory,
     MatrixPowers,
@@ -21,7 +22,6 @@ from controllers._tables import (
     flat_reversed,
 )
 from controllers.base import Controller
-from controllers.predictors import FLOAT_ENTRIES, FLOAT_SIZE
 from controllers.protocol import ControllerInputs
 from swdelay.constants import DISCRETIZATIONS, HISTORIES
 from swdelay.errors import ConfigurationError
