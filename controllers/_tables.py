@@ -157,9 +157,11 @@ class InputHistory:
         if type(value) is list:         # a few Python floats: scalar stores are cheaper
             i = (j % self.L) * self.m
             far, flat = i + self.L * self.m, self.flat
+            if self.m == 1:
+                flat[i] = flat[far] = value[0]
+                return
             for d, v in enumerate(value):
-                flat[i + d] = v
-                flat[far + d] = v
+                flat[i + d] = flat[far + d] = v
         else:
             self._pair[:, j % self.L] = value
 
@@ -207,6 +209,10 @@ class SlidingSum:
         self.E, self.flat, self.m = E, flat, m
         self.Q = flat.shape[1] // m
         self._nm = flat.shape[0] * m
+        # a small table is also kept transposed: window @ flat.T is one BLAS call cheaper
+        # than flat @ window over few rows (1.0 vs 1.8 us for 2 x 1000 here)
+        self.flat_t = (np.ascontiguousarray(flat.T) if flat.size <= self.direct_size
+                       else None)
         self._powers: dict[int, np.ndarray] = {}
         self.clear()
 
@@ -225,8 +231,10 @@ class SlidingSum:
             return np.zeros(self.E.shape[0])
         if (jb - ja + 1) * self._nm <= self.direct_size:
             self.state = None
-            m = self.m
-            return self.flat[:, (self.Q - 1 - jb + ja) * m:self.Q * m].dot(hist.window(ja, jb))
+            a, b = (self.Q - 1 - jb + ja) * self.m, self.Q * self.m
+            if self.flat_t is not None:
+                return hist.window(ja, jb).dot(self.flat_t[a:b])
+            return self.flat[:, a:b].dot(hist.window(ja, jb))
         jf = min(jf, jb)
         H = self._final_part(k, ja, jf, hist)
         out = H if jb == jf or H is None else np.dot(self._power(jb - jf), H)

@@ -4,8 +4,9 @@ Oracle: the same controller with both shortcuts switched off, i.e. the separate 
 products of ``step`` and ``predict`` that large problems still use (and that
 ``test_predictors_reference.py`` checks against the independent slow reference at
 n = 3, m = 2, where the float step does not apply). The shortcuts are the stacked tables
-(``_stacked``: u_k and the prediction from the same two products) and the step on Python
-floats (``_floats``). Driven by random states and random switching, every u_k and
+(``_stacked``: u_k and the prediction from the same two products), the step on Python
+floats (``_floats``) and the transposed copy of small window-sum tables
+(``SlidingSum.flat_t``). Driven by random states and random switching, every u_k and
 prediction must agree to 1e-12 relative, in both discretisations, with and without dwell
 knowledge, and in both history alignments.
 """
@@ -50,6 +51,8 @@ def test_shortcuts_agree_with_the_numpy_path(law, sizes, discretization, use_dwe
     assert floats._floats is not None and stacked._stacked is not None
     stacked._floats = None
     numpy_path._stacked = numpy_path._floats = None
+    for S in numpy_path._tail_sums + numpy_path._seven_sums:
+        S.flat_t = None                         # window sums as matrix @ vector
     rng = np.random.default_rng(7)
     u_history = rng.normal(size=m)
     sigmas = ref.random_modes(rng, 3, STEPS, 1, 60)
@@ -101,6 +104,8 @@ def test_exact_float_step_agrees_with_the_numpy_path(monkeypatch, sizes, discret
         for _ in range(2))
     assert floats._floats is not None
     numpy_path._floats = None
+    for S in numpy_path._first_sums + numpy_path._last_sums:
+        S.flat_t = None                         # window sums as matrix @ vector
     u_history = rng.normal(size=m)
     got, want = [], []
     for ctrl, out in ((floats, got), (numpy_path, want)):
