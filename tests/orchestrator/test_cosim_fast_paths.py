@@ -65,3 +65,19 @@ def test_traced_loop_logs_every_call_and_changes_nothing(paper, paper_fmu):
 def test_delayed_inputs_must_match_the_inputs(paper_fmu):
     with pytest.raises(ConfigurationError, match=r"1 given for 0 inputs"):
         CoSimulation(paper_fmu, PortMap(inputs=[], delayed_inputs=["u_delayed[1]"]))
+
+
+def test_fmi3_traced_loop_changes_nothing(paper, tmp_path):
+    from fmus.build import build_plant_fmu
+
+    path = build_plant_fmu(2, 1, 3, out=tmp_path / "plant3.fmu", fmi_version=3)
+    start = paper.plant_spec().start_values()
+    lines = []
+    with CoSimulation(path, fmi_call_logger=lines.append) as traced, \
+            CoSimulation(path) as plain:
+        runs = [sim.run(paper.controller(), paper.signal(), H, 0.05, start_values=start)
+                for sim in (traced, plain)]
+    assert [r.status for r in runs] == ["ok", "ok"]
+    assert runs[0].df.equals(runs[1].df)
+    for name in ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep"):
+        assert sum(line.startswith(name + "(") for line in lines) >= 50, name
