@@ -9,6 +9,8 @@ below that of a step-by-step recursion.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 #: Largest table of full n x n matrix powers kept in memory (bytes); above it powers are
@@ -86,7 +88,7 @@ class MatrixPowers:
     def apply(self, q: int, v: np.ndarray) -> np.ndarray:
         """Return ``E^q v`` (v of shape (n,) or (n, k))."""
         if self.table is not None:
-            return np.dot(self.table[q], v)
+            return self.table[q].dot(v)
         out = v
         bit = 0
         while q:
@@ -121,9 +123,15 @@ class InputHistory:
         self.L = self.N + max(self.shift, 0) + 2
         self.buf = np.zeros((2 * self.L, n_inputs))
         self.flat = self.buf.reshape(-1)
+        self._pair = self.buf.reshape(2, self.L, n_inputs)   # slots i and i + L
         self.m = n_inputs
         self.pending = None
         self.pending_k = -1
+        self._zero = 0.0
+
+    def use_floats(self) -> None:
+        """Take the values to write as lists of Python floats (scalar stores, no arrays)."""
+        self._zero = [0.0] * self.m
 
     def reset(self, u_history: np.ndarray) -> None:
         """Fill every slot with ``u_history`` and forget pending writes."""
@@ -137,7 +145,7 @@ class InputHistory:
             self._write(self.pending_k + self.shift, self.pending)
             self.pending = None
         if self.shift <= 0:
-            self._write(k, 0.0)
+            self._write(k, self._zero)
 
     def end_step(self, k: int, u: np.ndarray) -> None:
         """Remember u_k; it is committed by the next :meth:`begin_step`."""
@@ -146,9 +154,16 @@ class InputHistory:
             self.pending_k = k
 
     def _write(self, j: int, value) -> None:
-        i = j % self.L
-        self.buf[i] = value
-        self.buf[i + self.L] = value
+        if type(value) is list:         # a few Python floats: scalar stores are cheaper
+            i = (j % self.L) * self.m
+            far, flat = i + self.L * self.m, self.flat
+            if self.m == 1:
+                flat[i] = flat[far] = value[0]
+                return
+            for d, v in enumerate(value):
+                flat[i + d] = flat[far + d] = v
+        else:
+            self._pair[:, j % self.L] = value
 
     def window(self, ja: int, jb: int) -> np.ndarray:
         """Return formula indices ja..jb (oldest first) as a flat view of length (jb-ja+1) m."""
@@ -158,6 +173,11 @@ class InputHistory:
     def value(self, j: int) -> np.ndarray:
         """Return the single value at formula index j, shape (m,)."""
         return self.buf[j % self.L]
+
+    def value_floats(self, j: int) -> list[float]:
+        """:meth:`value` as a list of Python floats."""
+        i = (j % self.L) * self.m
+        return self.flat[i:i + self.m].tolist()
 
     @property
     def nbytes(self) -> int:
@@ -188,6 +208,11 @@ class SlidingSum:
     def __init__(self, E: np.ndarray, flat: np.ndarray, m: int):
         self.E, self.flat, self.m = E, flat, m
         self.Q = flat.shape[1] // m
+        self._nm = flat.shape[0] * m
+        # a small table is also kept transposed: window @ flat.T is one BLAS call cheaper
+        # than flat @ window over few rows (1.0 vs 1.8 us for 2 x 1000 here)
+        self.flat_t = (np.ascontiguousarray(flat.T) if flat.size <= self.direct_size
+                       else None)
         self._powers: dict[int, np.ndarray] = {}
         self.clear()
 
@@ -204,9 +229,12 @@ class SlidingSum:
         if jb < ja:
             self.state = None
             return np.zeros(self.E.shape[0])
-        if (jb - ja + 1) * self.flat.shape[0] * self.m <= self.direct_size:
+        if (jb - ja + 1) * self._nm <= self.direct_size:
             self.state = None
-            return np.dot(self._cols(jb - ja, 0), hist.window(ja, jb))
+            a, b = (self.Q - 1 - jb + ja) * self.m, self.Q * self.m
+            if self.flat_t is not None:
+                return hist.window(ja, jb).dot(self.flat_t[a:b])
+            return self.flat[:, a:b].dot(hist.window(ja, jb))
         jf = min(jf, jb)
         H = self._final_part(k, ja, jf, hist)
         out = H if jb == jf or H is None else np.dot(self._power(jb - jf), H)
@@ -241,3 +269,22 @@ class SlidingSum:
             age = 0
         self.state = (k, ja, jf, H, age)
         return H
+
+
+@functools.cache
+def affine(rows: int, cols: int, subtract: bool = False):
+    """``f(A, x, b)`` = A x + b (or b - A x) on Python floats, unrolled for these sizes.
+
+    ``A`` is a flat row-major sequence of rows * cols floats, ``x`` and ``b`` sequences;
+    the result is a list. Below a dozen or so entries NumPy's cost per call (about a
+    microsecond) exceeds the arithmetic many times, and a generic Python loop is slower
+    still, so the few products of a small step are written out once per size. Each row
+    is summed left to right, as ``(A[i, 0] x[0] + A[i, 1] x[1] + ...) + b[i]``.
+    """
+    rows_text = []
+    for i in range(rows):
+        dot = " + ".join(f"A[{i * cols + j}] * x[{j}]" for j in range(cols)) or "0.0"
+        rows_text.append(f"b[{i}] - ({dot})" if subtract else f"{dot} + b[{i}]")
+    namespace: dict = {}
+    exec(f"def f(A, x, b):\n    return [{', '.join(rows_text)}]", namespace)  # noqa: S102
+    return namespace["f"]

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers import _checks
+from controllers._small_step import SmallStep
 from controllers._tables import (
     InputHistory,
     MatrixPowers,
@@ -44,8 +45,7 @@ from swdelay.validation import Problems
 
 __all__ = ["AveragePredictor", "AveragingPredictor", "StateFeedback", "SingleModePredictor"]
 
-
-class _LinearPredictor(Controller):
+class _LinearPredictor(SmallStep, Controller):
     """Common engine of U1, U2 and the single-mode predictor.
 
     u_k = M(n_tau) X_t + sum_{j=k-N+n_tau}^{k-e} c(k - j) u_j, with
@@ -71,6 +71,10 @@ class _LinearPredictor(Controller):
         self._hist = InputHistory(B.shape[2], N, shift)
         self._shift = shift
         self._q = len(averaged)
+        self._stacked = self._stacked_tables(N, n_top)
+        self._floats = self._float_tables(n_top)
+        if self._floats is not None:
+            self._hist.use_floats()
 
     def _average_tables(self, averaged, h, N, n_top):
         """M(n_tau) and c(l) of (4)/(12), averaged over triples, and each triple's columns.
@@ -130,6 +134,8 @@ class _LinearPredictor(Controller):
     def nbytes(self) -> int:
         """Bytes held by the precomputed tables and the ring buffer."""
         total = self._M.nbytes + self._c.nbytes + self._hist.nbytes
+        if self._stacked is not None:
+            total += self._stacked[0].nbytes + self._stacked[1].nbytes
         total += sum(pw.nbytes for pw in self._avg_powers + self._seven_powers)
         total += sum(G.nbytes + Dc.nbytes for G, Dc in self._full or [])
         flats = {id(S.flat): S.flat.nbytes for S in self._tail_sums + self._seven_sums}
@@ -147,11 +153,28 @@ class _LinearPredictor(Controller):
             S.clear()
 
     def step(self, k, x, sigma):
-        """u_k of (4) or (12); the prediction is left to :meth:`predict`."""
+        """u_k of (4) or (12); the prediction is left to :meth:`predict` (small problems:
+        computed with u_k, see :meth:`_stacked_tables`)."""
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
         hist.begin_step(k)
         nt = self._n_tau
         s = self._s0 - 1
+        if self._floats is not None:
+            return self._step_floats(k, x, nt, s)
+        if self._stacked is not None:
+            H, W = self._stacked
+            Xt = x
+            if self._with_seven:
+                S = self._dwell_sum(k, nt, s)
+                if nt or type(S) is np.ndarray:     # else E^0 x + 0.0, x itself
+                    Xt = self._seven_powers[s].table[nt].dot(x) + S
+            y = H[nt].dot(Xt)
+            if nt <= N - e:
+                y += W[:, (nt + e) * m:].dot(hist.window(k - N + nt, k - e))
+            u = y[:m]
+            self._stacked_P = y[m:]
+            hist.end_step(k, u)
+            return u
         if nt == N and self._full is not None and self._with_seven:
             G, Dc = self._full[s]
             Q = Dc.shape[1] // m
@@ -183,7 +206,7 @@ class _LinearPredictor(Controller):
         Q = C.shape[1] // m
         if key == self._S_key and self._S_final and self._S_k == k - 1:
             r = Q - 1 - (nt + 1 - e)
-            self._S = self._S - np.dot(C[:, r * m:(r + 1) * m], hist.value(k - 1 - N))
+            self._S = self._S - C[:, r * m:(r + 1) * m].dot(hist.value(k - 1 - N))
         else:
             self._S = np.dot(C[:, (Q - 1 - nt + e) * m:Q * m], hist.window(ja, jb))
             self._S_key = key
@@ -200,6 +223,10 @@ class _LinearPredictor(Controller):
         averaged triples: 1 for U1, p for U2), with a full O(q N n m) recomputation every
         512 steps; read only now and then, each read costs O(q N n m).
         """
+        if self._floats is not None:
+            return np.array(self._stacked_P)
+        if self._stacked is not None:
+            return self._stacked_P
         k, nt, Xt, x, s = self._last
         N, e, hist = self._N, self._e, self._hist
         jf = k - 1 + min(self._shift, 0)
