@@ -251,14 +251,22 @@ class ProcessPool:
             self._replace(slot, queue)
 
     def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
-        """Yield one outcome per task, in completion order."""
+        """Yield one outcome per task, in completion order.
+
+        After a complete run the workers stay up for the next call (:meth:`close` stops
+        them); after an exception, or an iteration abandoned early, they are stopped.
+        """
         queue = deque((t, 1) for t in tasks)
-        self.slots = [self._spawn() for _ in range(min(self.workers, len(queue)))]
+        wanted = min(self.workers, len(queue))
+        self.slots += [self._spawn() for _ in range(wanted - len(self.slots))]
+        complete = False
         try:
             while queue or any(s.pending for s in self.slots):
                 yield from self._round(queue)
+            complete = True
         finally:
-            self.close()
+            if not complete:
+                self.close()
 
     def _round(self, queue: deque) -> Iterator[Outcome]:
         for slot in self.slots:
@@ -280,7 +288,10 @@ def run_processes(tasks, runner, *, workers=None, timeout=None, retries=2, **_):
     """Yield outcomes from a :class:`ProcessPool` of ``workers`` (default: CPU count)."""
     pool = ProcessPool(workers or os.cpu_count() or 1, runner, timeout=timeout,
                        retries=retries)
-    yield from pool.run(tasks)
+    try:
+        yield from pool.run(tasks)
+    finally:
+        pool.close()
 
 
 @contextlib.contextmanager
