@@ -21,8 +21,10 @@ output folder.
 The package has one module per concern:
 
 - :mod:`~orchestrator.reproduce.plan`: what is run (:class:`Plan`, :class:`PaperRun`);
-- :mod:`~orchestrator.reproduce.execution`: the only place that simulates (worker pool,
-  :class:`RunOutcome`, the resume cache);
+- :mod:`~orchestrator.reproduce.runner`: a :class:`PaperRun` as a batch task
+  (:class:`PaperRunner`, the runner protocol of :mod:`orchestrator.batch`);
+- :mod:`~orchestrator.reproduce.execution`: the only place that starts simulations (on
+  :mod:`orchestrator.batch`'s executors), :class:`RunOutcome`, the resume cache;
 - :mod:`~orchestrator.reproduce.margins`: the bisection of the stability margins;
 - :mod:`~orchestrator.reproduce.tables`: Table 1, the theorem constants, the mismatch table;
 - :mod:`~orchestrator.reproduce.plots`: which figures, from which runs;
@@ -32,7 +34,7 @@ The package has one module per concern:
 """
 
 from orchestrator.reproduce.driver import Reproduction, output_names, prepare_output, reproduce
-from orchestrator.reproduce.execution import RunCache, Runner, RunOutcome, run_case
+from orchestrator.reproduce.execution import RunCache, Runner, RunOutcome
 from orchestrator.reproduce.margins import (
     MarginSearch,
     find_margin,
@@ -56,11 +58,12 @@ from orchestrator.reproduce.plan import (
     table_specs,
 )
 from orchestrator.reproduce.report import summary_lines
+from orchestrator.reproduce.runner import PaperRunner, run_spec
 from orchestrator.reproduce.tables import mismatch_table, table1
 
 __all__ = ["FAST", "FULL", "MARGIN_COLUMNS", "MISMATCH_CONTROLLERS", "PAPER_J", "PAPER_T",
            "TABLE_COLUMNS", "TABLE_ROWS", "MarginSearch", "PaperRun", "Plan", "Reproduction",
            "RunCache", "RunOutcome", "Runner", "extended_signal", "find_margin",
            "margin_searches", "margin_table", "mismatch_grid_specs", "mismatch_table",
-           "output_names", "prepare_output", "reproduce", "run_case", "run_searches",
+           "output_names", "PaperRunner", "prepare_output", "reproduce", "run_searches", "run_spec",
            "summary_lines", "table1", "table_specs"]

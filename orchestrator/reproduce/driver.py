@@ -15,23 +15,23 @@ import pandas as pd
 
 from orchestrator.figures import FORMATS
 from orchestrator.outputs import OutputFolder
-from orchestrator.reproduce import execution
-from orchestrator.reproduce.execution import Runner, RunOutcome
+from orchestrator.reproduce.execution import RunCache, Runner, RunOutcome
 from orchestrator.reproduce.margins import horizon_check, margin_table, search_margins
 from orchestrator.reproduce.plan import (
     FULL,
     MISMATCH_CONTROLLERS,
-    TABLE_ROWS,
     PaperRun,
     Plan,
     extended_signal,
     load_paper,
     mismatch_grid_specs,
     mismatch_spec,
+    published_specs,
     table_specs,
 )
 from orchestrator.reproduce.plots import FIGURE_STEMS, write_figures
 from orchestrator.reproduce.report import write_report
+from orchestrator.reproduce.runner import PaperRunner
 from orchestrator.reproduce.tables import (
     consistency,
     loop_gains,
@@ -39,6 +39,7 @@ from orchestrator.reproduce.tables import (
     table1,
     theory_constants,
 )
+from orchestrator.signals import SwitchingSignal
 from swdelay.errors import ConfigurationError
 
 
@@ -61,7 +62,7 @@ class Reproduction:
     searches : dict
         The finished :class:`MarginSearch` per (controller, history, side).
     outcomes : dict
-        Every :class:`RunOutcome` by spec (``keep=False``).
+        Every :class:`RunOutcome` of a run through the plant FMU by spec (``keep=False``).
     N_c : int
         D_c / h of the mismatch runs.
     figures : list of str
@@ -73,9 +74,9 @@ class Reproduction:
     timings : dict
         Wall-clock seconds per phase and in total.
     reused : int
-        Runs taken from the resume cache instead of simulated.
+        Runs through the plant FMU taken from the resume cache instead of simulated.
     simulated : int
-        Runs simulated by this call.
+        Runs through the plant FMU simulated by this call.
     stability : dict or None
         ``stability.json``: the exact analysis of :mod:`orchestrator.stability` (None in
         the ``--fast`` plan).
@@ -144,24 +145,15 @@ def _prepare_fmu(scenario) -> Path:
     """Build (or find in the cache) the plant FMU once, before the workers start."""
     from fmus.build import build_plant_fmu
 
-    n, m, p = scenario.plant.dims
-    return Path(build_plant_fmu(n, m, p))
+    return Path(build_plant_fmu(*scenario.plant.dims))
 
 
-def _cache_context(scenario, signal_csv: Path, fmu: Path) -> dict:
-    """Everything besides the :class:`PaperRun` that a run's result depends on."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        swdelay_version = version("swdelay")
-    except PackageNotFoundError:
-        swdelay_version = "unknown"
-    return {"scenario": scenario.to_dict(), "signal": signal_csv.read_text(),
-            "fmu": fmu.name, "fmu_bytes": fmu.stat().st_size, "swdelay": swdelay_version}
+#: Executors of the runs (:func:`orchestrator.batch.executors.open_executor`).
+EXECUTORS = ("processes", "serial")
 
 
 def reproduce(out, plan: Plan = FULL, progress: bool = True, *,
-              resume: bool = True) -> Reproduction:
+              resume: bool = True, executor: str = "processes") -> Reproduction:
     """Run the whole reproduction and write every file into ``out``.
 
     Parameters
@@ -174,8 +166,11 @@ def reproduce(out, plan: Plan = FULL, progress: bool = True, *,
     progress : bool
         Show a tqdm progress bar on stderr, one per batch of runs (its total is fixed).
     resume : bool
-        Reuse the runs finished by an earlier call into the same folder (content-keyed
-        cache in ``out/.swdelay-runs``).
+        Reuse the runs finished by an earlier call into the same folder (cache in
+        ``out/.swdelay-runs``, keyed by batch run id).
+    executor : {"processes", "serial"}
+        Where the runs execute (:func:`orchestrator.batch.executors.open_executor`):
+        ``plan.workers`` spawned processes, or this process (figures then drawn here too).
 
     Returns
     -------
@@ -186,36 +181,36 @@ def reproduce(out, plan: Plan = FULL, progress: bool = True, *,
     ConfigurationError
         The output folder cannot be used (raised before any simulation).
     KeyboardInterrupt
-        Ctrl-C: the worker processes are terminated before it propagates.
+        Ctrl-C: the worker processes are stopped before it propagates.
+    FMUError
+        A run produced no result (its worker raised or died); the error names the run.
     """
+    if executor not in EXECUTORS:
+        raise ConfigurationError(f"executor: {executor!r} is not one of {', '.join(EXECUTORS)}")
     start = time.perf_counter()
     folder = prepare_output(out)
     out = folder.folder
     repro = Reproduction(out=out, plan=plan)
     scenario = load_paper()
-    fmu = _prepare_fmu(scenario)
+    _prepare_fmu(scenario)
     repro.N_c = int(round(scenario.controller_delay / plan.mismatch_h))
     signal_csv = out / "mismatch_signal.csv"
     horizon = max(plan.mismatch_T, plan.check_T or 0.0)
     extended_signal(scenario.signal(), horizon, plan.seed).to_csv(signal_csv)
     folder.written("mismatch_signal.csv")
-    cache = execution.RunCache(out / CACHE_DIR, _cache_context(scenario, signal_csv, fmu)) \
-        if resume else None
-    pool = execution.open_pool(plan.workers, str(signal_csv))
-    try:
-        runner = Runner(pool, progress, cache)
+    cache = RunCache(out / CACHE_DIR) if resume else None
+    extended = SwitchingSignal.from_csv(signal_csv)      # as written: what the file says
+    runner = Runner(PaperRunner(extended), scenario.controller_delay, executor,
+                    plan.workers, progress, cache)
+    with runner:                     # one set of workers for every batch of runs
         _run_everything(repro, runner, scenario)
-        repro.outcomes = runner.outcomes
-        repro.reused = cache.hits if cache is not None else 0
-        repro.simulated = runner.simulated
-        repro.timings["simulations"] = time.perf_counter() - start
-        t0 = time.perf_counter()
-        write_outputs(repro, folder, runner)
-        repro.timings["files_and_figures"] = time.perf_counter() - t0
-    except BaseException:
-        execution.stop_pool(pool)
-        raise
-    pool.shutdown()
+    repro.outcomes = {s: o for s, o in runner.outcomes.items() if not s.published}
+    repro.reused = sum(not s.published for s in runner.reused)
+    repro.simulated = sum(not s.published for s in runner.simulated)
+    repro.timings["simulations"] = time.perf_counter() - start
+    t0 = time.perf_counter()
+    write_outputs(repro, folder, plan.workers if executor == "processes" else 0)
+    repro.timings["files_and_figures"] = time.perf_counter() - t0
     if plan.stability:
         t0 = time.perf_counter()
         from orchestrator.stability.report import write_json
@@ -246,15 +241,16 @@ def exact_stability(scenario) -> dict:
 def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
     """Table 1, the published oracle, the mismatch grid, then the bisections."""
     plan, N_c = repro.plan, repro.N_c
-    published = {key: runner.submit(execution.published_row, key[0], key[1], plan.compat_h)
-                 for key in TABLE_ROWS}
     t0 = time.perf_counter()
-    tspecs, mspecs = table_specs(plan), mismatch_grid_specs(plan, N_c)
-    outcomes = runner.run(tspecs + mspecs, desc="table 1 and mismatch grid")
+    pspecs, tspecs = published_specs(plan), table_specs(plan)
+    mspecs = mismatch_grid_specs(plan, N_c)
+    outcomes = runner.run(pspecs + tspecs + mspecs, desc="table 1 and mismatch grid")
+    published = {(o.spec.controller, o.spec.dwell): o for o in outcomes[:len(pspecs)]}
+    outcomes = outcomes[len(pspecs):]
     repro.table = table1(outcomes[:len(tspecs)])
     compat = {(o.spec.controller, o.spec.dwell): o for o in outcomes[:len(tspecs)]
               if o.spec.discretization == "compat"}
-    repro.consistency = consistency(compat, {k: f.result() for k, f in published.items()})
+    repro.consistency = consistency(compat, published)
     repro.timings["table_and_grid"] = time.perf_counter() - t0
     repro.theory = theory_constants(scenario)
     repro.loop_gains = loop_gains(scenario)
@@ -273,9 +269,9 @@ def _run_everything(repro: Reproduction, runner: Runner, scenario) -> None:
     repro.margins = margin_table(repro.searches, nominal)
 
 
-def write_outputs(repro: Reproduction, folder: OutputFolder,
-                  runner: Runner | None = None) -> None:
-    """Write the CSV and JSON files and the figures (drawn by ``runner``'s workers)."""
+def write_outputs(repro: Reproduction, folder: OutputFolder, workers: int = 0) -> None:
+    """Write the CSV and JSON files and the figures (drawn by ``workers`` processes, or in
+    this one for 0)."""
     out = repro.out
     repro.table.to_csv(out / "table1.csv", index=False, float_format="%.10g")
     repro.mismatch.to_csv(out / "mismatch.csv", index=False, float_format="%.10g")
@@ -288,7 +284,7 @@ def write_outputs(repro: Reproduction, folder: OutputFolder,
         folder.written(name)
     staging = out / STAGING_DIR
     shutil.rmtree(staging, ignore_errors=True)
-    repro.figures = write_figures(repro, runner, staging)
+    repro.figures = write_figures(repro, workers, staging)
     (out / "figures").mkdir(exist_ok=True)
     for stem in repro.figures:
         for ext in FORMATS:

@@ -116,6 +116,10 @@ class PaperRun:
         Use the paper's signal continued by the random dwell-admissible signal.
     keep : bool
         Return the recorded DataFrame (downsampled) for the figures.
+    published : bool
+        Run the NumPy transcription of the published scripts
+        (:mod:`orchestrator.published`) instead of the plant FMU: the independent oracle
+        of the ``compat`` pipeline (its DataFrame is kept whole, not downsampled).
     """
 
     controller: str
@@ -127,6 +131,7 @@ class PaperRun:
     history: str = "own"
     extended: bool = False
     keep: bool = False
+    published: bool = False
 
     @property
     def label(self) -> str:
@@ -196,6 +201,12 @@ def table_specs(plan: Plan) -> list[PaperRun]:
         for h in plan.exact_h:
             specs.append(PaperRun(ctrl, dwell, "exact", h, keep=h == plan.exact_h[0]))
     return specs
+
+
+def published_specs(plan: Plan) -> list[PaperRun]:
+    """The oracle of every Table 1 row: the published algorithm at ``plan.compat_h``."""
+    return [PaperRun(ctrl, dwell, "compat", plan.compat_h, keep=True, published=True)
+            for ctrl, dwell in TABLE_ROWS]
 
 
 def mismatch_spec(plan: Plan, controller: str, history: str, n: int, N_c: int,

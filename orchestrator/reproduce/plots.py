@@ -1,7 +1,8 @@
 """Which figures the reproduction draws, from which runs, with which titles.
 
 The drawing itself is :mod:`orchestrator.figures`; here each figure becomes a job
-``(stem, builder name, args)`` run by the execution's workers (:func:`write_figures`).
+``(stem, builder name, args)``, drawn by :func:`write_figures` in a few processes of its own
+(the figures are not runs: they take no part in :mod:`orchestrator.batch`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from swdelay.constants import HISTORIES
 
 if TYPE_CHECKING:
     from orchestrator.reproduce.driver import Reproduction
-    from orchestrator.reproduce.execution import Runner
 
 
 #: Stem and title of the paper's Figs 5-9, by Table 1 row.
@@ -82,18 +82,44 @@ def draw_figure(folder: str, name: str, builder: str, args: tuple) -> str:
     return name
 
 
-def write_figures(repro: Reproduction, runner: Runner | None = None,
-                  folder=None) -> list[str]:
+def write_figures(repro: Reproduction, workers: int = 0, folder=None) -> list[str]:
     """Write every figure (PNG and SVG) into ``folder`` (default ``out/figures``); return the
     stems in order.
 
-    With a ``runner`` the figures are drawn by its worker processes.
+    With ``workers`` > 0 the figures are drawn by that many processes (Matplotlib holds the
+    GIL: one figure of the mismatch study takes as long as all the others), in this process
+    otherwise. On any exception, Ctrl-C included, the drawing processes are stopped at once.
     """
     folder = str(repro.out / "figures" if folder is None else folder)
     jobs = figure_jobs(repro)
-    if runner is None:
+    if workers <= 0:
         return [draw_figure(folder, *job) for job in jobs]
-    return runner.map([(draw_figure, (folder, *job)) for job in jobs], desc="figures")
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(min(workers, len(jobs)), initializer=_drawing_process)
+    try:
+        futures = [pool.submit(draw_figure, folder, *job) for job in jobs]
+        stems = [f.result() for f in futures]
+    except BaseException:
+        _stop(pool)
+        raise
+    pool.shutdown()
+    return stems
+
+
+def _drawing_process() -> None:
+    """Ctrl-C is the parent's to handle: it stops the drawing processes."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop(pool) -> None:
+    """Cancel what is queued and terminate the pool's processes at once."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        proc.terminate()
 
 
 

@@ -39,8 +39,10 @@ def table1(outcomes: Iterable[RunOutcome]) -> pd.DataFrame:
 
 
 def consistency(compat: Mapping[tuple[str, bool], RunOutcome],
-                published: Mapping[tuple[str, bool], dict]) -> pd.DataFrame:
+                published: Mapping[tuple[str, bool], RunOutcome]) -> pd.DataFrame:
     """Compat pipeline (real FMU) against :mod:`orchestrator.published`, per row.
+
+    ``published`` holds the outcomes of the ``published`` runs (their whole DataFrame).
 
     Returns
     -------
@@ -54,9 +56,10 @@ def consistency(compat: Mapping[tuple[str, bool], RunOutcome],
         df = out.df
         idx = np.rint(df["time"].to_numpy() / out.spec.h).astype(int)
         x_fmu = df[[c for c in df.columns if c.startswith("x[")]].to_numpy()
-        dx = float(np.max(np.abs(x_fmu - pub["x"][idx])))
+        x_pub = pub.df[[c for c in pub.df.columns if c.startswith("x[")]].to_numpy()
+        dx = float(np.max(np.abs(x_fmu - x_pub[idx])))
         rows.append({"controller": key[0], "dwell_knowledge": key[1], "J_fmu": out.J,
-                     "J_published": pub["J"], "rel_diff": abs(out.J - pub["J"]) / pub["J"],
+                     "J_published": pub.J, "rel_diff": abs(out.J - pub.J) / pub.J,
                      "max_abs_dx": dx})
     return pd.DataFrame(rows)
 

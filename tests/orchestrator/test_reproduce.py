@@ -168,11 +168,11 @@ def test_extended_signal_keeps_the_paper_and_stays_admissible():
 
 @pytest.mark.parametrize("controller", ["U1", "U2"])
 def test_compat_no_dwell_rows_equal_the_published_algorithm(controller):
-    execution.worker_init(None)
-    fmu = R.run_case(R.PaperRun(controller, False, "compat"))
-    pub = execution.published_row(controller, False, 1e-3)
-    assert fmu.status == "ok"
-    assert fmu.J == pytest.approx(pub["J"], rel=1e-9)
+    runner = execution.Runner(R.PaperRunner(), D_c=1.0, executor="serial")
+    fmu, pub = runner.run([R.PaperRun(controller, False, "compat"),        # the plant FMU
+                           R.PaperRun(controller, False, "compat", published=True)])
+    assert fmu.status == "ok" and pub.status == "ok"
+    assert fmu.J == pytest.approx(pub.J, rel=1e-9)
     assert fmu.J == pytest.approx(PAPER[(controller, False)], rel=5e-3)
 
 
