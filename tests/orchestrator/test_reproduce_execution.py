@@ -242,3 +242,26 @@ def test_worker_processes_give_the_serial_numbers_and_serve_every_batch(runner):
     with open_executor("processes", runner, workers=1) as run:
         pids = [out.record["pid"] for t in tasks for out in run([t])]
     assert pids[0] == pids[1]                                # one worker for both batches
+
+
+class BlasProbe(PaperRunner):
+    """A PaperRunner that also reports the BLAS threads of the process it runs in."""
+
+    def __call__(self, task):
+        from threadpoolctl import threadpool_info
+
+        result = super().__call__(task)
+        result.attrs["blas_threads"] = max([p["num_threads"] for p in threadpool_info()
+                                            if p.get("user_api") == "blas"] or [-1])
+        return result
+
+
+@pytest.mark.slow
+def test_workers_run_blas_on_one_thread(monkeypatch):
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "4")       # what the workers must not inherit
+    probe = BlasProbe()
+    task = probe.prepare(run_spec(PaperRun("U1", T=0.1), 1.0))
+    with open_executor("processes", probe, workers=1) as run:
+        out, = run([task])
+    assert out.record["status"] == "ok"
+    assert out.record["attrs"]["blas_threads"] == 1
