@@ -256,14 +256,22 @@ class ProcessPool:
 
     def run(self, tasks: Sequence[Task]) -> Iterator[list[Outcome]]:
         """Yield the outcomes of the tasks in completion order, a list of those that arrived
-        together at a time (one outcome per task in all)."""
+        together at a time (one outcome per task in all).
+
+        After a complete run the workers stay up for the next call (:meth:`close` stops
+        them); after an exception, or an iteration abandoned early, they are stopped.
+        """
         queue = deque((t, 1) for t in tasks)
-        self.slots = [self._spawn() for _ in range(min(self.workers, len(queue)))]
+        wanted = min(self.workers, len(queue))
+        self.slots += [self._spawn() for _ in range(wanted - len(self.slots))]
+        complete = False
         try:
             while queue or any(s.pending for s in self.slots):
                 yield from self._round(queue)
+            complete = True
         finally:
-            self.close()
+            if not complete:
+                self.close()
 
     def _round(self, queue: deque) -> Iterator[list[Outcome]]:
         for slot in self.slots:
@@ -289,7 +297,10 @@ def run_processes(tasks, runner, *, workers=None, timeout=None, retries=2, **_):
     count)."""
     pool = ProcessPool(workers or os.cpu_count() or 1, runner, timeout=timeout,
                        retries=retries)
-    yield from pool.run(tasks)
+    try:
+        yield from pool.run(tasks)
+    finally:
+        pool.close()
 
 
 @contextlib.contextmanager
