@@ -158,7 +158,10 @@ def test_ctrl_c_during_simulate_exits_130_with_one_line(tmp_path):
     path.write_text(LONG.format(T="2000"))
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "-v", "simulate",
                              str(path), "--quiet"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            # the child gets Python's Ctrl-C handler even if something in
+                            # this test process left SIGINT ignored (it would inherit that)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     for line in proc.stderr:                  # -v logs when the loop starts
         if "simulating long: 2000000 steps" in line:
             break
