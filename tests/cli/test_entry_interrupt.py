@@ -13,28 +13,10 @@ import time
 from pathlib import Path
 
 import pytest
+from support.fakes import LONG_SCENARIO
 
 ROOT = Path(__file__).resolve().parents[2]
 
-LONG = """
-[plant]
-D = 0.1
-x0 = [1.0, -1.0]
-[[plant.modes]]
-A = [[0.0, 1.0], [0.0, 0.0]]
-B = [[0.0], [1.0]]
-[design]
-poles = [-2.0, -3.0]
-[controller]
-type = "U1"
-use_dwell_time = false
-[signal]
-instants = [0.0]
-modes = [1]
-[simulation]
-h = 0.001
-T = 2000
-"""
 
 
 def _interpreter_start_up() -> float:
@@ -51,7 +33,7 @@ def _interpreter_start_up() -> float:
 @pytest.mark.slow
 def test_ctrl_c_while_the_cli_imports_or_runs_is_one_line_and_130(tmp_path):
     scenario = tmp_path / "long.toml"
-    scenario.write_text(LONG)
+    scenario.write_text(LONG_SCENARIO.format(T="2000"))
     first = max(0.05, 2.0 * _interpreter_start_up())
     for delay in (first, first + 0.05, first + 0.1, first + 0.2, first + 0.4, first + 0.8,
                   first + 1.6):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from support.fakes import LONG_SCENARIO
 
 from orchestrator.cli import main
 from orchestrator.results import SimulationResult, is_stable
@@ -148,14 +149,14 @@ def test_plot_path_is_checked_too(tmp_path):
 
 def test_a_huge_horizon_is_refused_with_a_size_estimate(tmp_path):
     path = tmp_path / "long.toml"
-    path.write_text(LONG.format(T="1e9"))
+    path.write_text(LONG_SCENARIO.format(T="1e9"))
     proc = _cli("simulate", str(path))
     _one_line_error(proc, "records 1,000,000,000,001 rows", "GiB", "shorten T or enlarge h")
 
 
 def test_ctrl_c_during_simulate_exits_130_with_one_line(tmp_path):
     path = tmp_path / "long.toml"
-    path.write_text(LONG.format(T="2000"))
+    path.write_text(LONG_SCENARIO.format(T="2000"))
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "-v", "simulate",
                              str(path), "--quiet"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
@@ -173,25 +174,6 @@ def test_ctrl_c_during_simulate_exits_130_with_one_line(tmp_path):
     assert "Traceback" not in err and "J = " not in out
 
 
-LONG = """
-[plant]
-D = 0.1
-x0 = [1.0, -1.0]
-[[plant.modes]]
-A = [[0.0, 1.0], [0.0, 0.0]]
-B = [[0.0], [1.0]]
-[design]
-poles = [-2.0, -3.0]
-[controller]
-type = "U1"
-use_dwell_time = false
-[signal]
-instants = [0.0]
-modes = [1]
-[simulation]
-h = 0.001
-T = {T}
-"""
 
 
 @pytest.mark.parametrize("item, message", [
@@ -298,7 +280,7 @@ def test_progress_bar_on_a_terminal_for_a_long_run_and_never_in_a_pipe(tmp_path)
     import termios
 
     path = tmp_path / "long.toml"
-    path.write_text(LONG.format(T="400"))
+    path.write_text(LONG_SCENARIO.format(T="400"))
     master, slave = pty.openpty()
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))  # 120 cols
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "simulate", str(path)],

@@ -2,6 +2,7 @@
 wrapper. The reproduction's resume cache and progress bars: test_reproduce_execution.py."""
 
 import pytest
+from support.fakes import RecordingBar
 
 from orchestrator.outputs import MANIFEST, OutputFolder, check_output_file
 from orchestrator.simulate import _Progress, memory_estimate
@@ -70,22 +71,6 @@ def test_output_folder_that_is_a_file(tmp_path):
 # ----------------------------------------------------------------------------- simulate's progress
 
 
-class _Bar:
-    made = []
-
-    def __init__(self, total=None, **kw):
-        self.total, self.n, self.totals = total, 0, [total]
-        _Bar.made.append(self)
-
-    def update(self, k=1):
-        self.n += k
-        self.totals.append(self.total)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 class _Law:
@@ -96,7 +81,7 @@ class _Law:
 
 
 def test_simulate_progress_counts_controller_calls_and_hides_nothing():
-    bar = _Bar(total=10)
+    bar = RecordingBar(total=10)
     law = _Progress(_Law(), bar, every=3)
     assert [law(t, None, 1) for t in range(10)] == list(range(10))
     assert bar.n == 9 and law.n_states == 2 and law.tau == 0.25

@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from support.fakes import RecordingBar
 
 from orchestrator.batch import RunSpec
 from orchestrator.batch.executors import open_executor
@@ -195,34 +196,18 @@ def test_each_configuration_runs_once_and_a_kept_copy_wins(runner):
 # ----------------------------------------------------------------------------- progress
 
 
-class _Bar:
-    made = []
-
-    def __init__(self, total=None, **kw):
-        self.total, self.n, self.totals = total, 0, [total]
-        _Bar.made.append(self)
-
-    def update(self, k=1):
-        self.n += k
-        self.totals.append(self.total)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def test_each_batch_has_a_bar_whose_total_never_changes(monkeypatch, runner):
     import tqdm
 
-    monkeypatch.setattr(tqdm, "tqdm", _Bar)
-    _Bar.made = []
+    monkeypatch.setattr(tqdm, "tqdm", RecordingBar)
+    RecordingBar.made = []
     r = _serial(runner, progress=True)
     r.run([PaperRun(c, T=0.2) for c in ("U1", "U2", "exact")], "one")
     r.run([PaperRun("U1", T=0.2), PaperRun("U1", T=0.3)], "two")    # one known already
-    assert [bar.total for bar in _Bar.made] == [3, 1]
-    for bar in _Bar.made:
+    assert [bar.total for bar in RecordingBar.made] == [3, 1]
+    for bar in RecordingBar.made:
         assert set(bar.totals) == {bar.total} and bar.n == bar.total
 
 
