@@ -13,7 +13,6 @@ depend on the plant builder's internals).
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import hashlib
 import os
@@ -22,6 +21,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from fmus.packaging import build_lock
 from swdelay.errors import FMUError
 
 CORE_DIR = Path(__file__).resolve().parent
@@ -74,22 +74,6 @@ def compile_command(out: Path, extra: tuple[str, ...] = ()) -> list[str]:
             str(EXPM_SOURCE), "-o", str(out), "-lm"]
 
 
-@contextlib.contextmanager
-def _lock(path: Path):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: every builder compiles, the last rename wins
-        yield
-        return
-    with open(path.with_suffix(".lock"), "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
 def library_path() -> Path:
     """Return the cached shared library of the controller core, compiling it on first use.
 
@@ -104,7 +88,8 @@ def library_path() -> Path:
         return path
     path = cache_dir() / f"{LIBRARY_STEM}-{content_hash()[:20]}.so"
     if not path.is_file():
-        with _lock(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with build_lock(path):
             if not path.is_file():
                 _compile(path)
     _memo[key] = path
