@@ -8,19 +8,28 @@ The paper's loop (U1 by default, h = 1e-3, 10 000 steps) stepped by
   ``swdelay export-ssp`` writes (:func:`orchestrator.ssp.export_ssp`: plant FMU +
   controller FMU + signal FMU, fixed-step Jacobi, the plant's D - h);
 - ``fmucontainer``: a container FMU made by fmu-manipulation-toolbox from the same three
-  FMUs with internal links and the SSP's start values (its default parallel schedule is
-  Jacobi too), stepped by fmpy with a coarse communication interval (0.1 s: 100 internal
-  steps per ``fmi2DoStep``).
+  FMUs with internal links and the start values, stepped by fmpy with a coarse
+  communication interval (0.1 s: 100 internal steps of h per ``fmi2DoStep``).  Its
+  schedule is *sequential* in the order controller, plant, signal with the plant's own D
+  (a Gauss-Seidel step: the plant gets u_k in the step where the controller computed it,
+  and the plant and the controller get sigma(t_k), the signal's output from the step
+  before).  Its parallel (Jacobi) schedule with D - h, like libcosim's, is *not* the loop:
+  its initialization propagates the links at t0 (in every configuration order tried), so
+  the controller has x(t0) set before its output is read and shows u_0 (its documented
+  tentative sample, fmus/controller/model.c), not u_history; the plant then holds u_0 on
+  [D - h, D) as well as on [D, D + h), x(D) is off by Gamma_1(h) u_0, and the predictor
+  amplifies that to ~10 % (``--container-schedule jacobi`` reproduces it).
 
 Each is timed on its stepping alone (set-up, instantiation and initialization excluded:
 the marginal cost per step, ``(steps of 10 s - steps of 2 s) / 8000``, min over repeats)
 and checked against our run: the printed error is max |x - x_ours| over t = 1, 2, ..., 10
-relative to max |x_ours| (libcosim agrees to about 1e-12; the container, as built here,
-does not -- see benchmarks/README.md, "Why this candidate"). Prints, never asserts.
+relative to max |x_ours| (libcosim and the sequential container agree to about 1e-12;
+see benchmarks/README.md, "Why this candidate").  Prints, never asserts.
 
 Usage::
 
     OPENBLAS_NUM_THREADS=1 python3 benchmarks/engines.py [--law U1] [--repeats 5]
+        [--container-schedule gauss-seidel|jacobi]
 """
 
 from __future__ import annotations
@@ -43,7 +52,10 @@ if __package__ in (None, ""):
 SHORT, LONG = 2.0, 10.0          # horizons whose difference is timed
 CHECK_TIMES = tuple(float(t) for t in range(1, 11))
 INTERVAL = 0.1                   # the container's communication interval
-SEQUENTIAL = False               # fmucontainer schedule: False = parallel (Jacobi)
+PLANT, CONTROLLER, SIGNAL = "plant.fmu", "controller.fmu", "signal.fmu"
+#: fmucontainer schedules: (sequential flag, configuration order, the plant's delay)
+SCHEDULES = {"gauss-seidel": (True, (CONTROLLER, PLANT, SIGNAL), "D"),
+             "jacobi": (False, (PLANT, CONTROLLER, SIGNAL), "D - h")}
 
 
 def ours(scenario, law: str, repeats: int):
@@ -111,21 +123,44 @@ def libcosim(ssp: Path, h: float, repeats: int, tmp: Path):
     return best, np.array(xs)
 
 
-def container_description(folder: Path, values: dict, n: int, m: int, h: float) -> dict:
-    """The fmucontainer JSON of the loop: the SSP's links, start values, x as outputs."""
-    plant, ctrl, sig = "plant.fmu", "controller.fmu", "signal.fmu"
-    links = [[plant, f"x[{i}]", ctrl, f"x[{i}]"] for i in range(1, n + 1)]
-    links += [[ctrl, f"u[{j}]", plant, f"u[{j}]"] for j in range(1, m + 1)]
-    links += [[sig, "sigma", plant, "sigma"], [sig, "sigma", ctrl, "sigma"]]
+def container_description(values: dict, n: int, m: int, h: float,
+                          schedule: str = "gauss-seidel") -> dict:
+    """The fmucontainer JSON of the loop: the SSP's links, start values, x as outputs.
+
+    ``values`` holds the start values by FMU file name, the plant's D already the one
+    ``schedule`` needs (:data:`SCHEDULES`).  In the sequential mode the container steps its
+    FMUs one after the other in the order of ``"fmu"``, each with the outputs just read
+    from the ones before it (fmu_manipulation_toolbox/container/builder.py,
+    ``check_sequential_order``): controller first (u_k from x(t_k), sigma(t_k)), then the
+    plant (u_k at once: the plant's D itself), then the signal, whose output after the
+    step is sigma(t_{k+1}), read by the other two at the next step (the builder warns that
+    these two links go against the order; that is the point).
+    """
+    sequential, order, _ = SCHEDULES[schedule]
+    links = [[PLANT, f"x[{i}]", CONTROLLER, f"x[{i}]"] for i in range(1, n + 1)]
+    links += [[CONTROLLER, f"u[{j}]", PLANT, f"u[{j}]"] for j in range(1, m + 1)]
+    links += [[SIGNAL, "sigma", PLANT, "sigma"], [SIGNAL, "sigma", CONTROLLER, "sigma"]]
     start = [[fmu, name, str(value)] for fmu, group in values.items()
              for name, value in group.items()]
     return {"name": "loop.fmu", "step_size": h, "auto_link": False, "auto_input": False,
-            "auto_output": False, "auto_parameter": False, "sequential": SEQUENTIAL,
-            "fmu": [plant, ctrl, sig], "link": links, "start": start,
-            "output": [[plant, f"x[{i}]", f"x{i}"] for i in range(1, n + 1)]}
+            "auto_output": False, "auto_parameter": False, "sequential": sequential,
+            "fmu": list(order), "link": links, "start": start,
+            "output": [[PLANT, f"x[{i}]", f"x{i}"] for i in range(1, n + 1)]}
 
 
-def build_container(ssp: Path, values: dict, n: int, m: int, h: float, tmp: Path) -> Path:
+def container_values(scenario, law, schedule: str) -> dict:
+    """The start values by FMU file name; the plant's D as ``schedule`` needs it."""
+    from fmus.controller.fmu import start_values
+    from orchestrator.ssp import jacobi_plant_values
+
+    spec, h = scenario.plant_spec(), scenario.simulation.h
+    plant = (dict(spec.start_values()) if SCHEDULES[schedule][2] == "D"
+             else jacobi_plant_values(spec, h))
+    return {PLANT: plant, CONTROLLER: start_values(law.describe(), spec.u_history)}
+
+
+def build_container(ssp: Path, values: dict, n: int, m: int, h: float, tmp: Path,
+                    schedule: str = "gauss-seidel") -> Path:
     """``fmucontainer -container loop.json`` on the SSP's three FMUs; returns loop.fmu.
 
     Raises RuntimeError with fmucontainer's own last lines when it fails.
@@ -137,8 +172,8 @@ def build_container(ssp: Path, values: dict, n: int, m: int, h: float, tmp: Path
     with zipfile.ZipFile(ssp) as zf:
         for name in ("plant", "controller", "signal"):
             (folder / f"{name}.fmu").write_bytes(zf.read(f"resources/{name}.fmu"))
-    (folder / "loop.json").write_text(json.dumps(container_description(folder, values, n, m,
-                                                                       h)))
+    (folder / "loop.json").write_text(json.dumps(container_description(values, n, m, h,
+                                                                       schedule)))
     exe = shutil.which("fmucontainer")
     cmd = ([exe] if exe else [sys.executable, "-m", "fmu_manipulation_toolbox.cli.fmucontainer"])
     proc = subprocess.run(cmd + ["-container", "loop.json", "-fmu-directory", str(folder)],
@@ -190,18 +225,20 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--law", default="U1", choices=("U1", "U2", "exact"))
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--container-schedule", default="gauss-seidel", choices=SCHEDULES,
+                        help="gauss-seidel: sequential, controller-plant-signal, D (the "
+                             "loop); jacobi: parallel, D - h (differs ~10 %%, see the top)")
     args = parser.parse_args(argv)
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    from fmus.controller.fmu import start_values
     from orchestrator import Scenario
-    from orchestrator.ssp import export_ssp, jacobi_plant_values
+    from orchestrator.ssp import export_ssp
 
     scenario = Scenario.load("paper")
     h, spec = scenario.simulation.h, scenario.plant_spec()
     n, m = spec.n_states, spec.n_inputs
     law = scenario.controller(args.law)
-    values = {"plant.fmu": jacobi_plant_values(spec, h),
-              "controller.fmu": start_values(law.describe(), spec.u_history)}
+    schedule = args.container_schedule
+    values = container_values(scenario, law, schedule)
     rows = []
     with tempfile.TemporaryDirectory(prefix="swdelay-engines-") as tmp:
         tmp = Path(tmp)
@@ -216,9 +253,9 @@ def main(argv=None) -> None:
         except ImportError as exc:
             rows.append((f"libcosim: not measured ({exc})", None, None))
         try:
-            fmu = build_container(ssp, values, n, m, h, tmp)
+            fmu = build_container(ssp, values, n, m, h, tmp, schedule)
             step, xs = container(fmu, h, n, args.repeats, tmp)
-            rows.append((f"fmucontainer FMU, fmpy doStep every {INTERVAL:g} s", step,
+            rows.append((f"fmucontainer ({schedule}), fmpy doStep every {INTERVAL:g} s", step,
                          float(np.max(np.abs(xs - x_ref))) / scale))
         except (RuntimeError, OSError, ImportError) as exc:
             rows.append((f"fmucontainer: not measured ({exc})", None, None))
