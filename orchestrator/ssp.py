@@ -17,7 +17,10 @@ in its step [t_k, t_{k+1}], reaches the plant one step later, at t_{k+1}.  The e
 compensates exactly: the plant's delay parameter is D - h, so u_k acts from
 t_{k+1} + D - h = t_k + D, the timing contract's instant (docs/architecture.md).  The
 controller's output at initialization is u_history, which covers the extra step
-[t0 + D - h, t0 + D).  This needs D > h.  A Gauss-Seidel master that passes values in
+[t0 + D - h, t0 + D), for a master that reads it before setting any input after
+initialization (libcosim).  This needs D > h.  A master that propagates its links at t0
+(fmu-manipulation-toolbox's container in parallel mode) reads u_0 there instead, so the
+plant gets u_0 one step early: it must run sequentially with D.  A Gauss-Seidel master that passes values in
 dependency order (u depends directly on x and sigma) must use D itself; see
 docs/fmi-toolchains.md.
 """
