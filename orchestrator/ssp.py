@@ -20,9 +20,9 @@ controller's output at initialization is u_history, which covers the extra step
 [t0 + D - h, t0 + D), for a master that reads it before setting any input after
 initialization (libcosim).  This needs D > h.  A master that propagates its links at t0
 (fmu-manipulation-toolbox's container in parallel mode) reads u_0 there instead, so the
-plant gets u_0 one step early: it must run sequentially with D.  A Gauss-Seidel master that passes values in
-dependency order (u depends directly on x and sigma) must use D itself; see
-docs/fmi-toolchains.md.
+plant gets u_0 one step early: it must run sequentially with D.  A Gauss-Seidel master
+that passes values in dependency order (u depends directly on x and sigma) must use D
+itself; see docs/fmi-toolchains.md.
 """
 
 from __future__ import annotations
