@@ -13,8 +13,7 @@ if TYPE_CHECKING:  # imported lazily: ``import orchestrator`` must stay light
 
 
 def _spec_start_values(spec) -> dict[str, Any]:
-    values = spec.start_values
-    return dict(values() if callable(values) else values)
+    return dict(spec.start_values())
 
 
 #: Bytes per recorded float, and how many copies of the recording exist at the peak (the

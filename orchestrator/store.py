@@ -165,6 +165,18 @@ def refuse_old_layout(out_dir) -> None:
             "the batch again with a new --out (the old directory is left unchanged)")
 
 
+def check_batch_folder(path: Path) -> None:
+    """Raise ConfigurationError if ``path`` exists and is not a directory."""
+    if path.exists() and not path.is_dir():
+        raise ConfigurationError(f"--out {str(path)!r}: is a file; expected a batch folder")
+
+
+def damaged_database(db: Path, exc: Exception) -> ConfigurationError:
+    """The one-line error of a record database SQLite cannot read (left as it is)."""
+    return ConfigurationError(f"{str(db)!r}: not a readable record database ({exc}); it is "
+                              "left as it is: move it away, or use a new --out")
+
+
 class RunStore:
     """Per-run records (SQLite) and time series (sharded Parquet) under one directory.
 
@@ -180,6 +192,7 @@ class RunStore:
         self.root = Path(out_dir)
         self.runs_dir = self.root / "runs"
         db = self.root / DB_NAME
+        check_batch_folder(self.root)
         refuse_old_layout(self.root)
         if not create and not db.is_file():
             raise ConfigurationError(f"{str(out_dir)!r}: not a batch directory (no {DB_NAME})")
@@ -187,11 +200,17 @@ class RunStore:
             self.runs_dir.mkdir(parents=True, exist_ok=True)
         self.db = sqlite3.connect(db, timeout=30, isolation_level=None,
                                   check_same_thread=False)
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=NORMAL")
-        cols = ", ".join(f'"{k}" {_SQL_TYPES[v]}' for k, v in _ALL.items() if k != "run_id")
-        self.db.execute(f"CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, {cols})")
-        self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value)")
+        try:
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=NORMAL")
+            cols = ", ".join(f'"{k}" {_SQL_TYPES[v]}' for k, v in _ALL.items()
+                             if k != "run_id")
+            self.db.execute(f"CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, "
+                            f"{cols})")
+            self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value)")
+        except sqlite3.DatabaseError as exc:
+            self.db.close()
+            raise damaged_database(db, exc) from None
 
     def close(self) -> None:
         """Close the database connection."""

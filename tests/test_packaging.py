@@ -38,8 +38,10 @@ def test_license_is_an_spdx_expression_with_its_files():
 
 def test_notice_carries_the_fmi_headers_license():
     notice = (ROOT / "NOTICE").read_text()
-    for header in sorted((ROOT / "fmus" / "plant" / "include").glob("*.h")):
-        assert f"fmus/plant/include/{header.name}" in notice
+    headers = sorted((ROOT / "fmus" / "common" / "include").glob("*.h"))
+    assert len(headers) == 6, headers            # FMI 2.0 and 3.0: three headers each
+    for header in headers:
+        assert f"fmus/common/include/{header.name}" in notice
         assert "2-Clause BSD License" in header.read_text()
     assert 'Modelica Association Project "FMI"' in notice
 
@@ -53,7 +55,7 @@ def test_pins_match_what_is_installed():
     except importlib.metadata.PackageNotFoundError:
         pytest.skip("ruff is not installed")
     fmpy = _requirement("fmpy", PROJECT["project"]["dependencies"])
-    assert "<" in fmpy, "fmpy needs an upper bound: cosim.py uses FMU2Slave._functions"
+    assert "<" in fmpy, "fmpy needs an upper bound: fmi_glue.py uses FMU2Slave._functions"
     low, high = re.fullmatch(r"fmpy>=([\d.]+),<([\d.]+)", fmpy).groups()
     version = tuple(int(v) for v in importlib.metadata.version("fmpy").split(".")[:3])
     assert tuple(map(int, low.split("."))) <= version < tuple(map(int, high.split(".")))

@@ -346,6 +346,41 @@ def check_scheduler_address(address: str, timeout: float = CONNECT_TIMEOUT) -> N
                                  f"{timeout:g} s ({why})") from None
 
 
+def _client_within(Client, scheduler: str, connect_timeout: float):
+    """``Client(scheduler)``, or ConfigurationError if no Dask scheduler answers there.
+
+    The TCP connect is checked before (:func:`check_scheduler_address`), but a listener
+    that accepts and never speaks Dask would hold ``Client()`` in its handshake for ever,
+    and one that sends other bytes makes it fail in odd ways (a 3 EiB allocation): the
+    client is therefore made in a helper thread that gets ``connect_timeout`` plus a grace
+    of 5 s, and any failure is one line. A thread left hanging is a daemon: it holds no
+    lock of ours and ends with the process.
+    """
+    import threading
+
+    box: dict = {}
+
+    def connect():
+        try:
+            box["client"] = Client(scheduler, timeout=connect_timeout)
+        except BaseException as exc:  # noqa: BLE001 - reported below as one line
+            box["error"] = exc
+
+    thread = threading.Thread(target=connect, name="swdelay-dask-connect", daemon=True)
+    thread.start()
+    thread.join(connect_timeout + 5.0)
+    if thread.is_alive():
+        raise ConfigurationError(f"--scheduler {scheduler}: no Dask scheduler answered within "
+                                 f"{connect_timeout:g} s (is this the scheduler's port, "
+                                 "usually 8786, and not e.g. its dashboard's?)")
+    if "error" in box:
+        exc = box["error"]
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        raise ConfigurationError(f"--scheduler {scheduler}: not usable as a Dask scheduler "
+                                 f"({type(exc).__name__}{': ' + text if text else ''})")
+    return box["client"]
+
+
 @contextlib.contextmanager
 def dask_client(workers=None, scheduler=None, connect_timeout: float = CONNECT_TIMEOUT):
     """A ``distributed.Client``: to ``scheduler``, or to a new single-threaded LocalCluster.
@@ -363,10 +398,7 @@ def dask_client(workers=None, scheduler=None, connect_timeout: float = CONNECT_T
     with _quiet_distributed():
         if scheduler:
             check_scheduler_address(scheduler, connect_timeout)
-            try:
-                client = Client(scheduler, timeout=connect_timeout)
-            except (OSError, ValueError) as exc:
-                raise ConfigurationError(f"--scheduler {scheduler}: {exc}") from None
+            client = _client_within(Client, scheduler, connect_timeout)
             with client:
                 try:
                     client.wait_for_workers(1, timeout=connect_timeout)

@@ -16,6 +16,7 @@ Order of work, so that bad input costs nothing and leaves nothing behind:
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections import Counter
@@ -27,7 +28,14 @@ from orchestrator.batch.executors import CONNECT_TIMEOUT, EXECUTORS, open_execut
 from orchestrator.batch.identity import code_identity
 from orchestrator.batch.spec import RunSpec
 from orchestrator.batch.tasks import Task
-from orchestrator.store import DB_NAME, STATUSES, STORE_LEVELS, RunStore, refuse_old_layout
+from orchestrator.store import (
+    DB_NAME,
+    STATUSES,
+    STORE_LEVELS,
+    RunStore,
+    check_batch_folder,
+    refuse_old_layout,
+)
 from swdelay.errors import ConfigurationError
 
 MANIFEST_FORMAT = 1
@@ -145,7 +153,8 @@ def _check_manifest(manifest: dict | None, batch: dict, out_dir, append: bool) -
     return {"format": MANIFEST_FORMAT, "batches": batches + [batch]}
 
 
-def _check_arguments(executor, scheduler, workers, retries, timeout, store, rerun) -> None:
+def _check_arguments(executor, scheduler, workers, retries, timeout, store, rerun,
+                     connect_timeout) -> None:
     if executor not in EXECUTORS:
         raise ConfigurationError(f"executor: {executor!r} is not one of {EXECUTORS}")
     if scheduler and executor != "dask":
@@ -157,6 +166,9 @@ def _check_arguments(executor, scheduler, workers, retries, timeout, store, reru
         raise ConfigurationError(f"retries: {retries!r} is not >= 0")
     if timeout is not None and not timeout > 0:
         raise ConfigurationError(f"--timeout: {timeout!r} is not > 0")
+    if not (isinstance(connect_timeout, (int, float)) and 0 < connect_timeout < math.inf):
+        raise ConfigurationError(f"--connect-timeout: {connect_timeout!r} is not a finite "
+                                 "number > 0")
     if store not in STORE_LEVELS:
         raise ConfigurationError(f"--store: {store!r} is not one of {', '.join(STORE_LEVELS)}")
     unknown = sorted(set(rerun) - set(STATUSES))
@@ -217,12 +229,14 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
         For invalid arguments or specs, a directory holding another batch, or a Dask
         scheduler that cannot be used; nothing has then been run or written.
     """
-    _check_arguments(executor, scheduler, workers, retries, timeout, store, rerun)
+    _check_arguments(executor, scheduler, workers, retries, timeout, store, rerun,
+                     connect_timeout)
     if runner is None:
         from orchestrator.batch.runner import ScenarioRunner
 
         runner = ScenarioRunner()
     out_dir = Path(out_dir)
+    check_batch_folder(out_dir)
     tasks = prepare_tasks(specs, runner)
     ids = [t.run_id for t in tasks]
     described = dict(batch or {"command": "run_batch", "scenario": sorted(

@@ -18,6 +18,7 @@ resumes.
 from __future__ import annotations
 
 import argparse
+import sqlite3
 import sys
 from pathlib import Path
 
@@ -192,6 +193,13 @@ def _guarded(command):
             return command(args)
         except ConfigurationError as exc:
             print(f"swdelay {args.command}: {exc}", file=sys.stderr)
+            return 2
+        except sqlite3.DatabaseError as exc:   # damage found after the database opened
+            from orchestrator.store import DB_NAME, damaged_database
+
+            folder = getattr(args, "out", None) or getattr(args, "dir", ".")
+            print(f"swdelay {args.command}: {damaged_database(Path(folder) / DB_NAME, exc)}",
+                  file=sys.stderr)
             return 2
         except KeyboardInterrupt:
             out = getattr(args, "out", None)
