@@ -18,7 +18,6 @@ from support.fakes import LONG_SCENARIO
 ROOT = Path(__file__).resolve().parents[2]
 
 
-
 def _interpreter_start_up() -> float:
     """Seconds until ``import orchestrator`` is done in a fresh interpreter (the slowest
     of two), so that the signal is not sent while Python itself is still starting."""

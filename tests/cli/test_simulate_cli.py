@@ -174,8 +174,6 @@ def test_ctrl_c_during_simulate_exits_130_with_one_line(tmp_path):
     assert "Traceback" not in err and "J = " not in out
 
 
-
-
 @pytest.mark.parametrize("item, message", [
     ("controller.use_dwel=false", "did you mean 'controller.use_dwell_time'"),
     ("simulation.h=fast", "simulation.h: expected a number, got 'fast'"),

@@ -71,8 +71,6 @@ def test_output_folder_that_is_a_file(tmp_path):
 # ----------------------------------------------------------------------------- simulate's progress
 
 
-
-
 class _Law:
     n_states, tau = 2, 0.25
 

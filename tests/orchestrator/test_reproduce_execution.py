@@ -196,8 +196,6 @@ def test_each_configuration_runs_once_and_a_kept_copy_wins(runner):
 # ----------------------------------------------------------------------------- progress
 
 
-
-
 def test_each_batch_has_a_bar_whose_total_never_changes(monkeypatch, runner):
     import tqdm
 
@@ -250,3 +248,22 @@ def test_workers_run_blas_on_one_thread(monkeypatch):
         (out,), = run([task])
     assert out.record["status"] == "ok"
     assert out.record["attrs"]["blas_threads"] == 1
+
+
+def test_the_runs_execute_on_the_batch_executor(runner, monkeypatch):
+    """Reproduce has no pool of its own: every run goes through batch's open_executor
+    and its tasks through batch's execute (the record carries the batch run id)."""
+    import orchestrator.batch.executors as executors
+
+    opened, real = [], executors.open_executor
+
+    def spy(executor, run_with, **kw):
+        opened.append((executor, run_with))
+        return real(executor, run_with, **kw)
+
+    monkeypatch.setattr(executors, "open_executor", spy)
+    spec = PaperRun("U1", T=SHORT)
+    with _serial(runner) as r:
+        outcome, = r.run([spec])
+    assert opened == [("serial", runner)]
+    assert outcome.status == "ok" and r.simulated == [spec]
