@@ -394,6 +394,10 @@ class RunStore:
             damaged = {r: s for r, s in damaged.items() if r in wanted}
         return done, damaged
 
+    def store_levels(self) -> dict[str, str]:
+        """The storage level (``summary``, ``decimated``, ``full``) of each record."""
+        return dict(self.db.execute("SELECT run_id, store FROM runs"))
+
     def damaged(self, verify: bool = False) -> dict[str, str]:
         """Reason by run id for every row whose series file is damaged or missing."""
         out = {}

@@ -21,7 +21,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from orchestrator.batch.executors import CONNECT_TIMEOUT, EXECUTORS, open_executor
@@ -65,6 +65,9 @@ class BatchReport:
         The batch's run ids, in spec order.
     damaged : dict
         Run id -> reason, for the records whose series file was damaged (redone).
+    kept_below : int
+        Runs already complete that were stored at a lower level than this call's
+        ``store`` (kept as they are: a resume recomputes nothing that is complete).
     """
 
     out_dir: Path
@@ -75,6 +78,8 @@ class BatchReport:
     wall_s: float
     run_ids: list
     damaged: dict
+    kept_below: int = 0
+    store: str = "summary"
 
     @property
     def throughput(self) -> float:
@@ -85,6 +90,9 @@ class BatchReport:
         """The closing line of the CLI: counts, statuses and throughput."""
         counts = ", ".join(f"{k} {v}" for k, v in sorted(self.statuses.items()))
         redone = f"; {len(self.damaged)} damaged redone" if self.damaged else ""
+        if self.kept_below:
+            redone += (f"; {self.kept_below} of them stored below --store {self.store}, kept "
+                       "as they are (a new --out stores them at this level)")
         return (f"{self.executed} runs in {self.wall_s:.1f} s = {self.throughput:.2f} runs/s "
                 f"({self.skipped} already complete{redone}; {self.total} in batch: {counts}) "
                 f"-> {self.out_dir}")
@@ -263,9 +271,14 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
             damaged = {r: why for r, why in damaged.items() if r in wanted}
         if not todo:
             executor = "serial"        # nothing to run: start no pool, no cluster
+        rank = {level: i for i, level in enumerate(STORE_LEVELS)}
+        levels, running = db.store_levels(), {t.run_id for t in todo}
+        kept_below = sum(1 for r in ids if r in done and r not in running
+                         and rank.get(levels.get(r), 0) < rank[store])
         with open_executor(executor, runner, **options) as run:
             db.write_manifest(manifest)
-            return _run(db, tasks, ids, run, (todo, statuses), progress, damaged)
+            report = _run(db, tasks, ids, run, (todo, statuses), progress, damaged)
+            return replace(report, kept_below=kept_below, store=store)
 
 
 def _split(tasks: list[Task], done: dict[str, str], rerun, store: str

@@ -104,3 +104,16 @@ def test_a_port_that_is_not_a_dask_scheduler_fails_in_one_line(tmp_path, junk):
     assert "\n" not in err and "Traceback" not in err, err
     assert f"--scheduler tcp://127.0.0.1:{listener.port}" in err
     assert not out.exists()
+
+
+def test_a_resume_asking_more_storage_says_what_it_kept(tmp_path, capsys):
+    out = tmp_path / "b"
+    args = ["montecarlo", "paper", "-n", "2", *FAST, "--out", str(out)]
+    assert main(args) == 0
+    capsys.readouterr()
+    assert main([*args, "--store", "full"]) == 0
+    line = capsys.readouterr().out
+    assert "2 already complete" in line and "2 of them stored below --store full" in line
+    assert not list((out / "runs").rglob("*.parquet"))        # nothing recomputed
+    assert main(args) == 0                                      # the same level: no remark
+    assert "stored below" not in capsys.readouterr().out
