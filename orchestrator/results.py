@@ -324,10 +324,21 @@ def _trapz(y, t) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def _trapezoid_terms(t, x, u) -> tuple[float, float]:
+def _trapezoid_terms(t, x, u, x_squared=None) -> tuple[float, float]:
     u_prev = np.vstack([np.zeros((1, u.shape[1])), u[:-1]])
-    return (float(_trapz(np.sum(x * x, axis=1), t)),
+    x_squared = squared_norms(x) if x_squared is None else x_squared
+    return (float(_trapz(x_squared, t)),
             float(_trapz(np.sum(u_prev * u_prev, axis=1), t)))
+
+
+def trapezoid_cost(t, x, u, x_squared=None) -> float:
+    """J (141) by the published trapezoid rule, as ``SimulationResult.cost("trapezoid")``.
+
+    ``x_squared`` is :func:`squared_norms` of ``x`` when the caller has it already (a batch
+    record computes it once for the norms and this integral).
+    """
+    j_x, j_u = _trapezoid_terms(t, x, u, x_squared)
+    return j_x + j_u
 
 
 def _plant_attrs(attrs: dict):
@@ -397,9 +408,20 @@ def _segment_integral(A, B, x0, v, s) -> float:
     return float(np.sum((z @ W) * z))
 
 
-def state_norms(x: np.ndarray) -> np.ndarray:
-    """|x_k| of every row (the Euclidean norm, as ``np.linalg.norm(x, axis=1)``)."""
-    return np.linalg.norm(x, axis=1)
+def squared_norms(x: np.ndarray) -> np.ndarray:
+    """|x_k|^2 of every row: ``np.sum(x * x, axis=1)``, the integrand of the trapezoid J."""
+    x = np.asarray(x, dtype=float)
+    return np.sum(x * x, axis=1)
+
+
+def state_norms(x: np.ndarray, *, squared: np.ndarray | None = None) -> np.ndarray:
+    """|x_k| of every row (the Euclidean norm, as ``np.linalg.norm(x, axis=1)``).
+
+    ``np.linalg.norm`` of a real array along an axis is ``sqrt(add.reduce(x * x))``, so
+    ``sqrt`` of :func:`squared_norms` (passed as ``squared`` when the caller has it) is the
+    same number bit for bit (``tests/engine/test_record_path.py``).
+    """
+    return np.sqrt(squared_norms(x) if squared is None else squared)
 
 
 def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None, *,
@@ -448,8 +470,8 @@ STABLE_DECAY_RATIO = 0.5
 
 
 def is_stable(time: np.ndarray, x: np.ndarray, T: float | None = None,
-              threshold: float = STABLE_DECAY_RATIO, *, norms: np.ndarray | None = None
-              ) -> bool:
+              threshold: float = STABLE_DECAY_RATIO, *, norms: np.ndarray | None = None,
+              ratio: float | None = None) -> bool:
     """The project's one finite-horizon stability verdict.
 
     A run is called stable when it reached T and ``decay_ratio(time, x, T) < threshold``
@@ -464,9 +486,12 @@ def is_stable(time: np.ndarray, x: np.ndarray, T: float | None = None,
         Largest decay ratio still called stable (default :data:`STABLE_DECAY_RATIO`).
     norms : ndarray, optional
         As for :func:`decay_ratio`.
+    ratio : float, optional
+        ``decay_ratio(time, x, T)`` when the caller has it already.
 
     Returns
     -------
     bool
     """
-    return bool(decay_ratio(time, x, T, norms=norms) < threshold)
+    ratio = decay_ratio(time, x, T, norms=norms) if ratio is None else ratio
+    return bool(ratio < threshold)

@@ -28,7 +28,13 @@ import numpy as np
 
 from orchestrator.batch.identity import code_identity
 from orchestrator.batch.spec import RunSpec, digest_of, run_id_of
-from orchestrator.results import decay_ratio, is_stable, state_norms
+from orchestrator.results import (
+    decay_ratio,
+    is_stable,
+    squared_norms,
+    state_norms,
+    trapezoid_cost,
+)
 from orchestrator.store import STATUSES, STORE_LEVELS
 from swdelay.errors import ConfigurationError, FMUError
 
@@ -227,16 +233,19 @@ def result_record(task: Task, result, wall_s: float) -> dict:
     record["fmu_sha256"] = result.attrs.get("fmu_sha256", record["fmu_sha256"])
     x, norms = result.x, None
     if len(x):
-        norms = state_norms(x)
+        squared = squared_norms(x)      # once, for the norms and the trapezoid J
+        norms = state_norms(x, squared=squared)
         finite = norms[np.isfinite(norms)]
         record.update(final_state_norm=float(norms[-1]), initial_state_norm=float(norms[0]),
                       max_state_norm=float(finite.max()) if finite.size else math.inf)
     if status == "ok":
         record["J"] = float(result.cost(task.info.get("cost_method", "exact")))
-        record["J_trapezoid"] = float(result.cost("trapezoid"))
         T, time_ = task.info.get("T"), result.time
-        record["decay_ratio"] = decay_ratio(time_, x, T, norms=norms)
-        record["stable"] = is_stable(time_, x, T, norms=norms)
+        # = result.cost("trapezoid"), bit for bit (tests/engine/test_record_path.py)
+        record["J_trapezoid"] = float(trapezoid_cost(time_, x, result.u, squared))
+        ratio = decay_ratio(time_, x, T, norms=norms)
+        record["decay_ratio"] = ratio
+        record["stable"] = is_stable(time_, x, T, norms=norms, ratio=ratio)
     record["wall_s"] = wall_s
     return record
 
