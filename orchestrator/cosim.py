@@ -17,6 +17,7 @@ callbacks, log routing, FMI 3 elements, the loop's FMI calls on addresses) and
 from __future__ import annotations
 
 import ctypes
+import json
 import logging
 import math
 import shutil
@@ -24,6 +25,7 @@ import time
 import weakref
 from collections import deque
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -115,6 +117,7 @@ class CoSimulation:
         self._instance_name = instance_name()
         LOG_ROUTES[self._instance_name.encode()] = weakref.ref(self)
         self._callbacks = shared_callbacks()
+        self._setups: dict[tuple, _StartSetup] = {}
 
     # -- setup ------------------------------------------------------------------------
 
@@ -260,14 +263,14 @@ class CoSimulation:
         from orchestrator.engine import check_compiled, check_engine, compiled_twin
 
         start_values = dict(start_values or {})
-        self.check_start_values(start_values)
+        setup = self._start_setup(start_values)
         n_steps = _n_steps(h, T)
         sigmas = self._check_loop(controller, signal, h, n_steps)
         stepper = controller
         if check_engine(engine) == "compiled":
             check_compiled(self)
             stepper = compiled_twin(controller)
-        merged = {**self.default_start_values(), **start_values}
+        merged = setup.merged
         u_hist = self._u_history(u_history, merged)
         rec = _Recording(n_steps, len(self.ports.states), len(self.ports.inputs),
                          len(self.ports.delayed_inputs), interleaved=engine != "compiled")
@@ -278,10 +281,38 @@ class CoSimulation:
                                              u_hist, limit, rec, engine,
                                              record_prediction)
         wall = time.perf_counter() - wall
-        meta = self._attrs(controller, h, T, t0, merged, start_values, u_hist, wall)
+        meta = self._attrs(controller, h, T, t0, setup, u_hist, wall,
+                           describe="controller" not in (attrs or {}))
         meta["engine"] = engine
         meta.update(attrs or {})
         return rec.result(t0, h, sigmas, meta, status, message)
+
+    def _start_setup(self, start_values: dict) -> _StartSetup:
+        """The checked start values of a run and what its attrs derive from them.
+
+        Checked once per distinct set of start values in this instance (the checks and
+        the derived values depend only on them and the model description): a batch
+        worker runs every sample of a scenario with the same start values.
+        """
+        try:
+            key = tuple((k, type(v), v) for k, v in start_values.items())
+            hash(key)
+        except TypeError:                  # an unhashable value (an array): no cache
+            key = None
+        cached = self._setups.get(key) if key is not None else None
+        if cached is not None:
+            return cached
+        self.check_start_values(start_values)
+        merged = {**self.default_start_values(), **start_values}
+        plant = fmu_values.plant_from_values(merged, len(self.ports.states),
+                                             len(self.ports.inputs))
+        setup = _StartSetup(merged, json.dumps(_jsonable(start_values)),
+                            None if plant is None else json.dumps(plant))
+        if key is not None:
+            if len(self._setups) >= 64:
+                self._setups.clear()
+            self._setups[key] = setup
+        return setup
 
     def _check_loop(self, controller, signal, h, n_steps) -> np.ndarray:
         problems = []
@@ -429,17 +460,19 @@ class CoSimulation:
             rec.rows, rec.t_fail = rows, t0 + k * h
         return "ok", ""
 
-    def _attrs(self, controller, h, T, t0, merged, start_values, u_hist, wall) -> dict:
-        describe = getattr(controller, "describe", None)
+    def _attrs(self, controller, h, T, t0, setup, u_hist, wall, describe=True) -> dict:
+        """The run's attrs; ``describe=False`` when the caller's attrs replace
+        ``"controller"`` (its key keeps its place, a placeholder until then)."""
+        law = getattr(controller, "describe", None) if describe else None
         meta = {"h": h, "T": T, "t0": t0, "fmu": self.fmu_path.name, "fmu_sha256": self.sha256,
-                "versions": package_versions(), "start_values": _jsonable(start_values),
-                "controller": _jsonable(describe()) if callable(describe)
+                "versions": package_versions(), "start_values": json.loads(setup.start_values),
+                "controller": None if not describe else _jsonable(law()) if callable(law)
                 else {"name": type(controller).__name__},
                 "ports": {"states": list(self.ports.states), "inputs": list(self.ports.inputs),
                           "mode": self.ports.mode,
                           "delayed_inputs": list(self.ports.delayed_inputs)},
                 "wall_time_s": wall}
-        plant = fmu_values.plant_from_values(merged, len(self.ports.states), len(self.ports.inputs))
+        plant = None if setup.plant is None else json.loads(setup.plant)
         if plant is not None:
             plant["u_history"] = u_hist.tolist()
             meta["plant"] = plant
@@ -449,6 +482,16 @@ class CoSimulation:
 
 _CALL_NAMES = {2: ("fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep"),
                3: ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3SetInt32", "fmi3DoStep")}
+
+
+@dataclass(frozen=True)
+class _StartSetup:
+    """Checked start values: merged with the defaults, and as JSON text for the attrs
+    (``start_values`` and the ``plant`` read from them), decoded afresh for each run."""
+
+    merged: dict
+    start_values: str
+    plant: str | None
 
 
 class _Recording:
