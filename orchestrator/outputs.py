@@ -9,12 +9,12 @@ line naming the path.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
 from pathlib import Path
 
+from orchestrator.durable import sha256_file
 from swdelay.errors import ConfigurationError
 
 #: The manifest :class:`OutputFolder` keeps inside the folder.
@@ -71,13 +71,6 @@ def check_output_file(path, suffixes: tuple[str, ...], *, force: bool = False,
     return path
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
 
 class OutputFolder:
     """A results folder that records the files it wrote (name -> SHA-256) in a manifest.
@@ -132,12 +125,12 @@ class OutputFolder:
             return True
         if path.is_dir() or name not in self._known:
             return False
-        return _sha256(path) == self._known[name]
+        return sha256_file(path) == self._known[name]
 
     def written(self, name: str) -> Path:
         """Record that ``name`` (relative to the folder) was just written; return its path."""
         path = self.folder / name
-        self._known[name] = _sha256(path)
+        self._known[name] = sha256_file(path)
         tmp = self._manifest.with_suffix(".tmp")
         tmp.write_text(json.dumps(self._known, indent=1, sort_keys=True) + "\n")
         os.replace(tmp, self._manifest)

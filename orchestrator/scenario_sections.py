@@ -443,6 +443,25 @@ def _signal_checks(signal, n_modes: int, sim, controller, problems: Problems, ba
                          f"on the grid h = {sim.h!r} (set signal.snap = true to round them)")
 
 
+def signal_from_file(file, base_dir=None) -> SwitchingSignal:
+    """The switching signal of a ``signal.file`` CSV (relative to ``base_dir`` if given).
+
+    Raises
+    ------
+    ConfigurationError
+        ``signal.file: ...`` if the file does not exist or does not hold a signal.
+    """
+    path = Path(file)
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    if not path.is_file():
+        raise ConfigurationError(f"signal.file: {str(path)!r} does not exist")
+    try:
+        return SwitchingSignal.from_csv(path)
+    except ConfigurationError as exc:
+        raise ConfigurationError([f"signal.file: {m}" for m in exc.problems]) from None
+
+
 def make_signal(cfg: SignalConfig, n_modes: int, sim: SimulationConfig, base_dir
                 ) -> SwitchingSignal:
     """The switching signal of a ``[signal]`` section (a file, explicit, or drawn at random
@@ -452,15 +471,7 @@ def make_signal(cfg: SignalConfig, n_modes: int, sim: SimulationConfig, base_dir
                                       np.random.default_rng(cfg.random), grid=sim.h,
                                       first_mode=cfg.first_mode)
     if cfg.file is not None:
-        path = Path(cfg.file)
-        if not path.is_absolute() and base_dir is not None:
-            path = Path(base_dir) / path
-        if not path.is_file():
-            raise ConfigurationError(f"signal.file: {str(path)!r} does not exist")
-        try:
-            sig = SwitchingSignal.from_csv(path)
-        except ConfigurationError as exc:
-            raise ConfigurationError([f"signal.file: {m}" for m in exc.problems]) from None
+        sig = signal_from_file(cfg.file, base_dir)
     else:
         try:
             sig = SwitchingSignal(cfg.instants, cfg.modes)

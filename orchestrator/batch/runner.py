@@ -13,7 +13,6 @@ installed ``fmus`` package; the run id carries its identity, not a path.
 from __future__ import annotations
 
 import socket
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,20 +33,13 @@ def scenario_content(source) -> dict:
     replaced by its instants and modes, so the content is self-contained.
     """
     from orchestrator.scenario import read_toml, resolve_source
-    from orchestrator.signals import SwitchingSignal
+    from orchestrator.scenario_sections import signal_from_file
 
     path = resolve_source(source)
     raw = read_toml(path)
     signal = raw.get("signal")
     if isinstance(signal, dict) and "file" in signal:
-        csv = Path(signal["file"])
-        csv = csv if csv.is_absolute() else path.parent / csv
-        if not csv.is_file():
-            raise ConfigurationError(f"signal.file: {str(csv)!r} does not exist")
-        try:
-            sig = SwitchingSignal.from_csv(csv)
-        except ConfigurationError as exc:
-            raise ConfigurationError([f"signal.file: {m}" for m in exc.problems]) from None
+        sig = signal_from_file(signal["file"], path.parent)
         raw["signal"] = {k: v for k, v in signal.items() if k != "file"} | {
             "instants": [float(t) for t in sig.instants], "modes": [int(m) for m in sig.modes]}
     return raw
