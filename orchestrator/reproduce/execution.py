@@ -21,6 +21,7 @@ figures show, and its own output folder (:mod:`orchestrator.outputs`) is the res
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 import json
 import logging
@@ -32,6 +33,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from orchestrator.durable import sha256_file
 from orchestrator.reproduce.plan import PaperRun
 from orchestrator.reproduce.runner import J_KEY, J_OTHER_KEY, PaperRunner, run_spec
 from swdelay.errors import FMUError
@@ -127,8 +129,9 @@ class RunCache:
     so an entry is reused only for exactly the run it describes. Each entry is
     ``<id>.json`` (the scalars) plus ``<id>.parquet`` (the downsampled run, for runs kept
     for the figures), written to a temporary name and renamed, so an interrupted write
-    leaves no entry. An entry that cannot be read is ignored (with a warning naming it) and
-    the run is simulated again.
+    leaves no entry. The JSON carries the sha256 of the frame and a digest of its own
+    scalars: an entry that cannot be read or does not match them (a truncated file, a
+    changed byte) is ignored with a warning naming it, and the run is simulated again.
     """
 
     def __init__(self, folder):
@@ -142,23 +145,37 @@ class RunCache:
             return None
         try:
             raw = json.loads(meta.read_text())
+            scalars = {k: raw[k] for k in _SCALARS}
+            if raw.get("digest") != _digest(scalars, raw.get("frame_sha256")):
+                raise ValueError("its content does not match the digest it was stored with")
+            if frame.is_file() and sha256_file(frame) != raw["frame_sha256"]:
+                raise ValueError(f"{frame.name} does not match the sha256 it was stored with")
             df = pd.read_parquet(frame) if frame.is_file() else None
-            outcome = RunOutcome(spec=replace(spec, keep=df is not None), df=df,
-                                 **{k: raw[k] for k in _SCALARS})
-        except (OSError, ValueError, KeyError, TypeError) as exc:
+            outcome = RunOutcome(spec=replace(spec, keep=df is not None), df=df, **scalars)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             log.warning("ignoring unreadable cached run %s (%s); running it again", meta, exc)
             return None
         return outcome
 
     def put(self, run_id: str, outcome: RunOutcome) -> None:
         """Store an outcome atomically."""
+        frame_sha = None
         if outcome.df is not None:
             tmp = self.folder / f".{run_id}.parquet.tmp"
             outcome.df.to_parquet(tmp, index=False)
+            frame_sha = sha256_file(tmp)
             os.replace(tmp, self.folder / f"{run_id}.parquet")
+        scalars = {k: getattr(outcome, k) for k in _SCALARS}
         tmp = self.folder / f".{run_id}.json.tmp"
-        tmp.write_text(json.dumps({k: getattr(outcome, k) for k in _SCALARS}))
+        tmp.write_text(json.dumps(scalars | {"frame_sha256": frame_sha,
+                                             "digest": _digest(scalars, frame_sha)}))
         os.replace(tmp, self.folder / f"{run_id}.json")
+
+
+def _digest(scalars: dict, frame_sha: str | None) -> str:
+    """sha256 of an entry's scalars and its frame's sha256, as stored in its JSON."""
+    text = json.dumps([scalars, frame_sha], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 # ----------------------------------------------------------------------------- running

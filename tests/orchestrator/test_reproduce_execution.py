@@ -267,3 +267,23 @@ def test_the_runs_execute_on_the_batch_executor(runner, monkeypatch):
         outcome, = r.run([spec])
     assert opened == [("serial", runner)]
     assert outcome.status == "ok" and r.simulated == [spec]
+
+
+@pytest.mark.parametrize("damage", ["frame byte", "scalar"])
+def test_a_cache_entry_changed_in_place_is_not_trusted(tmp_path, caplog, damage):
+    """A changed byte that keeps every file readable (the frame's size unchanged, or a J
+    edited in the JSON) is caught by the digests the entry was stored with."""
+    cache = RunCache(tmp_path)
+    spec = PaperRun("U1", keep=True)
+    cache.put("id", _outcome(spec, 367.87, pd.DataFrame({"x[1]": [1.0, 0.5, 0.25]})))
+    if damage == "frame byte":
+        frame = tmp_path / "id.parquet"
+        data = bytearray(frame.read_bytes())
+        data[len(data) // 2] ^= 0x01
+        frame.write_bytes(bytes(data))
+    else:
+        meta = tmp_path / "id.json"
+        meta.write_text(meta.read_text().replace("367.87", "367.97"))
+    with caplog.at_level(logging.WARNING):
+        assert cache.get("id", spec) is None
+    assert "running it again" in caplog.text
