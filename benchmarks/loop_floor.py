@@ -78,6 +78,9 @@ def main(argv: list[str]) -> int:
 
     cpu = "--cpu" in argv
     names = [a for a in argv if a != "--cpu"] or ["U1", "U2", "exact"]
+    if any(n.startswith("-") or n not in ("U1", "U2", "exact") for n in names):
+        print("usage: loop_floor.py [--cpu] [U1|U2|exact ...]", file=sys.stderr)
+        return 2
     if cpu:        # every clock the timers read becomes this thread's CPU time
         time.perf_counter_ns, time.perf_counter = time.thread_time_ns, time.thread_time
     clock = time.perf_counter
