@@ -10,7 +10,9 @@
 #ifndef SWD_MODEL_H
 #define SWD_MODEL_H
 
+#include <stdarg.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "config.h"
@@ -46,6 +48,18 @@ extern const VariableInfo model_variables[MODEL_N_VARIABLES];
 typedef struct {
     char text[256];
 } Message;
+
+/* Write a printf-style text into msg (what a model function says with a non-OK status). */
+#if defined(__GNUC__)
+__attribute__((format(printf, 2, 3)))
+#endif
+static inline void model_say(Message *msg, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg->text, sizeof msg->text, fmt, ap);
+    va_end(ap);
+}
 
 /* Pointer-free serialization helpers for FMU states. */
 typedef struct {

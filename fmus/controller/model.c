@@ -20,7 +20,6 @@
  *     before t0), and a step from t0 samples the inputs set during initialization.
  */
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -259,37 +258,23 @@ Status model_do_step(Model *m, double t, double h)
 
 /* ---------------------------------------------------------------- variables */
 
-static void say(Message *msg, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 2, 3)))
-#endif
-    ;
-
-static void say(Message *msg, const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(msg->text, sizeof msg->text, fmt, ap);
-    va_end(ap);
-}
-
 Status model_get_float64(const Model *cm, int var, unsigned e, int initialized, double *value,
                          Message *msg)
 {
     Model *m = (Model *)cm;       /* a get may compute the pending sample (see the top) */
     if (model_variables[var].type != TYPE_FLOAT64) {
-        say(msg, "%s is not a Float64 variable", model_variables[var].name);
+        model_say(msg, "%s is not a Float64 variable", model_variables[var].name);
         return STATUS_ERROR;
     }
     if (initialized && model_variables[var].causality == CAUSALITY_OUTPUT && m->ctrl != NULL
         && m->fresh && !m->computed) {
         char text[sizeof msg->text - 32];
         if (m->broken) {
-            say(msg, "the controller's state could not be restored");
+            model_say(msg, "the controller's state could not be restored");
             return STATUS_ERROR;
         }
         if (sample(m, 1, text, sizeof text) != STATUS_OK) {
-            say(msg, "sample %lld: %s", (long long)m->k, text);
+            model_say(msg, "sample %lld: %s", (long long)m->k, text);
             return STATUS_ERROR;
         }
     }
@@ -301,7 +286,7 @@ Status model_check_float64(const Model *m, int var, unsigned e, double value, Me
 {
     (void)m;
     if (var == VAR_X && !isfinite(value)) {
-        say(msg, "x[%u] = %g rejected: inputs must be finite", e + 1, value);
+        model_say(msg, "x[%u] = %g rejected: inputs must be finite", e + 1, value);
         return STATUS_ERROR;
     }
     return STATUS_OK;
@@ -328,7 +313,7 @@ Status model_get_int32(const Model *m, int var, unsigned e, int initialized, int
 {
     (void)initialized;
     if (model_variables[var].type != TYPE_INT32) {
-        say(msg, "%s is not an Int32 variable", model_variables[var].name);
+        model_say(msg, "%s is not an Int32 variable", model_variables[var].name);
         return STATUS_ERROR;
     }
     *value = m->i[ctrl_fmu_offsets[var] + e];
@@ -340,7 +325,7 @@ Status model_check_int32(const Model *m, int var, unsigned e, int32_t value, Mes
     (void)m;
     (void)e;
     if (var == VAR_SIGMA && (value < 1 || value > CTRL_FMU_P)) {
-        say(msg, "sigma = %d rejected: the mode must be in 1..%d", (int)value, CTRL_FMU_P);
+        model_say(msg, "sigma = %d rejected: the mode must be in 1..%d", (int)value, CTRL_FMU_P);
         return STATUS_ERROR;
     }
     return STATUS_OK;

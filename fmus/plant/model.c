@@ -2,7 +2,6 @@
  * variable table behind the get/set functions of model.h. */
 #include <float.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -333,20 +332,6 @@ expm_failed:
 
 /* ---------------------------------------------------------------- variables */
 
-static void say(Message *msg, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 2, 3)))
-#endif
-    ;
-
-static void say(Message *msg, const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(msg->text, sizeof msg->text, fmt, ap);
-    va_end(ap);
-}
-
 /* The storage of a settable Float64 element, NULL for outputs. */
 static double *float64_slot(Model *inst, int var, unsigned e)
 {
@@ -387,7 +372,7 @@ Status model_get_float64(const Model *inst, int var, unsigned e, int initialized
     }
     slot = float64_slot((Model *)inst, var, e);
     if (slot == NULL) {
-        say(msg, "%s is not a Float64 variable", model_variables[var].name);
+        model_say(msg, "%s is not a Float64 variable", model_variables[var].name);
         return STATUS_ERROR;
     }
     *value = *slot;
@@ -399,7 +384,7 @@ Status model_check_float64(const Model *inst, int var, unsigned e, double value,
 {
     (void)inst;
     if (var == VAR_U && !isfinite(value)) {
-        say(msg, "u[%u] = %g rejected: inputs must be finite", e + 1, value);
+        model_say(msg, "u[%u] = %g rejected: inputs must be finite", e + 1, value);
         return STATUS_ERROR;
     }
     return STATUS_OK;
@@ -418,7 +403,7 @@ Status model_get_int32(const Model *inst, int var, unsigned e, int initialized, 
     (void)e;
     (void)initialized;
     if (slot == NULL) {
-        say(msg, "%s is not an Int32 variable", model_variables[var].name);
+        model_say(msg, "%s is not an Int32 variable", model_variables[var].name);
         return STATUS_ERROR;
     }
     *value = *slot;
@@ -430,7 +415,7 @@ Status model_check_int32(const Model *inst, int var, unsigned e, int32_t value, 
     (void)inst;
     (void)e;
     if (var == VAR_SIGMA && (value < PLANT_SIGMA_MIN || value > PLANT_SIGMA_MAX)) {
-        say(msg, "sigma = %d rejected: the mode must be in %d..%d", (int)value, PLANT_SIGMA_MIN,
+        model_say(msg, "sigma = %d rejected: the mode must be in %d..%d", (int)value, PLANT_SIGMA_MIN,
             PLANT_SIGMA_MAX);
         return STATUS_ERROR;
     }
