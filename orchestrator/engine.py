@@ -23,11 +23,11 @@ import functools
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from swdelay.constants import ENGINES
 from swdelay.errors import ConfigurationError, DimensionError
 
 #: The loop engines of :meth:`CoSimulation.run`, :func:`orchestrator.simulate.simulate` and
 #: ``swdelay simulate --engine``; the first is the default.
-ENGINES = ("python", "compiled")
 #: Modules whose controllers have a C twin (their ``describe()`` names the kind).
 _TWINNABLE = ("controllers.predictors", "controllers.exact")
 

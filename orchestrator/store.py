@@ -65,7 +65,6 @@ CODED_COLUMNS = ("controller", "status", "params", "use_dwell_time", "seed", "se
                  "sample", "sample_null", "stable", "pair")
 
 #: Storage levels: what is kept of each run besides its record.
-STORE_LEVELS = ("summary", "decimated", "full")
 
 #: Further columns of records.sqlite (JSON text for params and attrs).
 EXTRA_COLUMNS = {"params": "json", "attrs": "json", "scenario": "string",

@@ -18,3 +18,10 @@ NORMS = (2, 1, "inf", "fro")
 
 #: Largest delay-buffer length the plant FMU accepts (PLANT_MAX_BUFFER_LIMIT in C).
 MAX_BUFFER_LIMIT = 100_000_000
+
+#: Loops a run can take: the Python loop (the reference, any controller) or the compiled
+#: engine (the whole run in one C call).
+ENGINES = ("python", "compiled")
+
+#: What a batch keeps of each run besides its record, from least to most.
+STORE_LEVELS = ("summary", "decimated", "full")

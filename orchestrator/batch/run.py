@@ -31,11 +31,11 @@ from orchestrator.batch.tasks import Task
 from orchestrator.store import (
     DB_NAME,
     STATUSES,
-    STORE_LEVELS,
     RunStore,
     check_batch_folder,
     refuse_old_layout,
 )
+from swdelay.constants import STORE_LEVELS
 from swdelay.errors import ConfigurationError
 
 MANIFEST_FORMAT = 1

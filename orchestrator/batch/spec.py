@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from swdelay.constants import ENGINES
 from swdelay.errors import ConfigurationError
 
 #: Version of the canonical payload; bump it when the payload layout changes.
@@ -29,8 +30,6 @@ SPEC_FORMAT = 2
 #: ran on the same plant and signal (the paired comparisons of :mod:`orchestrator.analysis`).
 CONTROLLER_KEYS = ("controller.type", "controller.use_dwell_time")
 
-#: The loop engines (as :data:`orchestrator.engine.ENGINES`, not imported here: fmpy).
-ENGINES = ("python", "compiled")
 
 def known_controllers() -> tuple[str, ...]:
     """The controller type names a scenario accepts (the one place batches ask)."""

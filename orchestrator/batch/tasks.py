@@ -35,7 +35,8 @@ from orchestrator.results import (
     state_norms,
     trapezoid_cost,
 )
-from orchestrator.store import STATUSES, STORE_LEVELS
+from orchestrator.store import STATUSES
+from swdelay.constants import STORE_LEVELS
 from swdelay.errors import ConfigurationError, FMUError
 
 #: Rows kept by the ``decimated`` storage level (every k-th row, plus the last one).
@@ -74,7 +75,7 @@ class Task:
         ``params`` and ``pair_key`` default to ``spec.override_dict`` and
         ``spec.pair_key(scenario_sha256)``, computed when the record is made.
     store : str
-        Storage level (:data:`orchestrator.store.STORE_LEVELS`).
+        Storage level (:data:`swdelay.constants.STORE_LEVELS`).
     """
 
     run_id: str

@@ -22,6 +22,7 @@ import sqlite3
 import sys
 from pathlib import Path
 
+from swdelay.constants import ENGINES, STORE_LEVELS
 from swdelay.errors import ConfigurationError
 
 
@@ -78,11 +79,11 @@ def _common(parser: argparse.ArgumentParser, store: str) -> None:
                         metavar="STATUS,...",
                         help="run again every run whose status is not ok, or only those "
                         "with the given statuses (e.g. worker_died,timeout)")
-    parser.add_argument("--engine", choices=("python", "compiled"), default="python",
+    parser.add_argument("--engine", choices=ENGINES, default="python",
                         help="the loop of every run: python (the reference; default) or "
                              "compiled (the whole run in one C call; swdelay's predictor "
                              "controllers). Part of the run id")
-    parser.add_argument("--store", choices=("summary", "decimated", "full"), default=store,
+    parser.add_argument("--store", choices=STORE_LEVELS, default=store,
                         help="what is kept per run besides its record: summary (J, "
                         "stability, norms), decimated (+ about 1000 rows of the series) or "
                         f"full (+ every row); default {store}")

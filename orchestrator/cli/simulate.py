@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from orchestrator.scenario import Scenario, check, shipped_names
+from swdelay.constants import ENGINES
 from swdelay.errors import ConfigurationError, DimensionError, FMUError
 
 #: Result formats of ``simulate --out``, by extension.
@@ -57,7 +58,7 @@ def register(subparsers) -> None:
     sim.add_argument("--controller-fmu", action="store_true",
                      help="step the controller as its C FMU (build-controller-fmu) instead "
                           "of the Python object")
-    sim.add_argument("--engine", choices=("python", "compiled"), default="python",
+    sim.add_argument("--engine", choices=ENGINES, default="python",
                      help="the loop: python (the reference, any controller; default) or "
                           "compiled (the whole run in one C call with the controller's C "
                           "twin; swdelay's predictor controllers)")
