@@ -271,10 +271,12 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
             damaged = {r: why for r, why in damaged.items() if r in wanted}
         if not todo:
             executor = "serial"        # nothing to run: start no pool, no cluster
-        rank = {level: i for i, level in enumerate(STORE_LEVELS)}
-        levels, running = db.store_levels(), {t.run_id for t in todo}
-        kept_below = sum(1 for r in ids if r in done and r not in running
-                         and rank.get(levels.get(r), 0) < rank[store])
+        kept_below = 0
+        if store != STORE_LEVELS[0]:          # nothing is stored below the lowest level
+            rank = {level: i for i, level in enumerate(STORE_LEVELS)}
+            levels, running = db.store_levels(), {t.run_id for t in todo}
+            kept_below = sum(1 for r in ids if r in done and r not in running
+                             and rank.get(levels.get(r), 0) < rank[store])
         with open_executor(executor, runner, **options) as run:
             db.write_manifest(manifest)
             report = _run(db, tasks, ids, run, (todo, statuses), progress, damaged)
