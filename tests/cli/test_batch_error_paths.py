@@ -117,3 +117,30 @@ def test_a_resume_asking_more_storage_says_what_it_kept(tmp_path, capsys):
     assert not list((out / "runs").rglob("*.parquet"))        # nothing recomputed
     assert main(args) == 0                                      # the same level: no remark
     assert "stored below" not in capsys.readouterr().out
+
+
+def test_the_api_raises_the_same_errors(tmp_path):
+    """The errors behind the lines above, as the Python API raises them."""
+    from orchestrator.batch import montecarlo_specs, run_batch
+    from orchestrator.store import RunStore
+    from swdelay.errors import ConfigurationError
+
+    specs = montecarlo_specs("paper", 1, controllers=["U1"], overrides={"simulation.T": 0.2})
+    with pytest.raises(ConfigurationError, match=r"--connect-timeout: -1 is not a finite"):
+        run_batch(specs, out_dir=tmp_path / "a", connect_timeout=-1)
+    afile = tmp_path / "f"
+    afile.write_text("mine")
+    with pytest.raises(ConfigurationError, match=r"is a file; expected a batch folder"):
+        run_batch(specs, out_dir=afile)
+    with pytest.raises(ConfigurationError, match=r"is a file; expected a batch folder"):
+        RunStore(afile)
+    out = tmp_path / "b"
+    run_batch(specs, out_dir=out)
+    db = out / "records.sqlite"
+    db.write_bytes(b"not a database" * 100)
+    for wal in out.glob("records.sqlite-*"):
+        wal.unlink()
+    with pytest.raises(ConfigurationError, match=r"records.sqlite.*not a readable record "
+                                                 r"database"):
+        RunStore(out, create=False)
+    assert afile.read_text() == "mine" and db.read_bytes() == b"not a database" * 100
