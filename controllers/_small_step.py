@@ -75,13 +75,15 @@ class SmallStep:
         # the window product as vector @ matrix: with few rows that BLAS call is cheaper
         # than matrix @ vector over the row-major W (1.0 vs 1.8 us at n = 2, D/h = 1000)
         W_t = np.ascontiguousarray(self._stacked[1].T)
+        # its rows for each n_tau, sliced once (a slice costs about as much as a product)
+        W_parts = [W_t[(nt + self._e) * m:] for nt in range(n_top + 1)]
         return (as_rows, powers, leaving, affine(rows, n), affine(n, n), affine(n, m, True),
-                [0.0] * rows, [0.0] * n, W_t)
+                [0.0] * rows, [0.0] * n, W_parts)
 
     def _step_floats(self, k, x, nt, s):
         """:meth:`step` of the stacked tables on Python floats (see :meth:`_float_tables`);
         returns u_k as a list (``begin_step`` has run)."""
-        H_rows, powers, leaving, stacked, power, remove, no_window, zeros, W_t = self._floats
+        H_rows, powers, leaving, stacked, power, remove, no_window, zeros, W_parts = self._floats
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
         Xt = x.tolist()
         if self._with_seven:
@@ -89,7 +91,7 @@ class SmallStep:
             if nt or S is not None:
                 Xt = power(powers[s][nt], Xt, zeros if S is None else S)
         if nt <= N - e:
-            w = hist.window(k - N + nt, k - e).dot(W_t[(nt + e) * m:]).tolist()
+            w = hist.window(k - N + nt, k - e).dot(W_parts[nt]).tolist()
         else:
             w = no_window
         y = stacked(H_rows[nt], Xt, w)

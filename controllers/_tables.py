@@ -132,6 +132,19 @@ class InputHistory:
     def use_floats(self) -> None:
         """Take the values to write as lists of Python floats (scalar stores, no arrays)."""
         self._zero = [0.0] * self.m
+        if self.m == 1:
+            self.begin_step = self._begin_step_scalar
+
+    def _begin_step_scalar(self, k: int) -> None:
+        """:meth:`begin_step` for one input given as a list of one float, stores inlined."""
+        flat, L = self.flat, self.L
+        if self.pending is not None:
+            i = (self.pending_k + self.shift) % L
+            flat[i] = flat[i + L] = self.pending[0]
+            self.pending = None
+        if self.shift <= 0:
+            i = k % L
+            flat[i] = flat[i + L] = 0.0
 
     def reset(self, u_history: np.ndarray) -> None:
         """Fill every slot with ``u_history`` and forget pending writes."""
@@ -214,6 +227,9 @@ class SlidingSum:
         self.flat_t = (np.ascontiguousarray(flat.T) if flat.size <= self.direct_size
                        else None)
         self._powers: dict[int, np.ndarray] = {}
+        #: the longest window summed directly, and its column blocks by window length
+        self._direct_terms = self.direct_size // self._nm
+        self._direct: dict[int, np.ndarray] = {}
         self.clear()
 
     def clear(self) -> None:
@@ -226,15 +242,17 @@ class SlidingSum:
 
     def value(self, k: int, ja: int, jb: int, jf: int, hist: InputHistory) -> np.ndarray:
         """The sum at step k over formula indices ja..jb, with inputs final up to jf."""
-        if jb < ja:
+        terms = jb - ja + 1
+        if terms <= self._direct_terms:
             self.state = None
-            return np.zeros(self.E.shape[0])
-        if (jb - ja + 1) * self._nm <= self.direct_size:
-            self.state = None
-            a, b = (self.Q - 1 - jb + ja) * self.m, self.Q * self.m
+            if terms <= 0:
+                return np.zeros(self.E.shape[0])
+            cols = self._direct.get(terms)
+            if cols is None:
+                cols = self._direct_cols(terms)
             if self.flat_t is not None:
-                return hist.window(ja, jb).dot(self.flat_t[a:b])
-            return self.flat[:, a:b].dot(hist.window(ja, jb))
+                return hist.window(ja, jb).dot(cols)
+            return cols.dot(hist.window(ja, jb))
         jf = min(jf, jb)
         H = self._final_part(k, ja, jf, hist)
         out = H if jb == jf or H is None else np.dot(self._power(jb - jf), H)
@@ -242,6 +260,14 @@ class SlidingSum:
             tail = np.dot(self._cols(jb - max(jf + 1, ja), 0), hist.window(max(jf + 1, ja), jb))
             out = tail if out is None else out + tail
         return np.zeros(self.E.shape[0]) if out is None else out
+
+    def _direct_cols(self, terms: int) -> np.ndarray:
+        """The columns E^q G, q = terms - 1 .. 0, of a direct sum (kept per length):
+        rows of :attr:`flat_t` when it exists, else columns of :attr:`flat`."""
+        a, b = (self.Q - terms) * self.m, self.Q * self.m
+        cols = self.flat_t[a:b] if self.flat_t is not None else self.flat[:, a:b]
+        self._direct[terms] = cols
+        return cols
 
     def _power(self, q: int) -> np.ndarray:
         """E^q for the small, fixed offset q = jb - jf (cached)."""

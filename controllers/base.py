@@ -184,6 +184,12 @@ class Controller(ABC):
             x = self._state_vector(x, f"x at t = {float(t)!r}")
         if not (type(sigma) is int and 1 <= sigma <= self.n_modes):
             sigma = self._mode(sigma, t)
+        u = self._advance(k, x, sigma)
+        return u.copy() if type(u) is np.ndarray else np.array(u, dtype=float)
+
+    def _advance(self, k: int, x: np.ndarray, sigma: int):
+        """The part of :meth:`__call__` after its checks: the dwell logic (5)-(6) and
+        :meth:`step`; returns u_k as :meth:`step` made it (an array or a list)."""
         if sigma != self._sigma_prev:
             if self._use_dwell or self._s0 is None:
                 # without dwell knowledge the (7) part keeps the mode of t0 (it is empty
@@ -191,14 +197,39 @@ class Controller(ABC):
                 self._k0, self._s0 = k, sigma
             self._sigma_prev = sigma
         if self._use_dwell:
-            self._n_tau = n_tau = min(max(0, self._k0 + self._n_d - k), self._N)
+            # min(max(0, k_0 + n_d - k), N), without the builtins' cost per call
+            n_tau = self._k0 + self._n_d - k
+            if n_tau <= 0:
+                n_tau = 0
+            elif n_tau > self._N:
+                n_tau = self._N
+            self._n_tau = n_tau
             self.tau = n_tau * self.h
         else:
             self.tau = 0.0
         self._x, self._prediction = x, None
         u = self.step(k, x, sigma)
         self._k = k + 1
-        return u.copy() if type(u) is np.ndarray else np.array(u, dtype=float)
+        return u
+
+    def loop_call(self, k: int, x: np.ndarray, sigma: int):
+        """:meth:`__call__` for a loop that guarantees what it checks: ``k`` is the next
+        grid index, ``x`` a float array of shape (n,) that stays unchanged, ``sigma`` an
+        int in 1..p.
+
+        Used by :class:`orchestrator.cosim.CoSimulation` (whose recording rows satisfy
+        this) when the controller's class keeps :meth:`__call__`; only the finiteness of
+        x is still checked. Returns u_k as :meth:`step` made it, a float array or a list
+        of floats of length m; the numbers are those of :meth:`__call__`.
+        """
+        if not isfinite(sum(x.tolist())):
+            x = self._state_vector(x, f"x at t = {self._t0 + k * self.h!r}")
+        return self._advance(k, x, sigma)
+
+    def loop_prediction(self):
+        """:attr:`prediction` for the loop's recording: an array, or a list of floats
+        where the law computed it as such (then read at most once per call)."""
+        return self.prediction
 
     @property
     def prediction(self) -> np.ndarray:

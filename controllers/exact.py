@@ -186,9 +186,11 @@ class ExactPredictor(Controller):
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
         hist.begin_step(k)
         i1 = bisect_right(sw, k + N - e, i0)
-        bounds = [k, *sw[i0 + 1:i1], k + N]
         if self._floats is not None:
-            return self._step_floats(k, x, i0, bounds)
+            if i1 == i0 + 1:
+                return self._one_segment_floats(k, x, modes[i0] - 1, i1)
+            return self._step_floats(k, x, i0, [k, *sw[i0 + 1:i1], k + N])
+        bounds = [k, *sw[i0 + 1:i1], k + N]
         P = x
         jf = k - 1 + min(self._hist.shift, 0)
         last = i1 - i0 - 1
@@ -213,6 +215,20 @@ class ExactPredictor(Controller):
         self._interior = cache
         self._P = P
         u = self._K[self._mode_at(k + N + 1 - e) - 1].dot(P)
+        hist.end_step(k, u)
+        return u
+
+    def _one_segment_floats(self, k, x, i, i1):
+        """:meth:`_step_floats` when the horizon is one segment of mode i + 1 (no switch
+        in (k, k + N - e]; ``i1`` indexes the next switch): the same operations, without
+        the walk. The gain's mode at k + N + 1 - e is that of switch i1 if it falls there."""
+        powers, gains, transition, gain, zeros = self._floats
+        hist, N, e, sw = self._hist, self._N, self._e, self._sw
+        S = self._first_sums[i].value(k, k - N, k - e, k - 1 + min(hist.shift, 0), hist)
+        P = self._P = transition(powers[i][N], x.tolist(), S.tolist())
+        self._interior = {}
+        g = self._sw_modes[i1] if i1 < len(sw) and sw[i1] <= k + N + 1 - e else i + 1
+        u = gain(gains[g - 1], P, zeros)
         hist.end_step(k, u)
         return u
 
@@ -246,6 +262,10 @@ class ExactPredictor(Controller):
         u = gain(gains[self._mode_at(k + N + 1 - e) - 1], P, zeros)
         hist.end_step(k, u)
         return u
+
+    def loop_prediction(self):
+        """P as computed by :meth:`step` (a list of floats on the small path)."""
+        return self._P
 
     def predict(self) -> np.ndarray:
         """P = x(t_k + D_c) of (18), computed by :meth:`step`."""

@@ -34,9 +34,11 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
+from controllers.base import Controller
 from orchestrator import fmu_values
 from orchestrator.environment import one_blas_thread, package_versions
 from orchestrator.fmi_glue import (
+    ADVANCE_CALLS,
     FMU_LOGGER,
     LEVELS,
     LOG_ROUTES,
@@ -45,6 +47,7 @@ from orchestrator.fmi_glue import (
     checked,
     elements,
     instance_name,
+    loop_advance,
     loop_calls,
     shared_callbacks,
 )
@@ -402,7 +405,7 @@ class CoSimulation:
         checked for finiteness after the controller call: a non-finite x, u_delayed or
         u_k stops the run at step k with status ``"diverged"``.
         """
-        comp, ports = fmu.component, self.ports
+        ports = self.ports
         outs = self._buffers(ports.states + ports.delayed_inputs)
         us = self._buffers(ports.inputs)
         mode_var = self.variables.get(ports.mode) if ports.mode else None
@@ -410,9 +413,9 @@ class CoSimulation:
         ms = self._buffers([ports.mode] if mode_var else [],
                            ctypes.c_int if integer_mode else ctypes.c_double)
         out_vr, u_vr, mode_vr = (ctypes.addressof(b.vr) for b in (outs, us, ms))
-        get_real, set_real, set_int, do_step = loop_calls(
-            fmu, self.fmi_version, self.fmi_call_logger is not None,
-            {out_vr: outs.size, u_vr: us.size, mode_vr: ms.size})
+        calls = loop_calls(fmu, self.fmi_version, self.fmi_call_logger is not None,
+                           {out_vr: outs.size, u_vr: us.size, mode_vr: ms.size})
+        get_real, set_real, set_int, _, comp = calls
         set_mode = set_int if integer_mode else set_real
         get_name, set_name, int_name, step_name = _CALL_NAMES[self.fmi_version]
         mode_name = int_name if integer_mode else set_name
@@ -421,18 +424,27 @@ class CoSimulation:
         base, stride = block.ctypes.data, block.strides[0]
         u_offset = U.ctypes.data - base
         n_out, n_u, has_mode = outs.n, us.n, ms.n > 0
+        advance, handle, _keep = loop_advance(
+            fmu, calls, self.fmi_version, self.fmi_call_logger is not None, out_vr, n_out,
+            len(ports.states), u_vr, n_u)
+        advance_names = ADVANCE_CALLS[self.fmi_version]
         self.log_tail.clear()
         checked(get_real(comp, out_vr, n_out, base), get_name)
         controller.reset(t0, x0=X[0].copy(), u_history=u_hist.copy())
+        # swdelay's controllers take the loop's entry (no checks of what the loop
+        # guarantees, u and the prediction as computed): the numbers of the public call
+        fast = (isinstance(controller, Controller)
+                and type(controller).__call__ is Controller.__call__
+                and type(controller).prediction is Controller.prediction)
+        call, prediction = ((controller.loop_call, controller.loop_prediction) if fast
+                            else (None, None))
         deadline = math.inf if limit is None else time.perf_counter() + limit
         isfinite, clock, modes, mode_set = math.isfinite, time.perf_counter, sigmas.tolist(), None
         k = rows = 0
         try:
+            # x(t_0) is read again at k = 0, the call sequence of the compiled engine
+            checked(get_real(comp, out_vr, n_out, base), get_name)
             for k in range(n_steps + 1):
-                t = t0 + k * h
-                row = base + k * stride
-                if (status := get_real(comp, out_vr, n_out, row)) > 1:
-                    checked(status, get_name)
                 rows = k + 1
                 sigma = modes[k]
                 if has_mode and sigma != mode_set:
@@ -441,21 +453,30 @@ class CoSimulation:
                         checked(status, mode_name)
                     mode_set = sigma
                 xk = X[k]
-                U[k] = controller(t, xk, sigma)
-                TAU[k] = controller.tau
-                if record_prediction:
-                    P[k] = controller.prediction
+                if fast:
+                    U[k] = call(k, xk, sigma)
+                    TAU[k] = controller.tau
+                    if record_prediction:
+                        P[k] = prediction()
+                else:
+                    U[k] = controller(t0 + k * h, xk, sigma)
+                    TAU[k] = controller.tau
+                    if record_prediction:
+                        P[k] = controller.prediction
                 if not isfinite(sum(values := block[k].tolist())) and not all(
                         map(isfinite, values)):
-                    return "diverged", _non_finite(xk, U[k], k, t)
+                    return "diverged", _non_finite(xk, U[k], k, t0 + k * h)
                 if k == n_steps:
                     break
-                if (status := set_real(comp, u_vr, n_u, row + u_offset)) > 1:
-                    checked(status, set_name)
-                if (status := do_step(comp, t, h, 1)) > 1:
-                    checked(status, step_name)
+                # u_k from row k, the step from t_k, x(t_{k+1}) and u_delayed into row k + 1
+                row = base + k * stride
+                if status := advance(handle, row + u_offset, t0 + k * h, h, row + stride):
+                    if status >> 8 == 3:         # the read of t_{k+1} failed
+                        k += 1
+                    checked(status & 255, advance_names[status >> 8])
                 if clock() > deadline:
-                    return "timeout", f"wall-clock limit {limit:g} s reached at t = {t + h:g}"
+                    return "timeout", (f"wall-clock limit {limit:g} s reached at "
+                                       f"t = {t0 + (k + 1) * h:g}")
         finally:
             rec.rows, rec.t_fail = rows, t0 + k * h
         return "ok", ""

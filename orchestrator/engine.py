@@ -36,7 +36,7 @@ _OK, _NONFINITE, _FMU, _CONTROLLER, _TIMEOUT, _SIZE = range(6)
 _MSG = 1024
 
 
-class _Loop(ctypes.Structure):
+class Loop(ctypes.Structure):
     """``swd_loop`` of loop.c (same field order)."""
 
     _fields_ = [("component", _vp), ("get_real", _vp), ("set_real", _vp), ("set_int", _vp),
@@ -59,7 +59,7 @@ def _library() -> ctypes.CDLL:
     from fmus.loop import library_path
 
     lib = ctypes.CDLL(str(library_path()))
-    lib.swd_loop_run.argtypes = [ctypes.POINTER(_Loop), ctypes.c_double, ctypes.c_double,
+    lib.swd_loop_run.argtypes = [ctypes.POINTER(Loop), ctypes.c_double, ctypes.c_double,
                                  ctypes.c_int64, _vp, _vp, _vp, _vp, _vp, _vp,
                                  ctypes.c_double, ctypes.POINTER(ctypes.c_int64),
                                  ctypes.POINTER(ctypes.c_int64), ctypes.c_char_p,
@@ -152,7 +152,7 @@ def compiled_steps(sim, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, 
         raise FMICallException(function="fmi2GetReal", status=status)
     controller.reset(t0, x0=outs.view[:n_x].copy(), u_history=u_hist.copy())
     lib, clib = _library(), controller._lib
-    loop = _Loop(component=fmu.component, get_real=_address(funcs["fmi2GetReal"]),
+    loop = Loop(component=fmu.component, get_real=_address(funcs["fmi2GetReal"]),
                  set_real=_address(funcs["fmi2SetReal"]),
                  set_int=_address(funcs["fmi2SetInteger"]),
                  do_step=_address(funcs["fmi2DoStep"]),

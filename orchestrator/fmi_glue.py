@@ -149,44 +149,66 @@ class LoopCalls(NamedTuple):
 
     ``get_real(component, vr, n_vr, values)``, ``set_real`` and ``set_int`` alike
     (``vr`` and ``values`` are addresses), ``do_step(component, t, h, 1)``; each returns
-    the FMI status, which the loop checks (:func:`checked`).
+    the FMI status, which the loop checks (:func:`checked`). ``component`` is what the
+    loop passes as the first argument: the instance's address for the raw calls, fmpy's
+    own handle for its wrappers.
     """
 
     get_real: object
     set_real: object
     set_int: object
     do_step: object
+    component: object
 
 
-_vp, _size, _int, _double = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int, ctypes.c_double
-_FMI2_VALUES = ctypes.CFUNCTYPE(_int, _vp, _vp, _size, _vp)
-_FMI2_DO_STEP = ctypes.CFUNCTYPE(_int, _vp, _double, _double, _int)
-_FMI3_VALUES = ctypes.CFUNCTYPE(_int, _vp, _vp, _size, _vp, _size)
-_FMI3_DO_STEP = ctypes.CFUNCTYPE(_int, _vp, _double, _double, ctypes.c_bool, _vp, _vp, _vp,
-                                 _vp)
+_vp, _int, _double = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+#: The raw calls' C types for cffi, every pointer as an integer address (``size_t``, the
+#: same register as a pointer in the C calling conventions of every platform FMI runs on).
+_FMI2_VALUES = "int (*)(size_t, size_t, size_t, size_t)"
+_FMI2_DO_STEP = "int (*)(size_t, double, double, int)"
+_FMI3_VALUES = "int (*)(size_t, size_t, size_t, size_t, size_t)"
+_FMI3_DO_STEP = "int (*)(size_t, double, double, _Bool, size_t, size_t, size_t, size_t)"
 
 
 def _address(func) -> int:
     return ctypes.cast(func, _vp).value
 
 
+def _raw(func, c_type: str):
+    """The FMU's function ``func`` (loaded by fmpy) as a cffi function of ``c_type``.
+
+    A cffi call with integer arguments costs about 0.4 us, a ctypes call with
+    ``c_void_p`` arguments 0.6-0.8 us (``benchmarks/loop_floor.py``); the loop makes
+    three per step.
+    """
+    import cffi
+
+    global _FFI
+    if _FFI is None:
+        _FFI = cffi.FFI()
+    return _FFI.cast(c_type, _address(func))
+
+
+_FFI = None
+
+
 def loop_calls(fmu, fmi_version: int, traced: bool, sizes: dict[int, int]) -> LoopCalls:
     """The FMI calls of the loop for ``fmu`` (an fmpy slave), on integer addresses.
 
-    Untraced FMI 2, they are the functions fmpy loaded from the FMU's library,
-    re-declared with ``void *`` arguments, so that the loop passes the addresses of its
-    recording rows straight to the FMU: no ctypes object is made and no value copied per
-    call (fmpy's own wrapper costs a few microseconds per call). ``traced`` (an
-    ``fmi_call_logger``) goes through fmpy's wrappers instead, so that every call is
-    logged; they raise :class:`fmpy.fmi1.FMICallException` themselves. FMI 3 calls take
-    the number of values too: ``sizes`` maps each value-reference address the loop uses
-    to its number of values (whole arrays).
+    Untraced, they are the functions fmpy loaded from the FMU's library, called through
+    cffi with every pointer given as an integer address, so that the loop passes the
+    addresses of its recording rows straight to the FMU: no ctypes object is made and no
+    value copied per call (fmpy's own wrapper costs a few microseconds per call).
+    ``traced`` (an ``fmi_call_logger``) goes through fmpy's wrappers instead, so that
+    every call is logged; they raise :class:`fmpy.fmi1.FMICallException` themselves.
+    FMI 3 calls take the number of values too: ``sizes`` maps each value-reference
+    address the loop uses to its number of values (whole arrays).
     """
     funcs = fmu._functions
     if fmi_version == 2 and not traced:
-        return LoopCalls(*(_FMI2_VALUES(_address(funcs[name])) for name in (
+        return LoopCalls(*(_raw(funcs[name], _FMI2_VALUES) for name in (
             "fmi2GetReal", "fmi2SetReal", "fmi2SetInteger")),
-            _FMI2_DO_STEP(_address(funcs["fmi2DoStep"])))
+            _raw(funcs["fmi2DoStep"], _FMI2_DO_STEP), _component_address(fmu))
     if fmi_version == 2:
         def traced2(method, ctype):
             def call(c, vr, nvr, address):
@@ -196,8 +218,14 @@ def loop_calls(fmu, fmi_version: int, traced: bool, sizes: dict[int, int]) -> Lo
 
         return LoopCalls(traced2(fmu.fmi2GetReal, _double), traced2(fmu.fmi2SetReal, _double),
                          traced2(fmu.fmi2SetInteger, _int),
-                         lambda c, t, h, flag: fmu.fmi2DoStep(c, t, h, flag))
+                         lambda c, t, h, flag: fmu.fmi2DoStep(c, t, h, flag), fmu.component)
     return _fmi3_calls(fmu, traced, sizes)
+
+
+def _component_address(fmu) -> int:
+    """The instance's address (fmpy keeps it as a ``c_void_p`` or an int)."""
+    component = fmu.component
+    return int(getattr(component, "value", component) or 0)
 
 
 def _fmi3_calls(fmu, traced: bool, sizes: dict[int, int]) -> LoopCalls:
@@ -216,18 +244,75 @@ def _fmi3_calls(fmu, traced: bool, sizes: dict[int, int]) -> LoopCalls:
         return LoopCalls(values(fmu.fmi3GetFloat64, _double),
                          values(fmu.fmi3SetFloat64, _double),
                          values(fmu.fmi3SetInt32, ctypes.c_int32),
-                         lambda c, t, h, flag: fmu.fmi3DoStep(c, t, h, bool(flag), *refs))
+                         lambda c, t, h, flag: fmu.fmi3DoStep(c, t, h, bool(flag), *refs),
+                         fmu.component)
     funcs = fmu._functions
 
     def untraced(name):
-        func = _FMI3_VALUES(_address(funcs[name]))
+        func = _raw(funcs[name], _FMI3_VALUES)
         return lambda c, vr, nvr, address: func(c, vr, nvr, address, sizes[vr])
 
-    step = _FMI3_DO_STEP(_address(funcs["fmi3DoStep"]))
+    step = _raw(funcs["fmi3DoStep"], _FMI3_DO_STEP)
+    # the flags and lastSuccessfulTime are written by the FMU and never read: kept alive
+    # by the closure below
     refs = [ctypes.addressof(f) for f in flags] + [ctypes.addressof(last)]
     return LoopCalls(untraced("fmi3GetFloat64"), untraced("fmi3SetFloat64"),
                      untraced("fmi3SetInt32"),
-                     lambda c, t, h, flag: step(c, t, h, bool(flag), *refs))
+                     lambda c, t, h, flag, _keep=(flags, last): step(c, t, h, bool(flag), *refs),
+                     _component_address(fmu))
+
+
+#: ``which`` of an advance status ``(which << 8) | status`` -> the FMI call it names.
+ADVANCE_CALLS = {2: {1: "fmi2SetReal", 2: "fmi2DoStep", 3: "fmi2GetReal"},
+                 3: {1: "fmi3SetFloat64", 2: "fmi3DoStep", 3: "fmi3GetFloat64"}}
+
+
+def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: int,
+                 n_out: int, n_x: int, u_vr: int, m: int):
+    """The loop's FMI traffic between two controller calls as one function.
+
+    Returns ``(advance, handle, keep)``: ``advance(handle, u, t, h, out)`` sets u_k from
+    address ``u`` (the u ports), does the step from ``t`` to ``t + h`` and reads x and
+    u_delayed (the ``out_vr`` group of ``n_out`` value references, x the first ``n_x``)
+    into address ``out``, and
+    returns 0, or ``(which << 8) | status`` of the first call above Warning (which = 1,
+    2, 3 in that order; :data:`ADVANCE_CALLS` names them). Untraced FMI 2, it is
+    ``swd_loop_advance`` of ``fmus/loop/loop.c`` (one call from Python instead of three,
+    the same FMI calls on the same functions); otherwise, or without a C compiler, the
+    three calls of ``calls`` from Python. ``keep`` must outlive the calls.
+    """
+    if fmi_version == 2 and not traced:
+        from fmus.loop import library_path
+        from swdelay.errors import FMUError
+
+        try:
+            library = ctypes.CDLL(str(library_path()))
+        except (FMUError, OSError):
+            library = None
+        if library is not None:
+            from orchestrator.engine import Loop
+
+            funcs = fmu._functions
+            loop = Loop(component=calls.component, get_real=_address(funcs["fmi2GetReal"]),
+                        set_real=_address(funcs["fmi2SetReal"]),
+                        set_int=_address(funcs["fmi2SetInteger"]),
+                        do_step=_address(funcs["fmi2DoStep"]), out_vr=out_vr, n_x=n_x,
+                        n_ud=n_out - n_x, u_vr=u_vr, m=m)
+            advance = _raw(library.swd_loop_advance,
+                           "int (*)(size_t, size_t, double, double, size_t)")
+            return advance, ctypes.addressof(loop), (loop, library)
+    get_real, set_real, _, do_step, comp = calls
+
+    def advance(_handle, u, t, h, out):
+        if (status := set_real(comp, u_vr, m, u)) > 1:
+            return 256 | status
+        if (status := do_step(comp, t, h, 1)) > 1:
+            return 512 | status
+        if (status := get_real(comp, out_vr, n_out, out)) > 1:
+            return 768 | status
+        return 0
+
+    return advance, 0, None
 
 
 def checked(status, name: str) -> None:

@@ -10,6 +10,9 @@
  * which is the order of orchestrator.cosim.CoSimulation._steps, so that both engines feed
  * the same FMU and the same controller core the same values in the same order.
  *
+ * swd_loop_advance is the FMI traffic between two controller calls of the Python loop,
+ * (4), (5) and the next (1), in one call from Python instead of three.
+ *
  * Nothing is linked: the FMU's FMI functions (from the library fmpy loaded) and the
  * controller core's functions are passed as pointers, so the engine drives the very
  * binaries the Python loop drives.  The recording goes straight into the caller's arrays
@@ -150,4 +153,21 @@ int swd_loop_run(const swd_loop *L, double t0, double h, int64_t n_steps,
         }
     }
     return SWD_LOOP_OK;
+}
+
+/* The Python loop's FMI calls between the controller calls at t_k and t_{k+1}, in the
+ * order of orchestrator.cosim.CoSimulation._steps: set u_k (fmi2SetReal of the u ports),
+ * fmi2DoStep(t_k, h), read x(t_{k+1}) then u_delayed into out (fmi2GetReal), stopping at
+ * the first call whose status exceeds fmi2Warning.  Only the FMI fields of L are read.
+ * Returns 0, or (which << 8) | status of that call: which = 1 fmi2SetReal, 2 fmi2DoStep,
+ * 3 fmi2GetReal (orchestrator.fmi_glue decodes it). */
+int swd_loop_advance(const swd_loop *L, const double *u, double t, double h, double *out)
+{
+    int st = L->set_real(L->component, L->u_vr, (size_t)L->m, u);
+    if (st > 1) return (1 << 8) | st;
+    st = L->do_step(L->component, t, h, 1);
+    if (st > 1) return (2 << 8) | st;
+    st = L->get_real(L->component, L->out_vr, (size_t)(L->n_x + L->n_ud), out);
+    if (st > 1) return (3 << 8) | st;
+    return 0;
 }
