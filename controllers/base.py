@@ -214,14 +214,15 @@ class Controller(ABC):
 
     def loop_call(self, k: int, x: np.ndarray, sigma: int):
         """:meth:`__call__` for a loop that guarantees what it checks: ``k`` is the next
-        grid index, ``x`` a float array of shape (n,) that stays unchanged, ``sigma`` an
-        int in 1..p.
+        grid index, ``x`` a float array of shape (n,), ``sigma`` an int in 1..p.
 
         Used by :class:`orchestrator.cosim.CoSimulation` (whose recording rows satisfy
         this) when the controller's class keeps :meth:`__call__`; only the finiteness of
-        x is still checked. Returns u_k as :meth:`step` made it, a float array or a list
-        of floats of length m; the numbers are those of :meth:`__call__`.
+        x is still checked, and :meth:`step` gets a copy of x as from :meth:`__call__`.
+        Returns u_k as :meth:`step` made it, a float array or a list of floats of length
+        m; the numbers are those of :meth:`__call__`.
         """
+        x = x.copy()
         if not isfinite(sum(x.tolist())):
             x = self._state_vector(x, f"x at t = {self._t0 + k * self.h!r}")
         return self._advance(k, x, sigma)
