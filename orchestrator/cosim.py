@@ -397,13 +397,19 @@ class CoSimulation:
                record_prediction=True):
         """The loop of the timing contract, with the FMU reading and writing the recording.
 
-        One ``fmi2GetReal`` per step writes x(t_k) and u_delayed(t_k) straight into row k
-        of the recording, ``fmi2SetReal`` reads u_k from it, ``fmi2SetInteger`` runs only
-        when sigma changes (an FMU input keeps its value); the calls are the FMU's own
-        functions on addresses (:func:`orchestrator.fmi_glue.loop_calls`), their status
-        checked here (above Warning raises ``FMICallException``, as fmpy does). Row k is
-        checked for finiteness after the controller call: a non-finite x, u_delayed or
-        u_k stops the run at step k with status ``"diverged"``.
+        ``fmi2GetReal`` writes x(t_k) and u_delayed(t_k) straight into row k of the
+        recording, ``fmi2SetReal`` reads u_k from it, ``fmi2SetInteger`` runs only when
+        sigma changes (an FMU input keeps its value); the calls are the FMU's own
+        functions on addresses (:func:`orchestrator.fmi_glue.loop_calls`). Between two
+        controller calls, set u_k, ``fmi2DoStep(t_k, h)`` and the read of row k + 1 are
+        one call (:func:`orchestrator.fmi_glue.loop_advance`). Statuses are checked here
+        (above Warning raises ``FMICallException``, as fmpy does, naming the call).
+        A :class:`controllers.base.Controller` that keeps ``__call__`` and
+        ``prediction`` is stepped by ``loop_call`` / ``loop_prediction`` (the same
+        numbers, without re-checking what the loop guarantees); any other controller by
+        its public protocol. Row k is checked for finiteness after the controller call:
+        a non-finite x, u_delayed or u_k stops the run at step k with status
+        ``"diverged"``.
         """
         ports = self.ports
         outs = self._buffers(ports.states + ports.delayed_inputs)

@@ -170,7 +170,8 @@ _FMI3_VALUES = "int (*)(size_t, size_t, size_t, size_t, size_t)"
 _FMI3_DO_STEP = "int (*)(size_t, double, double, _Bool, size_t, size_t, size_t, size_t)"
 
 
-def _address(func) -> int:
+def address(func) -> int:
+    """The address of a ctypes function (or any ctypes pointer-like object)."""
     return ctypes.cast(func, _vp).value
 
 
@@ -186,7 +187,7 @@ def _raw(func, c_type: str):
     global _FFI
     if _FFI is None:
         _FFI = cffi.FFI()
-    return _FFI.cast(c_type, _address(func))
+    return _FFI.cast(c_type, address(func))
 
 
 _FFI = None
@@ -293,10 +294,10 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
             from orchestrator.engine import Loop
 
             funcs = fmu._functions
-            loop = Loop(component=calls.component, get_real=_address(funcs["fmi2GetReal"]),
-                        set_real=_address(funcs["fmi2SetReal"]),
-                        set_int=_address(funcs["fmi2SetInteger"]),
-                        do_step=_address(funcs["fmi2DoStep"]), out_vr=out_vr, n_x=n_x,
+            loop = Loop(component=calls.component, get_real=address(funcs["fmi2GetReal"]),
+                        set_real=address(funcs["fmi2SetReal"]),
+                        set_int=address(funcs["fmi2SetInteger"]),
+                        do_step=address(funcs["fmi2DoStep"]), out_vr=out_vr, n_x=n_x,
                         n_ud=n_out - n_x, u_vr=u_vr, m=m)
             advance = _raw(library.swd_loop_advance,
                            "int (*)(size_t, size_t, double, double, size_t)")

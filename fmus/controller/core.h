@@ -37,9 +37,12 @@ typedef struct {
  * (benchmarks/README.md, "The compiled engine"). */
 #define CTRL_DIRECT_SIZE 128
 /* The cost of one running sum's update in units of directly summed coefficients, besides
- * its 2 (n^2 + n m) flops (measured: 80-90 ns per tail at n = 2 against 0.15-0.3 ns per
- * coefficient): what the choice between U2's folded input sum (O(N m^2), independent of
- * p) and its q running tails weighs.  (512 would be closer to the -O3 dot's cost, but at
+ * its 4 (n^2 + n m) (measured: 80-90 ns per tail at n = 2 against 0.15-0.3 ns per
+ * coefficient; the update's matrix-vector products cost about twice a directly summed
+ * coefficient each: with 2 (n^2 + n m) U2 at n = 50, m = 5, p = 3, D/h = 1000 took the
+ * running tails at 15.4 us per step where the folded sum takes 13.0 us): what the choice
+ * between U2's folded input sum (O(N m^2), independent of p) and its q running tails
+ * weighs.  (512 would be closer to the -O3 dot's cost, but at
  * the paper's sizes it moves U2's recorded prediction to within 1.06e-12 of the Python
  * loop's direct sums, past the engine tests' 1e-12; 256 keeps it at 9e-13.) */
 #define CTRL_RUNNING_TERMS 256

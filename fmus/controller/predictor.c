@@ -190,11 +190,11 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
     if ((c->c = tbl_flat_reversed(&c->mem, stackc, N + 1, m, m, 1.0)) == NULL) goto done;
     c->pred_direct = (N + 1) * n * m <= cfg->direct_max;
     /* u's input sum: the folded c(l) costs (N + 1) m^2 terms per step, independent of p;
-     * q running tails about q (CTRL_RUNNING_TERMS + 2 (n^2 + n m)) plus their refresh,
+     * q running tails about q (CTRL_RUNNING_TERMS + 4 (n^2 + n m)) plus their refresh,
      * (N + 1) n m every CTRL_REFRESH steps; take the cheaper, so
      * that U2's step never costs more than the p-independent folded sum */
     c->u_running = (N + 1) * n * m > cfg->direct_max
-                   && c->q * (CTRL_RUNNING_TERMS + 2.0 * (n * n + n * m)
+                   && c->q * (CTRL_RUNNING_TERMS + 4.0 * (n * n + n * m)
                               + (double)(N + 1) * n * m / CTRL_REFRESH)
                       < (double)(N + 1) * m * m;
     for (int a = 0; a < c->q; ++a) c->pred_direct = c->pred_direct && c->avg_pw[a].table;
