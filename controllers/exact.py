@@ -264,8 +264,11 @@ class ExactPredictor(Controller):
         return u
 
     def loop_prediction(self):
-        """P as computed by :meth:`step` (a list of floats on the small path)."""
-        return self._P
+        """P as computed by :meth:`step` (a list of floats on the small path), unless a
+        subclass overrides :meth:`predict`."""
+        if type(self).predict is ExactPredictor.predict:
+            return self._P
+        return self.prediction
 
     def predict(self) -> np.ndarray:
         """P = x(t_k + D_c) of (18), computed by :meth:`step`."""

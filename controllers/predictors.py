@@ -215,8 +215,11 @@ class _LinearPredictor(SmallStep, Controller):
         return self._S
 
     def loop_prediction(self):
-        """The prediction as computed: a list of floats on the small path."""
-        return self._stacked_P if self._floats is not None else self.prediction
+        """The prediction as computed: a list of floats on the small path (unless a
+        subclass overrides :meth:`predict`)."""
+        if self._floats is not None and type(self).predict is _LinearPredictor.predict:
+            return self._stacked_P
+        return self.prediction
 
     def predict(self) -> np.ndarray:
         """The prediction of x(t_k + D_c) of the last call: P of (4), or (1/p) sum_i P_i.

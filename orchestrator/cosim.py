@@ -39,6 +39,7 @@ from orchestrator import fmu_values
 from orchestrator.environment import one_blas_thread, package_versions
 from orchestrator.fmi_glue import (
     ADVANCE_CALLS,
+    ADVANCE_TIMEOUT,
     FMU_LOGGER,
     LEVELS,
     LOG_ROUTES,
@@ -335,7 +336,7 @@ class CoSimulation:
             problems.append(f"controller.h = {ch!r} differs from the step h = {h!r}")
         if problems:
             raise DimensionError(problems)
-        return signal.modes_on_grid(h, n_steps)
+        return _integer_modes(signal.modes_on_grid(h, n_steps))
 
     def _u_history(self, u_history, merged) -> np.ndarray:
         m = len(self.ports.inputs)
@@ -408,8 +409,9 @@ class CoSimulation:
         ``prediction`` is stepped by ``loop_call`` / ``loop_prediction`` (the same
         numbers, without re-checking what the loop guarantees); any other controller by
         its public protocol. Row k is checked for finiteness after the controller call:
-        a non-finite x, u_delayed or u_k stops the run at step k with status
-        ``"diverged"``.
+        a non-finite u_delayed or u_k, or a non-finite x that the controller accepted,
+        stops the run at step k with status ``"diverged"`` (swdelay's controllers refuse
+        a non-finite x with a ConfigurationError naming it and t).
         """
         ports = self.ports
         outs = self._buffers(ports.states + ports.delayed_inputs)
@@ -430,22 +432,18 @@ class CoSimulation:
         base, stride = block.ctypes.data, block.strides[0]
         u_offset = U.ctypes.data - base
         n_out, n_u, has_mode = outs.n, us.n, ms.n > 0
-        advance, handle, _keep = loop_advance(
-            fmu, calls, self.fmi_version, self.fmi_call_logger is not None, out_vr, n_out,
-            len(ports.states), u_vr, n_u)
-        advance_names = ADVANCE_CALLS[self.fmi_version]
+        traffic = loop_advance(fmu, calls, self.fmi_version, self.fmi_call_logger is not None,
+                               out_vr, n_out, len(ports.states), u_vr, n_u)
+        advance, handle, advance_names = traffic.call, traffic.handle, ADVANCE_CALLS[
+            self.fmi_version]
         self.log_tail.clear()
         checked(get_real(comp, out_vr, n_out, base), get_name)
         controller.reset(t0, x0=X[0].copy(), u_history=u_hist.copy())
-        # swdelay's controllers take the loop's entry (no checks of what the loop
-        # guarantees, u and the prediction as computed): the numbers of the public call
-        fast = (isinstance(controller, Controller)
-                and type(controller).__call__ is Controller.__call__
-                and type(controller).prediction is Controller.prediction)
+        fast = _takes_loop_entry(controller, sigmas, h)
         call, prediction = ((controller.loop_call, controller.loop_prediction) if fast
                             else (None, None))
-        deadline = math.inf if limit is None else time.perf_counter() + limit
-        isfinite, clock, modes, mode_set = math.isfinite, time.perf_counter, sigmas.tolist(), None
+        deadline = math.inf if limit is None else traffic.now() + limit
+        isfinite, modes, mode_set = math.isfinite, sigmas.tolist(), None
         k = rows = 0
         try:
             # x(t_0) is read again at k = 0, the call sequence of the compiled engine
@@ -474,15 +472,17 @@ class CoSimulation:
                     return "diverged", _non_finite(xk, U[k], k, t0 + k * h)
                 if k == n_steps:
                     break
-                # u_k from row k, the step from t_k, x(t_{k+1}) and u_delayed into row k + 1
+                # u_k from row k, the step from t_k, the clock, x(t_{k+1}) and u_delayed
+                # into row k + 1
                 row = base + k * stride
-                if status := advance(handle, row + u_offset, t0 + k * h, h, row + stride):
+                if status := advance(handle, row + u_offset, t0 + k * h, h, row + stride,
+                                     deadline):
+                    if status == ADVANCE_TIMEOUT:
+                        return "timeout", (f"wall-clock limit {limit:g} s reached at "
+                                           f"t = {t0 + (k + 1) * h:g}")
                     if status >> 8 == 3:         # the read of t_{k+1} failed
                         k += 1
                     checked(status & 255, advance_names[status >> 8])
-                if clock() > deadline:
-                    return "timeout", (f"wall-clock limit {limit:g} s reached at "
-                                       f"t = {t0 + (k + 1) * h:g}")
         finally:
             rec.rows, rec.t_fail = rows, t0 + k * h
         return "ok", ""
@@ -552,6 +552,40 @@ class _Recording:
         return SimulationResult.from_arrays(time_grid, self.x[:r], self.u[:r], self.ud[:r],
                                             sigmas[:r], self.tau[:r], self.p[:r],
                                             attrs=attrs, status=status, message=message)
+
+
+def _integer_modes(sigmas) -> np.ndarray:
+    """The grid's modes as int64 (a duck-typed signal may give integral floats); a mode
+    that is not an integer >= 1 is a ConfigurationError naming the first."""
+    sigmas = np.asarray(sigmas)
+    if sigmas.dtype.kind not in "iu":
+        as_int = np.zeros(sigmas.shape, dtype=np.int64)
+        try:
+            ok = np.isfinite(sigmas) & (sigmas % 1 == 0)
+            as_int[ok] = sigmas[ok]
+        except TypeError:
+            ok = np.zeros(sigmas.shape, dtype=bool)
+        if not ok.all():
+            bad = sigmas[~ok][0].item() if hasattr(sigmas[~ok][0], "item") else sigmas[~ok][0]
+            raise ConfigurationError(f"signal: mode {bad!r} on the grid is not an integer")
+        sigmas = as_int
+    if sigmas.size and int(sigmas.min()) < 1:
+        raise ConfigurationError(f"signal: mode {int(sigmas.min())} on the grid; modes are "
+                                 "1-based")
+    return sigmas
+
+
+def _takes_loop_entry(controller, sigmas: np.ndarray, h: float) -> bool:
+    """Whether the loop steps ``controller`` by ``Controller.loop_call``: a
+    :class:`controllers.base.Controller` whose class keeps ``__call__``, ``prediction``
+    and ``predict`` semantics (the entry gives their numbers), on this loop's grid
+    (``controller.h == h``) with integer modes in 1..p, which are what ``__call__``
+    would otherwise check (or coerce) at every step."""
+    return (isinstance(controller, Controller)
+            and type(controller).__call__ is Controller.__call__
+            and type(controller).prediction is Controller.prediction
+            and controller.h == h and sigmas.dtype.kind in "iu" and sigmas.size > 0
+            and 1 <= int(sigmas.min()) and int(sigmas.max()) <= controller.n_modes)
 
 
 def _non_finite(x, u, k, t) -> str:

@@ -14,6 +14,7 @@ import ctypes
 import itertools
 import logging
 import re
+import time
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -266,21 +267,38 @@ def _fmi3_calls(fmu, traced: bool, sizes: dict[int, int]) -> LoopCalls:
 #: ``which`` of an advance status ``(which << 8) | status`` -> the FMI call it names.
 ADVANCE_CALLS = {2: {1: "fmi2SetReal", 2: "fmi2DoStep", 3: "fmi2GetReal"},
                  3: {1: "fmi3SetFloat64", 2: "fmi3DoStep", 3: "fmi3GetFloat64"}}
+#: The advance status of a wall-clock limit reached (after the step, before the read).
+ADVANCE_TIMEOUT = 4 << 8
+
+
+class Advance(NamedTuple):
+    """The loop's FMI traffic between two controller calls, as one function.
+
+    ``call(handle, u, t, h, out, deadline)`` sets u_k from address ``u`` (the u ports),
+    does the step from ``t`` to ``t + h``, checks the wall clock against ``deadline``
+    (seconds of ``now()``; ``math.inf``: none), then reads x and u_delayed into address
+    ``out``, stopping at the first call above Warning. It returns 0,
+    :data:`ADVANCE_TIMEOUT`, or ``(which << 8) | status`` of the failing call (which = 1,
+    2, 3 in that order; :data:`ADVANCE_CALLS` names them). ``keep`` must outlive the
+    calls.
+    """
+
+    call: object
+    handle: int
+    now: object
+    keep: object
 
 
 def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: int,
-                 n_out: int, n_x: int, u_vr: int, m: int):
-    """The loop's FMI traffic between two controller calls as one function.
+                 n_out: int, n_x: int, u_vr: int, m: int) -> Advance:
+    """The :class:`Advance` of the loop for ``fmu`` and its ``calls``.
 
-    Returns ``(advance, handle, keep)``: ``advance(handle, u, t, h, out)`` sets u_k from
-    address ``u`` (the u ports), does the step from ``t`` to ``t + h`` and reads x and
-    u_delayed (the ``out_vr`` group of ``n_out`` value references, x the first ``n_x``)
-    into address ``out``, and
-    returns 0, or ``(which << 8) | status`` of the first call above Warning (which = 1,
-    2, 3 in that order; :data:`ADVANCE_CALLS` names them). Untraced FMI 2, it is
-    ``swd_loop_advance`` of ``fmus/loop/loop.c`` (one call from Python instead of three,
-    the same FMI calls on the same functions); otherwise, or without a C compiler, the
-    three calls of ``calls`` from Python. ``keep`` must outlive the calls.
+    Untraced FMI 2, it is ``swd_loop_advance`` of ``fmus/loop/loop.c`` (one call from
+    Python instead of three and the clock check, the same FMI calls on the same
+    functions; its clock is ``swd_loop_now``). Otherwise, or without a C compiler, it is
+    the three calls of ``calls`` from Python with ``time.perf_counter``; an exception of
+    fmpy's traced wrappers becomes the status it reports. ``out_vr`` is the group of
+    ``n_out`` value references, x the first ``n_x``; ``u_vr`` the ``m`` inputs.
     """
     if fmi_version == 2 and not traced:
         from fmus.loop import library_path
@@ -299,21 +317,31 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
                         set_int=address(funcs["fmi2SetInteger"]),
                         do_step=address(funcs["fmi2DoStep"]), out_vr=out_vr, n_x=n_x,
                         n_ud=n_out - n_x, u_vr=u_vr, m=m)
-            advance = _raw(library.swd_loop_advance,
-                           "int (*)(size_t, size_t, double, double, size_t)")
-            return advance, ctypes.addressof(loop), (loop, library)
+            call = _raw(library.swd_loop_advance,
+                        "int (*)(size_t, size_t, double, double, size_t, double)")
+            now = _raw(library.swd_loop_now, "double (*)(void)")
+            return Advance(call, ctypes.addressof(loop), now, (loop, library))
     get_real, set_real, _, do_step, comp = calls
+    clock = time.perf_counter
 
-    def advance(_handle, u, t, h, out):
-        if (status := set_real(comp, u_vr, m, u)) > 1:
-            return 256 | status
-        if (status := do_step(comp, t, h, 1)) > 1:
-            return 512 | status
-        if (status := get_real(comp, out_vr, n_out, out)) > 1:
-            return 768 | status
+    def call(_handle, u, t, h, out, deadline):
+        which = 1
+        try:
+            if (status := set_real(comp, u_vr, m, u)) > 1:
+                return 256 | status
+            which = 2
+            if (status := do_step(comp, t, h, 1)) > 1:
+                return 512 | status
+            if clock() > deadline:
+                return ADVANCE_TIMEOUT
+            which = 3
+            if (status := get_real(comp, out_vr, n_out, out)) > 1:
+                return 768 | status
+        except FMICallException as exc:         # fmpy's traced wrappers raise
+            return (which << 8) | exc.status
         return 0
 
-    return advance, 0, None
+    return Advance(call, 0, clock, None)
 
 
 def checked(status, name: str) -> None:

@@ -157,17 +157,27 @@ int swd_loop_run(const swd_loop *L, double t0, double h, int64_t n_steps,
 
 /* The Python loop's FMI calls between the controller calls at t_k and t_{k+1}, in the
  * order of orchestrator.cosim.CoSimulation._steps: set u_k (fmi2SetReal of the u ports),
- * fmi2DoStep(t_k, h), read x(t_{k+1}) then u_delayed into out (fmi2GetReal), stopping at
- * the first call whose status exceeds fmi2Warning.  Only the FMI fields of L are read.
- * Returns 0, or (which << 8) | status of that call: which = 1 fmi2SetReal, 2 fmi2DoStep,
- * 3 fmi2GetReal (orchestrator.fmi_glue decodes it). */
-int swd_loop_advance(const swd_loop *L, const double *u, double t, double h, double *out)
+ * fmi2DoStep(t_k, h), the wall-clock check against deadline (swd_loop_now() seconds;
+ * INFINITY: none), then read x(t_{k+1}) and u_delayed into out (fmi2GetReal), stopping
+ * at the first call whose status exceeds fmi2Warning.  Only the FMI fields of L are read.
+ * Returns 0, (4 << 8) when the deadline has passed (after the step, before the read), or
+ * (which << 8) | status of the failing call: which = 1 fmi2SetReal, 2 fmi2DoStep,
+ * 3 fmi2GetReal (FMI statuses are 0..5; orchestrator.fmi_glue decodes it). */
+int swd_loop_advance(const swd_loop *L, const double *u, double t, double h, double *out,
+                     double deadline)
 {
     int st = L->set_real(L->component, L->u_vr, (size_t)L->m, u);
     if (st > 1) return (1 << 8) | st;
     st = L->do_step(L->component, t, h, 1);
     if (st > 1) return (2 << 8) | st;
+    if (deadline < INFINITY && now_s() > deadline) return 4 << 8;
     st = L->get_real(L->component, L->out_vr, (size_t)(L->n_x + L->n_ud), out);
     if (st > 1) return (3 << 8) | st;
     return 0;
+}
+
+/* The clock of swd_loop_advance's deadline, in seconds (CLOCK_MONOTONIC). */
+double swd_loop_now(void)
+{
+    return now_s();
 }

@@ -48,6 +48,22 @@ def test_small_step_shortcuts_agree_with_the_numpy_path(paper, paper_sim, law, o
         assert _relative_error(a, b) <= RTOL, columns
 
 
+@pytest.mark.parametrize("overrides", [{}, {"controller.discretization": "compat"}])
+def test_exact_float_step_agrees_with_the_numpy_path(paper, paper_sim, overrides):
+    """The exact predictor's float step, its one-segment shortcut included (most steps of
+    the paper signal: no switch within D_c), against the NumPy walk."""
+    scenario = paper.with_overrides(overrides) if overrides else paper
+    fast, reference = scenario.controller("exact"), scenario.controller("exact")
+    assert fast._floats is not None
+    reference._floats = None
+    runs = [paper_sim.run(c, scenario.signal(), H, 10.0, start_values=scenario.start_values())
+            for c in (fast, reference)]
+    assert [r.status for r in runs] == ["ok", "ok"]
+    for columns in (["x[1]", "x[2]"], ["u[1]"], ["P[1]", "P[2]"]):
+        a, b = (r.df[columns].to_numpy() for r in runs)
+        assert _relative_error(a, b) <= RTOL, columns
+
+
 def test_traced_loop_logs_every_call_and_changes_nothing(paper, paper_fmu):
     lines = []
     controller = paper.controller()

@@ -12,13 +12,14 @@
 """
 
 import ctypes
+import math
 
 import numpy as np
 import pytest
 
 from controllers.predictors import AveragePredictor
 from orchestrator.engine import Loop
-from orchestrator.fmi_glue import ADVANCE_CALLS, LoopCalls, loop_advance
+from orchestrator.fmi_glue import ADVANCE_CALLS, ADVANCE_TIMEOUT, LoopCalls, loop_advance
 from swdelay.errors import FMUError
 
 H = 1e-3
@@ -95,10 +96,91 @@ def test_a_class_overriding_call_keeps_the_public_call(paper, paper_sim):
     assert np.array_equal(res.df.to_numpy(), reference.df.to_numpy(), equal_nan=True)
 
 
+@pytest.mark.parametrize("law", ["U1", "exact"])
+def test_an_overridden_predict_is_what_the_loop_records(paper, paper_sim, law):
+    controller = paper.controller(law)
+
+    class Fixed(type(controller)):
+        def predict(self):
+            return np.array([42.0, -42.0])
+
+    controller.__class__ = Fixed
+    res = _run(paper_sim, paper, controller)
+    assert res.status == "ok"
+    assert np.all(res.df["P[1]"] == 42.0) and np.all(res.df["P[2]"] == -42.0)
+
+
+def test_a_controller_off_the_loops_grid_is_checked_by_its_public_call(paper, paper_sim):
+    from swdelay.errors import ConfigurationError
+
+    controller = paper.controller("U1")
+    controller.h = H * (1 + 5e-10)          # accepted up front (relative 1e-9) ...
+    controller.loop_call = None             # ... but never stepped by the entry
+    with pytest.raises(ConfigurationError, match=r"t = 2.001 is not a grid point"):
+        _run(paper_sim, paper, controller)
+
+
+def test_float_modes_take_the_public_call_which_coerces_them(paper, paper_sim):
+    from orchestrator.signals import SwitchingSignal
+
+    class FloatModes:
+        """A duck-typed signal whose grid modes are floats."""
+
+        def __init__(self, signal):
+            self.instants, self.modes, self._signal = signal.instants, signal.modes, signal
+
+        def modes_on_grid(self, h, n):
+            return self._signal.modes_on_grid(h, n).astype(float)
+
+    signal = paper.signal()
+    assert isinstance(signal, SwitchingSignal)
+    runs = [paper_sim.run(paper.controller("U2"), s, H, T, start_values=paper.start_values())
+            for s in (FloatModes(signal), signal)]
+    assert [r.status for r in runs] == ["ok", "ok"]
+    assert np.array_equal(runs[0].df["u[1]"].to_numpy(), runs[1].df["u[1]"].to_numpy())
+
+
+@pytest.mark.parametrize("value, match", [(1.5, r"signal: mode 1.5 on the grid is not an "
+                                                  r"integer"),
+                                           (np.nan, r"signal: mode nan on the grid"),
+                                           (0, r"signal: mode 0 on the grid; modes are "
+                                               r"1-based")])
+def test_grid_modes_that_are_not_modes_are_one_error(paper, paper_sim, value, match):
+    from swdelay.errors import ConfigurationError
+
+    class Odd:
+        instants, modes = np.array([0.0]), np.array([1])
+
+        def modes_on_grid(self, h, n):
+            out = np.ones(n + 1, dtype=float if value != 0 else np.int64)
+            out[3] = value
+            return out
+
+    with pytest.raises(ConfigurationError, match=match):
+        paper_sim.run(paper.controller("U1"), Odd(), H, 0.01,
+                      start_values=paper.start_values())
+
+
+def _spy_advance(monkeypatch):
+    """Record the :class:`Advance` every run of the loop gets."""
+    import orchestrator.cosim as cosim
+
+    seen = []
+
+    def spy(*args):
+        traffic = loop_advance(*args)
+        seen.append(traffic)
+        return traffic
+
+    monkeypatch.setattr(cosim, "loop_advance", spy)
+    return seen
+
+
 def test_without_a_compiler_the_loop_makes_the_three_calls_and_records_the_same(
         paper, paper_sim, monkeypatch):
     import fmus.loop
 
+    seen = _spy_advance(monkeypatch)
     with_c = _run(paper_sim, paper, paper.controller("U2")).df.to_numpy()
 
     def no_compiler():
@@ -106,11 +188,89 @@ def test_without_a_compiler_the_loop_makes_the_three_calls_and_records_the_same(
 
     monkeypatch.setattr(fmus.loop, "library_path", no_compiler)
     without = _run(paper_sim, paper, paper.controller("U2")).df.to_numpy()
+    assert [t.handle != 0 for t in seen] == [True, False]      # C, then Python
     assert np.array_equal(with_c, without, equal_nan=True)
 
 
-# -- swd_loop_advance against fake FMI functions ------------------------------------------
+# -- a failing FMI call, a timeout: the same call sequence, rows, t and message ------------
 
+NAMES = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")
+
+
+def _counting_sim(paper_fmu, path, monkeypatch, fail=None):
+    """A CoSimulation whose FMU's loop functions count their calls (and the ``fail =
+    (name, n)``-th call of ``name`` returns fmi2Error); ``path`` is "C", "Python" (no
+    compiler) or "traced" (fmpy's wrappers)."""
+    import fmus.loop
+    from orchestrator.cosim import CoSimulation
+
+    if path == "Python":
+        monkeypatch.setattr(fmus.loop, "library_path",
+                            lambda: (_ for _ in ()).throw(FMUError("no compiler")))
+    sim = CoSimulation(paper_fmu, fmi_call_logger=(lambda line: None) if path == "traced"
+                       else None)
+    counts = dict.fromkeys(NAMES, 0)
+    make = sim._instance
+
+    def instance():
+        fmu = make()
+        keep = []
+        for name in NAMES:
+            raw = fmu._functions[name]
+
+            def wrapped(*args, _raw=raw, _name=name):
+                counts[_name] += 1
+                if fail == (_name, counts[_name]):
+                    return 3
+                return _raw(*args)
+
+            f = ctypes.CFUNCTYPE(raw.restype, *raw.argtypes)(wrapped)
+            f.argnames, f.argtypes, f.restype = raw.argnames, raw.argtypes, raw.restype
+            keep.append(f)
+            fmu._functions[name] = f
+        fmu._counting = keep
+        return fmu
+
+    monkeypatch.setattr(sim, "_instance", instance)
+    return sim, counts
+
+
+PATHS = ["C", "Python", "traced"]
+
+
+@pytest.mark.parametrize("path", PATHS)
+@pytest.mark.parametrize("name, nth, t_fail, rows", [
+    # x(t_0) is read twice, so the 7th read is row 5, made after the step from t = 0.004
+    ("fmi2GetReal", 7, 0.005, 5),
+    ("fmi2SetReal", 6, 0.004, 5),      # u_4, after the start values' one fmi2SetReal
+    ("fmi2DoStep", 5, 0.004, 5)])
+def test_a_failing_call_is_named_at_its_time_whichever_path(paper, paper_fmu, monkeypatch, path,
+                                                            name, nth, t_fail, rows):
+    sim, counts = _counting_sim(paper_fmu, path, monkeypatch, fail=(name, nth))
+    with sim:
+        res = sim.run(paper.controller("U1"), paper.signal(), H, 0.02,
+                      start_values=paper.start_values())
+    assert res.status == "fmu_error"
+    assert res.message.startswith(f"{name} failed with status 3 (error). at t = {t_fail:g}")
+    assert len(res.df) == rows and counts[name] == nth
+
+
+@pytest.mark.parametrize("path", PATHS)
+def test_a_timeout_stops_after_the_step_before_the_next_read(paper, paper_fmu, monkeypatch,
+                                                             path):
+    sim, counts = _counting_sim(paper_fmu, path, monkeypatch)
+    with sim:
+        res = sim.run(paper.controller("U1"), paper.signal(), H, 1.0,
+                      start_values=paper.start_values(), timeout=1e-9)
+    assert res.status == "timeout" and res.message == ("wall-clock limit 1e-09 s reached at "
+                                                        "t = 0.001")
+    # read x(t_0) twice, set u_0 (after the start values' one set), one step, then the
+    # clock: no read of x(t_1)
+    assert len(res.df) == 1 and counts == {"fmi2GetReal": 2, "fmi2SetReal": 2,
+                                           "fmi2DoStep": 1}
+
+
+# -- swd_loop_advance against fake FMI functions ------------------------------------------
 _VALUES = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint),
                            ctypes.c_size_t, ctypes.POINTER(ctypes.c_double))
 _STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
@@ -157,9 +317,12 @@ def _c_advance(fake):
                 out_vr=ctypes.addressof(out_vr), n_x=2, n_ud=1, u_vr=ctypes.addressof(u_vr),
                 m=1)
     lib.swd_loop_advance.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double,
-                                     ctypes.c_double, ctypes.c_void_p]
+                                     ctypes.c_double, ctypes.c_void_p, ctypes.c_double]
+    lib.swd_loop_now.restype = ctypes.c_double
     keep = (lib, loop, out_vr, u_vr)
-    return lambda u, t, h, out: lib.swd_loop_advance(ctypes.addressof(loop), u, t, h, out), keep
+    return (lambda u, t, h, out, deadline=math.inf:
+            lib.swd_loop_advance(ctypes.addressof(loop), u, t, h, out, deadline)), \
+        lib.swd_loop_now, keep
 
 
 def _python_advance(fake):
@@ -173,16 +336,17 @@ def _python_advance(fake):
     out_vr = (ctypes.c_uint * 3)(7, 8, 9)
     u_vr = (ctypes.c_uint * 1)(4)
     calls = LoopCalls(values(funcs[0]), values(funcs[1]), None, step(funcs[2]), 0x1234)
-    advance, handle, _ = loop_advance(None, calls, 2, True, ctypes.addressof(out_vr), 3, 2,
-                                      ctypes.addressof(u_vr), 1)
+    traffic = loop_advance(None, calls, 2, True, ctypes.addressof(out_vr), 3, 2,
+                           ctypes.addressof(u_vr), 1)
     keep = (out_vr, u_vr, calls)
-    return lambda u, t, h, out: advance(handle, u, t, h, out), keep
+    return (lambda u, t, h, out, deadline=math.inf:
+            traffic.call(traffic.handle, u, t, h, out, deadline)), traffic.now, keep
 
 
 @pytest.mark.parametrize("make", [_c_advance, _python_advance], ids=["C", "Python"])
 def test_advance_makes_the_loops_three_calls_in_order(make):
     fake = FakeFMU({})
-    advance, _keep = make(fake)
+    advance, _now, _keep = make(fake)
     u, out = np.array([0.5]), np.zeros(3)
     assert advance(u.ctypes.data, 2.0, 0.25, out.ctypes.data) == 0
     assert fake.log == [("fmi2SetReal", 0x1234, [4], 0.5),
@@ -197,7 +361,7 @@ def test_advance_makes_the_loops_three_calls_in_order(make):
 def test_advance_stops_at_the_first_failing_call_and_names_it(make, failing, status,
                                                               calls_made):
     fake = FakeFMU({failing: status})
-    advance, _keep = make(fake)
+    advance, _now, _keep = make(fake)
     u, out = np.array([0.5]), np.zeros(3)
     code = advance(u.ctypes.data, 0.0, 0.1, out.ctypes.data)
     assert len(fake.log) == calls_made
@@ -205,3 +369,26 @@ def test_advance_stops_at_the_first_failing_call_and_names_it(make, failing, sta
         assert code == 0
     else:
         assert code & 255 == status and ADVANCE_CALLS[2][code >> 8] == failing
+
+
+@pytest.mark.parametrize("make", [_c_advance, _python_advance], ids=["C", "Python"])
+def test_advance_checks_the_clock_after_the_step_and_before_the_read(make):
+    fake = FakeFMU({})
+    advance, now, _keep = make(fake)
+    u, out = np.array([0.5]), np.zeros(3)
+    assert advance(u.ctypes.data, 0.0, 0.1, out.ctypes.data, now() - 1.0) == ADVANCE_TIMEOUT
+    assert [call[0] for call in fake.log] == ["fmi2SetReal", "fmi2DoStep"]
+    assert advance(u.ctypes.data, 0.1, 0.1, out.ctypes.data, now() + 60.0) == 0
+    assert len(fake.log) == 5
+
+
+def test_a_traced_wrapper_that_raises_becomes_the_status_it_reports():
+    from fmpy.fmi1 import FMICallException
+
+    def failing_step(c, t, h, flag):
+        raise FMICallException(function="fmi2DoStep", status=4)
+
+    calls = LoopCalls(lambda *a: 0, lambda *a: 0, None, failing_step, None)
+    traffic = loop_advance(None, calls, 2, True, 0, 3, 2, 0, 1)
+    code = traffic.call(traffic.handle, 0, 0.0, 0.1, 0, math.inf)
+    assert code & 255 == 4 and ADVANCE_CALLS[2][code >> 8] == "fmi2DoStep"
