@@ -39,6 +39,7 @@ from orchestrator import fmu_values
 from orchestrator.environment import one_blas_thread, package_versions
 from orchestrator.fmi_glue import (
     ADVANCE_CALLS,
+    ADVANCE_NONFINITE,
     ADVANCE_TIMEOUT,
     FMU_LOGGER,
     LEVELS,
@@ -402,8 +403,9 @@ class CoSimulation:
         recording, ``fmi2SetReal`` reads u_k from it, ``fmi2SetInteger`` runs only when
         sigma changes (an FMU input keeps its value); the calls are the FMU's own
         functions on addresses (:func:`orchestrator.fmi_glue.loop_calls`). Between two
-        controller calls, set u_k, ``fmi2DoStep(t_k, h)`` and the read of row k + 1 are
-        one call (:func:`orchestrator.fmi_glue.loop_advance`). Statuses are checked here
+        controller calls, the finiteness check of row k, set u_k, ``fmi2DoStep(t_k,
+        h)``, the wall-clock check and the read of row k + 1 are one call of the grid
+        index (:func:`orchestrator.fmi_glue.loop_advance`). Statuses are checked here
         (above Warning raises ``FMICallException``, as fmpy does, naming the call).
         A :class:`controllers.base.Controller` that keeps ``__call__`` and
         ``prediction`` is stepped by ``loop_call`` / ``loop_prediction`` (the same
@@ -429,20 +431,20 @@ class CoSimulation:
         mode_name = int_name if integer_mode else set_name
         mode_values, mode_address = ms.values, ctypes.addressof(ms.values)
         X, U, TAU, P, block = rec.x, rec.u, rec.tau, rec.p, rec.block
-        base, stride = block.ctypes.data, block.strides[0]
-        u_offset = U.ctypes.data - base
+        base = block.ctypes.data
         n_out, n_u, has_mode = outs.n, us.n, ms.n > 0
-        traffic = loop_advance(fmu, calls, self.fmi_version, self.fmi_call_logger is not None,
-                               out_vr, n_out, len(ports.states), u_vr, n_u)
-        advance, handle, advance_names = traffic.call, traffic.handle, ADVANCE_CALLS[
-            self.fmi_version]
+        advance_names = ADVANCE_CALLS[self.fmi_version]
         self.log_tail.clear()
         checked(get_real(comp, out_vr, n_out, base), get_name)
         controller.reset(t0, x0=X[0].copy(), u_history=u_hist.copy())
         fast = _takes_loop_entry(controller, sigmas, h)
         call, prediction = ((controller.loop_call, controller.loop_prediction) if fast
                             else (None, None))
-        deadline = math.inf if limit is None else traffic.now() + limit
+        # the wall-clock limit starts here
+        traffic = loop_advance(fmu, calls, self.fmi_version, self.fmi_call_logger is not None,
+                               out_vr, n_out, len(ports.states), u_vr, n_u, block,
+                               (U.ctypes.data - base) // block.itemsize, t0, h, limit)
+        advance, handle = traffic.call, traffic.handle
         isfinite, modes, mode_set = math.isfinite, sigmas.tolist(), None
         k = rows = 0
         try:
@@ -467,22 +469,21 @@ class CoSimulation:
                     TAU[k] = controller.tau
                     if record_prediction:
                         P[k] = controller.prediction
-                if not isfinite(sum(values := block[k].tolist())) and not all(
+                if k < n_steps:
+                    # row k finite, u_k from it, the step from t_k, the clock, x(t_{k+1})
+                    # and u_delayed into row k + 1
+                    if status := advance(handle, k):
+                        if status == ADVANCE_NONFINITE:
+                            return "diverged", _non_finite(xk, U[k], k, t0 + k * h)
+                        if status == ADVANCE_TIMEOUT:
+                            return "timeout", (f"wall-clock limit {limit:g} s reached at "
+                                               f"t = {t0 + (k + 1) * h:g}")
+                        if status >> 8 == 3:         # the read of t_{k+1} failed
+                            k += 1
+                        checked(status & 255, advance_names[status >> 8])
+                elif not isfinite(sum(values := block[k].tolist())) and not all(
                         map(isfinite, values)):
                     return "diverged", _non_finite(xk, U[k], k, t0 + k * h)
-                if k == n_steps:
-                    break
-                # u_k from row k, the step from t_k, the clock, x(t_{k+1}) and u_delayed
-                # into row k + 1
-                row = base + k * stride
-                if status := advance(handle, row + u_offset, t0 + k * h, h, row + stride,
-                                     deadline):
-                    if status == ADVANCE_TIMEOUT:
-                        return "timeout", (f"wall-clock limit {limit:g} s reached at "
-                                           f"t = {t0 + (k + 1) * h:g}")
-                    if status >> 8 == 3:         # the read of t_{k+1} failed
-                        k += 1
-                    checked(status & 255, advance_names[status >> 8])
         finally:
             rec.rows, rec.t_fail = rows, t0 + k * h
         return "ok", ""

@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import itertools
 import logging
+import math
 import re
 import time
 import weakref
@@ -269,37 +270,50 @@ ADVANCE_CALLS = {2: {1: "fmi2SetReal", 2: "fmi2DoStep", 3: "fmi2GetReal"},
                  3: {1: "fmi3SetFloat64", 2: "fmi3DoStep", 3: "fmi3GetFloat64"}}
 #: The advance status of a wall-clock limit reached (after the step, before the read).
 ADVANCE_TIMEOUT = 4 << 8
+#: The advance status of a non-finite row k (x, u_delayed or u_k; nothing called).
+ADVANCE_NONFINITE = 5 << 8
 
 
 class Advance(NamedTuple):
-    """The loop's FMI traffic between two controller calls, as one function.
+    """The loop's work between two controller calls, as one function of the grid index.
 
-    ``call(handle, u, t, h, out, deadline)`` sets u_k from address ``u`` (the u ports),
-    does the step from ``t`` to ``t + h``, checks the wall clock against ``deadline``
-    (seconds of ``now()``; ``math.inf``: none), then reads x and u_delayed into address
-    ``out``, stopping at the first call above Warning. It returns 0,
-    :data:`ADVANCE_TIMEOUT`, or ``(which << 8) | status`` of the failing call (which = 1,
-    2, 3 in that order; :data:`ADVANCE_CALLS` names them). ``keep`` must outlive the
+    ``call(handle, k)`` checks row k of the recording (x, u_delayed, u_k) for
+    finiteness, sets u_k from it (the u ports), does the step from t_k = t0 + k h,
+    checks the wall clock, then reads x and u_delayed into row k + 1, stopping at the
+    first call above Warning. It returns 0, :data:`ADVANCE_NONFINITE`,
+    :data:`ADVANCE_TIMEOUT`, or ``(which << 8) | status`` of the failing call (which =
+    1, 2, 3 in that order; :data:`ADVANCE_CALLS` names them). ``keep`` must outlive the
     calls.
     """
 
     call: object
     handle: int
-    now: object
     keep: object
 
 
-def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: int,
-                 n_out: int, n_x: int, u_vr: int, m: int) -> Advance:
-    """The :class:`Advance` of the loop for ``fmu`` and its ``calls``.
+class _Advance(ctypes.Structure):
+    """``swd_advance`` of ``fmus/loop/loop.c`` (same field order)."""
 
-    Untraced FMI 2, it is ``swd_loop_advance`` of ``fmus/loop/loop.c`` (one call from
-    Python instead of three and the clock check, the same FMI calls on the same
-    functions; its clock is ``swd_loop_now``). Otherwise, or without a C compiler, it is
-    the three calls of ``calls`` from Python with ``time.perf_counter``; an exception of
-    fmpy's traced wrappers becomes the status it reports. ``out_vr`` is the group of
-    ``n_out`` value references, x the first ``n_x``; ``u_vr`` the ``m`` inputs.
+    _fields_ = [("loop", _vp), ("block", _vp), ("width", ctypes.c_int64),
+                ("u_col", ctypes.c_int64), ("t0", _double), ("h", _double),
+                ("deadline", _double)]
+
+
+def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: int,
+                 n_out: int, n_x: int, u_vr: int, m: int, block: np.ndarray, u_col: int,
+                 t0: float, h: float, limit: float | None) -> Advance:
+    """The :class:`Advance` of the loop for ``fmu``, its ``calls`` and its recording.
+
+    ``out_vr`` is the group of ``n_out`` value references that fills a row's first
+    columns (x the first ``n_x``), ``u_vr`` the ``m`` inputs read from column ``u_col``
+    of ``block`` (C-contiguous, one row per grid point); the wall-clock limit ``limit``
+    (seconds, None: none) starts now. Untraced FMI 2, it is ``swd_loop_advance`` of
+    ``fmus/loop/loop.c``: one call from Python instead of three, the same FMI calls on
+    the same functions, the same checks. Otherwise, or without a C compiler, it is the
+    same work from Python with ``calls`` and ``time.perf_counter``; an exception of
+    fmpy's traced wrappers becomes the status it reports.
     """
+    width = block.shape[1]
     if fmi_version == 2 and not traced:
         from fmus.loop import library_path
         from swdelay.errors import FMUError
@@ -317,31 +331,39 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
                         set_int=address(funcs["fmi2SetInteger"]),
                         do_step=address(funcs["fmi2DoStep"]), out_vr=out_vr, n_x=n_x,
                         n_ud=n_out - n_x, u_vr=u_vr, m=m)
-            call = _raw(library.swd_loop_advance,
-                        "int (*)(size_t, size_t, double, double, size_t, double)")
             now = _raw(library.swd_loop_now, "double (*)(void)")
-            return Advance(call, ctypes.addressof(loop), now, (loop, library))
+            state = _Advance(loop=ctypes.addressof(loop), block=block.ctypes.data,
+                             width=width, u_col=u_col, t0=t0, h=h,
+                             deadline=math.inf if limit is None else now() + limit)
+            call = _raw(library.swd_loop_advance, "int (*)(size_t, int64_t)")
+            return Advance(call, ctypes.addressof(state), (state, loop, library, block))
     get_real, set_real, _, do_step, comp = calls
-    clock = time.perf_counter
+    clock, isfinite, flat = time.perf_counter, math.isfinite, block.reshape(-1)
+    base, stride, u_offset = block.ctypes.data, block.strides[0], u_col * block.itemsize
+    deadline = math.inf if limit is None else clock() + limit
 
-    def call(_handle, u, t, h, out, deadline):
+    def call(_handle, k):
+        if not isfinite(sum(values := flat[k * width:(k + 1) * width].tolist())) \
+                and not all(map(isfinite, values)):
+            return ADVANCE_NONFINITE
+        row = base + k * stride
         which = 1
         try:
-            if (status := set_real(comp, u_vr, m, u)) > 1:
+            if (status := set_real(comp, u_vr, m, row + u_offset)) > 1:
                 return 256 | status
             which = 2
-            if (status := do_step(comp, t, h, 1)) > 1:
+            if (status := do_step(comp, t0 + k * h, h, 1)) > 1:
                 return 512 | status
             if clock() > deadline:
                 return ADVANCE_TIMEOUT
             which = 3
-            if (status := get_real(comp, out_vr, n_out, out)) > 1:
+            if (status := get_real(comp, out_vr, n_out, row + stride)) > 1:
                 return 768 | status
         except FMICallException as exc:         # fmpy's traced wrappers raise
             return (which << 8) | exc.status
         return 0
 
-    return Advance(call, 0, clock, None)
+    return Advance(call, 0, block)
 
 
 def checked(status, name: str) -> None:

@@ -155,28 +155,44 @@ int swd_loop_run(const swd_loop *L, double t0, double h, int64_t n_steps,
     return SWD_LOOP_OK;
 }
 
-/* The Python loop's FMI calls between the controller calls at t_k and t_{k+1}, in the
- * order of orchestrator.cosim.CoSimulation._steps: set u_k (fmi2SetReal of the u ports),
- * fmi2DoStep(t_k, h), the wall-clock check against deadline (swd_loop_now() seconds;
- * INFINITY: none), then read x(t_{k+1}) and u_delayed into out (fmi2GetReal), stopping
- * at the first call whose status exceeds fmi2Warning.  Only the FMI fields of L are read.
- * Returns 0, (4 << 8) when the deadline has passed (after the step, before the read), or
+/* The Python loop's recording and clock, for swd_loop_advance.  Keep in sync with
+ * orchestrator/fmi_glue.py (_Advance). */
+typedef struct {
+    const swd_loop *loop;       /* the FMI fields are read */
+    double *block;              /* the recording, one row [x | u_delayed | u] per grid point */
+    int64_t width;              /* doubles per row */
+    int64_t u_col;              /* column of u_1 in a row */
+    double t0, h;
+    double deadline;            /* seconds of swd_loop_now(); INFINITY: no limit */
+} swd_advance;
+
+/* The Python loop's work between the controller calls at t_k and t_{k+1}, in the order of
+ * orchestrator.cosim.CoSimulation._steps: the finiteness check of row k (x, u_delayed and
+ * the u_k just recorded), set u_k from the row (fmi2SetReal of the u ports),
+ * fmi2DoStep(t_k, h) with t_k = t0 + k h, the wall-clock check, then the read of x(t_{k+1})
+ * and u_delayed into row k + 1 (fmi2GetReal), stopping at the first call whose status
+ * exceeds fmi2Warning.  Returns 0, (5 << 8) for a non-finite row k (nothing called),
+ * (4 << 8) when the deadline has passed (after the step, before the read), or
  * (which << 8) | status of the failing call: which = 1 fmi2SetReal, 2 fmi2DoStep,
  * 3 fmi2GetReal (FMI statuses are 0..5; orchestrator.fmi_glue decodes it). */
-int swd_loop_advance(const swd_loop *L, const double *u, double t, double h, double *out,
-                     double deadline)
+int swd_loop_advance(const swd_advance *A, int64_t k)
 {
-    int st = L->set_real(L->component, L->u_vr, (size_t)L->m, u);
+    const swd_loop *L = A->loop;
+    double *row = A->block + k * A->width;
+    int st;
+
+    if (!all_finite(row, A->width)) return 5 << 8;
+    st = L->set_real(L->component, L->u_vr, (size_t)L->m, row + A->u_col);
     if (st > 1) return (1 << 8) | st;
-    st = L->do_step(L->component, t, h, 1);
+    st = L->do_step(L->component, A->t0 + (double)k * A->h, A->h, 1);
     if (st > 1) return (2 << 8) | st;
-    if (deadline < INFINITY && now_s() > deadline) return 4 << 8;
-    st = L->get_real(L->component, L->out_vr, (size_t)(L->n_x + L->n_ud), out);
+    if (A->deadline < INFINITY && now_s() > A->deadline) return 4 << 8;
+    st = L->get_real(L->component, L->out_vr, (size_t)(L->n_x + L->n_ud), row + A->width);
     if (st > 1) return (3 << 8) | st;
     return 0;
 }
 
-/* The clock of swd_loop_advance's deadline, in seconds (CLOCK_MONOTONIC). */
+/* The clock of swd_advance.deadline, in seconds (CLOCK_MONOTONIC). */
 double swd_loop_now(void)
 {
     return now_s();

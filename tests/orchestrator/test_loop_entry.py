@@ -4,22 +4,31 @@
   ``loop_prediction`` (no checks of what the loop guarantees, u and P as computed): the
   recording is bitwise that of the public protocol (``controller(t, x, sigma)``,
   ``controller.prediction``), which a proxy exposing only the protocol forces; a class
-  that overrides ``__call__`` keeps the public call.
-- The FMI traffic between two controller calls is one call of ``swd_loop_advance``
-  (``fmus/loop/loop.c``): against the three calls from Python (the path without a C
-  compiler) the recording is bitwise equal, and the C function makes the same FMI calls in
-  the same order with the same arguments and stops at, and names, the first failing one.
+  that overrides ``__call__`` keeps the public call, an overridden ``predict`` is what
+  is recorded, and a controller off the loop's h or a signal with float modes take the
+  public call.
+- The work between two controller calls -- the finiteness of row k, set u_k, doStep, the
+  clock, the read of row k + 1 -- is one call of ``swd_loop_advance``
+  (``fmus/loop/loop.c``): against the same work from Python (the path without a C
+  compiler, and the traced one) the recording is bitwise equal; on the real FMU a failing
+  call, whichever, is named at the time the old loop named it, and a timeout stops after
+  the step and before the read; against fake FMI functions the C and the Python
+  functions make the same calls in the same order with the same arguments.
 """
 
 import ctypes
-import math
 
 import numpy as np
 import pytest
 
 from controllers.predictors import AveragePredictor
-from orchestrator.engine import Loop
-from orchestrator.fmi_glue import ADVANCE_CALLS, ADVANCE_TIMEOUT, LoopCalls, loop_advance
+from orchestrator.fmi_glue import (
+    ADVANCE_CALLS,
+    ADVANCE_NONFINITE,
+    ADVANCE_TIMEOUT,
+    LoopCalls,
+    loop_advance,
+)
 from swdelay.errors import FMUError
 
 H = 1e-3
@@ -304,29 +313,31 @@ class FakeFMU:
         return self.statuses.get("fmi2GetReal", 0)
 
 
-def _c_advance(fake):
-    """``swd_loop_advance`` of the real library, with the fake's functions."""
+T0, STEP = 2.0, 0.25
+
+
+def _c_advance(fake, limit=None):
+    """``swd_loop_advance`` of the real library on a 3-row recording [x1 x2 | ud | u],
+    with the fake's functions."""
     from fmus.loop import library_path
 
-    lib = ctypes.CDLL(str(library_path()))
     out_vr = (ctypes.c_uint * 3)(7, 8, 9)
     u_vr = (ctypes.c_uint * 1)(4)
-    address = lambda f: ctypes.cast(f, ctypes.c_void_p).value  # noqa: E731
-    loop = Loop(component=0x1234, get_real=address(fake.get_real),
-                set_real=address(fake.set_real), set_int=0, do_step=address(fake.do_step),
-                out_vr=ctypes.addressof(out_vr), n_x=2, n_ud=1, u_vr=ctypes.addressof(u_vr),
-                m=1)
-    lib.swd_loop_advance.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double,
-                                     ctypes.c_double, ctypes.c_void_p, ctypes.c_double]
-    lib.swd_loop_now.restype = ctypes.c_double
-    keep = (lib, loop, out_vr, u_vr)
-    return (lambda u, t, h, out, deadline=math.inf:
-            lib.swd_loop_advance(ctypes.addressof(loop), u, t, h, out, deadline)), \
-        lib.swd_loop_now, keep
+    calls = LoopCalls(None, None, None, None, 0x1234)
+    block = np.zeros((3, 4))
+    fmu = type("Slave", (), {"_functions": {"fmi2GetReal": fake.get_real,
+                                            "fmi2SetReal": fake.set_real,
+                                            "fmi2SetInteger": fake.set_real,
+                                            "fmi2DoStep": fake.do_step}})()
+    assert library_path().is_file()
+    traffic = loop_advance(fmu, calls, 2, False, ctypes.addressof(out_vr), 3, 2,
+                           ctypes.addressof(u_vr), 1, block, 3, T0, STEP, limit)
+    assert traffic.handle != 0                     # the C function
+    return (lambda k: traffic.call(traffic.handle, k)), block, (traffic, out_vr, u_vr)
 
 
-def _python_advance(fake):
-    """The three calls from Python (the path without a compiler), on the fake."""
+def _python_advance(fake, limit=None):
+    """The same from Python (the path without a compiler, or traced), on the fake."""
     funcs = [ctypes.cast(f, ctypes.c_void_p).value for f in (fake.get_real, fake.set_real,
                                                               fake.do_step)]
     values = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
@@ -336,34 +347,41 @@ def _python_advance(fake):
     out_vr = (ctypes.c_uint * 3)(7, 8, 9)
     u_vr = (ctypes.c_uint * 1)(4)
     calls = LoopCalls(values(funcs[0]), values(funcs[1]), None, step(funcs[2]), 0x1234)
+    block = np.zeros((3, 4))
     traffic = loop_advance(None, calls, 2, True, ctypes.addressof(out_vr), 3, 2,
-                           ctypes.addressof(u_vr), 1)
-    keep = (out_vr, u_vr, calls)
-    return (lambda u, t, h, out, deadline=math.inf:
-            traffic.call(traffic.handle, u, t, h, out, deadline)), traffic.now, keep
+                           ctypes.addressof(u_vr), 1, block, 3, T0, STEP, limit)
+    assert traffic.handle == 0
+    return (lambda k: traffic.call(traffic.handle, k)), block, (out_vr, u_vr, calls)
 
 
-@pytest.mark.parametrize("make", [_c_advance, _python_advance], ids=["C", "Python"])
+MAKERS = pytest.mark.parametrize("make", [_c_advance, _python_advance], ids=["C", "Python"])
+
+
+@MAKERS
 def test_advance_makes_the_loops_three_calls_in_order(make):
     fake = FakeFMU({})
-    advance, _now, _keep = make(fake)
-    u, out = np.array([0.5]), np.zeros(3)
-    assert advance(u.ctypes.data, 2.0, 0.25, out.ctypes.data) == 0
+    advance, block, _keep = make(fake)
+    block[0] = [1.0, 2.0, 0.0, 0.5]
+    assert advance(0) == 0
     assert fake.log == [("fmi2SetReal", 0x1234, [4], 0.5),
-                        ("fmi2DoStep", 0x1234, 2.0, 0.25, 1),
+                        ("fmi2DoStep", 0x1234, T0, STEP, 1),
                         ("fmi2GetReal", 0x1234, [7, 8, 9])]
-    assert out.tolist() == [10 * 0.5 + 2.25, 1.0, -0.5]
+    assert block[1].tolist() == [10 * 0.5 + T0 + STEP, 1.0, -0.5, 0.0]
+    block[1, 3] = -1.5
+    assert advance(1) == 0
+    assert fake.log[3] == ("fmi2SetReal", 0x1234, [4], -1.5)
+    assert fake.log[4][2] == T0 + 1 * STEP               # t_k = t0 + k h, as the loop has it
+    assert block[2, :3].tolist() == [10 * -1.5 + T0 + 1 * STEP + STEP, 1.0, 1.5]
 
 
-@pytest.mark.parametrize("make", [_c_advance, _python_advance], ids=["C", "Python"])
+@MAKERS
 @pytest.mark.parametrize("failing, status, calls_made", [
     ("fmi2SetReal", 3, 1), ("fmi2DoStep", 4, 2), ("fmi2GetReal", 3, 3), ("fmi2DoStep", 1, 3)])
 def test_advance_stops_at_the_first_failing_call_and_names_it(make, failing, status,
                                                               calls_made):
     fake = FakeFMU({failing: status})
-    advance, _now, _keep = make(fake)
-    u, out = np.array([0.5]), np.zeros(3)
-    code = advance(u.ctypes.data, 0.0, 0.1, out.ctypes.data)
+    advance, _block, _keep = make(fake)
+    code = advance(0)
     assert len(fake.log) == calls_made
     if status <= 1:                                # a warning is no failure
         assert code == 0
@@ -371,15 +389,33 @@ def test_advance_stops_at_the_first_failing_call_and_names_it(make, failing, sta
         assert code & 255 == status and ADVANCE_CALLS[2][code >> 8] == failing
 
 
-@pytest.mark.parametrize("make", [_c_advance, _python_advance], ids=["C", "Python"])
+@MAKERS
 def test_advance_checks_the_clock_after_the_step_and_before_the_read(make):
     fake = FakeFMU({})
-    advance, now, _keep = make(fake)
-    u, out = np.array([0.5]), np.zeros(3)
-    assert advance(u.ctypes.data, 0.0, 0.1, out.ctypes.data, now() - 1.0) == ADVANCE_TIMEOUT
+    advance, _block, _keep = make(fake, limit=-1.0)      # the deadline has passed
+    assert advance(0) == ADVANCE_TIMEOUT
     assert [call[0] for call in fake.log] == ["fmi2SetReal", "fmi2DoStep"]
-    assert advance(u.ctypes.data, 0.1, 0.1, out.ctypes.data, now() + 60.0) == 0
-    assert len(fake.log) == 5
+    fake = FakeFMU({})
+    advance, _block, _keep = make(fake, limit=60.0)
+    assert advance(0) == 0 and len(fake.log) == 3
+
+
+@MAKERS
+@pytest.mark.parametrize("entry", [0, 1, 2, 3])
+def test_a_non_finite_row_is_refused_before_any_call(make, entry):
+    fake = FakeFMU({})
+    advance, block, _keep = make(fake)
+    block[0] = [1.0, 2.0, 0.0, 0.5]
+    block[0, entry] = np.inf if entry % 2 else np.nan
+    assert advance(0) == ADVANCE_NONFINITE and fake.log == []
+
+
+@MAKERS
+def test_a_row_whose_sum_overflows_is_still_finite(make):
+    fake = FakeFMU({})
+    advance, block, _keep = make(fake)
+    block[0] = [1e308, 1e308, 1e308, 0.5]
+    assert advance(0) == 0 and len(fake.log) == 3
 
 
 def test_a_traced_wrapper_that_raises_becomes_the_status_it_reports():
@@ -389,6 +425,7 @@ def test_a_traced_wrapper_that_raises_becomes_the_status_it_reports():
         raise FMICallException(function="fmi2DoStep", status=4)
 
     calls = LoopCalls(lambda *a: 0, lambda *a: 0, None, failing_step, None)
-    traffic = loop_advance(None, calls, 2, True, 0, 3, 2, 0, 1)
-    code = traffic.call(traffic.handle, 0, 0.0, 0.1, 0, math.inf)
+    traffic = loop_advance(None, calls, 2, True, 0, 3, 2, 0, 1, np.zeros((2, 4)), 3, 0.0,
+                           0.1, None)
+    code = traffic.call(traffic.handle, 0)
     assert code & 255 == 4 and ADVANCE_CALLS[2][code >> 8] == "fmi2DoStep"
