@@ -474,16 +474,17 @@ class CoSimulation:
                     # and u_delayed into row k + 1
                     if status := advance(handle, k):
                         if status == ADVANCE_NONFINITE:
-                            return "diverged", _non_finite(xk, U[k], k, t0 + k * h)
+                            return "diverged", _non_finite(xk, U[k], k, t0 + k * h,
+                                                           rec.ud[k])
                         if status == ADVANCE_TIMEOUT:
                             return "timeout", (f"wall-clock limit {limit:g} s reached at "
-                                               f"t = {t0 + (k + 1) * h:g}")
+                                               f"t = {t0 + k * h + h:g}")
                         if status >> 8 == 3:         # the read of t_{k+1} failed
                             k += 1
                         checked(status & 255, advance_names[status >> 8])
                 elif not isfinite(sum(values := block[k].tolist())) and not all(
                         map(isfinite, values)):
-                    return "diverged", _non_finite(xk, U[k], k, t0 + k * h)
+                    return "diverged", _non_finite(xk, U[k], k, t0 + k * h, rec.ud[k])
         finally:
             rec.rows, rec.t_fail = rows, t0 + k * h
         return "ok", ""
@@ -589,11 +590,14 @@ def _takes_loop_entry(controller, sigmas: np.ndarray, h: float) -> bool:
             and 1 <= int(sigmas.min()) and int(sigmas.max()) <= controller.n_modes)
 
 
-def _non_finite(x, u, k, t) -> str:
+def _non_finite(x, u, k, t, ud=None) -> str:
+    """The message of a non-finite row k: the state, the control, or u_delayed."""
     if not np.all(np.isfinite(x)):
         return f"the FMU returned a non-finite state at t = {t:g} (step {k})"
     if not np.all(np.isfinite(u)):
         return f"the controller returned a non-finite control {u.tolist()} at t = {t:g}"
+    if ud is not None and not np.all(np.isfinite(ud)):
+        return f"the FMU returned a non-finite u_delayed {ud.tolist()} at t = {t:g} (step {k})"
     return ""
 
 

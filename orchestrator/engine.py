@@ -175,7 +175,7 @@ def compiled_steps(sim, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, 
     if code == _OK:
         return "ok", ""
     if code == _NONFINITE:
-        return "diverged", _non_finite(rec.x[k], rec.u[k], k, rec.t_fail)
+        return "diverged", _non_finite(rec.x[k], rec.u[k], k, rec.t_fail, rec.ud[k])
     if code == _TIMEOUT:
         return "timeout", f"wall-clock limit {limit:g} s reached at t = {rec.t_fail:g}"
     if code == _FMU:

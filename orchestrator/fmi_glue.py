@@ -313,6 +313,9 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
     same work from Python with ``calls`` and ``time.perf_counter``; an exception of
     fmpy's traced wrappers becomes the status it reports.
     """
+    if not (block.flags.c_contiguous and block.dtype == np.float64 and block.ndim == 2):
+        raise ValueError("loop_advance: the recording must be a C-contiguous 2-d float64 "
+                         "array")
     width = block.shape[1]
     if fmi_version == 2 and not traced:
         from fmus.loop import library_path

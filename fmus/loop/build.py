@@ -21,8 +21,9 @@ from swdelay.errors import FMUError
 
 LOOP_DIR = Path(__file__).resolve().parent
 SOURCE = LOOP_DIR / "loop.c"
-CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=199309L", "-O2", "-fPIC", "-Wall", "-Wextra",
-          "-Wpedantic", "-Werror")
+# -ffp-contract=off: t_k = t0 + k h is computed as in Python, never as a fused multiply-add
+CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=199309L", "-O2", "-ffp-contract=off", "-fPIC",
+          "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 BUILDER_VERSION = "1"
 LIBRARY_STEM = "swdelay_loop"
 

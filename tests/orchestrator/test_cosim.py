@@ -111,13 +111,15 @@ def test_a_rejected_parameter_raises_fmu_error_and_the_instance_recovers(paper, 
     assert ok.status == "ok"
 
 
-def test_non_finite_controller_output_stops_the_run(paper, paper_sim, scripted):
+@pytest.mark.parametrize("step", [0, 10, 1000])       # 1000: the last grid point
+def test_non_finite_controller_output_stops_the_run(paper, paper_sim, scripted, step):
     controls = np.zeros((1001, 1))
-    controls[10] = np.nan
+    controls[step] = np.nan
     res = paper_sim.run(scripted(controls), paper.signal(), H, 1.0, start_values=_values(paper))
     assert res.status == "diverged"
-    assert "controller returned a non-finite control" in res.message
-    assert len(res.df) == 11
+    assert res.message == (f"the controller returned a non-finite control [nan] at "
+                           f"t = {step * H:g}")
+    assert len(res.df) == step + 1
 
 
 def test_wall_clock_limit(paper, paper_sim):

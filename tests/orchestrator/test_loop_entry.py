@@ -316,27 +316,27 @@ class FakeFMU:
 T0, STEP = 2.0, 0.25
 
 
-def _c_advance(fake, limit=None):
-    """``swd_loop_advance`` of the real library on a 3-row recording [x1 x2 | ud | u],
-    with the fake's functions."""
+def _c_advance(fake, limit=None, t0=T0, h=STEP, rows=3):
+    """``swd_loop_advance`` of the real library on a recording [x1 x2 | ud | u] of
+    ``rows`` rows, with the fake's functions."""
     from fmus.loop import library_path
 
     out_vr = (ctypes.c_uint * 3)(7, 8, 9)
     u_vr = (ctypes.c_uint * 1)(4)
     calls = LoopCalls(None, None, None, None, 0x1234)
-    block = np.zeros((3, 4))
+    block = np.zeros((rows, 4))
     fmu = type("Slave", (), {"_functions": {"fmi2GetReal": fake.get_real,
                                             "fmi2SetReal": fake.set_real,
                                             "fmi2SetInteger": fake.set_real,
                                             "fmi2DoStep": fake.do_step}})()
     assert library_path().is_file()
     traffic = loop_advance(fmu, calls, 2, False, ctypes.addressof(out_vr), 3, 2,
-                           ctypes.addressof(u_vr), 1, block, 3, T0, STEP, limit)
+                           ctypes.addressof(u_vr), 1, block, 3, t0, h, limit)
     assert traffic.handle != 0                     # the C function
     return (lambda k: traffic.call(traffic.handle, k)), block, (traffic, out_vr, u_vr)
 
 
-def _python_advance(fake, limit=None):
+def _python_advance(fake, limit=None, t0=T0, h=STEP, rows=3):
     """The same from Python (the path without a compiler, or traced), on the fake."""
     funcs = [ctypes.cast(f, ctypes.c_void_p).value for f in (fake.get_real, fake.set_real,
                                                               fake.do_step)]
@@ -347,9 +347,9 @@ def _python_advance(fake, limit=None):
     out_vr = (ctypes.c_uint * 3)(7, 8, 9)
     u_vr = (ctypes.c_uint * 1)(4)
     calls = LoopCalls(values(funcs[0]), values(funcs[1]), None, step(funcs[2]), 0x1234)
-    block = np.zeros((3, 4))
+    block = np.zeros((rows, 4))
     traffic = loop_advance(None, calls, 2, True, ctypes.addressof(out_vr), 3, 2,
-                           ctypes.addressof(u_vr), 1, block, 3, T0, STEP, limit)
+                           ctypes.addressof(u_vr), 1, block, 3, t0, h, limit)
     assert traffic.handle == 0
     return (lambda k: traffic.call(traffic.handle, k)), block, (out_vr, u_vr, calls)
 
@@ -370,8 +370,26 @@ def test_advance_makes_the_loops_three_calls_in_order(make):
     block[1, 3] = -1.5
     assert advance(1) == 0
     assert fake.log[3] == ("fmi2SetReal", 0x1234, [4], -1.5)
-    assert fake.log[4][2] == T0 + 1 * STEP               # t_k = t0 + k h, as the loop has it
     assert block[2, :3].tolist() == [10 * -1.5 + T0 + 1 * STEP + STEP, 1.0, 1.5]
+
+
+@MAKERS
+def test_advance_steps_from_t0_plus_k_h_as_the_loop_has_it(make):
+    t0, h = 0.37, 1e-3
+    # grid points where t0 + k h differs from a running sum t0 + h + h + ..., so that the
+    # test tells the two apart
+    running, ks = t0, []
+    for k in range(1, 3000):
+        running += h
+        if running != t0 + k * h and len(ks) < 3:
+            ks.append(k)
+    assert len(ks) == 3
+    fake = FakeFMU({})
+    advance, block, _keep = make(fake, t0=t0, h=h, rows=3001)
+    for k in ks:
+        assert advance(k) == 0
+    assert [call[2] for call in fake.log if call[0] == "fmi2DoStep"] == [t0 + k * h
+                                                                        for k in ks]
 
 
 @MAKERS
@@ -429,3 +447,18 @@ def test_a_traced_wrapper_that_raises_becomes_the_status_it_reports():
                            0.1, None)
     code = traffic.call(traffic.handle, 0)
     assert code & 255 == 4 and ADVANCE_CALLS[2][code >> 8] == "fmi2DoStep"
+
+
+def test_a_recording_that_is_not_one_contiguous_float_block_is_refused():
+    calls = LoopCalls(None, None, None, None, 0)
+    with pytest.raises(ValueError, match="C-contiguous 2-d float64"):
+        loop_advance(None, calls, 2, True, 0, 3, 2, 0, 1, np.zeros((4, 8))[:, ::2], 3, 0.0,
+                     0.1, None)
+
+
+def test_a_non_finite_u_delayed_is_named():
+    from orchestrator.cosim import _non_finite
+
+    assert _non_finite(np.ones(2), np.zeros(1), 3, 0.003, np.array([np.nan])) == (
+        "the FMU returned a non-finite u_delayed [nan] at t = 0.003 (step 3)")
+    assert _non_finite(np.ones(2), np.zeros(1), 3, 0.003, np.zeros(1)) == ""
