@@ -54,6 +54,7 @@ from orchestrator.fmi_glue import (
     shared_callbacks,
 )
 from orchestrator.ports import PortMap, resolve_ports, whole_arrays
+from orchestrator.recording import Recording, non_finite_message
 from orchestrator.results import SimulationResult
 from orchestrator.store import sha256_file
 from swdelay.errors import ConfigurationError, DimensionError, FMUError
@@ -277,7 +278,7 @@ class CoSimulation:
             stepper = compiled_twin(controller)
         merged = setup.merged
         u_hist = self._u_history(u_history, merged)
-        rec = _Recording(n_steps, len(self.ports.states), len(self.ports.inputs),
+        rec = Recording(n_steps, len(self.ports.states), len(self.ports.inputs),
                          len(self.ports.delayed_inputs), interleaved=engine != "compiled")
         limit = self.timeout if timeout is None else timeout
         wall = time.perf_counter()
@@ -474,7 +475,7 @@ class CoSimulation:
                     # and u_delayed into row k + 1
                     if status := advance(handle, k):
                         if status == ADVANCE_NONFINITE:
-                            return "diverged", _non_finite(xk, U[k], k, t0 + k * h,
+                            return "diverged", non_finite_message(xk, U[k], k, t0 + k * h,
                                                            rec.ud[k])
                         if status == ADVANCE_TIMEOUT:
                             return "timeout", (f"wall-clock limit {limit:g} s reached at "
@@ -484,7 +485,7 @@ class CoSimulation:
                         checked(status & 255, advance_names[status >> 8])
                 elif not isfinite(sum(values := block[k].tolist())) and not all(
                         map(isfinite, values)):
-                    return "diverged", _non_finite(xk, U[k], k, t0 + k * h, rec.ud[k])
+                    return "diverged", non_finite_message(xk, U[k], k, t0 + k * h, rec.ud[k])
         finally:
             rec.rows, rec.t_fail = rows, t0 + k * h
         return "ok", ""
@@ -523,39 +524,6 @@ class _StartSetup:
     plant: str | None
 
 
-class _Recording:
-    """Preallocated arrays for one run; ``rows`` counts the grid points recorded.
-
-    The Python loop records x, u_delayed and u of step k in one row of :attr:`block`
-    (``[x | u_delayed | u]``, u_delayed left out when the FMU has none), which the FMU
-    reads and writes in place; :attr:`x`, :attr:`ud` and :attr:`u` are views of it. With
-    ``interleaved=False`` (the compiled engine) they are separate C-contiguous arrays.
-    """
-
-    def __init__(self, n_steps: int, n: int, m: int, n_delayed: int | None = None,
-                 interleaved: bool = True):
-        rows = n_steps + 1
-        n_ud = m if n_delayed is None else n_delayed
-        if interleaved:
-            self.block = np.full((rows, n + n_ud + m), np.nan)
-            self.x, self.u = self.block[:, :n], self.block[:, n + n_ud:]
-            self.ud = self.block[:, n:n + m] if n_ud else np.full((rows, m), np.nan)
-        else:
-            self.block = None
-            self.x, self.u, self.ud = (np.full((rows, w), np.nan) for w in (n, m, m))
-        self.tau = np.full(rows, np.nan)
-        self.p = np.full((rows, n), np.nan)
-        self.rows = 0
-        self.t_fail = 0.0
-
-    def result(self, t0, h, sigmas, attrs, status, message) -> SimulationResult:
-        r = self.rows
-        time_grid = t0 + np.arange(r) * h
-        return SimulationResult.from_arrays(time_grid, self.x[:r], self.u[:r], self.ud[:r],
-                                            sigmas[:r], self.tau[:r], self.p[:r],
-                                            attrs=attrs, status=status, message=message)
-
-
 def _integer_modes(sigmas) -> np.ndarray:
     """The grid's modes as int64 (a duck-typed signal may give integral floats); a mode
     that is not an integer >= 1 is a ConfigurationError naming the first."""
@@ -588,17 +556,6 @@ def _takes_loop_entry(controller, sigmas: np.ndarray, h: float) -> bool:
             and type(controller).prediction is Controller.prediction
             and controller.h == h and sigmas.dtype.kind in "iu" and sigmas.size > 0
             and 1 <= int(sigmas.min()) and int(sigmas.max()) <= controller.n_modes)
-
-
-def _non_finite(x, u, k, t, ud=None) -> str:
-    """The message of a non-finite row k: the state, the control, or u_delayed."""
-    if not np.all(np.isfinite(x)):
-        return f"the FMU returned a non-finite state at t = {t:g} (step {k})"
-    if not np.all(np.isfinite(u)):
-        return f"the controller returned a non-finite control {u.tolist()} at t = {t:g}"
-    if ud is not None and not np.all(np.isfinite(ud)):
-        return f"the FMU returned a non-finite u_delayed {ud.tolist()} at t = {t:g} (step {k})"
-    return ""
 
 
 def _n_steps(h: float, T: float) -> int:

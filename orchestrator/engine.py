@@ -23,7 +23,9 @@ import functools
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from fmus.loop.abi import Loop
 from orchestrator.fmi_glue import address
+from orchestrator.recording import non_finite_message
 from swdelay.constants import ENGINES
 from swdelay.errors import ConfigurationError, DimensionError
 
@@ -35,17 +37,6 @@ _TWINNABLE = ("controllers.predictors", "controllers.exact")
 _vp = ctypes.c_void_p
 _OK, _NONFINITE, _FMU, _CONTROLLER, _TIMEOUT, _SIZE = range(6)
 _MSG = 1024
-
-
-class Loop(ctypes.Structure):
-    """``swd_loop`` of loop.c (same field order)."""
-
-    _fields_ = [("component", _vp), ("get_real", _vp), ("set_real", _vp), ("set_int", _vp),
-                ("do_step", _vp), ("out_vr", _vp), ("n_x", ctypes.c_int64),
-                ("n_ud", ctypes.c_int64), ("u_vr", _vp), ("m", ctypes.c_int64),
-                ("sigma_vr", ctypes.c_uint), ("has_sigma", ctypes.c_int32),
-                ("sigma_is_real", ctypes.c_int32), ("ctrl", _vp), ("ctrl_step", _vp),
-                ("ctrl_tau", _vp), ("ctrl_prediction", _vp)]
 
 
 def check_engine(engine) -> str:
@@ -136,8 +127,6 @@ def compiled_steps(sim, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, 
     raises :class:`fmpy.fmi1.FMICallException` as in the Python loop (the caller reports
     it with the FMU's log); a step the controller core refuses raises ConfigurationError.
     """
-    from orchestrator.cosim import _non_finite
-
     funcs = fmu._functions
     ports = sim.ports
     outs = sim._buffers(ports.states + ports.delayed_inputs)
@@ -175,7 +164,7 @@ def compiled_steps(sim, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, 
     if code == _OK:
         return "ok", ""
     if code == _NONFINITE:
-        return "diverged", _non_finite(rec.x[k], rec.u[k], k, rec.t_fail, rec.ud[k])
+        return "diverged", non_finite_message(rec.x[k], rec.u[k], k, rec.t_fail, rec.ud[k])
     if code == _TIMEOUT:
         return "timeout", f"wall-clock limit {limit:g} s reached at t = {rec.t_fail:g}"
     if code == _FMU:

@@ -291,14 +291,6 @@ class Advance(NamedTuple):
     keep: object
 
 
-class _Advance(ctypes.Structure):
-    """``swd_advance`` of ``fmus/loop/loop.c`` (same field order)."""
-
-    _fields_ = [("loop", _vp), ("block", _vp), ("width", ctypes.c_int64),
-                ("u_col", ctypes.c_int64), ("t0", _double), ("h", _double),
-                ("deadline", _double)]
-
-
 def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: int,
                  n_out: int, n_x: int, u_vr: int, m: int, block: np.ndarray, u_col: int,
                  t0: float, h: float, limit: float | None) -> Advance:
@@ -326,7 +318,7 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
         except (FMUError, OSError):
             library = None
         if library is not None:
-            from orchestrator.engine import Loop
+            from fmus.loop.abi import AdvanceState, Loop
 
             funcs = fmu._functions
             loop = Loop(component=calls.component, get_real=address(funcs["fmi2GetReal"]),
@@ -335,7 +327,7 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
                         do_step=address(funcs["fmi2DoStep"]), out_vr=out_vr, n_x=n_x,
                         n_ud=n_out - n_x, u_vr=u_vr, m=m)
             now = _raw(library.swd_loop_now, "double (*)(void)")
-            state = _Advance(loop=ctypes.addressof(loop), block=block.ctypes.data,
+            state = AdvanceState(loop=ctypes.addressof(loop), block=block.ctypes.data,
                              width=width, u_col=u_col, t0=t0, h=h,
                              deadline=math.inf if limit is None else now() + limit)
             call = _raw(library.swd_loop_advance, "int (*)(size_t, int64_t)")

@@ -33,7 +33,7 @@ typedef int (*ctrl_step_fn)(void *, int64_t, const double *, int, double *, char
 typedef double (*ctrl_tau_fn)(const void *);
 typedef void (*ctrl_prediction_fn)(void *, double *);
 
-/* Keep in sync with orchestrator/engine.py (_Loop). */
+/* Keep in sync with fmus/loop/abi.py (Loop). */
 typedef struct {
     void *component;
     get_real_fn get_real;
@@ -156,7 +156,7 @@ int swd_loop_run(const swd_loop *L, double t0, double h, int64_t n_steps,
 }
 
 /* The Python loop's recording and clock, for swd_loop_advance.  Keep in sync with
- * orchestrator/fmi_glue.py (_Advance). */
+ * fmus/loop/abi.py (AdvanceState). */
 typedef struct {
     const swd_loop *loop;       /* the FMI fields are read */
     double *block;              /* the recording, one row [x | u_delayed | u] per grid point */

@@ -457,8 +457,8 @@ def test_a_recording_that_is_not_one_contiguous_float_block_is_refused():
 
 
 def test_a_non_finite_u_delayed_is_named():
-    from orchestrator.cosim import _non_finite
+    from orchestrator.recording import non_finite_message
 
-    assert _non_finite(np.ones(2), np.zeros(1), 3, 0.003, np.array([np.nan])) == (
+    assert non_finite_message(np.ones(2), np.zeros(1), 3, 0.003, np.array([np.nan])) == (
         "the FMU returned a non-finite u_delayed [nan] at t = 0.003 (step 3)")
-    assert _non_finite(np.ones(2), np.zeros(1), 3, 0.003, np.zeros(1)) == ""
+    assert non_finite_message(np.ones(2), np.zeros(1), 3, 0.003, np.zeros(1)) == ""
