@@ -41,6 +41,7 @@ from orchestrator.fmi_glue import (
     ADVANCE_CALLS,
     ADVANCE_NONFINITE,
     ADVANCE_TIMEOUT,
+    CALL_NAMES,
     FMU_LOGGER,
     LEVELS,
     LOG_ROUTES,
@@ -48,6 +49,7 @@ from orchestrator.fmi_glue import (
     Buffers,
     checked,
     elements,
+    finite_row,
     instance_name,
     loop_advance,
     loop_calls,
@@ -338,7 +340,7 @@ class CoSimulation:
             problems.append(f"controller.h = {ch!r} differs from the step h = {h!r}")
         if problems:
             raise DimensionError(problems)
-        return _integer_modes(signal.modes_on_grid(h, n_steps))
+        return _integer_modes(signal.modes_on_grid(h, n_steps), n_steps)
 
     def _u_history(self, u_history, merged) -> np.ndarray:
         m = len(self.ports.inputs)
@@ -428,8 +430,9 @@ class CoSimulation:
                            {out_vr: outs.size, u_vr: us.size, mode_vr: ms.size})
         get_real, set_real, set_int, _, comp = calls
         set_mode = set_int if integer_mode else set_real
-        get_name, set_name, int_name, step_name = _CALL_NAMES[self.fmi_version]
-        mode_name = int_name if integer_mode else set_name
+        names = CALL_NAMES[self.fmi_version]
+        get_name = names.get_real
+        mode_name = names.set_int if integer_mode else names.set_real
         mode_values, mode_address = ms.values, ctypes.addressof(ms.values)
         X, U, TAU, P, block = rec.x, rec.u, rec.tau, rec.p, rec.block
         base = block.ctypes.data
@@ -446,7 +449,7 @@ class CoSimulation:
                                out_vr, n_out, len(ports.states), u_vr, n_u, block,
                                (U.ctypes.data - base) // block.itemsize, t0, h, limit)
         advance, handle = traffic.call, traffic.handle
-        isfinite, modes, mode_set = math.isfinite, sigmas.tolist(), None
+        modes, mode_set = sigmas.tolist(), None
         k = rows = 0
         try:
             # x(t_0) is read again at k = 0, the call sequence of the compiled engine
@@ -483,8 +486,7 @@ class CoSimulation:
                         if status >> 8 == 3:         # the read of t_{k+1} failed
                             k += 1
                         checked(status & 255, advance_names[status >> 8])
-                elif not isfinite(sum(values := block[k].tolist())) and not all(
-                        map(isfinite, values)):
+                elif not finite_row(block[k].tolist()):
                     return "diverged", non_finite_message(xk, U[k], k, t0 + k * h, rec.ud[k])
         finally:
             rec.rows, rec.t_fail = rows, t0 + k * h
@@ -510,10 +512,6 @@ class CoSimulation:
         return meta
 
 
-_CALL_NAMES = {2: ("fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep"),
-               3: ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3SetInt32", "fmi3DoStep")}
-
-
 @dataclass(frozen=True)
 class _StartSetup:
     """Checked start values: merged with the defaults, and as JSON text for the attrs
@@ -524,10 +522,14 @@ class _StartSetup:
     plant: str | None
 
 
-def _integer_modes(sigmas) -> np.ndarray:
+def _integer_modes(sigmas, n_steps: int) -> np.ndarray:
     """The grid's modes as int64 (a duck-typed signal may give integral floats); a mode
-    that is not an integer >= 1 is a ConfigurationError naming the first."""
+    that is not an integer >= 1, or other than one mode per grid point 0..n_steps, is a
+    ConfigurationError naming it."""
     sigmas = np.asarray(sigmas)
+    if sigmas.shape != (n_steps + 1,):
+        raise ConfigurationError(f"signal: modes_on_grid gave shape {sigmas.shape} for the "
+                                 f"{n_steps + 1} grid points")
     if sigmas.dtype.kind not in "iu":
         as_int = np.zeros(sigmas.shape, dtype=np.int64)
         try:
@@ -536,7 +538,7 @@ def _integer_modes(sigmas) -> np.ndarray:
         except TypeError:
             ok = np.zeros(sigmas.shape, dtype=bool)
         if not ok.all():
-            bad = sigmas[~ok][0].item() if hasattr(sigmas[~ok][0], "item") else sigmas[~ok][0]
+            bad = sigmas[~ok].tolist()[0]
             raise ConfigurationError(f"signal: mode {bad!r} on the grid is not an integer")
         sigmas = as_int
     if sigmas.size and int(sigmas.min()) < 1:
@@ -547,15 +549,15 @@ def _integer_modes(sigmas) -> np.ndarray:
 
 def _takes_loop_entry(controller, sigmas: np.ndarray, h: float) -> bool:
     """Whether the loop steps ``controller`` by ``Controller.loop_call``: a
-    :class:`controllers.base.Controller` whose class keeps ``__call__``, ``prediction``
-    and ``predict`` semantics (the entry gives their numbers), on this loop's grid
-    (``controller.h == h``) with integer modes in 1..p, which are what ``__call__``
-    would otherwise check (or coerce) at every step."""
+    :class:`controllers.base.Controller` whose class keeps ``__call__`` and
+    ``prediction`` (the entry gives their numbers), on this loop's grid
+    (``controller.h == h``), with no grid mode above p; ``sigmas`` are the integer modes
+    >= 1 of :func:`_integer_modes`. These are what ``__call__`` would otherwise check at
+    every step."""
     return (isinstance(controller, Controller)
             and type(controller).__call__ is Controller.__call__
             and type(controller).prediction is Controller.prediction
-            and controller.h == h and sigmas.dtype.kind in "iu" and sigmas.size > 0
-            and 1 <= int(sigmas.min()) and int(sigmas.max()) <= controller.n_modes)
+            and controller.h == h and int(sigmas.max()) <= controller.n_modes)
 
 
 def _n_steps(h: float, T: float) -> int:

@@ -24,7 +24,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from fmus.loop.abi import Loop
-from orchestrator.fmi_glue import address
+from orchestrator.fmi_glue import address, fmi_loop
 from orchestrator.recording import non_finite_message
 from swdelay.constants import ENGINES
 from swdelay.errors import ConfigurationError, DimensionError
@@ -138,18 +138,14 @@ def compiled_steps(sim, fmu, controller, sigmas, h, t0, n_steps, u_hist, limit, 
         raise FMICallException(function="fmi2GetReal", status=status)
     controller.reset(t0, x0=outs.view[:n_x].copy(), u_history=u_hist.copy())
     lib, clib = _library(), controller._lib
-    loop = Loop(component=fmu.component, get_real=address(funcs["fmi2GetReal"]),
-                 set_real=address(funcs["fmi2SetReal"]),
-                 set_int=address(funcs["fmi2SetInteger"]),
-                 do_step=address(funcs["fmi2DoStep"]),
-                 out_vr=ctypes.addressof(outs.vr), n_x=n_x, n_ud=outs.n - n_x,
-                 u_vr=ctypes.addressof(us.vr), m=us.n,
-                 sigma_vr=mode_var.valueReference if mode_var is not None else 0,
-                 has_sigma=int(mode_var is not None),
-                 sigma_is_real=int(mode_var is not None and mode_var.type == "Real"),
-                 ctrl=controller._handle, ctrl_step=address(clib.ctrl_step),
-                 ctrl_tau=address(clib.ctrl_tau),
-                 ctrl_prediction=address(clib.ctrl_prediction))
+    loop = fmi_loop(fmu, ctypes.addressof(outs.vr), n_x, outs.n - n_x,
+                    ctypes.addressof(us.vr), us.n,
+                    sigma_vr=mode_var.valueReference if mode_var is not None else 0,
+                    has_sigma=int(mode_var is not None),
+                    sigma_is_real=int(mode_var is not None and mode_var.type == "Real"),
+                    ctrl=controller._handle, ctrl_step=address(clib.ctrl_step),
+                    ctrl_tau=address(clib.ctrl_tau),
+                    ctrl_prediction=address(clib.ctrl_prediction))
     sig = np.ascontiguousarray(sigmas, dtype=np.int32)
     rows, fail_k = ctypes.c_int64(), ctypes.c_int64()
     msg = ctypes.create_string_buffer(_MSG)

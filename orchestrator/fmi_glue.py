@@ -19,7 +19,7 @@ import time
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
@@ -29,6 +29,9 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+
+if TYPE_CHECKING:
+    from fmus.loop.abi import Loop
 
 FMU_LOGGER = logging.getLogger("swdelay.fmu")
 LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR,
@@ -265,9 +268,34 @@ def _fmi3_calls(fmu, traced: bool, sizes: dict[int, int]) -> LoopCalls:
                      _component_address(fmu))
 
 
+#: The names of the loop's four calls (:class:`LoopCalls` order) by FMI version.
+CALL_NAMES = {2: LoopCalls("fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2DoStep",
+                           None),
+              3: LoopCalls("fmi3GetFloat64", "fmi3SetFloat64", "fmi3SetInt32", "fmi3DoStep",
+                           None)}
 #: ``which`` of an advance status ``(which << 8) | status`` -> the FMI call it names.
-ADVANCE_CALLS = {2: {1: "fmi2SetReal", 2: "fmi2DoStep", 3: "fmi2GetReal"},
-                 3: {1: "fmi3SetFloat64", 2: "fmi3DoStep", 3: "fmi3GetFloat64"}}
+ADVANCE_CALLS = {version: {1: names.set_real, 2: names.do_step, 3: names.get_real}
+                 for version, names in CALL_NAMES.items()}
+
+
+def finite_row(values: list) -> bool:
+    """Whether every float of ``values`` is finite: one sum, confirmed entry by entry
+    when it is not finite (a sum of finite values may overflow)."""
+    return math.isfinite(sum(values)) or all(map(math.isfinite, values))
+
+
+def fmi_loop(fmu, out_vr: int, n_x: int, n_ud: int, u_vr: int, m: int, **more) -> Loop:
+    """The ``swd_loop`` of ``fmus/loop/loop.c`` for ``fmu`` (an untraced FMI 2 fmpy
+    slave): its instance and FMI functions, the ``out_vr`` group (x then u_delayed) and
+    the ``m`` inputs ``u_vr``; ``more`` sets the mode port and controller fields."""
+    from fmus.loop.abi import Loop
+
+    funcs = fmu._functions
+    return Loop(component=_component_address(fmu), get_real=address(funcs["fmi2GetReal"]),
+                set_real=address(funcs["fmi2SetReal"]),
+                set_int=address(funcs["fmi2SetInteger"]),
+                do_step=address(funcs["fmi2DoStep"]), out_vr=out_vr, n_x=n_x, n_ud=n_ud,
+                u_vr=u_vr, m=m, **more)
 #: The advance status of a wall-clock limit reached (after the step, before the read).
 ADVANCE_TIMEOUT = 4 << 8
 #: The advance status of a non-finite row k (x, u_delayed or u_k; nothing called).
@@ -318,14 +346,9 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
         except (FMUError, OSError):
             library = None
         if library is not None:
-            from fmus.loop.abi import AdvanceState, Loop
+            from fmus.loop.abi import AdvanceState
 
-            funcs = fmu._functions
-            loop = Loop(component=calls.component, get_real=address(funcs["fmi2GetReal"]),
-                        set_real=address(funcs["fmi2SetReal"]),
-                        set_int=address(funcs["fmi2SetInteger"]),
-                        do_step=address(funcs["fmi2DoStep"]), out_vr=out_vr, n_x=n_x,
-                        n_ud=n_out - n_x, u_vr=u_vr, m=m)
+            loop = fmi_loop(fmu, out_vr, n_x, n_out - n_x, u_vr, m)
             now = _raw(library.swd_loop_now, "double (*)(void)")
             state = AdvanceState(loop=ctypes.addressof(loop), block=block.ctypes.data,
                              width=width, u_col=u_col, t0=t0, h=h,
@@ -333,13 +356,12 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
             call = _raw(library.swd_loop_advance, "int (*)(size_t, int64_t)")
             return Advance(call, ctypes.addressof(state), (state, loop, library, block))
     get_real, set_real, _, do_step, comp = calls
-    clock, isfinite, flat = time.perf_counter, math.isfinite, block.reshape(-1)
+    clock, flat = time.perf_counter, block.reshape(-1)
     base, stride, u_offset = block.ctypes.data, block.strides[0], u_col * block.itemsize
     deadline = math.inf if limit is None else clock() + limit
 
     def call(_handle, k):
-        if not isfinite(sum(values := flat[k * width:(k + 1) * width].tolist())) \
-                and not all(map(isfinite, values)):
+        if not finite_row(flat[k * width:(k + 1) * width].tolist()):
             return ADVANCE_NONFINITE
         row = base + k * stride
         which = 1

@@ -149,6 +149,21 @@ def test_float_modes_take_the_public_call_which_coerces_them(paper, paper_sim):
     assert np.array_equal(runs[0].df["u[1]"].to_numpy(), runs[1].df["u[1]"].to_numpy())
 
 
+def test_grid_modes_of_the_wrong_length_are_one_error(paper, paper_sim):
+    from swdelay.errors import ConfigurationError
+
+    class Short:
+        instants, modes = np.array([0.0]), np.array([1])
+
+        def modes_on_grid(self, h, n):
+            return np.ones(n, dtype=np.int64)
+
+    with pytest.raises(ConfigurationError, match=r"signal: modes_on_grid gave shape \(10,\) "
+                                                 r"for the 11 grid points"):
+        paper_sim.run(paper.controller("U1"), Short(), H, 0.01,
+                      start_values=paper.start_values())
+
+
 @pytest.mark.parametrize("value, match", [(1.5, r"signal: mode 1.5 on the grid is not an "
                                                   r"integer"),
                                            (np.nan, r"signal: mode nan on the grid"),
@@ -325,10 +340,11 @@ def _c_advance(fake, limit=None, t0=T0, h=STEP, rows=3):
     u_vr = (ctypes.c_uint * 1)(4)
     calls = LoopCalls(None, None, None, None, 0x1234)
     block = np.zeros((rows, 4))
-    fmu = type("Slave", (), {"_functions": {"fmi2GetReal": fake.get_real,
-                                            "fmi2SetReal": fake.set_real,
-                                            "fmi2SetInteger": fake.set_real,
-                                            "fmi2DoStep": fake.do_step}})()
+    fmu = type("Slave", (), {"component": 0x1234,
+                             "_functions": {"fmi2GetReal": fake.get_real,
+                                           "fmi2SetReal": fake.set_real,
+                                           "fmi2SetInteger": fake.set_real,
+                                           "fmi2DoStep": fake.do_step}})()
     assert library_path().is_file()
     traffic = loop_advance(fmu, calls, 2, False, ctypes.addressof(out_vr), 3, 2,
                            ctypes.addressof(u_vr), 1, block, 3, t0, h, limit)
