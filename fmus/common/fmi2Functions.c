@@ -184,10 +184,11 @@ static int settable(Instance *inst, VariableType type, const char *type_name,
                "variable has it)", vr, type_name);
         return -1;
     }
-    if (instance_check_settable(inst, v, vr, element_name(&model_variables[v], *element, name,
-                                                          sizeof name)) != 0)
-        return -1;
-    return v;
+    if (instance_settable(inst, v)) return v;
+    /* the element's name is formatted only here: snprintf per Set cost more than the step */
+    instance_check_settable(inst, v, vr, element_name(&model_variables[v], *element, name,
+                                                      sizeof name));
+    return -1;
 }
 
 #define CHECK_ARRAYS() do { \

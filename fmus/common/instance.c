@@ -161,6 +161,13 @@ int instance_initialized(const Instance *inst)
     return (inst->phase & (PHASE_INSTANTIATED | PHASE_INIT)) == 0;
 }
 
+int instance_settable(const Instance *inst, int v)
+{
+    const VariableInfo *info = &model_variables[v];
+    return info->causality != CAUSALITY_OUTPUT
+           && !(info->variability == VARIABILITY_FIXED && instance_initialized(inst));
+}
+
 int instance_check_settable(Instance *inst, int v, unsigned vr, const char *name)
 {
     const VariableInfo *info = &model_variables[v];

@@ -94,6 +94,7 @@ typedef struct {
 #define instance_reset SWD_NAME(instance_reset)
 #define instance_initialized SWD_NAME(instance_initialized)
 #define instance_check_settable SWD_NAME(instance_check_settable)
+#define instance_settable SWD_NAME(instance_settable)
 #define instance_no_variables SWD_NAME(instance_no_variables)
 #define instance_state_size SWD_NAME(instance_state_size)
 #define instance_serialize_state SWD_NAME(instance_serialize_state)
@@ -124,6 +125,9 @@ int instance_initialized(const Instance *inst);
  * ExitInitializationMode); logs why not, naming it `name` and value reference vr.
  * Returns 0 or -1. */
 int instance_check_settable(Instance *inst, int v, unsigned vr, const char *name);
+/* instance_check_settable without the log: 1 if v may be set now, else 0 (a Set's cheap
+ * test, so that the name of an element is formatted only for the error). */
+int instance_settable(const Instance *inst, int v);
 /* Get/Set of a type the FMU has no variables of: only empty calls succeed. */
 int instance_no_variables(void *c, int mask, const char *function, const unsigned vr[],
                           size_t nvr);

@@ -304,7 +304,7 @@ def test_fixed_parameters_rejected_after_initialization(plant):
     for name in ("D", "A[1,1,1]", "B[2,1,1]", "x0[1]", "u_history[1]", "max_state_norm"):
         before = plant.get(name)
         plant.expect_error("fmi2SetReal", vrs(plant.vr[name]), 1, reals(0.5),
-                           match="is a fixed parameter")
+                           match=f"{name} is a fixed parameter")
         np.testing.assert_array_equal(plant.get(name), before)
         plant.call("fmi2Reset")
         running(plant)
