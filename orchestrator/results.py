@@ -328,7 +328,7 @@ def _trapezoid_terms(t, x, u, x_squared=None) -> tuple[float, float]:
     u_prev = np.vstack([np.zeros((1, u.shape[1])), u[:-1]])
     x_squared = squared_norms(x) if x_squared is None else x_squared
     return (float(_trapz(x_squared, t)),
-            float(_trapz(np.sum(u_prev * u_prev, axis=1), t)))
+            float(_trapz(squared_norms(u_prev), t)))
 
 
 def trapezoid_cost(t, x, u, x_squared=None) -> float:
@@ -408,10 +408,21 @@ def _segment_integral(A, B, x0, v, s) -> float:
     return float(np.sum((z @ W) * z))
 
 
+#: Below this many terms NumPy's add.reduce sums left to right (no pairwise blocks).
+_SEQUENTIAL_SUM = 8
+
+
 def squared_norms(x: np.ndarray) -> np.ndarray:
     """|x_k|^2 of every row: ``np.sum(x * x, axis=1)``, the integrand of the trapezoid J."""
     x = np.asarray(x, dtype=float)
-    return np.sum(x * x, axis=1)
+    if x.ndim != 2 or x.shape[1] >= _SEQUENTIAL_SUM or x.shape[1] == 0:
+        return np.sum(x * x, axis=1)
+    # NumPy sums fewer than 8 entries left to right: column by column is the same number,
+    # bit for bit, without the slow reduction over a short inner axis (20 vs 200 us)
+    out = x[:, 0] * x[:, 0]
+    for j in range(1, x.shape[1]):
+        out += x[:, j] * x[:, j]
+    return out
 
 
 def state_norms(x: np.ndarray, *, squared: np.ndarray | None = None) -> np.ndarray:
