@@ -128,6 +128,21 @@ class InputHistory:
         self.pending = None
         self.pending_k = -1
         self._zero = 0.0
+        self._cells = memoryview(self.flat)    # scalar stores, a fifth of NumPy's cost
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        del state["_cells"]                      # a memoryview does not pickle
+        state.pop("begin_step", None)            # nor does a bound method of the instance
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.flat = self.buf.reshape(-1)
+        self._pair = self.buf.reshape(2, self.L, self.m)
+        self._cells = memoryview(self.flat)
+        if type(self._zero) is list and self.m == 1:
+            self.begin_step = self._begin_step_scalar
 
     def use_floats(self) -> None:
         """Take the values to write as lists of Python floats (scalar stores, no arrays)."""
@@ -137,14 +152,14 @@ class InputHistory:
 
     def _begin_step_scalar(self, k: int) -> None:
         """:meth:`begin_step` for one input given as a list of one float, stores inlined."""
-        flat, L = self.flat, self.L
+        cells, L = self._cells, self.L
         if self.pending is not None:
             i = (self.pending_k + self.shift) % L
-            flat[i] = flat[i + L] = self.pending[0]
+            cells[i] = cells[i + L] = self.pending[0]
             self.pending = None
         if self.shift <= 0:
             i = k % L
-            flat[i] = flat[i + L] = 0.0
+            cells[i] = cells[i + L] = 0.0
 
     def reset(self, u_history: np.ndarray) -> None:
         """Fill every slot with ``u_history`` and forget pending writes."""
@@ -169,12 +184,12 @@ class InputHistory:
     def _write(self, j: int, value) -> None:
         if type(value) is list:         # a few Python floats: scalar stores are cheaper
             i = (j % self.L) * self.m
-            far, flat = i + self.L * self.m, self.flat
+            far, cells = i + self.L * self.m, self._cells
             if self.m == 1:
-                flat[i] = flat[far] = value[0]
+                cells[i] = cells[far] = value[0]
                 return
             for d, v in enumerate(value):
-                flat[i + d] = flat[far + d] = v
+                cells[i + d] = cells[far + d] = v
         else:
             self._pair[:, j % self.L] = value
 
@@ -297,7 +312,6 @@ class SlidingSum:
         return H
 
 
-@functools.cache
 def affine(rows: int, cols: int, subtract: bool = False):
     """``f(A, x, b)`` = A x + b (or b - A x) on Python floats, unrolled for these sizes.
 
@@ -307,10 +321,27 @@ def affine(rows: int, cols: int, subtract: bool = False):
     still, so the few products of a small step are written out once per size. Each row
     is summed left to right, as ``(A[i, 0] x[0] + A[i, 1] x[1] + ...) + b[i]``.
     """
+    return _affine(int(rows), int(cols), bool(subtract))
+
+
+@functools.cache
+def _affine(rows: int, cols: int, subtract: bool):
     rows_text = []
     for i in range(rows):
         dot = " + ".join(f"A[{i * cols + j}] * x[{j}]" for j in range(cols)) or "0.0"
         rows_text.append(f"b[{i}] - ({dot})" if subtract else f"{dot} + b[{i}]")
     namespace: dict = {}
     exec(f"def f(A, x, b):\n    return [{', '.join(rows_text)}]", namespace)  # noqa: S102
-    return namespace["f"]
+    f = namespace["f"]
+    # a name this module resolves (__getattr__ below), so that pickle finds it by reference
+    f.__name__ = f.__qualname__ = f"_affine_{rows}_{cols}_{int(subtract)}"
+    f.__module__ = __name__
+    return f
+
+
+def __getattr__(name: str):
+    """``_affine_R_C_S``: :func:`affine` (R, C, bool(S)), for unpickling a float step."""
+    parts = name.split("_")
+    if len(parts) == 5 and parts[:2] == ["", "affine"] and all(p.isdigit() for p in parts[2:]):
+        return _affine(int(parts[2]), int(parts[3]), bool(int(parts[4])))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -444,10 +444,13 @@ class CoSimulation:
         fast = _takes_loop_entry(controller, sigmas, h)
         call, prediction = ((controller.loop_call, controller.loop_prediction) if fast
                             else (None, None))
+        # scalar stores through memoryviews cost a fifth of NumPy's item assignment
+        cells, taus = memoryview(block.reshape(-1)), memoryview(TAU)
+        width, u_cell = block.shape[1], (U.ctypes.data - base) // block.itemsize
         # the wall-clock limit starts here
         traffic = loop_advance(fmu, calls, self.fmi_version, self.fmi_call_logger is not None,
-                               out_vr, n_out, len(ports.states), u_vr, n_u, block,
-                               (U.ctypes.data - base) // block.itemsize, t0, h, limit)
+                               out_vr, n_out, len(ports.states), u_vr, n_u, block, u_cell,
+                               t0, h, limit)
         advance, handle = traffic.call, traffic.handle
         modes, mode_set = sigmas.tolist(), None
         k = rows = 0
@@ -464,8 +467,12 @@ class CoSimulation:
                     mode_set = sigma
                 xk = X[k]
                 if fast:
-                    U[k] = call(k, xk, sigma)
-                    TAU[k] = controller.tau
+                    u = call(k, xk, sigma)
+                    if n_u == 1 and type(u) is list:    # one float from the float path
+                        cells[k * width + u_cell] = u[0]
+                    else:
+                        U[k] = u
+                    taus[k] = controller.tau
                     if record_prediction:
                         P[k] = prediction()
                 else:

@@ -116,3 +116,27 @@ def test_exact_float_step_agrees_with_the_numpy_path(monkeypatch, sizes, discret
             out.append(np.concatenate([u, ctrl.prediction]))
     got, want = np.array(got), np.array(want)
     assert np.max(np.abs(got - want)) <= RTOL * np.max(np.abs(want))
+
+
+@pytest.mark.parametrize(("law", "sizes"), [("U1", (2, 1)), ("U2", (2, 1)), ("U1", (2, 2))])
+def test_a_pickled_controller_continues_exactly(law, sizes):
+    """The float path's input history stores through a memoryview, which does not pickle:
+    a controller pickled (or deep-copied) mid-run rebuilds it and continues bit for bit."""
+    import copy
+    import pickle
+
+    n, m = sizes
+    ctrl = _controllers(law, n, m, delay=N * H, h=H, tau_d=TAU_D, use_dwell_time=True)[0]
+    assert ctrl._floats is not None
+    rng = np.random.default_rng(3)
+    sigmas = ref.random_modes(rng, 3, STEPS, 1, 60)
+    states = rng.normal(size=(STEPS, n))
+    ctrl.reset(0.0)
+    for k in range(STEPS // 2):
+        ctrl(k * H, states[k], int(sigmas[k]))
+    twins = [pickle.loads(pickle.dumps(ctrl)), copy.deepcopy(ctrl)]
+    for k in range(STEPS // 2, STEPS):
+        want = ctrl(k * H, states[k], int(sigmas[k]))
+        for twin in twins:
+            assert twin(k * H, states[k], int(sigmas[k])).tobytes() == want.tobytes()
+            assert twin.prediction.tobytes() == ctrl.prediction.tobytes()
