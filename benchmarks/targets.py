@@ -97,8 +97,10 @@ def engine_rows(results: Results) -> list[Row]:
         rows.append(Row(f"C loop limit: {name} core step alone", case.label, us(step), "", "",
                         "", ""))
     for case, (step, nbytes) in results.extra.get("scaling", {}).items():
+        # a difference of two runs can vanish in the noise: not a time, so not shown as one
+        shown = us(step) if step and step > 0 else "n/a (noise)"
         rows.append(Row("compiled engine step U2, no P recorded", case.label,
-                        f"{us(step)}; core {nbytes / 2**20:.3g} MiB", "", "", "", ""))
+                        f"{shown}; core {nbytes / 2**20:.3g} MiB", "", "", "", ""))
     for args, seconds in results.extra.get("startup", {}).items():
         rows.append(Row(f"start-up: swdelay {args}", "fresh process", f"{seconds:.2f} s", "",
                         "", f"< {STARTUP_TARGET_S:g} s (quiet machine)",

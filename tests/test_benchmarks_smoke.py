@@ -117,3 +117,21 @@ def test_literal_loop_equals_the_vectorised_sum():
     got = literal_power_sum(phi, b, window, exponent=7)
     for g, w in zip(got, want):
         np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12)
+
+
+def test_a_scaling_step_lost_in_the_noise_is_not_shown_as_a_time():
+    """A compiled step is the difference of two runs' CPU times; under load it can come out
+    zero or negative, which the table must not print as a time nor use in a ratio."""
+    from benchmarks.measure import Results
+    from benchmarks.systems import Case
+    from benchmarks.targets import engine_rows, engine_scaling_rows
+
+    results = Results()
+    results.extra["scaling"] = {Case(2, 1, 3, 100): (2e-7, 1024),
+                                Case(2, 1, 30, 100): (-8e-6, 2048),
+                                Case(2, 1, 3, 1000): (3e-7, 4096)}
+    shown = [row.ours for row in engine_rows(results)]
+    assert shown == ["0.2 us; core 0.000977 MiB", "n/a (noise); core 0.00195 MiB",
+                     "0.3 us; core 0.00391 MiB"]
+    ratios = [(row.measurement, row.case) for row in engine_scaling_rows(results)]
+    assert ratios == [("compiled U2: cost D/h x10", "n=2 m=1 p=3 D/h=100 -> D/h=1000")]

@@ -26,8 +26,17 @@ void mem_free(const Mem *mem, void *ptr)
     else free(ptr);
 }
 
-void tbl_matmul(const double *X, const double *Y, double *Z, int r, int s, int c)
+void tbl_matmul(const double *restrict X, const double *restrict Y, double *restrict Z, int r,
+                int s, int c)
 {
+    if (c == 1) {       /* a matrix-vector product, the step's case: same sums, fewer loops */
+        for (int i = 0; i < r; ++i) {
+            double acc = 0.0;
+            for (int l = 0; l < s; ++l) acc += X[i * s + l] * Y[l];
+            Z[i] = acc;
+        }
+        return;
+    }
     for (int i = 0; i < r; ++i)
         for (int j = 0; j < c; ++j) {
             double acc = 0.0;
@@ -138,6 +147,11 @@ static double dot(const double *a, const double *w, int64_t len)
 {
     double s[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     int64_t t = 0;
+    if (len <= 3) {     /* the running sums' one-column terms: the same additions below */
+        double s0 = len > 0 ? a[0] * w[0] : 0.0, s1 = len > 1 ? a[1] * w[1] : 0.0;
+        double s2 = len > 2 ? a[2] * w[2] : 0.0;
+        return ((s0 + s1) + (s2 + 0.0)) + 0.0;
+    }
     for (; t + 8 <= len; t += 8)
         for (int i = 0; i < 8; ++i) s[i] += a[t + i] * w[t + i];
     for (; t < len; ++t) s[t & 7] += a[t] * w[t];

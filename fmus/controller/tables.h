@@ -4,7 +4,9 @@
 
 #include "core.h"
 
-void tbl_matmul(const double *X, const double *Y, double *Z, int r, int s, int c);
+/* Z = X Y (r x s times s x c, row-major); Z must not overlap X or Y. */
+void tbl_matmul(const double *restrict X, const double *restrict Y, double *restrict Z, int r,
+                int s, int c);
 /* E = e^{A h}, G = int_0^h e^{A r} dr B from one exponential of [[A, B], [0, 0]] h.
  * Returns 0, -1 if the exponential fails, -2 if out of memory. */
 int tbl_zoh(const Mem *mem, const double *A, const double *B, int n, int m, double h, double *E,
