@@ -42,7 +42,8 @@ if __package__ in (None, ""):
 from benchmarks.systems import Case  # noqa: E402
 
 CASE = Case(2, 1, 3, 1000)
-#: Steps K of the shorter run (the longer one has 2 K); the naive baseline runs K / 10.
+#: Steps K of the shorter run (the longer one has 2 K; K >= D/h, so that both runs' last K
+#: steps see a full window); the naive baseline, already in its steady state, runs K / 10.
 STEPS = 2000
 
 _HELPER = r"""
@@ -136,8 +137,12 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--child", metavar="DIR", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     bad = [c for c in args.controllers if c not in ("U1", "U2", "exact")]
-    if bad or args.steps < 10:
-        parser.error(f"controllers are U1, U2, exact; --steps >= 10 (got {bad or args.steps})")
+    if bad:
+        parser.error(f"controllers are U1, U2 and exact, not {', '.join(bad)}")
+    if args.steps < CASE.N:
+        # below D/h the K steps of the difference would include the start-up transient
+        parser.error(f"--steps {args.steps}: at least D/h = {CASE.N}, so that the steps "
+                     "measured see a full window")
     if args.child:
         child(args.controllers, args.steps, Path(args.child))
         return 0
@@ -147,13 +152,15 @@ def main(argv: list[str]) -> int:
         return 2
     with tempfile.TemporaryDirectory(prefix="swdelay-cg-") as tmp:
         cmd = ["valgrind", "--tool=callgrind", "--collect-atstart=no",
-               f"--callgrind-out-file={tmp}/cg.out", sys.executable, str(Path(__file__)),
+               f"--callgrind-out-file={tmp}/cg.out", f"--log-file={tmp}/valgrind.log",
+               sys.executable, str(Path(__file__)),
                "--child", tmp, "--steps", str(args.steps), *args.controllers]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
+            # the child's own error (valgrind's messages go to its log file)
             tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
-            print(f"benchmarks/instructions.py: the child failed under valgrind: {tail}",
-                  file=sys.stderr)
+            print(f"benchmarks/instructions.py: the child failed under valgrind "
+                  f"(exit {proc.returncode}): {tail}", file=sys.stderr)
             return 1
         found = _totals(Path(tmp))
     ir = {label: per_step(counts) for label, counts in found.items() if len(counts) == 2}

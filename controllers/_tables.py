@@ -10,6 +10,7 @@ below that of a step-by-step recursion.
 from __future__ import annotations
 
 import functools
+import operator
 
 import numpy as np
 
@@ -321,7 +322,7 @@ def affine(rows: int, cols: int, subtract: bool = False):
     still, so the few products of a small step are written out once per size. Each row
     is summed left to right, as ``(A[i, 0] x[0] + A[i, 1] x[1] + ...) + b[i]``.
     """
-    return _affine(int(rows), int(cols), bool(subtract))
+    return _affine(operator.index(rows), operator.index(cols), bool(subtract))
 
 
 @functools.cache
@@ -342,6 +343,7 @@ def _affine(rows: int, cols: int, subtract: bool):
 def __getattr__(name: str):
     """``_affine_R_C_S``: :func:`affine` (R, C, bool(S)), for unpickling a float step."""
     parts = name.split("_")
-    if len(parts) == 5 and parts[:2] == ["", "affine"] and all(p.isdigit() for p in parts[2:]):
-        return _affine(int(parts[2]), int(parts[3]), bool(int(parts[4])))
+    if (len(parts) == 5 and parts[:2] == ["", "affine"] and parts[4] in ("0", "1")
+            and all(p.isascii() and p.isdigit() for p in parts[2:4])):
+        return _affine(int(parts[2]), int(parts[3]), parts[4] == "1")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -467,12 +467,17 @@ class CoSimulation:
                     mode_set = sigma
                 xk = X[k]
                 if fast:
-                    u = call(k, xk, sigma)
-                    if n_u == 1 and type(u) is list:    # one float from the float path
+                    u, tau = call(k, xk, sigma), controller.tau
+                    # one float from the float path, else the public call's conversion
+                    # and NumPy's store (the same checks and coercions)
+                    if n_u == 1 and type(u) is list and len(u) == 1 and type(u[0]) is float:
                         cells[k * width + u_cell] = u[0]
                     else:
-                        U[k] = u
-                    taus[k] = controller.tau
+                        U[k] = u if type(u) is np.ndarray else np.array(u, dtype=float)
+                    if type(tau) is float:
+                        taus[k] = tau
+                    else:
+                        TAU[k] = tau
                     if record_prediction:
                         P[k] = prediction()
                 else:

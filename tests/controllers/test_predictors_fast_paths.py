@@ -118,25 +118,63 @@ def test_exact_float_step_agrees_with_the_numpy_path(monkeypatch, sizes, discret
     assert np.max(np.abs(got - want)) <= RTOL * np.max(np.abs(want))
 
 
-@pytest.mark.parametrize(("law", "sizes"), [("U1", (2, 1)), ("U2", (2, 1)), ("U1", (2, 2))])
+def _run_from(ctrl, k0, states, sigmas):
+    """(u, prediction) bytes of the calls k0.. of ``ctrl``."""
+    return [(ctrl(k * H, states[k], int(sigmas[k])).tobytes(), ctrl.prediction.tobytes())
+            for k in range(k0, len(states))]
+
+
+@pytest.mark.parametrize(("law", "sizes"), [("U1", (2, 1)), ("U2", (2, 1)), ("U1", (2, 2)),
+                                            ("U2", (3, 2))])
 def test_a_pickled_controller_continues_exactly(law, sizes):
-    """The float path's input history stores through a memoryview, which does not pickle:
-    a controller pickled (or deep-copied) mid-run rebuilds it and continues bit for bit."""
+    """The float path's input history stores through a memoryview, which does not pickle,
+    and its unrolled products are generated functions: a controller pickled (or
+    deep-copied) mid-run rebuilds both and continues bit for bit, and so after a reset
+    (whose writes must reach the buffer the window reads); (3, 2) is past the float path."""
     import copy
     import pickle
 
     n, m = sizes
     ctrl = _controllers(law, n, m, delay=N * H, h=H, tau_d=TAU_D, use_dwell_time=True)[0]
-    assert ctrl._floats is not None
+    assert (ctrl._floats is not None) == (n * (n + m) <= 12)
     rng = np.random.default_rng(3)
     sigmas = ref.random_modes(rng, 3, STEPS, 1, 60)
     states = rng.normal(size=(STEPS, n))
-    ctrl.reset(0.0)
-    for k in range(STEPS // 2):
-        ctrl(k * H, states[k], int(sigmas[k]))
+    u_history = rng.normal(size=m)
+    ctrl.reset(0.0, u_history=u_history)
+    _run_from(ctrl, 0, states[:STEPS // 2], sigmas)
     twins = [pickle.loads(pickle.dumps(ctrl)), copy.deepcopy(ctrl)]
-    for k in range(STEPS // 2, STEPS):
-        want = ctrl(k * H, states[k], int(sigmas[k]))
-        for twin in twins:
-            assert twin(k * H, states[k], int(sigmas[k])).tobytes() == want.tobytes()
-            assert twin.prediction.tobytes() == ctrl.prediction.tobytes()
+    want = _run_from(ctrl, STEPS // 2, states, sigmas)
+    for twin in twins:
+        assert _run_from(twin, STEPS // 2, states, sigmas) == want
+    ctrl.reset(0.0, u_history=u_history)
+    want = _run_from(ctrl, 0, states, sigmas)
+    for twin in twins:
+        twin.reset(0.0, u_history=u_history)
+        assert _run_from(twin, 0, states, sigmas) == want
+
+
+def test_a_controller_pickled_here_runs_the_same_in_a_fresh_process(tmp_path):
+    """Unpickling resolves the generated products by name in a process that never made
+    them (``controllers._tables.__getattr__``)."""
+    import pickle
+    import subprocess
+    import sys
+
+    ctrl = _controllers("U2", 2, 1, delay=N * H, h=H, tau_d=TAU_D, use_dwell_time=True)[0]
+    rng = np.random.default_rng(4)
+    sigmas = [int(s) for s in ref.random_modes(rng, 3, STEPS, 1, 60)]
+    states = rng.normal(size=(STEPS, 2))
+    ctrl.reset(0.0)
+    _run_from(ctrl, 0, states[:100], sigmas)
+    (tmp_path / "ctrl.pkl").write_bytes(pickle.dumps((ctrl, states, sigmas)))
+    want = _run_from(ctrl, 100, states, sigmas)
+    blob = str(tmp_path / "ctrl.pkl")
+    script = ("import pickle, sys\n"
+              f"ctrl, states, sigmas = pickle.loads(open({blob!r}, 'rb').read())\n"
+              "out = [(ctrl(k * ctrl.h, states[k], sigmas[k]).tobytes(), ctrl.prediction.tobytes())"
+              f" for k in range(100, {STEPS})]\n"
+              "sys.stdout.buffer.write(pickle.dumps(out))\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr.decode()
+    assert pickle.loads(proc.stdout) == want

@@ -478,3 +478,37 @@ def test_a_non_finite_u_delayed_is_named():
     assert non_finite_message(np.ones(2), np.zeros(1), 3, 0.003, np.array([np.nan])) == (
         "the FMU returned a non-finite u_delayed [nan] at t = 0.003 (step 3)")
     assert non_finite_message(np.ones(2), np.zeros(1), 3, 0.003, np.zeros(1)) == ""
+
+
+def _outcome(sim, scenario, controller):
+    """What a run gives: its recording, or the exception it raises (type and message)."""
+    try:
+        res = _run(sim, scenario, controller)
+    except Exception as exc:  # noqa: BLE001 - the exception is the outcome compared
+        return type(exc).__name__, str(exc)
+    return res.status, res.message, res.df.to_numpy().tobytes()
+
+
+@pytest.mark.parametrize(("u", "tau"), [
+    ([0.1, 0.2], None), ([], None), ([None], None), (["0.25"], None), ([np.float32(0.25)], None),
+    ([1], None), ([True], None), ([[0.1]], None), ((0.25,), None), (np.array([0.25]), None),
+    ([0.25], "none"), ([0.25], "0.5"), ([0.25], np.float64(0.5)), ([0.25], 1), ([0.25], True)])
+def test_whatever_a_step_returns_the_entry_stores_as_the_public_call(paper, paper_sim, u, tau):
+    """The entry stores one float u and a float tau through memoryviews; anything else
+    (a wrong length, another type) takes NumPy's store, so a subclass's step gives the
+    public call's outcome: the same numbers, or the same error."""
+    base = type(paper.controller("U1"))
+
+    class Odd(base):
+        def step(self, k, x, sigma):
+            super().step(k, x, sigma)
+            if tau is not None:
+                self.tau = None if tau == "none" else tau
+            return u
+
+    fast, public = paper.controller("U1"), paper.controller("U1")
+    fast.__class__ = public.__class__ = Odd
+    got = _outcome(paper_sim, paper, fast)
+    assert got == _outcome(paper_sim, paper, PublicOnly(public))
+    if type(u) is list and len(u) == 2:
+        assert got[0] == "ValueError"           # a wrong length is refused, not cut short
