@@ -306,10 +306,14 @@ def execute(task: Task, runner, timeout: float | None = None, attempt: int = 1) 
 @functools.cache
 def warm_up() -> None:
     """Pay a worker's one-off costs before its first run's timeout starts: hashing the
-    sources (the code identity) and importing pyarrow's Parquet writer (about a second,
-    several on a loaded machine)."""
+    sources (the code identity), importing pyarrow's Parquet writer and scipy.signal,
+    which the pole placement of a scenario's gains needs (about a second each, several
+    on a loaded machine; before, scipy.signal was imported inside the first run, so that
+    a ``--timeout`` of a second killed every first run). A worker's first run of a
+    scenario still builds its design and FMU instance (0.2 s for the paper's)."""
     code_identity()
     import pyarrow.parquet  # noqa: F401
+    import scipy.signal  # noqa: F401
 
 
 def execute_chunk(tasks: list[Task], runner, timeout: float | None, attempt: int

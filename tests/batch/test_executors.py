@@ -205,3 +205,22 @@ def test_dask_submission_is_bounded_and_chunked(tmp_path):
     assert max(outstanding) < IN_FLIGHT_PER_THREAD * 2          # 2 worker threads
     assert len(submitted) < len(tasks) / 4                      # short runs travel chunked
     assert max(len(b) for b in batches) <= IN_FLIGHT_PER_THREAD * 2 * MAX_CHUNK
+
+
+def test_a_worker_imports_the_pole_placement_before_its_first_run_starts():
+    """scipy.signal (pole placement of a scenario's gains, 1.3-1.7 s to import here) is a
+    worker's one-off cost, paid by ``warm_up`` before the first run's timeout starts; when
+    the first run paid it, a ``--timeout 1`` Monte Carlo of the paper timed out every run.
+    Checked in a fresh interpreter, as a spawned worker starts."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from orchestrator.batch.tasks import warm_up\n"
+            "before = 'scipy.signal' in sys.modules\n"
+            "warm_up()\n"
+            "print(before, 'scipy.signal' in sys.modules)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["False", "True"]
