@@ -142,8 +142,8 @@ class InputHistory:
         self.flat = self.buf.reshape(-1)
         self._pair = self.buf.reshape(2, self.L, self.m)
         self._cells = memoryview(self.flat)
-        if type(self._zero) is list and self.m == 1:
-            self.begin_step = self._begin_step_scalar
+        if type(self._zero) is list:            # it took floats: the same set-up again
+            self.use_floats()
 
     def use_floats(self) -> None:
         """Take the values to write as lists of Python floats (scalar stores, no arrays)."""

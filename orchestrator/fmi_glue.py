@@ -296,6 +296,8 @@ def fmi_loop(fmu, out_vr: int, n_x: int, n_ud: int, u_vr: int, m: int, **more) -
                 set_int=address(funcs["fmi2SetInteger"]),
                 do_step=address(funcs["fmi2DoStep"]), out_vr=out_vr, n_x=n_x, n_ud=n_ud,
                 u_vr=u_vr, m=m, **more)
+
+
 #: The advance status of a wall-clock limit reached (after the step, before the read).
 ADVANCE_TIMEOUT = 4 << 8
 #: The advance status of a non-finite row k (x, u_delayed or u_k; nothing called).

@@ -170,19 +170,15 @@ int instance_settable(const Instance *inst, int v)
 
 int instance_check_settable(Instance *inst, int v, unsigned vr, const char *name)
 {
-    const VariableInfo *info = &model_variables[v];
-    if (info->causality == CAUSALITY_OUTPUT) {
+    if (instance_settable(inst, v)) return 0;
+    if (model_variables[v].causality == CAUSALITY_OUTPUT)
         rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "value reference %u is an output (%s) "
                "and cannot be set", vr, name);
-        return -1;
-    }
-    if (info->variability == VARIABILITY_FIXED && instance_initialized(inst)) {
+    else
         rt_log(&inst->rt, STATUS_ERROR, LOG_STATUS_ERROR, "%s is a fixed parameter (value "
                "reference %u); it can only be set before fmi%dExitInitializationMode", name, vr,
                inst->fmi_version);
-        return -1;
-    }
-    return 0;
+    return -1;
 }
 
 int instance_no_variables(void *c, int mask, const char *function, const unsigned vr[],
