@@ -52,3 +52,114 @@ def test_ctrl_c_while_the_cli_imports_or_runs_is_one_line_and_130(tmp_path):
         assert err.strip() in ("swdelay: interrupted", "swdelay simulate: interrupted"), \
             (delay, err)
         assert "J = " not in out
+
+
+# Where Python would lose a KeyboardInterrupt raised by the SIGINT handler: inside an
+# import (a C extension reports "ImportError: initialization failed", importlib's
+# module-lock callback drops it: both seen when Ctrl-C met a lazy import of SciPy) and
+# inside a finaliser. Each child below sends itself SIGINT at exactly such a point, then
+# waits 10 s in its command; the interrupt must end that wait with one line and 130.
+CHILD = """
+import os, signal, sys, time
+sys.path[:0] = [{here!r}, {root!r}]
+from orchestrator.__main__ import run_interruptible
+
+def wait_to_be_interrupted():
+    for _ in range(1000):
+        time.sleep(0.01)
+    print("not interrupted", flush=True)
+
+{body}
+
+sys.exit(run_interruptible(command, None))
+"""
+
+MODULE_THAT_IS_INTERRUPTED = """
+import os, signal
+os.kill(os.getpid(), signal.SIGINT)
+total = 0
+for i in range(200_000):
+    total += i
+COMPLETE = True
+"""
+
+IN_AN_IMPORT = """
+def command(argv):
+    import interrupted_module
+    print("imported", interrupted_module.COMPLETE, flush=True)
+    wait_to_be_interrupted()
+    return 0
+"""
+
+IN_A_FINALISER = """
+class Interrupted:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        total = 0
+        for i in range(200_000):
+            total += i
+        print("finalised", flush=True)
+
+def command(argv):
+    Interrupted()
+    wait_to_be_interrupted()
+    return 0
+"""
+
+A_FINALISER_THAT_FAILS = """
+class Failing:
+    def __del__(self):
+        raise ValueError("a finaliser's own error")
+
+def command(argv):
+    Failing()
+    print("went on", flush=True)
+    return 0
+"""
+
+
+def _child(tmp_path, body):
+    (tmp_path / "interrupted_module.py").write_text(MODULE_THAT_IS_INTERRUPTED)
+    script = tmp_path / "child.py"
+    script.write_text(CHILD.format(here=str(tmp_path), root=str(ROOT), body=body))
+    return subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True,
+                          text=True, timeout=60)
+
+
+def test_ctrl_c_inside_an_import_waits_for_the_import_then_interrupts(tmp_path):
+    done = _child(tmp_path, IN_AN_IMPORT)
+    assert (done.returncode, done.stdout, done.stderr) == \
+        (130, "imported True\n", "swdelay: interrupted\n")
+
+
+def test_ctrl_c_swallowed_by_a_finaliser_is_delivered_again(tmp_path):
+    done = _child(tmp_path, IN_A_FINALISER)
+    # the finaliser is cut short, as Python does; what changes is that the interrupt it
+    # swallowed (printed as "Exception ignored in ...") now ends the command
+    assert (done.returncode, done.stdout, done.stderr) == (130, "", "swdelay: interrupted\n")
+
+
+def test_another_error_in_a_finaliser_is_still_reported_as_python_does(tmp_path):
+    done = _child(tmp_path, A_FINALISER_THAT_FAILS)
+    assert (done.returncode, done.stdout) == (0, "went on\n")
+    assert "Exception ignored in" in done.stderr
+    assert "ValueError: a finaliser's own error" in done.stderr
+
+
+def test_the_handlers_are_put_back_after_the_command():
+    from orchestrator.__main__ import run_interruptible
+
+    before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGALRM),
+              sys.unraisablehook)
+    seen = []
+
+    def command(argv):
+        seen.append((argv, signal.getsignal(signal.SIGINT) is not before[0],
+                     sys.unraisablehook is not before[2]))
+        return 7
+
+    assert run_interruptible(command, ["x"]) == 7
+    assert seen == [(["x"], True, True)]
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGALRM),
+            sys.unraisablehook) == before
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
