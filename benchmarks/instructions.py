@@ -16,7 +16,9 @@ three-function helper compiled here) and dumps a count after each. For each quan
 so everything a run does once (reset, start values, building the result) cancels. It
 prints, in one table, the Python loop's full co-simulation step for each controller (with
 the prediction recorded, as ``benchmarks/run.py`` times it, and without, as a ``summary``
-batch runs it), the loop's floor (a do-nothing controller), the compiled engine's step,
+batch runs it), the same loop with the controller's C core called through ctypes (no
+prediction recorded: what any Python-stepped loop costs with the controller's arithmetic
+out of Python), the loop's floor (a do-nothing controller), the compiled engine's step,
 and the naive published algorithm's (with its Euler plant step), with the ratios of the
 same run. It is an instruction count, not a time: a NumPy call and a cache miss are an
 instruction each, so compare versions of the code with it, and read times in
@@ -77,10 +79,12 @@ def _measured(name: str, steps: int):
     horizon = 2 * steps + 10
     python = CosimTimer(CASE, name, horizon)
     summary = CosimTimer(CASE, name, horizon, record_prediction=False)
+    core = CosimTimer(CASE, name, horizon, engine="python-core", record_prediction=False)
     compiled = CosimTimer(CASE, name, horizon, engine="compiled", record_prediction=False)
     naive = naive_stepper(CASE, random_system(CASE), name, plant=True)
     return [(f"{name} python", python.seconds, steps),
             (f"{name} python, no prediction", summary.seconds, steps),
+            (f"{name} python, C core", core.seconds, steps),
             (f"{name} compiled", compiled.seconds, steps),
             (f"{name} naive", naive, max(10, steps // 10))]
 
@@ -166,16 +170,17 @@ def main(argv: list[str]) -> int:
     ir = {label: per_step(counts) for label, counts in found.items() if len(counts) == 2}
     print(f"instructions per step, n={CASE.n} m={CASE.m} p={CASE.p} D/h={CASE.N} "
           f"(valgrind, K = {args.steps})")
-    print("| controller | naive | Python loop | no prediction | compiled | naive/Python | "
-          "Python/compiled |")
-    print("|---|---|---|---|---|---|---|")
+    print("| controller | naive | Python loop | no prediction | Python loop + C core | "
+          "compiled | naive/Python | Python/compiled |")
+    print("|---|---|---|---|---|---|---|---|")
     for name in args.controllers:
         naive, py = ir[f"{name} naive"], ir[f"{name} python"]
         bare, comp = ir[f"{name} python, no prediction"], ir[f"{name} compiled"]
-        print(f"| {name} | {naive:,.0f} | {py:,.0f} | {bare:,.0f} | {comp:,.0f} | "
-              f"{naive / py:.1f}x | {py / comp:.1f}x |")
+        core = ir[f"{name} python, C core"]
+        print(f"| {name} | {naive:,.0f} | {py:,.0f} | {bare:,.0f} | {core:,.0f} | "
+              f"{comp:,.0f} | {naive / py:.1f}x | {py / comp:.1f}x |")
     print(f"| (do-nothing controller: the Python loop's floor) | | {ir['floor python']:,.0f} "
-          "| | | | |")
+          "| | | | | |")
     return 0
 
 

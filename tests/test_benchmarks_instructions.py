@@ -2,7 +2,7 @@
 
 The parsing of callgrind's dump files and the difference of the two runs are checked on
 made-up dumps; one real run (when valgrind is on the machine) must order the loops as
-their designs do: compiled < Python loop < naive, and the floor below the full step.
+their designs do: compiled < the floor < the loop with the C core < Python loop < naive.
 Nothing here depends on the machine's speed: the counts are instructions, not times.
 """
 
@@ -60,8 +60,8 @@ def test_a_real_count_orders_the_loops_as_designed():
                           capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     row = next(line for line in proc.stdout.splitlines() if line.startswith("| U1 |"))
-    naive, python, bare, compiled = (int(c.replace(",", "")) for c in
-                                     [c.strip() for c in row.strip("|").split("|")][1:5])
+    naive, python, bare, core, compiled = (
+        int(c.replace(",", "")) for c in [c.strip() for c in row.strip("|").split("|")][1:6])
     floor_row = next(line for line in proc.stdout.splitlines() if "floor" in line)
     floor = int(re.search(r"\| ([\d,]+) \|", floor_row).group(1).replace(",", ""))
-    assert 0 < compiled < floor < bare < python < naive
+    assert 0 < compiled < floor < core < bare < python < naive
