@@ -4,22 +4,35 @@ Ctrl-C at any moment ends with one line and exit status 130:
 
 - while :mod:`orchestrator.cli` is being imported (NumPy, pandas, every command: about a
   second), :func:`_interrupted_while_loading` exits at once, as nothing needs cleaning up;
-- while a command runs, :func:`_interrupt` raises KeyboardInterrupt, which the command
-  catches to clean up, except where Python would lose it: inside an import, where a C
-  extension turns it into ``ImportError: initialization failed`` and importlib's
-  module-lock callback drops it, and inside a finaliser, which drops every exception.
-  There it is delivered again :data:`RETRY_S` later, once out of the import or finaliser.
+- while a command runs, :func:`run_interruptible` raises KeyboardInterrupt, which the
+  command catches to clean up, and makes sure that Python does not lose it inside an
+  import or a finaliser.
 """
 
 import os
 import signal
 import sys
+import threading
+import time
 
 #: Exit status after Ctrl-C (128 + SIGINT), as shells report it.
 RC_INTERRUPTED = 130
 
 #: Seconds after which an interrupt that would have been lost is delivered again.
 RETRY_S = 0.01
+#: Seconds an interrupt waits at most for an import to end (an import that hangs must
+#: not make Ctrl-C useless; SciPy's slowest take about 1.5 s on a loaded machine).
+MAX_DEFER_S = 5.0
+
+
+def _say_interrupted() -> None:
+    """One line on file descriptor 2, which may be closed or a broken pipe."""
+    try:
+        if sys.stderr is not None:
+            sys.stderr.flush()
+        os.write(2, b"swdelay: interrupted\n")
+    except (OSError, ValueError):
+        pass
 
 
 def _interrupted_while_loading(signum, frame) -> None:
@@ -29,8 +42,7 @@ def _interrupted_while_loading(signum, frame) -> None:
     lands in a finaliser or a library's import, where the exception would be swallowed
     or printed as a traceback.
     """
-    sys.stderr.write("swdelay: interrupted\n")
-    sys.stderr.flush()
+    _say_interrupted()
     os._exit(RC_INTERRUPTED)
 
 
@@ -43,53 +55,107 @@ def _importing(frame) -> bool:
     return False
 
 
-def _deliver_again() -> None:
-    """Raise SIGALRM, handled as SIGINT, :data:`RETRY_S` from now."""
-    signal.setitimer(signal.ITIMER_REAL, RETRY_S)
+class _Interrupts:
+    """SIGINT while one command runs (see :func:`run_interruptible`).
 
+    ``deferred_since`` is the time of an interrupt not yet raised (None: none). It is
+    set when an interrupt is put off (inside an import, or swallowed by a finaliser) and
+    cleared when KeyboardInterrupt is raised, so that a re-delivery still on its way
+    then does nothing. Once the command has returned (``closing``), an interrupt is only
+    recorded, and turns the exit status into 130.
+    """
 
-def _interrupt(signum, frame) -> None:
-    """SIGINT (or its re-delivery) while a command runs: KeyboardInterrupt, unless an
-    import is under way, in which case the interrupt waits for the import to end."""
-    if _importing(frame):
-        _deliver_again()
-        return
-    raise KeyboardInterrupt
+    def __init__(self, previous_hook):
+        self.deferred_since: float | None = None
+        self.closing = False
+        self.previous_hook = previous_hook
+        self.main_thread = threading.main_thread().ident
 
+    def handler(self, signum, frame) -> None:
+        """The SIGINT handler: KeyboardInterrupt, unless an import is under way (for at
+        most :data:`MAX_DEFER_S`), in which case the interrupt waits for its end."""
+        if self.closing:
+            self._defer()
+            return
+        if _importing(frame) and (self.deferred_since is None
+                                  or time.monotonic() - self.deferred_since < MAX_DEFER_S):
+            self._defer()
+            self._deliver_again()
+            return
+        self.deferred_since = None
+        raise KeyboardInterrupt
 
-def _unraisable(hook_args) -> None:
-    """:data:`sys.unraisablehook` while a command runs: a KeyboardInterrupt that a
-    finaliser swallowed is delivered again; anything else is reported as Python does."""
-    if issubclass(hook_args.exc_type, KeyboardInterrupt):
-        _deliver_again()
-        return
-    sys.__unraisablehook__(hook_args)
+    def unraisable(self, hook_args) -> None:
+        """:data:`sys.unraisablehook`: a KeyboardInterrupt that a finaliser swallowed is
+        delivered again; anything else goes to the hook in place before."""
+        if issubclass(hook_args.exc_type, KeyboardInterrupt):
+            self._defer()
+            if not self.closing:
+                self._deliver_again()
+            return
+        self.previous_hook(hook_args)
+
+    def _defer(self) -> None:
+        if self.deferred_since is None:
+            self.deferred_since = time.monotonic()
+
+    def _deliver_again(self) -> None:
+        """SIGINT to the main thread :data:`RETRY_S` from now, if still not raised (a real
+        signal, so that a blocking system call is interrupted too)."""
+        retry = threading.Timer(RETRY_S, self._resend)
+        retry.daemon = True
+        retry.start()
+
+    def _resend(self) -> None:
+        if self.deferred_since is not None and not self.closing:
+            signal.pthread_kill(self.main_thread, signal.SIGINT)
 
 
 def run_interruptible(command, argv: list[str] | None, sigint_after=None) -> int:
-    """``command(argv)`` under :func:`_interrupt` and :func:`_unraisable`; 130 on Ctrl-C.
+    """``command(argv)`` with Ctrl-C that is never lost; 130 after it.
 
-    The SIGINT handler in place is replaced in one step, so that no interrupt falls
-    between two handlers; afterwards SIGINT goes to ``sigint_after`` (by default the one
-    found) and SIGALRM and :data:`sys.unraisablehook` are as they were.
+    While the command runs, SIGINT raises KeyboardInterrupt, which the command may catch
+    to clean up, except where Python would lose it:
+
+    - inside an import, where a C extension turns it into ``ImportError:
+      initialization failed`` and importlib's module-lock callback drops it: there it
+      waits for the import to end (delivered again every :data:`RETRY_S`);
+    - inside a finaliser, which drops every exception (``Exception ignored in ...``):
+      it is delivered again :data:`RETRY_S` later.
+
+    An interrupt still waiting when the command returns makes the status 130. The
+    SIGINT handler in place is replaced in one step, so that no interrupt falls between
+    two handlers; afterwards SIGINT goes to ``sigint_after`` (by default the handler
+    found) and :data:`sys.unraisablehook` is the one found.
     """
-    found = signal.signal(signal.SIGINT, _interrupt)
-    previous_alarm = signal.signal(signal.SIGALRM, _interrupt)
-    previous_hook, sys.unraisablehook = sys.unraisablehook, _unraisable
+    state = _Interrupts(sys.unraisablehook)
+    found = signal.signal(signal.SIGINT, state.handler)
+    sys.unraisablehook = state.unraisable
     try:
-        return command(argv)
+        status = command(argv)
     except KeyboardInterrupt:
-        print("swdelay: interrupted", file=sys.stderr)
-        return RC_INTERRUPTED
+        status = RC_INTERRUPTED
+        _say_interrupted()
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous_alarm)
+        # from here on an interrupt is only recorded: none escapes the restoring below
+        state.closing = True
         signal.signal(signal.SIGINT, found if sigint_after is None else sigint_after)
-        sys.unraisablehook = previous_hook
+        sys.unraisablehook = state.previous_hook
+    if state.deferred_since is not None and status != RC_INTERRUPTED:
+        _say_interrupted()
+        status = RC_INTERRUPTED
+    return status
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``swdelay`` command line; 130 on Ctrl-C, even while it is being imported."""
+    """Run the ``swdelay`` command line; 130 on Ctrl-C, even while it is being imported.
+
+    A process started with SIGINT ignored (``swdelay ... &`` in a script) keeps ignoring it.
+    """
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        from orchestrator.cli import main as cli_main
+
+        return cli_main(argv)
     previous = signal.signal(signal.SIGINT, _interrupted_while_loading)
     try:
         from orchestrator.cli import main as cli_main

@@ -6,6 +6,7 @@ the interpreter has started (Python's own start-up, ``site`` and ``import orches
 is not ours to handle) to well into the run of a long simulation.
 """
 
+import os
 import signal
 import subprocess
 import sys
@@ -33,7 +34,7 @@ def _interpreter_start_up() -> float:
 def test_ctrl_c_while_the_cli_imports_or_runs_is_one_line_and_130(tmp_path):
     scenario = tmp_path / "long.toml"
     scenario.write_text(LONG_SCENARIO.format(T="2000"))
-    first = max(0.05, 2.0 * _interpreter_start_up())
+    first = max(0.1, 3.0 * _interpreter_start_up())
     for delay in (first, first + 0.05, first + 0.1, first + 0.2, first + 0.4, first + 0.8,
                   first + 1.6):
         proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "simulate",
@@ -75,18 +76,17 @@ sys.exit(run_interruptible(command, None))
 """
 
 MODULE_THAT_IS_INTERRUPTED = """
-import os, signal
+import os, pathlib, signal
 os.kill(os.getpid(), signal.SIGINT)
 total = 0
 for i in range(200_000):
     total += i
-COMPLETE = True
+pathlib.Path(__file__).with_suffix(".done").write_text(str(total))
 """
 
 IN_AN_IMPORT = """
 def command(argv):
     import interrupted_module
-    print("imported", interrupted_module.COMPLETE, flush=True)
     wait_to_be_interrupted()
     return 0
 """
@@ -118,18 +118,19 @@ def command(argv):
 """
 
 
-def _child(tmp_path, body):
+def _child(tmp_path, body, preexec_fn=None):
     (tmp_path / "interrupted_module.py").write_text(MODULE_THAT_IS_INTERRUPTED)
     script = tmp_path / "child.py"
     script.write_text(CHILD.format(here=str(tmp_path), root=str(ROOT), body=body))
     return subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True,
-                          text=True, timeout=60)
+                          text=True, timeout=60, preexec_fn=preexec_fn)
 
 
 def test_ctrl_c_inside_an_import_waits_for_the_import_then_interrupts(tmp_path):
     done = _child(tmp_path, IN_AN_IMPORT)
-    assert (done.returncode, done.stdout, done.stderr) == \
-        (130, "imported True\n", "swdelay: interrupted\n")
+    assert (done.returncode, done.stdout, done.stderr) == (130, "", "swdelay: interrupted\n")
+    # the module ran to its end: the interrupt came after the import
+    assert (tmp_path / "interrupted_module.done").read_text() == str(sum(range(200_000)))
 
 
 def test_ctrl_c_swallowed_by_a_finaliser_is_delivered_again(tmp_path):
@@ -162,4 +163,87 @@ def test_the_handlers_are_put_back_after_the_command():
     assert seen == [(["x"], True, True)]
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGALRM),
             sys.unraisablehook) == before
-    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
+
+
+LAST_ACT_AN_IMPORT = """
+def command(argv):
+    import interrupted_module
+    return 0
+"""
+
+INTERRUPTED_AGAIN_BEFORE_THE_RETRY = """
+def command(argv):
+    try:
+        import quick_module          # its interrupt waits, to be delivered in 10 ms
+        os.kill(os.getpid(), signal.SIGINT)
+        total = 0
+        for i in range(10):
+            total += i
+        return 0
+    except KeyboardInterrupt:        # a cleanup longer than the retry: not cut short
+        time.sleep(0.1)
+        print("cleaned up", flush=True)
+        return 130
+"""
+
+QUICK_MODULE = """
+import os, signal
+os.kill(os.getpid(), signal.SIGINT)
+"""
+
+HANGING_IMPORT = """
+import orchestrator.__main__
+orchestrator.__main__.MAX_DEFER_S = 0.3
+
+def command(argv):
+    import hanging_module
+    return 0
+"""
+
+HANGING_MODULE = """
+import os, signal, time
+os.kill(os.getpid(), signal.SIGINT)
+while True:
+    time.sleep(0.01)
+"""
+
+
+def test_an_interrupt_waiting_when_the_command_returns_makes_it_130(tmp_path):
+    done = _child(tmp_path, LAST_ACT_AN_IMPORT)
+    assert (done.returncode, done.stdout, done.stderr) == (130, "", "swdelay: interrupted\n")
+
+
+def test_one_interrupt_is_delivered_once_not_again_inside_the_cleanup(tmp_path):
+    (tmp_path / "quick_module.py").write_text(QUICK_MODULE)
+    done = _child(tmp_path, INTERRUPTED_AGAIN_BEFORE_THE_RETRY)
+    assert (done.returncode, done.stdout, done.stderr) == (130, "cleaned up\n", "")
+
+
+def test_an_import_that_hangs_is_interrupted_after_a_bounded_wait(tmp_path):
+    (tmp_path / "hanging_module.py").write_text(HANGING_MODULE)
+    done = _child(tmp_path, HANGING_IMPORT)
+    assert (done.returncode, done.stderr) == (130, "swdelay: interrupted\n")
+
+
+def test_with_stderr_closed_the_interrupt_is_130_and_stdout_stays_clean(tmp_path):
+    done = _child(tmp_path, IN_AN_IMPORT, preexec_fn=lambda: os.close(2))
+    assert (done.returncode, done.stdout) == (130, "")
+
+
+@pytest.mark.slow
+def test_a_cli_started_with_sigint_ignored_keeps_ignoring_it(tmp_path):
+    scenario = tmp_path / "long.toml"
+    scenario.write_text(LONG_SCENARIO.format(T="2000"))
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "simulate", str(scenario),
+                             "--quiet"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        for delay in (0.3, 1.0, 1.0):           # while loading, then while running
+            time.sleep(delay)
+            proc.send_signal(signal.SIGINT)
+        time.sleep(1.0)
+        assert proc.poll() is None, proc.communicate()
+    finally:
+        proc.kill()
+        proc.communicate()
