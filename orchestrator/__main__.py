@@ -3,7 +3,8 @@
 Ctrl-C at any moment ends with one line and exit status 130:
 
 - while :mod:`orchestrator.cli` is being imported (NumPy, pandas, every command: about a
-  second), :func:`_interrupted_while_loading` exits at once, as nothing needs cleaning up;
+  second), and after the command, :func:`_exit_interrupted` exits at once, as nothing
+  needs cleaning up;
 - while a command runs, :func:`run_interruptible` raises KeyboardInterrupt, which the
   command catches to clean up, and makes sure that Python does not lose it inside an
   import or a finaliser.
@@ -35,21 +36,56 @@ def _say_interrupted() -> None:
         pass
 
 
-def _interrupted_while_loading(signum, frame) -> None:
-    """SIGINT before any command has started: nothing to clean up, so stop at once.
+def _standard_streams() -> None:
+    """Open /dev/null on any of file descriptors 0, 1 and 2 that is closed (``2>&-``).
+
+    Otherwise the next file opened takes that number, and a message meant for stderr
+    (or a print) would be written into it; with fd 2 closed Python also sets
+    ``sys.stderr`` to None, and ``print(..., file=sys.stderr)`` then writes to stdout.
+    """
+    for fd, name, mode in ((0, "stdin", "r"), (1, "stdout", "w"), (2, "stderr", "w")):
+        try:
+            os.fstat(fd)
+            continue
+        except OSError:
+            pass
+        null = os.open(os.devnull, os.O_RDWR)
+        if null != fd:
+            os.dup2(null, fd)
+            os.close(null)
+        if getattr(sys, name) is None:
+            setattr(sys, name, open(fd, mode, closefd=False))
+
+
+def _exit_interrupted(signum, frame) -> None:
+    """SIGINT while no command runs (the CLI loading, or the interpreter ending after
+    the command): nothing to clean up, so stop at once, with what stdout holds written.
 
     Exiting here, rather than raising KeyboardInterrupt, also covers an interrupt that
-    lands in a finaliser or a library's import, where the exception would be swallowed
-    or printed as a traceback.
+    lands in a finaliser, a library's import or the join of threads at exit, where the
+    exception would be swallowed or printed as a traceback.
     """
+    try:
+        if sys.stdout is not None:
+            sys.stdout.flush()
+    except Exception:  # noqa: BLE001 - a broken pipe, or a write this signal interrupted
+        pass
     _say_interrupted()
     os._exit(RC_INTERRUPTED)
 
 
+#: The import system's functions that run a module's import (loading, executing it) and
+#: the module lock's weakref callback; not importlib.util.find_spec, importlib.resources,
+#: ..., through which an interrupt passes unharmed.
+_IMPORTING = {("<frozen importlib._bootstrap>", name)
+              for name in ("_find_and_load", "_load_unlocked", "_exec", "cb")}
+
+
 def _importing(frame) -> bool:
-    """Whether ``frame`` runs inside an import: one of importlib's frames is in its chain."""
+    """Whether ``frame`` runs inside an import: one of :data:`_IMPORTING` is in its chain."""
     while frame is not None:
-        if frame.f_code.co_filename.startswith("<frozen importlib."):
+        code = frame.f_code
+        if (code.co_filename, code.co_name) in _IMPORTING:
             return True
         frame = frame.f_back
     return False
@@ -132,13 +168,16 @@ def run_interruptible(command, argv: list[str] | None, sigint_after=None) -> int
     found = signal.signal(signal.SIGINT, state.handler)
     sys.unraisablehook = state.unraisable
     try:
-        status = command(argv)
+        try:
+            status = command(argv)
+        finally:
+            # from here on an interrupt is only recorded: a second Ctrl-C can no longer
+            # raise, neither into the message below nor into the restoring
+            state.closing = True
     except KeyboardInterrupt:
         status = RC_INTERRUPTED
         _say_interrupted()
     finally:
-        # from here on an interrupt is only recorded: none escapes the restoring below
-        state.closing = True
         signal.signal(signal.SIGINT, found if sigint_after is None else sigint_after)
         sys.unraisablehook = state.previous_hook
     if state.deferred_since is not None and status != RC_INTERRUPTED:
@@ -150,19 +189,23 @@ def run_interruptible(command, argv: list[str] | None, sigint_after=None) -> int
 def main(argv: list[str] | None = None) -> int:
     """Run the ``swdelay`` command line; 130 on Ctrl-C, even while it is being imported.
 
-    A process started with SIGINT ignored (``swdelay ... &`` in a script) keeps ignoring it.
+    It owns the process (the ``swdelay`` script, ``python -m orchestrator``): closed
+    standard streams are opened on /dev/null, and once the command has returned, Ctrl-C
+    (while Python joins threads at exit, say) exits at once with 130. A process started
+    with SIGINT ignored (``swdelay ... &`` in a script) keeps ignoring it.
     """
+    _standard_streams()
     if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
         from orchestrator.cli import main as cli_main
 
         return cli_main(argv)
-    previous = signal.signal(signal.SIGINT, _interrupted_while_loading)
+    previous = signal.signal(signal.SIGINT, _exit_interrupted)
     try:
         from orchestrator.cli import main as cli_main
     except BaseException:
         signal.signal(signal.SIGINT, previous)
         raise
-    return run_interruptible(cli_main, argv, sigint_after=previous)
+    return run_interruptible(cli_main, argv, sigint_after=_exit_interrupted)
 
 
 if __name__ == "__main__":

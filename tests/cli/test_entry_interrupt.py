@@ -150,19 +150,26 @@ def test_another_error_in_a_finaliser_is_still_reported_as_python_does(tmp_path)
 def test_the_handlers_are_put_back_after_the_command():
     from orchestrator.__main__ import run_interruptible
 
-    before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGALRM),
-              sys.unraisablehook)
+    before = (signal.getsignal(signal.SIGINT), sys.unraisablehook)
     seen = []
 
     def command(argv):
         seen.append((argv, signal.getsignal(signal.SIGINT) is not before[0],
-                     sys.unraisablehook is not before[2]))
+                     sys.unraisablehook is not before[1]))
         return 7
 
     assert run_interruptible(command, ["x"]) == 7
     assert seen == [(["x"], True, True)]
-    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGALRM),
-            sys.unraisablehook) == before
+    assert (signal.getsignal(signal.SIGINT), sys.unraisablehook) == before
+
+    def after(signum, frame):
+        """The handler wanted once the command has returned."""
+
+    try:
+        assert run_interruptible(command, None, sigint_after=after) == 7
+        assert signal.getsignal(signal.SIGINT) is after
+    finally:
+        signal.signal(signal.SIGINT, before[0])
 
 
 LAST_ACT_AN_IMPORT = """
@@ -247,3 +254,120 @@ def test_a_cli_started_with_sigint_ignored_keeps_ignoring_it(tmp_path):
     finally:
         proc.kill()
         proc.communicate()
+
+
+# The same through main(), the process's entry, with a stand-in for the command line.
+MAIN_CHILD = """
+import fcntl, os, signal, sys, threading, time, types
+sys.path[:0] = [{here!r}, {root!r}]
+import orchestrator.__main__ as entry
+
+{body}
+
+cli = types.ModuleType("orchestrator.cli")
+cli.main = command
+sys.modules["orchestrator.cli"] = cli
+status = entry.main([])
+exec("")
+sys.exit(status)
+"""
+
+FILL_STDERR_THEN_INTERRUPT = """
+flags = fcntl.fcntl(2, fcntl.F_GETFL)       # stderr's pipe full: the line will block
+fcntl.fcntl(2, fcntl.F_SETFL, flags | os.O_NONBLOCK)
+try:
+    while True:
+        os.write(2, b"x" * 4096)
+except BlockingIOError:
+    pass
+fcntl.fcntl(2, fcntl.F_SETFL, flags)
+
+def command(argv):
+    print("ready", flush=True)
+    os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(10**6):
+        pass
+    return 0
+"""
+
+A_THREAD_JOINED_AT_EXIT = """
+def command(argv):
+    threading.Thread(target=time.sleep, args=(10,)).start()
+    print("done", flush=True)
+    return 0
+"""
+
+WRITES_A_FILE_THEN_INTERRUPTED = """
+def command(argv):
+    out = open(os.path.join({here!r}, "results.csv"), "w")
+    out.write("run,J\\n1,0.5\\n")
+    out.flush()
+    os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(10**6):
+        pass
+    return 0
+"""
+
+
+def _main_child(tmp_path, body, **popen):
+    script = tmp_path / "main_child.py"
+    script.write_text(MAIN_CHILD.format(here=str(tmp_path), root=str(ROOT), body=body))
+    return subprocess.Popen([sys.executable, str(script)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, **popen)
+
+
+def test_a_second_ctrl_c_while_the_line_is_written_is_still_one_line_and_130(tmp_path):
+    proc = _main_child(tmp_path, FILL_STDERR_THEN_INTERRUPT)
+    assert proc.stdout.readline() == b"ready\n"
+    time.sleep(0.5)                     # the first interrupt's line waits on the full pipe
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert (proc.returncode, err.lstrip(b"x")) == (130, b"swdelay: interrupted\n")
+
+
+def test_ctrl_c_while_python_joins_threads_at_exit_is_130_without_a_traceback(tmp_path):
+    proc = _main_child(tmp_path, A_THREAD_JOINED_AT_EXIT)
+    assert proc.stdout.readline() == b"done\n"
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert (proc.returncode, err) == (130, b"swdelay: interrupted\n")
+
+
+def test_with_stderr_closed_no_message_goes_into_a_file_the_command_opened(tmp_path):
+    body = WRITES_A_FILE_THEN_INTERRUPTED.replace("{here!r}", repr(str(tmp_path)))
+    proc = _main_child(tmp_path, body, preexec_fn=lambda: os.close(2))
+    out, _ = proc.communicate(timeout=60)
+    assert (proc.returncode, out) == (130, b"")
+    assert (tmp_path / "results.csv").read_text() == "run,J\n1,0.5\n"
+
+
+def test_an_interrupt_waits_only_inside_an_import_not_in_importlib_helpers(tmp_path):
+    import importlib.util
+
+    from orchestrator.__main__ import _importing
+
+    seen = {}
+
+    class Finder:                  # called by find_spec: on a search, not in an import
+        @staticmethod
+        def find_spec(name, path=None, target=None):
+            if name == "swdelay_no_such_module":
+                seen["find_spec"] = _importing(sys._getframe())
+            return None
+
+    (tmp_path / "swdelay_probe_module.py").write_text(
+        "import sys\nfrom orchestrator.__main__ import _importing\n"
+        "SEEN = _importing(sys._getframe())\n")
+    sys.meta_path.insert(0, Finder)
+    sys.path.insert(0, str(tmp_path))
+    try:
+        assert importlib.util.find_spec("swdelay_no_such_module") is None
+        import swdelay_probe_module
+    finally:
+        sys.meta_path.remove(Finder)
+        sys.path.remove(str(tmp_path))
+        sys.modules.pop("swdelay_probe_module", None)
+    assert seen == {"find_spec": False}
+    assert swdelay_probe_module.SEEN is True
+    assert _importing(sys._getframe()) is False
