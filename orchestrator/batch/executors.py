@@ -23,6 +23,7 @@ import multiprocessing
 import os
 import signal
 import socket
+import threading
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -381,6 +382,19 @@ def _client_within(Client, scheduler: str, connect_timeout: float):
     return box["client"]
 
 
+def dask_setup(worker) -> None:
+    """The preload of our LocalCluster's worker processes: they ignore SIGINT, as the
+    ``processes`` workers do, because Ctrl-C is the driver's to handle.
+
+    A terminal sends Ctrl-C to the whole process group, workers included; asyncio's
+    handler in a worker stops it at the first and raises at the second, so that a second
+    Ctrl-C during the driver's cleanup printed a KeyboardInterrupt traceback per worker.
+    Workers of an external cluster (``--scheduler``) keep their own handling.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @contextlib.contextmanager
 def dask_client(workers=None, scheduler=None, connect_timeout: float = CONNECT_TIMEOUT):
     """A ``distributed.Client``: to ``scheduler``, or to a new single-threaded LocalCluster.
@@ -414,7 +428,8 @@ def dask_client(workers=None, scheduler=None, connect_timeout: float = CONNECT_T
                               "distributed.nanny.pre-spawn-environ": WORKER_ENV}):
             cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
                                    threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL,
+                                   preload=[__name__])     # dask_setup below
         with cluster, Client(cluster) as client:
             yield client
 

@@ -1,6 +1,7 @@
 """Executors, resume and failure handling, on a fast fake runner (no FMU)."""
 
 import json
+import signal
 
 import pandas as pd
 import pytest
@@ -224,3 +225,15 @@ def test_a_worker_imports_the_pole_placement_before_its_first_run_starts():
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["False", "True"]
+
+
+@pytest.mark.slow
+def test_local_dask_workers_leave_ctrl_c_to_the_driver():
+    """A terminal's Ctrl-C reaches the whole process group; our LocalCluster's workers
+    ignore it (a second one during the driver's cleanup printed a traceback per worker),
+    as the processes executor's workers do. The driver still handles it (test_kill)."""
+    from orchestrator.batch.executors import dask_client
+
+    with dask_client(workers=2) as client:
+        seen = client.run(lambda: signal.getsignal(signal.SIGINT) == signal.SIG_IGN)
+    assert list(seen.values()) == [True, True]
