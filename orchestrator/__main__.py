@@ -26,13 +26,23 @@ RETRY_S = 0.01
 MAX_DEFER_S = 5.0
 
 
+def _flush(stream) -> None:
+    """Write out what ``stream`` holds, if it can: it may be None, closed, a broken pipe,
+    or in the middle of a write that the signal being handled interrupted (a reentrant
+    call raises RuntimeError)."""
+    try:
+        if stream is not None:
+            stream.flush()
+    except Exception:  # noqa: BLE001 - any of those: the line below must still go out
+        pass
+
+
 def _say_interrupted() -> None:
     """One line on file descriptor 2, which may be closed or a broken pipe."""
+    _flush(sys.stderr)
     try:
-        if sys.stderr is not None:
-            sys.stderr.flush()
         os.write(2, b"swdelay: interrupted\n")
-    except (OSError, ValueError):
+    except OSError:
         pass
 
 
@@ -65,11 +75,7 @@ def _exit_interrupted(signum, frame) -> None:
     lands in a finaliser, a library's import or the join of threads at exit, where the
     exception would be swallowed or printed as a traceback.
     """
-    try:
-        if sys.stdout is not None:
-            sys.stdout.flush()
-    except Exception:  # noqa: BLE001 - a broken pipe, or a write this signal interrupted
-        pass
+    _flush(sys.stdout)
     _say_interrupted()
     os._exit(RC_INTERRUPTED)
 

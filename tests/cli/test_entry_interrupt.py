@@ -118,11 +118,16 @@ def command(argv):
 """
 
 
+def _script(tmp_path, template, body):
+    """The child's script: ``template`` around ``body``, importing from tmp_path and ROOT."""
+    script = tmp_path / "child.py"
+    script.write_text(template.format(here=str(tmp_path), root=str(ROOT), body=body))
+    return [sys.executable, str(script)]
+
+
 def _child(tmp_path, body, preexec_fn=None):
     (tmp_path / "interrupted_module.py").write_text(MODULE_THAT_IS_INTERRUPTED)
-    script = tmp_path / "child.py"
-    script.write_text(CHILD.format(here=str(tmp_path), root=str(ROOT), body=body))
-    return subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True,
+    return subprocess.run(_script(tmp_path, CHILD, body), cwd=ROOT, capture_output=True,
                           text=True, timeout=60, preexec_fn=preexec_fn)
 
 
@@ -259,7 +264,8 @@ def test_a_cli_started_with_sigint_ignored_keeps_ignoring_it(tmp_path):
 # The same through main(), the process's entry, with a stand-in for the command line.
 MAIN_CHILD = """
 import fcntl, os, signal, sys, threading, time, types
-sys.path[:0] = [{here!r}, {root!r}]
+HERE = {here!r}
+sys.path[:0] = [HERE, {root!r}]
 import orchestrator.__main__ as entry
 
 {body}
@@ -299,7 +305,7 @@ def command(argv):
 
 WRITES_A_FILE_THEN_INTERRUPTED = """
 def command(argv):
-    out = open(os.path.join({here!r}, "results.csv"), "w")
+    out = open(os.path.join(HERE, "results.csv"), "w")
     out.write("run,J\\n1,0.5\\n")
     out.flush()
     os.kill(os.getpid(), signal.SIGINT)
@@ -310,10 +316,8 @@ def command(argv):
 
 
 def _main_child(tmp_path, body, **popen):
-    script = tmp_path / "main_child.py"
-    script.write_text(MAIN_CHILD.format(here=str(tmp_path), root=str(ROOT), body=body))
-    return subprocess.Popen([sys.executable, str(script)], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, **popen)
+    return subprocess.Popen(_script(tmp_path, MAIN_CHILD, body), cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, **popen)
 
 
 def test_a_second_ctrl_c_while_the_line_is_written_is_still_one_line_and_130(tmp_path):
@@ -335,8 +339,8 @@ def test_ctrl_c_while_python_joins_threads_at_exit_is_130_without_a_traceback(tm
 
 
 def test_with_stderr_closed_no_message_goes_into_a_file_the_command_opened(tmp_path):
-    body = WRITES_A_FILE_THEN_INTERRUPTED.replace("{here!r}", repr(str(tmp_path)))
-    proc = _main_child(tmp_path, body, preexec_fn=lambda: os.close(2))
+    proc = _main_child(tmp_path, WRITES_A_FILE_THEN_INTERRUPTED,
+                       preexec_fn=lambda: os.close(2))
     out, _ = proc.communicate(timeout=60)
     assert (proc.returncode, out) == (130, b"")
     assert (tmp_path / "results.csv").read_text() == "run,J\n1,0.5\n"
@@ -371,3 +375,25 @@ def test_an_interrupt_waits_only_inside_an_import_not_in_importlib_helpers(tmp_p
     assert seen == {"find_spec": False}
     assert swdelay_probe_module.SEEN is True
     assert _importing(sys._getframe()) is False
+
+
+@pytest.mark.parametrize("error", [RuntimeError("reentrant call inside <stderr>"),
+                                   BrokenPipeError(), ValueError("I/O on closed file")])
+def test_the_last_line_goes_out_whatever_flushing_the_streams_raises(error, capfd):
+    """The handler that exits flushes stdout and stderr first; a flush that fails (a
+    write the signal interrupted raises RuntimeError) must not stop the line or the exit."""
+    from orchestrator.__main__ import _flush, _say_interrupted
+
+    class Failing:
+        def flush(self):
+            raise error
+
+    _flush(Failing())
+    _flush(None)
+    saved = sys.stderr
+    sys.stderr = Failing()
+    try:
+        _say_interrupted()
+    finally:
+        sys.stderr = saved
+    assert capfd.readouterr().err == "swdelay: interrupted\n"
