@@ -12,13 +12,37 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers._tables import affine
+from controllers._tables import SlidingSum, affine, horner_window
 
 #: Largest n (m + n) whose step runs on Python floats (measured: at n = 2, m = 1 a NumPy
 #: product of these sizes costs about as much as the whole float step).
 FLOAT_SIZE = 12
 #: Largest number of table entries kept as Python floats for that (~32 bytes each).
 FLOAT_ENTRIES = 400_000
+#: Most steps between two full recomputations of a running window sum of the float step
+#: (as :class:`controllers._tables.SlidingSum`), fewer where the Horner recursion would
+#: amplify a rounding error more than ``GROWTH`` times meanwhile; where that leaves fewer
+#: than ``MIN_REFRESH`` steps the window product stays direct.
+REFRESH = SlidingSum.refresh
+GROWTH = 4.0
+MIN_REFRESH = 32
+
+
+def refresh_steps(Es) -> int:
+    """The largest r <= REFRESH with ||E^j||_2 <= GROWTH for every E of ``Es``, j <= r.
+
+    An error made in a Horner sum ``H <- E H + ...`` at one step is multiplied by E at
+    each later step until the next full recomputation; this bounds that amplification.
+    """
+    steps = REFRESH
+    for E in Es:
+        power = np.eye(E.shape[0])
+        for r in range(1, steps + 1):
+            power = E @ power
+            if np.linalg.norm(power, 2) > GROWTH:
+                steps = r - 1
+                break
+    return steps
 
 
 class SmallStep:
@@ -58,7 +82,8 @@ class SmallStep:
         _, rows, n = H.shape
         m = rows - n
         p = len(self._seven_cols)
-        entries = (n_top + 1) * (rows * n + p * (n * n + n * m))
+        # with the table of the running window sum, n (n + 3 m) floats
+        entries = (n_top + 1) * (rows * n + p * (n * n + n * m) + n * (n + 3 * m))
         if (n * rows > FLOAT_SIZE or entries > FLOAT_ENTRIES
                 or any(pw.table is None for pw in self._seven_powers)):
             return None
@@ -78,27 +103,90 @@ class SmallStep:
         # its rows for each n_tau, sliced once (a slice costs about as much as a product)
         W_parts = [W_t[(nt + self._e) * m:] for nt in range(n_top + 1)]
         return (as_rows, powers, leaving, affine(rows, n), affine(n, n), affine(n, m, True),
-                [0.0] * rows, [0.0] * n, W_parts)
+                [0.0] * rows, [0.0] * n, W_parts, self._horner_tables(n_top))
+
+    def _horner_tables(self, n_top):
+        """The window product of the float step as a running sum, or None.
+
+        With one averaged triple (K, E, G) (:meth:`_average_tables`: U1 and the
+        single-mode predictor) the stacked window columns are ``W(r) = [K; I] E^r G``
+        (r = jb - j), so ``W window = [K; I] H`` with the Horner sum ``H = sum_{j=ja}^{jb}
+        E^{jb - j} G u_j`` of :class:`controllers._tables.SlidingSum`. From step to step
+        H moves on by ``E H + G u_{k-1}``, minus ``E^(N - n_tau) G u_ja`` for the term that
+        leaves (:func:`controllers._tables.horner_window`); it is summed afresh from the
+        history every :func:`refresh_steps` steps and whenever the window did not move on
+        by one (a switch, the first call). At n = 2, m = 1, D/h = 1000 that replaces a
+        1,000-term product and its NumPy calls by some twenty float operations.
+
+        Not for U2: its p sums cost more float operations than the one product (at n = 2,
+        m = 1, 48,100 against 46,900 instructions per call). Only for the exact
+        discretisation with ``shift >= 0``, where the window ends at u_{k-1} and every
+        input in it is final when step k runs; and only if [K; I] E^r G reproduces the
+        stacked columns (it does by construction; the check keeps a change elsewhere
+        from going unnoticed). Returns (f, its table for each n_tau of the step before,
+        the refresh interval, the sum's columns transposed, m zeros).
+        """
+        if self._e != 1 or self._shift < 0 or len(self._tail_sums) != 1:
+            return None
+        H, W = self._stacked
+        _, rows, n = H.shape
+        m, (S,), (K,) = rows - n, self._tail_sums, self._avg_gains
+        N = S.flat.shape[1] // m - 1
+        refresh = refresh_steps([S.E])
+        rebuilt = np.vstack([K, np.eye(n)]) @ S.flat[:, m:]
+        if (refresh < MIN_REFRESH
+                or not np.allclose(rebuilt, W[:, m:], rtol=0, atol=1e-12 * np.max(np.abs(W)))):
+            return None
+        # for each n_tau of the step before: E, G, -E^(N - n_tau) G (block n_tau of the
+        # columns: the term leaving then) and K
+        G = S.flat[:, N * m:]
+        tables = [tuple(v for part in (S.E, G, -S.flat[:, nt * m:(nt + 1) * m], K)
+                        for v in part.ravel().tolist())
+                  for nt in range(n_top + 1)]
+        return (horner_window(n, m), tables, refresh, np.ascontiguousarray(S.flat.T),
+                [0.0] * m)
 
     def _step_floats(self, k, x, nt, s):
         """:meth:`step` of the stacked tables on Python floats (see :meth:`_float_tables`);
         returns u_k as a list (``begin_step`` has run)."""
-        H_rows, powers, leaving, stacked, power, remove, no_window, zeros, W_parts = self._floats
+        (H_rows, powers, leaving, stacked, power, remove, no_window, zeros, W_parts,
+         horner) = self._floats
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
-        Xt = x.tolist()
+        Xt = x if type(x) is list else x.tolist()
         if self._with_seven:
-            S = self._dwell_sum_floats(k, nt, s, leaving[s], remove)
-            if nt or S is not None:
-                Xt = power(powers[s][nt], Xt, zeros if S is None else S)
-        if nt <= N - e:
-            w = hist.window(k - N + nt, k - e).dot(W_parts[nt]).tolist()
-        else:
+            if nt >= e:             # else the (7) sum is empty
+                S = self._dwell_sum_floats(k, nt, s, leaving[s], remove)
+                if nt or S is not None:
+                    Xt = power(powers[s][nt], Xt, zeros if S is None else S)
+            else:
+                self._S_key = None
+        if nt > N - e:
             w = no_window
+        elif horner is not None:
+            w = self._window_floats(k, nt, horner)
+        else:
+            w = hist.window(k - N + nt, k - e).dot(W_parts[nt]).tolist()
         y = stacked(H_rows[nt], Xt, w)
         u = y[:m]
         self._stacked_P = y[m:]
         hist.end_step(k, u)
         return u
+
+    def _window_floats(self, k, nt, horner):
+        """The window product of the float step by running sums (:meth:`_horner_tables`);
+        the window is formula indices k - N + n_tau .. k - 1."""
+        f, tables, refresh, FT, none = horner
+        hist, ja, st = self._hist, k - self._N + nt, self._window_state
+        if st is not None and st[0] == k - 1 and st[4] < refresh and 0 <= ja - st[1] <= 1:
+            _, ja0, nt0, Hs, age = st
+            Hs, w = f(tables[nt0], Hs, hist.value_floats(k - 1),
+                      hist.value_floats(ja0) if ja > ja0 else none)
+            self._window_state = (k, ja, nt, Hs, age + 1)
+            return w
+        # in full, and the product directly
+        window = hist.window(ja, k - 1)
+        self._window_state = (k, ja, nt, window.dot(FT[(k - ja) * -self.n_inputs:]).tolist(), 0)
+        return window.dot(self._floats[8][nt]).tolist()
 
     def _dwell_sum_floats(self, k, nt, s, leaving, remove):
         """:meth:`_dwell_sum` on Python floats (None for an empty sum)."""

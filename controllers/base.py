@@ -220,12 +220,23 @@ class Controller(ABC):
         this) when the controller's class keeps :meth:`__call__`; only the finiteness of
         x is still checked, and :meth:`step` gets a copy of x as from :meth:`__call__`.
         Returns u_k as :meth:`step` made it, a float array or a list of floats of length
-        m; the numbers are those of :meth:`__call__`.
+        m; the numbers are those of :meth:`__call__`. Where :attr:`loop_takes_floats`,
+        ``x`` may also be a list of n floats, which :meth:`step` then gets as it is.
         """
+        if type(x) is list:
+            if not isfinite(sum(x)):
+                x = self._state_vector(x, f"x at t = {self._t0 + k * self.h!r}")
+            return self._advance(k, x, sigma)
         x = x.copy()
         if not isfinite(sum(x.tolist())):
             x = self._state_vector(x, f"x at t = {self._t0 + k * self.h!r}")
         return self._advance(k, x, sigma)
+
+    @property
+    def loop_takes_floats(self) -> bool:
+        """Whether :meth:`loop_call` may pass x to :meth:`step` as a list of floats (a
+        law whose step works on Python floats says so; the loop then skips the array)."""
+        return False
 
     def loop_prediction(self):
         """:attr:`prediction` for the loop's recording: an array, or a list of floats

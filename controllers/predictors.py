@@ -85,7 +85,7 @@ class _LinearPredictor(SmallStep, Controller):
         m, n = averaged[0][0].shape
         M = np.zeros((n_top + 1, m, n))
         c = np.zeros((N + 1, m, m))
-        self._avg_powers, self._tail_sums = [], []
+        self._avg_powers, self._tail_sums, self._avg_gains = [], [], []
         cols_by_mode = {}
         for K_i, A_i, B_i, mode in averaged:
             E_i, Gam_i = zoh(A_i, B_i, h)
@@ -101,6 +101,7 @@ class _LinearPredictor(SmallStep, Controller):
             if mode is not None:
                 cols_by_mode[mode] = flat
             self._tail_sums.append(SlidingSum(E_i, flat, m))
+            self._avg_gains.append(np.asarray(K_i, dtype=float))
             self._avg_powers.append(MatrixPowers(E_i, N))
         self._M = np.ascontiguousarray(M)
         self._c = flat_reversed(c)
@@ -149,6 +150,7 @@ class _LinearPredictor(SmallStep, Controller):
         self._S = np.zeros(self.n_states)
         self._S_key = None
         self._last = None
+        self._window_state = None
         for S in self._tail_sums + self._seven_sums:
             S.clear()
 
@@ -213,6 +215,11 @@ class _LinearPredictor(SmallStep, Controller):
             self._S_final = jb <= k - 1 + min(self._shift, 0)
         self._S_k = k
         return self._S
+
+    @property
+    def loop_takes_floats(self) -> bool:
+        """True on the small path of Python floats, when the class keeps its :meth:`step`."""
+        return self._floats is not None and type(self).step is _LinearPredictor.step
 
     def loop_prediction(self):
         """The prediction as computed: a list of floats on the small path (unless a

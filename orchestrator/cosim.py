@@ -444,8 +444,11 @@ class CoSimulation:
         fast = _takes_loop_entry(controller, sigmas, h)
         call, prediction = ((controller.loop_call, controller.loop_prediction) if fast
                             else (None, None))
+        # x(t_k) as a list of floats for a law that steps on them (no array, no copy)
+        x_floats = fast and controller.loop_takes_floats
+        n_x = len(ports.states)
         # scalar stores through memoryviews cost a fifth of NumPy's item assignment
-        cells, taus = memoryview(block.reshape(-1)), memoryview(TAU)
+        cells, taus, p_cells = memoryview(block.reshape(-1)), memoryview(TAU), memoryview(P.reshape(-1))
         width, u_cell = block.shape[1], (U.ctypes.data - base) // block.itemsize
         # the wall-clock limit starts here
         traffic = loop_advance(fmu, calls, self.fmi_version, self.fmi_call_logger is not None,
@@ -465,7 +468,7 @@ class CoSimulation:
                     if (status := set_mode(comp, mode_vr, 1, mode_address)) > 1:
                         checked(status, mode_name)
                     mode_set = sigma
-                xk = X[k]
+                xk = cells[k * width:k * width + n_x].tolist() if x_floats else X[k]
                 if fast:
                     u, tau = call(k, xk, sigma), controller.tau
                     # one float from the float path, else the public call's conversion
@@ -479,7 +482,14 @@ class CoSimulation:
                     else:
                         TAU[k] = tau
                     if record_prediction:
-                        P[k] = prediction()
+                        p = prediction()
+                        if type(p) is list and len(p) == n_x and n_x <= 4:
+                            at = k * n_x
+                            for v in p:                 # floats: scalar stores
+                                p_cells[at] = v
+                                at += 1
+                        else:
+                            P[k] = p
                 else:
                     U[k] = controller(t0 + k * h, xk, sigma)
                     TAU[k] = controller.tau

@@ -79,6 +79,81 @@ def test_no_shortcut_when_tau_reaches_the_delay():
     assert ctrl._stacked is None and ctrl._floats is None
 
 
+@pytest.mark.parametrize(("sizes", "use_dwell", "history"),
+                         list(itertools.product([(2, 1), (3, 1), (2, 2)], [True, False],
+                                                ["own", "published"])))
+def test_running_window_sum_of_u1_agrees_with_the_numpy_path(sizes, use_dwell, history):
+    """U1's float step sums its window in Horner form (``_horner_tables``): here with a
+    refresh every 151-512 steps, over 500 steps of switches both closer and further
+    apart than tau_d (the window grows inside a dwell window and slides after it), then
+    1,000 without a switch;
+    every u_k and prediction against the NumPy path to 1e-12, and the running update,
+    not the full sum, made most of the steps."""
+    from controllers import _small_step
+
+    n, m, h = *sizes, 0.01
+    floats, numpy_path = _controllers(
+        "U1", n, m, delay=N * h, h=h, tau_d=25 * h, use_dwell_time=use_dwell,
+        history=history, true_delay=(N + 3) * h if history == "published" else None)[:2]
+    horner = floats._floats[-1]
+    assert horner is not None and _small_step.MIN_REFRESH <= horner[2] <= 512
+    numpy_path._stacked = numpy_path._floats = None
+    rng = np.random.default_rng(5)
+    u_history = rng.normal(size=m)
+    sigmas = ref.random_modes(rng, 3, 500, 1, 80)
+    sigmas = np.concatenate([sigmas, np.full(1000, sigmas[-1] % 3 + 1)])   # then no switch
+    got, want, ages = [], [], []
+    for ctrl, out in ((floats, got), (numpy_path, want)):
+        ctrl.reset(0.0, u_history=u_history)
+        states = np.random.default_rng(9)
+        for k in range(1500):
+            u = ctrl(k * h, states.normal(size=n), int(sigmas[k]))
+            out.append(np.concatenate([u, ctrl.prediction]))
+            if ctrl is floats and floats._window_state is not None:
+                ages.append(floats._window_state[4])
+    got, want = np.array(got), np.array(want)
+    assert np.max(np.abs(got - want)) <= RTOL * np.max(np.abs(want))
+    assert sum(age > 0 for age in ages) > 0.9 * len(ages) and max(ages) == horner[2]
+
+
+def test_running_window_sum_only_where_it_pays_and_is_accurate():
+    """Not for U2 (p sums), the compat scheme, a history ahead of the plant (shift < 0),
+    or a plant whose powers grow fast (no refresh interval of MIN_REFRESH steps)."""
+    from controllers import _small_step
+
+    def horner(law, h=0.01, **options):
+        ctrl = _controllers(law, 2, 1, delay=N * h, h=h, tau_d=25 * h, **options)[0]
+        return ctrl._floats[-1]
+
+    assert horner("U1") is not None
+    assert horner("U2") is None
+    assert horner("U1", discretization="compat") is None
+    assert horner("U1", history="published", true_delay=(N - 3) * 0.01) is None
+    assert horner("U1", history="published", true_delay=(N + 3) * 0.01) is not None
+    assert horner("U1", h=0.05) is None        # ||E^r|| > GROWTH before r = MIN_REFRESH
+    assert _small_step.refresh_steps([np.eye(2) * 0.9]) == _small_step.REFRESH
+    assert _small_step.refresh_steps([np.eye(2) * 1.01]) == 139   # 1.01^139 <= 4 < 1.01^140
+    assert _small_step.refresh_steps([np.eye(2), np.eye(2) * 2.0]) == 2
+
+
+def test_horner_window_is_the_numpy_step():
+    import pickle
+
+    from controllers._tables import horner_window
+
+    rng = np.random.default_rng(2)
+    for n, m in ((2, 1), (3, 1), (2, 2)):
+        E, G, C, K = (rng.normal(size=s) for s in ((n, n), (n, m), (n, m), (m, n)))
+        H, a, b = rng.normal(size=n), rng.normal(size=m), rng.normal(size=m)
+        f = horner_window(n, m)
+        T = tuple(np.concatenate([E.ravel(), G.ravel(), -C.ravel(), K.ravel()]).tolist())
+        Hn, w = f(T, H.tolist(), a.tolist(), b.tolist())
+        want = E @ H + G @ a - C @ b
+        assert np.allclose(Hn, want, rtol=1e-14, atol=1e-14)
+        assert np.allclose(w, np.concatenate([K @ want, want]), rtol=1e-14, atol=1e-14)
+        assert pickle.loads(pickle.dumps(f)) is f
+
+
 def test_no_float_step_above_the_size_limit():
     ctrl, *_ = _controllers("U2", 3, 2, delay=N * H, h=H, tau_d=TAU_D)
     assert ctrl._stacked is not None and ctrl._floats is None

@@ -10,6 +10,8 @@
 - Port groups the recording cannot hold are refused up front.
 """
 
+import inspect
+
 import numpy as np
 import pytest
 
@@ -35,8 +37,11 @@ def test_small_step_shortcuts_agree_with_the_numpy_path(paper, paper_sim, law, o
     signal = scenario.signal()
     fast = scenario.controller(law)
     reference = scenario.controller(law)
-    # the shortcuts are what is being tested: on by default at the paper's sizes
+    # the shortcuts are what is being tested: on by default at the paper's sizes, and
+    # U1's running window sum in the exact discretisation (a refresh every 503 steps)
     assert fast._stacked is not None and fast._floats is not None
+    running = law == "U1" and "controller.discretization" not in overrides
+    assert (fast._floats[-1] is not None) == running
     if shortcut == "stacked":
         fast._floats = None                     # stacked tables, NumPy products
     reference._stacked = reference._floats = None   # separate products in step/predict
@@ -62,6 +67,30 @@ def test_exact_float_step_agrees_with_the_numpy_path(paper, paper_sim, overrides
     for columns in (["x[1]", "x[2]"], ["u[1]"], ["P[1]", "P[2]"]):
         a, b = (r.df[columns].to_numpy() for r in runs)
         assert _relative_error(a, b) <= RTOL, columns
+
+
+def test_the_float_step_gets_x_as_a_list_and_a_subclass_step_an_array(paper, paper_sim):
+    """The loop passes x(t_k) to the predictors' float step as a list read from its
+    recording (``Controller.loop_takes_floats``); a subclass with its own ``step`` gets
+    the array of the protocol, and the numbers are the same."""
+    from controllers import AveragePredictor
+
+    seen = []
+
+    class Logged(AveragePredictor):
+        def step(self, k, x, sigma):
+            seen.append(type(x))
+            return super().step(k, x, sigma)
+
+    plain = paper.controller("U1")
+    described = plain.describe()
+    accepted = inspect.signature(AveragePredictor.__init__).parameters
+    logged = Logged(**{key: value for key, value in described.items() if key in accepted})
+    assert plain.loop_takes_floats and not logged.loop_takes_floats
+    runs = [paper_sim.run(c, paper.signal(), H, 2.0, start_values=paper.start_values())
+            for c in (plain, logged)]
+    assert set(seen) == {np.ndarray} and len(seen) == 2001
+    assert runs[0].df.equals(runs[1].df)
 
 
 def test_traced_loop_logs_every_call_and_changes_nothing(paper, paper_fmu):
