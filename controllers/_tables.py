@@ -342,48 +342,50 @@ def _affine(rows: int, cols: int, subtract: bool):
     return f
 
 
-def horner_window(n: int, m: int):
+def horner_window(n: int, m: int, gain: bool = True):
     """``f(T, H, u_in, u_out)`` -> ``(H', w)``: one step of a Horner window sum on floats.
 
     ``H`` is the sum ``sum_j E^(jb - j) G u_j`` (n floats) over a window that gains
     ``u_in`` at its end and loses ``u_out`` at its start (zeros when nothing leaves);
     ``T`` is the flat row-major table of E (n x n), G (n x m), minus the leaving column
-    E^r G (n x m) and a gain K (m x n). Returns ``H' = E H + G u_in - E^r G u_out``
-    (each row summed left to right, as :class:`SlidingSum` on arrays) and
-    ``w = [K H'; H']``. Unrolled per size as :func:`affine`.
+    E^r G (n x m) and, with ``gain``, a gain K (m x n). Returns ``H' = E H + G u_in -
+    E^r G u_out`` (each row summed left to right, as :class:`SlidingSum` on arrays) and
+    ``w = [K H'; H']`` (``H'`` itself without ``gain``). Unrolled per size as
+    :func:`affine`.
     """
-    return _horner_window(operator.index(n), operator.index(m))
+    return _horner_window(operator.index(n), operator.index(m), bool(gain))
 
 
 @functools.cache
-def _horner_window(n: int, m: int):
+def _horner_window(n: int, m: int, gain: bool):
     lines = []
     for r in range(n):
         terms = [f"T[{r * n + c}] * H[{c}]" for c in range(n)]
         terms += [f"T[{n * n + r * m + d}] * a[{d}]" for d in range(m)]
         terms += [f"T[{n * n + n * m + r * m + d}] * b[{d}]" for d in range(m)]
         lines.append(f"    h{r} = " + " + ".join(terms))
-    state = [f"h{c}" for c in range(n)]
+    state = f"[{', '.join(f'h{c}' for c in range(n))}]"
     top = [" + ".join(f"T[{n * n + 2 * n * m + r * n + c}] * h{c}" for c in range(n))
-           for r in range(m)]
-    text = ("def f(T, H, a, b):\n" + "\n".join(lines)
-            + f"\n    return [{', '.join(state)}], [{', '.join(top + state)}]")
+           for r in range(m if gain else 0)]
+    out = (f"H = {state}\n    return H, [{', '.join(top)}, *H]" if gain
+           else f"H = {state}\n    return H, H")
+    text = "def f(T, H, a, b):\n" + "\n".join(lines) + "\n    " + out
     namespace: dict = {}
     exec(text, namespace)  # noqa: S102
     f = namespace["f"]
-    f.__name__ = f.__qualname__ = f"_horner_{n}_{m}"
+    f.__name__ = f.__qualname__ = f"_horner_{n}_{m}_{int(gain)}"
     f.__module__ = __name__
     return f
 
 
 def __getattr__(name: str):
-    """``_affine_R_C_S``: :func:`affine` (R, C, bool(S)), and ``_horner_N_M``:
-    :func:`horner_window` (N, M), for unpickling a float step."""
+    """``_affine_R_C_S``: :func:`affine` (R, C, bool(S)), and ``_horner_N_M_G``:
+    :func:`horner_window` (N, M, bool(G)), for unpickling a float step."""
     parts = name.split("_")
     if (len(parts) == 5 and parts[:2] == ["", "affine"] and parts[4] in ("0", "1")
             and all(p.isascii() and p.isdigit() for p in parts[2:4])):
         return _affine(int(parts[2]), int(parts[3]), parts[4] == "1")
-    if (len(parts) == 4 and parts[:2] == ["", "horner"]
-            and all(p.isascii() and p.isdigit() for p in parts[2:])):
-        return _horner_window(int(parts[2]), int(parts[3]))
+    if (len(parts) == 5 and parts[:2] == ["", "horner"] and parts[4] in ("0", "1")
+            and all(p.isascii() and p.isdigit() for p in parts[2:4])):
+        return _horner_window(int(parts[2]), int(parts[3]), parts[4] == "1")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -12,7 +12,7 @@ from bisect import bisect_right
 import numpy as np
 
 from controllers import _checks
-from controllers._small_step import FLOAT_ENTRIES, FLOAT_SIZE
+from controllers._small_step import FLOAT_ENTRIES, FLOAT_SIZE, MIN_REFRESH, refresh_steps
 from controllers._tables import (
     InputHistory,
     MatrixPowers,
@@ -20,6 +20,7 @@ from controllers._tables import (
     affine,
     column_powers,
     flat_reversed,
+    horner_window,
 )
 from controllers.base import Controller
 from controllers.protocol import ControllerInputs
@@ -124,7 +125,51 @@ class ExactPredictor(Controller):
         powers = [[tuple(t) for t in pw.table.reshape(N + 1, -1).tolist()]
                   for pw in self._powers]
         gains = [tuple(K_i.ravel().tolist()) for K_i in self._K]
-        return powers, gains, affine(n, n), affine(m, n), [0.0] * m
+        return (powers, gains, affine(n, n), affine(m, n), [0.0] * m,
+                self._horner_tables(n, m, N))
+
+    def _horner_tables(self, n, m, N):
+        """The one-segment window sum of the float step as a running sum, or None.
+
+        With no switch in the horizon the sum of (18) is ``H = sum_{j=k-N}^{k-1} E_i^(k-1-j)
+        G_i u_j`` over a window that slides by one each step: ``H <- E_i H + G_i u_{k-1}
+        - E_i^N G_i u_{k-1-N}`` (:func:`controllers._tables.horner_window`), some twenty
+        float operations at n = 2, m = 1 in place of a 1,000-term product and its NumPy
+        calls. It is summed afresh every
+        :func:`controllers._small_step.refresh_steps` steps of mode i and whenever the
+        previous step was not one segment of the same mode. Only for the exact
+        discretisation with ``shift >= 0`` (every input of the window is final) and for
+        the modes whose refresh interval is at least ``MIN_REFRESH``. Returns (f, per
+        mode its table or None, per mode its refresh interval, per mode the window's
+        columns transposed, m zeros).
+        """
+        if self._e != 1 or self._hist.shift < 0:
+            return None
+        tables, refresh, columns = [], [], []
+        for C, S in zip(self._cols, self._first_sums):
+            r = refresh_steps([S.E])
+            tables.append(tuple(v for part in (S.E, C[:, N * m:], -C[:, :m])
+                                for v in part.ravel().tolist())
+                          if r >= MIN_REFRESH else None)
+            refresh.append(r)
+            columns.append(np.ascontiguousarray(C[:, m:].T))
+        if all(t is None for t in tables):
+            return None
+        return horner_window(n, m, gain=False), tables, refresh, columns, [0.0] * m
+
+    def _segment_floats(self, k, i, horner):
+        """The one-segment window sum of mode i + 1 at step k (a list of n floats), by
+        :meth:`_horner_tables`."""
+        f, tables, refresh, columns, _ = horner
+        hist, st = self._hist, self._window_state
+        if st is not None and st[0] == k - 1 and st[1] == i and st[3] < refresh[i]:
+            H, _ = f(tables[i], st[2], hist.value_floats(k - 1),
+                     hist.value_floats(k - 1 - self._N))
+            self._window_state = (k, i, H, st[3] + 1)
+        else:
+            H = hist.window(k - self._N, k - 1).dot(columns[i]).tolist()
+            self._window_state = (k, i, H, 0)
+        return H
 
     @property
     def nbytes(self) -> int:
@@ -169,6 +214,7 @@ class ExactPredictor(Controller):
         self._sw_modes = self._modes[keep].tolist()
         self._hist.reset(self._u_hist)
         self._interior = {}
+        self._window_state = None
         for S in self._first_sums + self._last_sums:
             S.clear()
 
@@ -222,10 +268,14 @@ class ExactPredictor(Controller):
         """:meth:`_step_floats` when the horizon is one segment of mode i + 1 (no switch
         in (k, k + N - e]; ``i1`` indexes the next switch): the same operations, without
         the walk. The gain's mode at k + N + 1 - e is that of switch i1 if it falls there."""
-        powers, gains, transition, gain, zeros = self._floats
+        powers, gains, transition, gain, zeros, horner = self._floats
         hist, N, e, sw = self._hist, self._N, self._e, self._sw
-        S = self._first_sums[i].value(k, k - N, k - e, k - 1 + min(hist.shift, 0), hist)
-        P = self._P = transition(powers[i][N], x.tolist(), S.tolist())
+        if horner is not None and horner[1][i] is not None:
+            S = self._segment_floats(k, i, horner)
+        else:
+            S = self._first_sums[i].value(k, k - N, k - e, k - 1 + min(hist.shift, 0),
+                                          hist).tolist()
+        P = self._P = transition(powers[i][N], x if type(x) is list else x.tolist(), S)
         self._interior = {}
         g = self._sw_modes[i1] if i1 < len(sw) and sw[i1] <= k + N + 1 - e else i + 1
         u = gain(gains[g - 1], P, zeros)
@@ -235,9 +285,9 @@ class ExactPredictor(Controller):
     def _step_floats(self, k, x, i0, bounds):
         """:meth:`step` with the transitions and the gain on Python floats (see
         :meth:`_float_tables`); returns u_k as a list."""
-        powers, gains, transition, gain, zeros = self._floats
+        powers, gains, transition, gain, zeros, _ = self._floats
         hist, N, e, modes = self._hist, self._N, self._e, self._sw_modes
-        P = x.tolist()
+        P = x if type(x) is list else x.tolist()
         jf = k - 1 + min(hist.shift, 0)
         last = len(bounds) - 2
         cache = {}
@@ -262,6 +312,11 @@ class ExactPredictor(Controller):
         u = gain(gains[self._mode_at(k + N + 1 - e) - 1], P, zeros)
         hist.end_step(k, u)
         return u
+
+    @property
+    def loop_takes_floats(self) -> bool:
+        """True on the small path of Python floats, when the class keeps its :meth:`step`."""
+        return self._floats is not None and type(self).step is ExactPredictor.step
 
     def loop_prediction(self):
         """P as computed by :meth:`step` (a list of floats on the small path), unless a

@@ -152,6 +152,9 @@ def test_horner_window_is_the_numpy_step():
         assert np.allclose(Hn, want, rtol=1e-14, atol=1e-14)
         assert np.allclose(w, np.concatenate([K @ want, want]), rtol=1e-14, atol=1e-14)
         assert pickle.loads(pickle.dumps(f)) is f
+        plain = horner_window(n, m, gain=False)
+        Hp, same = plain(T[:n * (n + 2 * m)], H.tolist(), a.tolist(), b.tolist())
+        assert Hp == Hn and same is Hp and pickle.loads(pickle.dumps(plain)) is plain
 
 
 def test_no_float_step_above_the_size_limit():
@@ -191,6 +194,45 @@ def test_exact_float_step_agrees_with_the_numpy_path(monkeypatch, sizes, discret
             out.append(np.concatenate([u, ctrl.prediction]))
     got, want = np.array(got), np.array(want)
     assert np.max(np.abs(got - want)) <= RTOL * np.max(np.abs(want))
+
+
+@pytest.mark.parametrize(("sizes", "history"),
+                         list(itertools.product([(2, 1), (3, 1), (2, 2)], ["own", "published"])))
+def test_running_segment_sum_of_the_exact_predictor_agrees_with_the_numpy_path(sizes,
+                                                                                history):
+    """The exact predictor's one-segment window sum in Horner form (``_horner_tables``),
+    refreshed every 151-512 steps, over switches closer than D_c (the walk over several
+    segments, after which the running sum restarts) and a long stretch without one;
+    u_k and P against the NumPy path to 1e-12, most steps by the running update."""
+    from controllers import ExactPredictor
+
+    n, m, h = *sizes, 0.01
+    rng = np.random.default_rng(3)
+    A, B, K = ref.random_system(rng, p=3, n=n, m=m)
+    sigmas = ref.random_modes(rng, 3, 600, 1, 70)
+    sigmas = np.concatenate([sigmas, np.full(1000 + N, sigmas[-1] % 3 + 1)])
+    signal = ref.signal_from_steps(sigmas, h)
+    floats, numpy_path = (ExactPredictor(
+        A, B, K, delay=N * h, h=h, signal=signal, history=history,
+        true_delay=(N + 3) * h if history == "published" else None) for _ in range(2))
+    horner = floats._floats[-1]
+    assert horner is not None and all(t is not None for t in horner[1])
+    numpy_path._floats = None
+    u_history = rng.normal(size=m)
+    got, want, ages = [], [], []
+    for ctrl, out in ((floats, got), (numpy_path, want)):
+        ctrl.reset(0.0, u_history=u_history)
+        states = np.random.default_rng(11)
+        for k in range(1600):
+            u = ctrl(k * h, states.normal(size=n), int(sigmas[k]))
+            out.append(np.concatenate([u, ctrl.prediction]))
+            state = floats._window_state
+            if ctrl is floats and state is not None and state[0] == k:
+                ages.append(state[3])
+    got, want = np.array(got), np.array(want)
+    assert np.max(np.abs(got - want)) <= RTOL * np.max(np.abs(want))
+    assert sum(age > 0 for age in ages) > 0.8 * len(ages) > 0.4 * 1600
+    assert max(ages) == horner[2][sigmas[-1] - 1]
 
 
 def _run_from(ctrl, k0, states, sigmas):
