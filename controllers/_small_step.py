@@ -20,7 +20,7 @@ FLOAT_SIZE = 12
 #: Largest number of table entries kept as Python floats for that (~32 bytes each).
 FLOAT_ENTRIES = 400_000
 #: Most steps between two full recomputations of a running window sum of the float step
-#: (as :class:`controllers._tables.SlidingSum`), fewer where the Horner recursion would
+#: (as :class:`controllers._tables.SlidingSum`), fewer where the Horner recursion could
 #: amplify a rounding error more than ``GROWTH`` times meanwhile; where that leaves fewer
 #: than ``MIN_REFRESH`` steps the window product stays direct.
 REFRESH = SlidingSum.refresh
@@ -28,20 +28,20 @@ GROWTH = 4.0
 MIN_REFRESH = 32
 
 
-def refresh_steps(Es) -> int:
-    """The largest r <= REFRESH with ||E^j||_2 <= GROWTH for every E of ``Es``, j <= r.
+def refresh_steps(tables) -> int:
+    """The largest r <= REFRESH with ||E^j||_F <= GROWTH for j <= r, for every power
+    table ``E^0 .. E^q`` of ``tables`` (at most q: the powers known).
 
     An error made in a Horner sum ``H <- E H + ...`` at one step is multiplied by E at
-    each later step until the next full recomputation; this bounds that amplification.
+    each later step until the next full recomputation; this bounds that amplification
+    (the Frobenius norm bounds the 2-norm from above, and costs no SVD).
     """
     steps = REFRESH
-    for E in Es:
-        power = np.eye(E.shape[0])
-        for r in range(1, steps + 1):
-            power = E @ power
-            if np.linalg.norm(power, 2) > GROWTH:
-                steps = r - 1
-                break
+    for table in tables:
+        part = table[1:steps + 1]
+        norms = np.sqrt(np.einsum("qij,qij->q", part, part))
+        over = np.flatnonzero(norms > GROWTH)
+        steps = int(over[0]) if over.size else min(steps, len(norms))
     return steps
 
 
@@ -132,17 +132,19 @@ class SmallStep:
         _, rows, n = H.shape
         m, (S,), (K,) = rows - n, self._tail_sums, self._avg_gains
         N = S.flat.shape[1] // m - 1
-        refresh = refresh_steps([S.E])
+        refresh = refresh_steps([self._avg_powers[0].table])
         rebuilt = np.vstack([K, np.eye(n)]) @ S.flat[:, m:]
         if (refresh < MIN_REFRESH
                 or not np.allclose(rebuilt, W[:, m:], rtol=0, atol=1e-12 * np.max(np.abs(W)))):
             return None
         # for each n_tau of the step before: E, G, -E^(N - n_tau) G (block n_tau of the
-        # columns: the term leaving then) and K
-        G = S.flat[:, N * m:]
-        tables = [tuple(v for part in (S.E, G, -S.flat[:, nt * m:(nt + 1) * m], K)
-                        for v in part.ravel().tolist())
-                  for nt in range(n_top + 1)]
+        # columns: the term leaving then) and K, row-major
+        count = n_top + 1
+        leaving = S.flat[:, :count * m].reshape(n, count, m).transpose(1, 0, 2)
+        fixed = np.concatenate([S.E.ravel(), S.flat[:, N * m:].ravel()])
+        tables = list(map(tuple, np.hstack([np.tile(fixed, (count, 1)),
+                                            -leaving.reshape(count, n * m),
+                                            np.tile(K.ravel(), (count, 1))]).tolist()))
         return (horner_window(n, m), tables, refresh, np.ascontiguousarray(S.flat.T),
                 [0.0] * m)
 

@@ -146,8 +146,8 @@ class ExactPredictor(Controller):
         if self._e != 1 or self._hist.shift < 0:
             return None
         tables, refresh, columns = [], [], []
-        for C, S in zip(self._cols, self._first_sums):
-            r = refresh_steps([S.E])
+        for C, S, pw in zip(self._cols, self._first_sums, self._powers):
+            r = refresh_steps([pw.table])
             tables.append(tuple(v for part in (S.E, C[:, N * m:], -C[:, :m])
                                 for v in part.ravel().tolist())
                           if r >= MIN_REFRESH else None)

@@ -448,7 +448,8 @@ class CoSimulation:
         x_floats = fast and controller.loop_takes_floats
         n_x = len(ports.states)
         # scalar stores through memoryviews cost a fifth of NumPy's item assignment
-        cells, taus, p_cells = memoryview(block.reshape(-1)), memoryview(TAU), memoryview(P.reshape(-1))
+        cells, taus = memoryview(block.reshape(-1)), memoryview(TAU)
+        p_cells = memoryview(P.reshape(-1))
         width, u_cell = block.shape[1], (U.ctypes.data - base) // block.itemsize
         # the wall-clock limit starts here
         traffic = loop_advance(fmu, calls, self.fmi_version, self.fmi_call_logger is not None,

@@ -84,11 +84,10 @@ def test_no_shortcut_when_tau_reaches_the_delay():
                                                 ["own", "published"])))
 def test_running_window_sum_of_u1_agrees_with_the_numpy_path(sizes, use_dwell, history):
     """U1's float step sums its window in Horner form (``_horner_tables``): here with a
-    refresh every 151-512 steps, over 500 steps of switches both closer and further
-    apart than tau_d (the window grows inside a dwell window and slides after it), then
-    1,000 without a switch;
-    every u_k and prediction against the NumPy path to 1e-12, and the running update,
-    not the full sum, made most of the steps."""
+    refresh every N = 40 steps (the powers known), over 500 steps of switches both
+    closer and further apart than tau_d (the window grows inside a dwell window and
+    slides after it), then 1,000 without a switch; every u_k and prediction against the
+    NumPy path to 1e-12, and the running update, not the full sum, made most steps."""
     from controllers import _small_step
 
     n, m, h = *sizes, 0.01
@@ -131,9 +130,17 @@ def test_running_window_sum_only_where_it_pays_and_is_accurate():
     assert horner("U1", history="published", true_delay=(N - 3) * 0.01) is None
     assert horner("U1", history="published", true_delay=(N + 3) * 0.01) is not None
     assert horner("U1", h=0.05) is None        # ||E^r|| > GROWTH before r = MIN_REFRESH
-    assert _small_step.refresh_steps([np.eye(2) * 0.9]) == _small_step.REFRESH
-    assert _small_step.refresh_steps([np.eye(2) * 1.01]) == 139   # 1.01^139 <= 4 < 1.01^140
-    assert _small_step.refresh_steps([np.eye(2), np.eye(2) * 2.0]) == 2
+    def table(E, q=600):
+        return np.stack([np.linalg.matrix_power(E, j) for j in range(q + 1)])
+
+    refresh = _small_step.refresh_steps
+    assert refresh([table(np.eye(2) * 0.9)]) == _small_step.REFRESH
+    assert refresh([table(np.eye(2) * 0.9, 100)]) == 100      # only the powers known
+    # the Frobenius norm: sqrt(2) 1.01^104 <= 4 < sqrt(2) 1.01^105
+    assert refresh([table(np.eye(2) * 1.01)]) == 104
+    assert refresh([table(np.eye(2)), table(np.eye(2) * 1.5)]) == 2
+    # a norm, not an entry: [[1, 3.9], [0, 1]] has entries <= 4 but norm > 4
+    assert refresh([table(np.array([[1.0, 3.9], [0.0, 1.0]]))]) == 0
 
 
 def test_horner_window_is_the_numpy_step():
@@ -201,7 +208,7 @@ def test_exact_float_step_agrees_with_the_numpy_path(monkeypatch, sizes, discret
 def test_running_segment_sum_of_the_exact_predictor_agrees_with_the_numpy_path(sizes,
                                                                                 history):
     """The exact predictor's one-segment window sum in Horner form (``_horner_tables``),
-    refreshed every 151-512 steps, over switches closer than D_c (the walk over several
+    refreshed every N = 40 steps, over switches closer than D_c (the walk over several
     segments, after which the running sum restarts) and a long stretch without one;
     u_k and P against the NumPy path to 1e-12, most steps by the running update."""
     from controllers import ExactPredictor

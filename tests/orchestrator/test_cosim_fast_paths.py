@@ -38,7 +38,7 @@ def test_small_step_shortcuts_agree_with_the_numpy_path(paper, paper_sim, law, o
     fast = scenario.controller(law)
     reference = scenario.controller(law)
     # the shortcuts are what is being tested: on by default at the paper's sizes, and
-    # U1's running window sum in the exact discretisation (a refresh every 503 steps)
+    # U1's running window sum in the exact discretisation (a refresh every 487 steps)
     assert fast._stacked is not None and fast._floats is not None
     running = law == "U1" and "controller.discretization" not in overrides
     assert (fast._floats[-1] is not None) == running
