@@ -79,6 +79,25 @@ def test_no_shortcut_when_tau_reaches_the_delay():
     assert ctrl._stacked is None and ctrl._floats is None
 
 
+def _against_the_numpy_path(floats, numpy_path, sigmas, steps, u_history):
+    """Step both controllers with the same random states: the largest difference of
+    (u_k, P) relative to the NumPy path's largest value, and the age of the float path's
+    running sum at each step that updated it (the last entry of ``_window_state``)."""
+    n = floats.n_states
+    got, want, ages = [], [], []
+    for ctrl, out in ((floats, got), (numpy_path, want)):
+        ctrl.reset(0.0, u_history=u_history)
+        states = np.random.default_rng(9)
+        for k in range(steps):
+            u = ctrl(k * floats.h, states.normal(size=n), int(sigmas[k]))
+            out.append(np.concatenate([u, ctrl.prediction]))
+            state = floats._window_state
+            if ctrl is floats and state is not None and state[0] == k:
+                ages.append(state[-1])
+    got, want = np.array(got), np.array(want)
+    return np.max(np.abs(got - want)) / np.max(np.abs(want)), ages
+
+
 @pytest.mark.parametrize(("sizes", "use_dwell", "history"),
                          list(itertools.product([(2, 1), (3, 1), (2, 2)], [True, False],
                                                 ["own", "published"])))
@@ -101,17 +120,8 @@ def test_running_window_sum_of_u1_agrees_with_the_numpy_path(sizes, use_dwell, h
     u_history = rng.normal(size=m)
     sigmas = ref.random_modes(rng, 3, 500, 1, 80)
     sigmas = np.concatenate([sigmas, np.full(1000, sigmas[-1] % 3 + 1)])   # then no switch
-    got, want, ages = [], [], []
-    for ctrl, out in ((floats, got), (numpy_path, want)):
-        ctrl.reset(0.0, u_history=u_history)
-        states = np.random.default_rng(9)
-        for k in range(1500):
-            u = ctrl(k * h, states.normal(size=n), int(sigmas[k]))
-            out.append(np.concatenate([u, ctrl.prediction]))
-            if ctrl is floats and floats._window_state is not None:
-                ages.append(floats._window_state[4])
-    got, want = np.array(got), np.array(want)
-    assert np.max(np.abs(got - want)) <= RTOL * np.max(np.abs(want))
+    error, ages = _against_the_numpy_path(floats, numpy_path, sigmas, 1500, u_history)
+    assert error <= RTOL
     assert sum(age > 0 for age in ages) > 0.9 * len(ages) and max(ages) == horner[2]
 
 
@@ -226,18 +236,8 @@ def test_running_segment_sum_of_the_exact_predictor_agrees_with_the_numpy_path(s
     assert horner is not None and all(t is not None for t in horner[1])
     numpy_path._floats = None
     u_history = rng.normal(size=m)
-    got, want, ages = [], [], []
-    for ctrl, out in ((floats, got), (numpy_path, want)):
-        ctrl.reset(0.0, u_history=u_history)
-        states = np.random.default_rng(11)
-        for k in range(1600):
-            u = ctrl(k * h, states.normal(size=n), int(sigmas[k]))
-            out.append(np.concatenate([u, ctrl.prediction]))
-            state = floats._window_state
-            if ctrl is floats and state is not None and state[0] == k:
-                ages.append(state[3])
-    got, want = np.array(got), np.array(want)
-    assert np.max(np.abs(got - want)) <= RTOL * np.max(np.abs(want))
+    error, ages = _against_the_numpy_path(floats, numpy_path, sigmas, 1600, u_history)
+    assert error <= RTOL
     assert sum(age > 0 for age in ages) > 0.8 * len(ages) > 0.4 * 1600
     assert max(ages) == horner[2][sigmas[-1] - 1]
 
