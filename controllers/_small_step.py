@@ -20,28 +20,40 @@ FLOAT_SIZE = 12
 #: Largest number of table entries kept as Python floats for that (~32 bytes each).
 FLOAT_ENTRIES = 400_000
 #: Most steps between two full recomputations of a running window sum of the float step
-#: (as :class:`controllers._tables.SlidingSum`), fewer where the Horner recursion could
-#: amplify a rounding error more than ``GROWTH`` times meanwhile; where that leaves fewer
-#: than ``MIN_REFRESH`` steps the window product stays direct.
+#: (as :class:`controllers._tables.SlidingSum`); fewer by the two bounds of
+#: :func:`refresh_steps`; where they leave fewer than ``MIN_REFRESH`` steps the window
+#: product stays direct.
 REFRESH = SlidingSum.refresh
 GROWTH = 4.0
+DRIFT_BUDGET = 1000.0
 MIN_REFRESH = 32
 
 
 def refresh_steps(tables) -> int:
-    """The largest r <= REFRESH with ||E^j||_F <= GROWTH for j <= r, for every power
-    table ``E^0 .. E^q`` of ``tables`` (at most q: the powers known).
+    """Steps between two full sums of a running (Horner) window sum, for every power
+    table ``E^0 .. E^N`` of ``tables``: the largest r <= min(REFRESH, N) with
 
-    An error made in a Horner sum ``H <- E H + ...`` at one step is multiplied by E at
-    each later step until the next full recomputation; this bounds that amplification
-    (the Frobenius norm bounds the 2-norm from above, and costs no SVD).
+    - ``||E^j||_F <= GROWTH`` for j <= r: a rounding error made at one step is
+      multiplied by E at each later one until the next full sum;
+    - ``r max_j ||E^j||_F <= DRIFT_BUDGET``: each step rounds at about eps |H|, and |H|
+      can be ``||E^N||`` times the prediction it enters (P = E^(N - n_tau) X + H, whose
+      two terms cancel when E is unstable), so the sum drifts by about r eps ||E^N||
+      relative to P (measured 0.07-0.23 r eps ||E^N|| on unstable modes with long
+      delays, up to 1.2e-11 of max |u| without this bound).
+
+    With both, the running float step differed from the NumPy path by at most 2.6e-13
+    of max |u|, |P| on 76 random systems (the direct float step: at most 1.6e-13), and
+    by at most 1.2e-13 on oscillatory and unstable ones with N up to 4,000 (direct: at
+    most 6e-15); the paper's U1 gets a refresh every 63 steps.
+
+    The Frobenius norm bounds the 2-norm from above and costs no SVD.
     """
     steps = REFRESH
     for table in tables:
-        part = table[1:steps + 1]
-        norms = np.sqrt(np.einsum("qij,qij->q", part, part))
-        over = np.flatnonzero(norms > GROWTH)
+        norms = np.sqrt(np.einsum("qij,qij->q", table[1:], table[1:]))
+        over = np.flatnonzero(norms[:steps] > GROWTH)
         steps = int(over[0]) if over.size else min(steps, len(norms))
+        steps = min(steps, int(DRIFT_BUDGET / max(1.0, float(norms.max(initial=0.0)))))
     return steps
 
 
@@ -82,8 +94,9 @@ class SmallStep:
         _, rows, n = H.shape
         m = rows - n
         p = len(self._seven_cols)
-        # with the table of the running window sum, n (n + 3 m) floats
-        entries = (n_top + 1) * (rows * n + p * (n * n + n * m) + n * (n + 3 * m))
+        # with the table of U1's running window sum, n (n + 3 m) floats
+        running = n * (n + 3 * m) if len(self._tail_sums) == 1 else 0
+        entries = (n_top + 1) * (rows * n + p * (n * n + n * m) + running)
         if (n * rows > FLOAT_SIZE or entries > FLOAT_ENTRIES
                 or any(pw.table is None for pw in self._seven_powers)):
             return None

@@ -315,8 +315,12 @@ class ExactPredictor(Controller):
 
     @property
     def loop_takes_floats(self) -> bool:
-        """True on the small path of Python floats, when the class keeps its :meth:`step`."""
-        return self._floats is not None and type(self).step is ExactPredictor.step
+        """True on the small path of Python floats, when the class keeps :meth:`step`,
+        :meth:`predict` and ``loop_call`` (then nothing reads x as an array)."""
+        cls = type(self)
+        return (self._floats is not None and cls.step is ExactPredictor.step
+                and cls.predict is ExactPredictor.predict
+                and cls.loop_call is Controller.loop_call)
 
     def loop_prediction(self):
         """P as computed by :meth:`step` (a list of floats on the small path), unless a

@@ -146,9 +146,13 @@ def test_running_window_sum_only_where_it_pays_and_is_accurate():
     refresh = _small_step.refresh_steps
     assert refresh([table(np.eye(2) * 0.9)]) == _small_step.REFRESH
     assert refresh([table(np.eye(2) * 0.9, 100)]) == 100      # only the powers known
-    # the Frobenius norm: sqrt(2) 1.01^104 <= 4 < sqrt(2) 1.01^105
-    assert refresh([table(np.eye(2) * 1.01)]) == 104
-    assert refresh([table(np.eye(2)), table(np.eye(2) * 1.5)]) == 2
+    # growth, in the Frobenius norm: sqrt(2) 1.01^104 <= 4 < sqrt(2) 1.01^105
+    assert refresh([table(np.eye(2) * 1.01, 120)]) == 104
+    assert refresh([table(np.eye(2)), table(np.eye(2) * 1.5, 3)]) == 2
+    # drift: ||E^N||_F = sqrt(2) 1.002^1000 = 10.45 allows 1000 / 10.45 steps, where
+    # growth alone would allow 512
+    assert refresh([table(np.eye(2) * 1.002, 1000)]) == int(1000 / (2**0.5 * 1.002**1000))
+    assert refresh([table(np.eye(2) * 1.01)]) == 1           # 1000 / ||E^600|| < 2
     # a norm, not an entry: [[1, 3.9], [0, 1]] has entries <= 4 but norm > 4
     assert refresh([table(np.array([[1.0, 3.9], [0.0, 1.0]]))]) == 0
 

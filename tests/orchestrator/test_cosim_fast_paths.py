@@ -38,7 +38,7 @@ def test_small_step_shortcuts_agree_with_the_numpy_path(paper, paper_sim, law, o
     fast = scenario.controller(law)
     reference = scenario.controller(law)
     # the shortcuts are what is being tested: on by default at the paper's sizes, and
-    # U1's running window sum in the exact discretisation (a refresh every 487 steps)
+    # U1's running window sum in the exact discretisation (a refresh every 63 steps)
     assert fast._stacked is not None and fast._floats is not None
     running = law == "U1" and "controller.discretization" not in overrides
     assert (fast._floats[-1] is not None) == running
@@ -71,8 +71,8 @@ def test_exact_float_step_agrees_with_the_numpy_path(paper, paper_sim, overrides
 
 def test_the_float_step_gets_x_as_a_list_and_a_subclass_step_an_array(paper, paper_sim):
     """The loop passes x(t_k) to the predictors' float step as a list read from its
-    recording (``Controller.loop_takes_floats``); a subclass with its own ``step`` gets
-    the array of the protocol, and the numbers are the same."""
+    recording (``Controller.loop_takes_floats``); a subclass with its own ``step`` (or
+    ``predict``) gets the array of the protocol, and the numbers are the same."""
     from controllers import AveragePredictor
 
     seen = []
@@ -86,7 +86,14 @@ def test_the_float_step_gets_x_as_a_list_and_a_subclass_step_an_array(paper, pap
     described = plain.describe()
     accepted = inspect.signature(AveragePredictor.__init__).parameters
     logged = Logged(**{key: value for key, value in described.items() if key in accepted})
+    class Predicting(AveragePredictor):
+        def predict(self):                  # may read self._x: then x stays an array
+            return super().predict()
+
+    predicting = Predicting(**{key: value for key, value in described.items()
+                               if key in accepted})
     assert plain.loop_takes_floats and not logged.loop_takes_floats
+    assert not predicting.loop_takes_floats
     runs = [paper_sim.run(c, paper.signal(), H, 2.0, start_values=paper.start_values())
             for c in (plain, logged)]
     assert set(seen) == {np.ndarray} and len(seen) == 2001
