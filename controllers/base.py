@@ -238,6 +238,14 @@ class Controller(ABC):
         law whose step works on Python floats says so; the loop then skips the array)."""
         return False
 
+    def _keeps_float_step(self, law: type) -> bool:
+        """Whether this object's class keeps ``law``'s :meth:`step` and :meth:`predict`
+        and the base's :meth:`loop_call`: then nothing of it reads x as an array, and
+        ``law``'s float step may take a list (:attr:`loop_takes_floats`)."""
+        cls = type(self)
+        return (cls.step is law.step and cls.predict is law.predict
+                and cls.loop_call is Controller.loop_call)
+
     def loop_prediction(self):
         """:attr:`prediction` for the loop's recording: an array, or a list of floats
         where the law computed it as such (then read at most once per call)."""

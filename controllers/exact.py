@@ -317,10 +317,7 @@ class ExactPredictor(Controller):
     def loop_takes_floats(self) -> bool:
         """True on the small path of Python floats, when the class keeps :meth:`step`,
         :meth:`predict` and ``loop_call`` (then nothing reads x as an array)."""
-        cls = type(self)
-        return (self._floats is not None and cls.step is ExactPredictor.step
-                and cls.predict is ExactPredictor.predict
-                and cls.loop_call is Controller.loop_call)
+        return self._floats is not None and self._keeps_float_step(ExactPredictor)
 
     def loop_prediction(self):
         """P as computed by :meth:`step` (a list of floats on the small path), unless a

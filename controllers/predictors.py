@@ -220,10 +220,7 @@ class _LinearPredictor(SmallStep, Controller):
     def loop_takes_floats(self) -> bool:
         """True on the small path of Python floats, when the class keeps :meth:`step`,
         :meth:`predict` and ``loop_call`` (then nothing reads x as an array)."""
-        cls = type(self)
-        return (self._floats is not None and cls.step is _LinearPredictor.step
-                and cls.predict is _LinearPredictor.predict
-                and cls.loop_call is Controller.loop_call)
+        return self._floats is not None and self._keeps_float_step(_LinearPredictor)
 
     def loop_prediction(self):
         """The prediction as computed: a list of floats on the small path (unless a
