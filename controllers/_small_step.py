@@ -137,7 +137,7 @@ class SmallStep:
         input in it is final when step k runs; and only if [K; I] E^r G reproduces the
         stacked columns (it does by construction; the check keeps a change elsewhere
         from going unnoticed). Returns (f, its table for each n_tau of the step before,
-        the refresh interval, the sum's columns transposed, m zeros).
+        the refresh interval, the sliding sum that gives H in full, m zeros).
         """
         if self._e != 1 or self._shift < 0 or len(self._tail_sums) != 1:
             return None
@@ -158,8 +158,7 @@ class SmallStep:
         tables = list(map(tuple, np.hstack([np.tile(fixed, (count, 1)),
                                             -leaving.reshape(count, n * m),
                                             np.tile(K.ravel(), (count, 1))]).tolist()))
-        return (horner_window(n, m), tables, refresh, np.ascontiguousarray(S.flat.T),
-                [0.0] * m)
+        return horner_window(n, m), tables, refresh, S, [0.0] * m
 
     def _step_floats(self, k, x, nt, s):
         """:meth:`step` of the stacked tables on Python floats (see :meth:`_float_tables`);
@@ -178,7 +177,7 @@ class SmallStep:
         if nt > N - e:
             w = no_window
         elif horner is not None:
-            w = self._window_floats(k, nt, horner)
+            w = self._window_floats(k, nt, horner, W_parts[nt])
         else:
             w = hist.window(k - N + nt, k - e).dot(W_parts[nt]).tolist()
         y = stacked(H_rows[nt], Xt, w)
@@ -187,10 +186,11 @@ class SmallStep:
         hist.end_step(k, u)
         return u
 
-    def _window_floats(self, k, nt, horner):
+    def _window_floats(self, k, nt, horner, W_part):
         """The window product of the float step by running sums (:meth:`_horner_tables`);
-        the window is formula indices k - N + n_tau .. k - 1."""
-        f, tables, refresh, FT, none = horner
+        the window is formula indices k - N + n_tau .. k - 1, ``W_part`` its columns for
+        the direct product."""
+        f, tables, refresh, full, none = horner
         hist, ja, st = self._hist, k - self._N + nt, self._window_state
         if st is not None and st[0] == k - 1 and st[4] < refresh and 0 <= ja - st[1] <= 1:
             _, ja0, nt0, Hs, age = st
@@ -199,9 +199,9 @@ class SmallStep:
             self._window_state = (k, ja, nt, Hs, age + 1)
             return w
         # in full, and the product directly
-        window = hist.window(ja, k - 1)
-        self._window_state = (k, ja, nt, window.dot(FT[(k - ja) * -self.n_inputs:]).tolist(), 0)
-        return window.dot(self._floats[8][nt]).tolist()
+        Hs = full.value(k, ja, k - 1, k - 1, hist).tolist()
+        self._window_state = (k, ja, nt, Hs, 0)
+        return hist.window(ja, k - 1).dot(W_part).tolist()
 
     def _dwell_sum_floats(self, k, nt, s, leaving, remove):
         """:meth:`_dwell_sum` on Python floats (None for an empty sum)."""

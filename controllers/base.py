@@ -224,11 +224,11 @@ class Controller(ABC):
         ``x`` may also be a list of n floats, which :meth:`step` then gets as it is.
         """
         if type(x) is list:
-            if not isfinite(sum(x)):
-                x = self._state_vector(x, f"x at t = {self._t0 + k * self.h!r}")
-            return self._advance(k, x, sigma)
-        x = x.copy()
-        if not isfinite(sum(x.tolist())):
+            finite = isfinite(sum(x))
+        else:
+            x = x.copy()
+            finite = isfinite(sum(x.tolist()))
+        if not finite:
             x = self._state_vector(x, f"x at t = {self._t0 + k * self.h!r}")
         return self._advance(k, x, sigma)
 
@@ -239,11 +239,13 @@ class Controller(ABC):
         return False
 
     def _keeps_float_step(self, law: type) -> bool:
-        """Whether this object's class keeps ``law``'s :meth:`step` and :meth:`predict`
-        and the base's :meth:`loop_call`: then nothing of it reads x as an array, and
-        ``law``'s float step may take a list (:attr:`loop_takes_floats`)."""
+        """Whether this object's class keeps ``law``'s :meth:`step`, :meth:`predict` and
+        :meth:`loop_prediction` and the base's :meth:`loop_call`: then nothing of it reads
+        x as an array, ``law``'s float step may take a list and its prediction is the
+        law's own list of n floats (:attr:`loop_takes_floats`)."""
         cls = type(self)
         return (cls.step is law.step and cls.predict is law.predict
+                and cls.loop_prediction is law.loop_prediction
                 and cls.loop_call is Controller.loop_call)
 
     def loop_prediction(self):

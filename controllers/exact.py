@@ -140,35 +140,36 @@ class ExactPredictor(Controller):
         previous step was not one segment of the same mode. Only for the exact
         discretisation with ``shift >= 0`` (every input of the window is final) and for
         the modes whose refresh interval is at least ``MIN_REFRESH``. Returns (f, per
-        mode its table or None, per mode its refresh interval, per mode the window's
-        columns transposed, m zeros).
+        mode its table or None, per mode its refresh interval); the full sum is that of
+        the mode's first-segment :class:`controllers._tables.SlidingSum`.
         """
         if self._e != 1 or self._hist.shift < 0:
             return None
-        tables, refresh, columns = [], [], []
+        tables, refresh = [], []
         for C, S, pw in zip(self._cols, self._first_sums, self._powers):
             r = refresh_steps([pw.table])
             tables.append(tuple(v for part in (S.E, C[:, N * m:], -C[:, :m])
                                 for v in part.ravel().tolist())
                           if r >= MIN_REFRESH else None)
             refresh.append(r)
-            columns.append(np.ascontiguousarray(C[:, m:].T))
         if all(t is None for t in tables):
             return None
-        return horner_window(n, m, gain=False), tables, refresh, columns, [0.0] * m
+        return horner_window(n, m, gain=False), tables, refresh
 
     def _segment_floats(self, k, i, horner):
-        """The one-segment window sum of mode i + 1 at step k (a list of n floats), by
-        :meth:`_horner_tables`."""
-        f, tables, refresh, columns, _ = horner
-        hist, st = self._hist, self._window_state
-        if st is not None and st[0] == k - 1 and st[1] == i and st[3] < refresh[i]:
-            H, _ = f(tables[i], st[2], hist.value_floats(k - 1),
-                     hist.value_floats(k - 1 - self._N))
+        """The one-segment window sum of mode i + 1 at step k (a list of n floats): the
+        running update of :meth:`_horner_tables` where it applies and continues, else
+        the mode's first-segment sum in full."""
+        hist, st, N = self._hist, self._window_state, self._N
+        if (horner is not None and horner[1][i] is not None and st is not None
+                and st[0] == k - 1 and st[1] == i and st[3] < horner[2][i]):
+            H, _ = horner[0](horner[1][i], st[2], hist.value_floats(k - 1),
+                             hist.value_floats(k - 1 - N))
             self._window_state = (k, i, H, st[3] + 1)
-        else:
-            H = hist.window(k - self._N, k - 1).dot(columns[i]).tolist()
-            self._window_state = (k, i, H, 0)
+            return H
+        H = self._first_sums[i].value(k, k - N, k - self._e, k - 1 + min(hist.shift, 0),
+                                      hist).tolist()
+        self._window_state = (k, i, H, 0)
         return H
 
     @property
@@ -270,11 +271,7 @@ class ExactPredictor(Controller):
         the walk. The gain's mode at k + N + 1 - e is that of switch i1 if it falls there."""
         powers, gains, transition, gain, zeros, horner = self._floats
         hist, N, e, sw = self._hist, self._N, self._e, self._sw
-        if horner is not None and horner[1][i] is not None:
-            S = self._segment_floats(k, i, horner)
-        else:
-            S = self._first_sums[i].value(k, k - N, k - e, k - 1 + min(hist.shift, 0),
-                                          hist).tolist()
+        S = self._segment_floats(k, i, horner)
         P = self._P = transition(powers[i][N], x if type(x) is list else x.tolist(), S)
         self._interior = {}
         g = self._sw_modes[i1] if i1 < len(sw) and sw[i1] <= k + N + 1 - e else i + 1
@@ -316,7 +313,8 @@ class ExactPredictor(Controller):
     @property
     def loop_takes_floats(self) -> bool:
         """True on the small path of Python floats, when the class keeps :meth:`step`,
-        :meth:`predict` and ``loop_call`` (then nothing reads x as an array)."""
+        :meth:`predict`, :meth:`loop_prediction` and ``loop_call`` (then nothing reads x
+        as an array)."""
         return self._floats is not None and self._keeps_float_step(ExactPredictor)
 
     def loop_prediction(self):

@@ -219,7 +219,8 @@ class _LinearPredictor(SmallStep, Controller):
     @property
     def loop_takes_floats(self) -> bool:
         """True on the small path of Python floats, when the class keeps :meth:`step`,
-        :meth:`predict` and ``loop_call`` (then nothing reads x as an array)."""
+        :meth:`predict`, :meth:`loop_prediction` and ``loop_call`` (then nothing reads x
+        as an array)."""
         return self._floats is not None and self._keeps_float_step(_LinearPredictor)
 
     def loop_prediction(self):

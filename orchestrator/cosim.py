@@ -484,9 +484,9 @@ class CoSimulation:
                         TAU[k] = tau
                     if record_prediction:
                         p = prediction()
-                        if type(p) is list and len(p) == n_x and n_x <= 4:
+                        if x_floats and type(p) is list and len(p) == n_x:
                             at = k * n_x
-                            for v in p:                 # floats: scalar stores
+                            for v in p:     # the law's own floats: scalar stores
                                 p_cells[at] = v
                                 at += 1
                         else:

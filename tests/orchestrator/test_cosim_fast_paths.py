@@ -72,7 +72,8 @@ def test_exact_float_step_agrees_with_the_numpy_path(paper, paper_sim, overrides
 def test_the_float_step_gets_x_as_a_list_and_a_subclass_step_an_array(paper, paper_sim):
     """The loop passes x(t_k) to the predictors' float step as a list read from its
     recording (``Controller.loop_takes_floats``); a subclass with its own ``step`` (or
-    ``predict``) gets the array of the protocol, and the numbers are the same."""
+    ``predict``, or ``loop_prediction``) gets the array of the protocol, and the numbers
+    are the same."""
     from controllers import AveragePredictor
 
     seen = []
@@ -85,15 +86,22 @@ def test_the_float_step_gets_x_as_a_list_and_a_subclass_step_an_array(paper, pap
     plain = paper.controller("U1")
     described = plain.describe()
     accepted = inspect.signature(AveragePredictor.__init__).parameters
-    logged = Logged(**{key: value for key, value in described.items() if key in accepted})
+
     class Predicting(AveragePredictor):
         def predict(self):                  # may read self._x: then x stays an array
             return super().predict()
 
-    predicting = Predicting(**{key: value for key, value in described.items()
-                               if key in accepted})
+    class Recording(AveragePredictor):
+        def loop_prediction(self):          # its list is stored as any other value
+            return list(super().loop_prediction())
+
+    def same_law(cls):
+        return cls(**{key: value for key, value in described.items() if key in accepted})
+
+    logged = same_law(Logged)
     assert plain.loop_takes_floats and not logged.loop_takes_floats
-    assert not predicting.loop_takes_floats
+    assert not same_law(Predicting).loop_takes_floats
+    assert not same_law(Recording).loop_takes_floats
     runs = [paper_sim.run(c, paper.signal(), H, 2.0, start_values=paper.start_values())
             for c in (plain, logged)]
     assert set(seen) == {np.ndarray} and len(seen) == 2001
