@@ -8,6 +8,7 @@ history alignments are those of ``docs/architecture.md`` ("Exact (18)").
 from __future__ import annotations
 
 from bisect import bisect_right
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -30,6 +31,26 @@ from swdelay.linalg import zoh
 from swdelay.validation import Problems
 
 __all__ = ["ExactPredictor"]
+
+
+class _RunningSums(NamedTuple):
+    """The tables of the float step's running window sums
+    (:meth:`ExactPredictor._running_sums`); per mode, None where it has none."""
+
+    #: ``(T, H, u_in, u_out) -> (H', H')``: H' = E H + G u_in - C u_out on floats
+    window: Callable
+    #: ``(C, u, H) -> H - C u`` on floats
+    remove: Callable
+    #: per mode, T = (E, G, -E^N G) row-major: the only segment slides
+    slide: list
+    #: per mode, T = (E, G, 0): the last segment gains a term
+    extend: list
+    #: per mode, E^q G for q = 0 .. N row-major: the term the first segment loses
+    leaving: list
+    #: per mode, the steps between two full sums
+    refresh: list
+    #: m zeros (nothing leaves the last segment)
+    zeros: list
 
 
 class ExactPredictor(Controller):
@@ -58,8 +79,10 @@ class ExactPredictor(Controller):
     -----
     :attr:`tau` is always 0 (this law needs no dwell-time logic). Step cost, for r
     switches in the horizon: O(r n^2 log2 N + n m); the first and last segment sums are
-    kept running (:class:`controllers._tables.SlidingSum`, full refresh every 512 steps),
-    an interior segment is summed once, O(L n m), when a switch enters the horizon, and
+    kept running (:class:`controllers._tables.SlidingSum`, full refresh every 512 steps;
+    on the float path of the smallest problems all three kinds of window sum,
+    :meth:`_running_sums`), an interior segment is summed once, O(L n m), when a switch
+    enters the horizon, and
     the product of the segment transitions costs O(n^2 log2 N) per segment. Memory (bytes):
     8 p (N + 1) n m for the input-coefficient tables plus the power tables and the ring
     buffer as in :class:`AveragePredictor`.
@@ -116,9 +139,11 @@ class ExactPredictor(Controller):
         For the smallest problems (``n (n + m) <= FLOAT_SIZE``, at most
         ``FLOAT_ENTRIES`` numbers) the segment transitions and u = K P run on Python
         floats (:func:`controllers._tables.affine`, rows summed left to right as in the
-        NumPy products); the window sums stay NumPy products.
+        NumPy products); the window sums are running sums where
+        :meth:`_running_sums` applies, else NumPy products.
         """
-        entries = p * (N + 1) * n * n
+        # the power tables and the running sums' leaving columns
+        entries = p * (N + 1) * (n * n + n * m)
         if (n * (n + m) > FLOAT_SIZE or entries > FLOAT_ENTRIES
                 or any(pw.table is None for pw in self._powers)):
             return None
@@ -126,50 +151,74 @@ class ExactPredictor(Controller):
                   for pw in self._powers]
         gains = [tuple(K_i.ravel().tolist()) for K_i in self._K]
         return (powers, gains, affine(n, n), affine(m, n), [0.0] * m,
-                self._horner_tables(n, m, N))
+                self._running_sums(n, m, N))
 
-    def _horner_tables(self, n, m, N):
-        """The one-segment window sum of the float step as a running sum, or None.
+    def _running_sums(self, n, m, N):
+        """The tables of the float step's running window sums, or None.
 
-        With no switch in the horizon the sum of (18) is ``H = sum_{j=k-N}^{k-1} E_i^(k-1-j)
-        G_i u_j`` over a window that slides by one each step: ``H <- E_i H + G_i u_{k-1}
-        - E_i^N G_i u_{k-1-N}`` (:func:`controllers._tables.horner_window`), some twenty
-        float operations at n = 2, m = 1 in place of a 1,000-term product and its NumPy
-        calls. It is summed afresh every
-        :func:`controllers._small_step.refresh_steps` steps of mode i and whenever the
-        previous step was not one segment of the same mode. Only for the exact
-        discretisation with ``shift >= 0`` (every input of the window is final) and for
-        the modes whose refresh interval is at least ``MIN_REFRESH``. Returns (f, per
-        mode its table or None, per mode its refresh interval); the full sum is that of
-        the mode's first-segment :class:`controllers._tables.SlidingSum`.
+        Each segment of the horizon adds a window sum ``H = sum_{j=ja}^{jb} E_i^(jb - j)
+        G_i u_j`` to the prediction (18). From one step to the next, each of the three
+        kinds of window moves by one term at one end or both, so H can be moved on in a
+        few float operations instead of a product over up to N terms and its NumPy calls:
+
+        - the horizon's only segment (no switch in it) slides: ``H <- E_i H + G_i u_jb -
+          E_i^N G_i u_(ja-1)`` (:func:`controllers._tables.horner_window`);
+        - the first of several segments ends at the next switch and loses its oldest
+          term: ``H <- H - E_i^(jb - ja + 1) G_i u_(ja-1)``;
+        - the last one starts at the last switch and gains a term: ``H <- E_i H + G_i
+          u_jb``.
+
+        A sum is taken afresh from the history every
+        :func:`controllers._small_step.refresh_steps` steps of its mode and whenever the
+        step before did not sum the same window one term back (a switch entered or left
+        the horizon, the first call). Only for the exact discretisation with
+        ``shift >= 0``, where every input of these windows is final when step k runs,
+        and only for the modes whose refresh interval is at least ``MIN_REFRESH``.
         """
         if self._e != 1 or self._hist.shift < 0:
             return None
-        tables, refresh = [], []
+        slide, extend, leaving, refresh = [], [], [], []
         for C, S, pw in zip(self._cols, self._first_sums, self._powers):
             r = refresh_steps([pw.table])
-            tables.append(tuple(v for part in (S.E, C[:, N * m:], -C[:, :m])
-                                for v in part.ravel().tolist())
-                          if r >= MIN_REFRESH else None)
             refresh.append(r)
-        if all(t is None for t in tables):
+            if r < MIN_REFRESH:
+                slide.append(None)
+                extend.append(None)
+                leaving.append(None)
+                continue
+            # C holds E^q G for q = N .. 0, left to right, m columns each
+            E, G = S.E.ravel().tolist(), C[:, N * m:].ravel().tolist()
+            slide.append(tuple(E + G + (-C[:, :m]).ravel().tolist()))
+            extend.append(tuple(E + G + [0.0] * (n * m)))
+            blocks = C.reshape(n, N + 1, m)[:, ::-1].transpose(1, 0, 2)
+            leaving.append([tuple(b) for b in blocks.reshape(N + 1, n * m).tolist()])
+        if all(t is None for t in slide):
             return None
-        return horner_window(n, m, gain=False), tables, refresh
+        return _RunningSums(horner_window(n, m, gain=False), affine(n, m, subtract=True),
+                            slide, extend, leaving, refresh, [0.0] * m)
 
-    def _segment_floats(self, k, i, horner):
-        """The one-segment window sum of mode i + 1 at step k (a list of n floats): the
-        running update of :meth:`_horner_tables` where it applies and continues, else
-        the mode's first-segment sum in full."""
-        hist, st, N = self._hist, self._window_state, self._N
-        if (horner is not None and horner[1][i] is not None and st is not None
-                and st[0] == k - 1 and st[1] == i and st[3] < horner[2][i]):
-            H, _ = horner[0](horner[1][i], st[2], hist.value_floats(k - 1),
-                             hist.value_floats(k - 1 - N))
-            self._window_state = (k, i, H, st[3] + 1)
+    def _sum_floats(self, part, k, i, ja, jb, jf):
+        """The window sum ``sum_{j=ja}^{jb} E_i^(jb - j) G_i u_j`` of mode i + 1 at step k
+        (a list of n floats) for ``part`` 0 (the horizon's only segment), 1 (the first of
+        several) or 2 (the last of several), inputs final up to jf: moved on from the
+        sum of step k - 1 as :meth:`_running_sums` describes where that applies, else in
+        full (the segment's :class:`controllers._tables.SlidingSum`)."""
+        run, st, hist = self._floats[5], self._window_states[part], self._hist
+        if (run is not None and run.slide[i] is not None and st is not None
+                and st[0] == k - 1 and st[1] == i and st[5] < run.refresh[i]
+                and st[2] == ja - (part != 2) and st[3] == jb - (part != 1)):
+            if part == 0:
+                H, _ = run.window(run.slide[i], st[4], hist.value_floats(jb),
+                                  hist.value_floats(ja - 1))
+            elif part == 1:
+                H = run.remove(run.leaving[i][jb - ja + 1], hist.value_floats(ja - 1), st[4])
+            else:
+                H, _ = run.window(run.extend[i], st[4], hist.value_floats(jb), run.zeros)
+            self._window_states[part] = (k, i, ja, jb, H, st[5] + 1)
             return H
-        H = self._first_sums[i].value(k, k - N, k - self._e, k - 1 + min(hist.shift, 0),
-                                      hist).tolist()
-        self._window_state = (k, i, H, 0)
+        sums = self._last_sums if part == 2 else self._first_sums
+        H = sums[i].value(k, ja, jb, jf, hist).tolist()
+        self._window_states[part] = (k, i, ja, jb, H, 0)
         return H
 
     @property
@@ -215,7 +264,7 @@ class ExactPredictor(Controller):
         self._sw_modes = self._modes[keep].tolist()
         self._hist.reset(self._u_hist)
         self._interior = {}
-        self._window_state = None
+        self._window_states = [None, None, None]
         for S in self._first_sums + self._last_sums:
             S.clear()
 
@@ -236,7 +285,7 @@ class ExactPredictor(Controller):
         if self._floats is not None:
             if i1 == i0 + 1:
                 return self._one_segment_floats(k, x, modes[i0] - 1, i1)
-            return self._step_floats(k, x, i0, [k, *sw[i0 + 1:i1], k + N])
+            return self._step_floats(k, x, i0, i1)
         bounds = [k, *sw[i0 + 1:i1], k + N]
         P = x
         jf = k - 1 + min(self._hist.shift, 0)
@@ -269,9 +318,9 @@ class ExactPredictor(Controller):
         """:meth:`_step_floats` when the horizon is one segment of mode i + 1 (no switch
         in (k, k + N - e]; ``i1`` indexes the next switch): the same operations, without
         the walk. The gain's mode at k + N + 1 - e is that of switch i1 if it falls there."""
-        powers, gains, transition, gain, zeros, horner = self._floats
+        powers, gains, transition, gain, zeros, _ = self._floats
         hist, N, e, sw = self._hist, self._N, self._e, self._sw
-        S = self._segment_floats(k, i, horner)
+        S = self._sum_floats(0, k, i, k - N, k - e, k - 1 + min(hist.shift, 0))
         P = self._P = transition(powers[i][N], x if type(x) is list else x.tolist(), S)
         self._interior = {}
         g = self._sw_modes[i1] if i1 < len(sw) and sw[i1] <= k + N + 1 - e else i + 1
@@ -279,34 +328,37 @@ class ExactPredictor(Controller):
         hist.end_step(k, u)
         return u
 
-    def _step_floats(self, k, x, i0, bounds):
-        """:meth:`step` with the transitions and the gain on Python floats (see
-        :meth:`_float_tables`); returns u_k as a list."""
+    def _step_floats(self, k, x, i0, i1):
+        """:meth:`step` on Python floats (see :meth:`_float_tables`) when the horizon
+        holds several segments: switches ``i0 + 1 .. i1 - 1`` fall in (k, k + N - e].
+        The first segment ends at switch i0 + 1 and the last starts at switch i1 - 1
+        (their sums by :meth:`_sum_floats`); an interior segment's sum is kept from one
+        step to the next once its inputs are final. Returns u_k as a list."""
         powers, gains, transition, gain, zeros, _ = self._floats
-        hist, N, e, modes = self._hist, self._N, self._e, self._sw_modes
-        P = x if type(x) is list else x.tolist()
+        hist, N, e, sw, modes = self._hist, self._N, self._e, self._sw, self._sw_modes
         jf = k - 1 + min(hist.shift, 0)
-        last = len(bounds) - 2
+        b, i = sw[i0 + 1], modes[i0] - 1
+        S = self._sum_floats(1, k, i, k - N, b - N - e, jf)
+        P = transition(powers[i][b - k], x if type(x) is list else x.tolist(), S)
         cache = {}
-        for seg in range(last + 1):
-            a, b = bounds[seg], bounds[seg + 1]
-            i = modes[i0 + seg] - 1
-            ja, jb = a - N, b - N - e
-            if seg == 0 or seg == last:
-                sums = self._first_sums if seg == 0 else self._last_sums
-                P = transition(powers[i][b - a], P, sums[i].value(k, ja, jb, jf, hist).tolist())
-                continue
+        for s in range(i0 + 1, i1 - 1):
+            a, b, i = sw[s], sw[s + 1], modes[s] - 1
             key = (a, b)
-            value = self._interior.get(key)
-            if value is None:
+            S = self._interior.get(key)
+            if S is None:
                 first = N - (b - a) + e
-                value = np.dot(self._cols[i][:, first * self.n_inputs:], hist.window(ja, jb))
-            if jb <= jf:
-                cache[key] = value
-            P = transition(powers[i][b - a], P, value.tolist())
+                S = np.dot(self._cols[i][:, first * self.n_inputs:],
+                           hist.window(a - N, b - N - e)).tolist()
+            if b - N - e <= jf:
+                cache[key] = S
+            P = transition(powers[i][b - a], P, S)
+        a, i = sw[i1 - 1], modes[i1 - 1] - 1
+        S = self._sum_floats(2, k, i, a - N, k - e, jf)
+        P = self._P = transition(powers[i][k + N - a], P, S)
         self._interior = cache
-        self._P = P
-        u = gain(gains[self._mode_at(k + N + 1 - e) - 1], P, zeros)
+        # the gain's mode at k + N + 1 - e: that of switch i1 if it falls there
+        g = modes[i1] if i1 < len(sw) and sw[i1] <= k + N + 1 - e else i + 1
+        u = gain(gains[g - 1], P, zeros)
         hist.end_step(k, u)
         return u
 

@@ -81,19 +81,24 @@ def test_no_shortcut_when_tau_reaches_the_delay():
 
 def _against_the_numpy_path(floats, numpy_path, sigmas, steps, u_history):
     """Step both controllers with the same random states: the largest difference of
-    (u_k, P) relative to the NumPy path's largest value, and the age of the float path's
-    running sum at each step that updated it (the last entry of ``_window_state``)."""
+    (u_k, P) relative to the NumPy path's largest value, and for each running sum of the
+    float path (U1: ``_window_state``; the exact predictor: its three
+    ``_window_states``) its age at each step that summed it (the state's last entry)."""
     n = floats.n_states
-    got, want, ages = [], [], []
+    got, want = [], []
+    ages: dict[int, list[int]] = {}
     for ctrl, out in ((floats, got), (numpy_path, want)):
         ctrl.reset(0.0, u_history=u_history)
         states = np.random.default_rng(9)
         for k in range(steps):
             u = ctrl(k * floats.h, states.normal(size=n), int(sigmas[k]))
             out.append(np.concatenate([u, ctrl.prediction]))
-            state = floats._window_state
-            if ctrl is floats and state is not None and state[0] == k:
-                ages.append(state[-1])
+            if ctrl is not floats:
+                continue
+            running = getattr(floats, "_window_states", None) or [floats._window_state]
+            for part, state in enumerate(running):
+                if state is not None and state[0] == k:
+                    ages.setdefault(part, []).append(state[-1])
     got, want = np.array(got), np.array(want)
     return np.max(np.abs(got - want)) / np.max(np.abs(want)), ages
 
@@ -122,6 +127,7 @@ def test_running_window_sum_of_u1_agrees_with_the_numpy_path(sizes, use_dwell, h
     sigmas = np.concatenate([sigmas, np.full(1000, sigmas[-1] % 3 + 1)])   # then no switch
     error, ages = _against_the_numpy_path(floats, numpy_path, sigmas, 1500, u_history)
     assert error <= RTOL
+    ages = ages[0]
     assert sum(age > 0 for age in ages) > 0.9 * len(ages) and max(ages) == horner[2]
 
 
@@ -219,31 +225,65 @@ def test_exact_float_step_agrees_with_the_numpy_path(monkeypatch, sizes, discret
 
 @pytest.mark.parametrize(("sizes", "history"),
                          list(itertools.product([(2, 1), (3, 1), (2, 2)], ["own", "published"])))
-def test_running_segment_sum_of_the_exact_predictor_agrees_with_the_numpy_path(sizes,
-                                                                                history):
-    """The exact predictor's one-segment window sum in Horner form (``_horner_tables``),
-    refreshed every N = 40 steps, over switches closer than D_c (the walk over several
-    segments, after which the running sum restarts) and a long stretch without one;
-    u_k and P against the NumPy path to 1e-12, most steps by the running update."""
+def test_running_segment_sums_of_the_exact_predictor_agree_with_the_numpy_path(sizes,
+                                                                                 history):
+    """The exact predictor's three running window sums (``_running_sums``: the only
+    segment slides, the first of several loses a term, the last gains one), refreshed
+    every N = 40 steps, over switches closer than D_c (three or more segments, the sums
+    restart often), then further apart (two segments for most steps), then none (one
+    segment); u_k and P against the NumPy path to 1e-12, and each of the three sums
+    moved on by its running update at most of the steps that used it, not summed afresh."""
     from controllers import ExactPredictor
 
     n, m, h = *sizes, 0.01
     rng = np.random.default_rng(3)
     A, B, K = ref.random_system(rng, p=3, n=n, m=m)
-    sigmas = ref.random_modes(rng, 3, 600, 1, 70)
+    sigmas = np.concatenate([ref.random_modes(rng, 3, 600, 1, 70),
+                             ref.random_modes(rng, 3, 800, N + 20, 3 * N)])
     sigmas = np.concatenate([sigmas, np.full(1000 + N, sigmas[-1] % 3 + 1)])
     signal = ref.signal_from_steps(sigmas, h)
     floats, numpy_path = (ExactPredictor(
         A, B, K, delay=N * h, h=h, signal=signal, history=history,
         true_delay=(N + 3) * h if history == "published" else None) for _ in range(2))
-    horner = floats._floats[-1]
-    assert horner is not None and all(t is not None for t in horner[1])
+    running = floats._floats[-1]
+    assert running is not None and all(t is not None for t in running.slide)
+    assert running.refresh == [N] * 3           # the powers known, E^0 .. E^N
     numpy_path._floats = None
     u_history = rng.normal(size=m)
-    error, ages = _against_the_numpy_path(floats, numpy_path, sigmas, 1600, u_history)
+    error, ages = _against_the_numpy_path(floats, numpy_path, sigmas, 2400, u_history)
     assert error <= RTOL
-    assert sum(age > 0 for age in ages) > 0.8 * len(ages) > 0.4 * 1600
-    assert max(ages) == horner[2][sigmas[-1] - 1]
+    assert sorted(ages) == [0, 1, 2]
+    for part, seen in ages.items():
+        assert sum(age > 0 for age in seen) > 0.8 * len(seen) > 0.1 * 2400, part
+        assert max(seen) <= N
+    assert max(ages[0]) == N                    # refreshed when due
+
+
+def test_running_sums_of_the_exact_predictor_only_where_they_apply():
+    """None for the compat scheme or a history ahead of the plant (shift < 0); per mode,
+    none for a mode whose powers grow too fast for MIN_REFRESH steps."""
+    from scipy.signal import place_poles
+
+    from controllers import ExactPredictor
+
+    rng = np.random.default_rng(3)
+    A, B, K = ref.random_system(rng, p=3, n=2, m=1)
+    signal = ref.signal_from_steps(ref.random_modes(rng, 3, 200, 1, 70), 0.01)
+
+    def running(A=A, K=K, **options):
+        return ExactPredictor(A, B, K, delay=N * 0.01, h=0.01, signal=signal,
+                              **options)._floats[-1]
+
+    assert running() is not None
+    assert running(discretization="compat") is None
+    assert running(history="published", true_delay=(N - 3) * 0.01) is None
+    assert running(history="published", true_delay=(N + 3) * 0.01) is not None
+    fast, K_fast = A.copy(), K.copy()
+    fast[1] += 60.0 * np.eye(2)                 # e^(0.6 r) passes GROWTH within 3 steps
+    K_fast[1] = -place_poles(fast[1], B[1], [-1.0, -2.0]).gain_matrix
+    parts = running(fast, K_fast)
+    assert parts.slide[1] is None and parts.extend[1] is None and parts.leaving[1] is None
+    assert parts.slide[0] is not None and parts.refresh[1] < 32
 
 
 def _run_from(ctrl, k0, states, sigmas):
