@@ -7,6 +7,7 @@ history alignments are those of ``docs/architecture.md`` ("Exact (18)").
 
 from __future__ import annotations
 
+import copy
 from bisect import bisect_right
 from typing import Callable, NamedTuple
 
@@ -111,20 +112,52 @@ class ExactPredictor(Controller):
                   "history": history,
                   "true_delay": None if true_delay is None else float(true_delay),
                   "signal": {"instants": instants.tolist(), "modes": modes.tolist()}}
-        self._cols, self._powers, self._first_sums, self._last_sums = [], [], [], []
+        self._E, self._cols, self._powers = [], [], []
         for i in range(p):
             E_i, Gam_i = zoh(A[i], B[i], h)
             G_i = Gam_i if self._e else h * B[i]
+            self._E.append(E_i)
             self._cols.append(flat_reversed(column_powers(G_i, E_i, N + 1)))
             self._powers.append(MatrixPowers(E_i, N))
-            self._first_sums.append(SlidingSum(E_i, self._cols[-1], m))
-            self._last_sums.append(SlidingSum(E_i, self._cols[-1], m))
-        self._hist = InputHistory(m, N, shift)
-        self._floats = self._float_tables(n, m, p, N)
-        if self._floats is not None:
-            self._hist.use_floats()
+        self._floats = self._float_tables(n, m, p, N, shift)
+        self._new_state(m, N, shift)
         super().__init__(n_states=n, n_inputs=m, n_modes=p, h=h, delay_steps=N,
                          parameters=params)
+
+    def _new_state(self, m, N, shift):
+        """What a run changes, on top of the read-only tables: the input history and
+        the first- and last-segment sliding sums of each mode."""
+        self._first_sums = [SlidingSum(E, C, m) for E, C in zip(self._E, self._cols)]
+        self._last_sums = [SlidingSum(E, C, m) for E, C in zip(self._E, self._cols)]
+        self._hist = InputHistory(m, N, shift)
+        if self._floats is not None:
+            self._hist.use_floats()
+
+    def with_signal(self, signal) -> ExactPredictor:
+        """The same exact predictor looking ahead in another switching signal.
+
+        The tables depend on the modes, the gains and the grid, not on the signal, so the
+        new predictor shares them (they are read-only) and gets its own input history
+        and sums; it is reset. A batch worker's cached design
+        (:class:`orchestrator.batch.runner.Design`) makes one per Monte Carlo sample this
+        way, without building the tables again (about 8 ms at the paper's sizes). Its
+        numbers are those of a predictor built for ``signal``.
+
+        Raises
+        ------
+        ConfigurationError
+            For a signal the constructor refuses.
+        """
+        problems = Problems()
+        instants, modes = self._check_signal(problems, signal, self.n_modes)
+        problems.raise_if_any()
+        twin = copy.copy(self)
+        twin._instants, twin._modes = instants, modes
+        twin._parameters = {**self._parameters, "signal": {"instants": instants.tolist(),
+                                                           "modes": modes.tolist()}}
+        twin._new_state(self.n_inputs, self._N, self._hist.shift)
+        twin.reset()
+        return twin
 
     @classmethod
     def from_inputs(cls, inputs: ControllerInputs) -> ExactPredictor:
@@ -133,7 +166,7 @@ class ExactPredictor(Controller):
                    h=inputs.h, discretization=inputs.discretization,
                    history=inputs.history, true_delay=inputs.true_delay)
 
-    def _float_tables(self, n, m, p, N):
+    def _float_tables(self, n, m, p, N, shift):
         """The power tables E_i^q and the gains as tuples of Python floats, or None.
 
         For the smallest problems (``n (n + m) <= FLOAT_SIZE``, at most
@@ -151,9 +184,9 @@ class ExactPredictor(Controller):
                   for pw in self._powers]
         gains = [tuple(K_i.ravel().tolist()) for K_i in self._K]
         return (powers, gains, affine(n, n), affine(m, n), [0.0] * m,
-                self._running_sums(n, m, N))
+                self._running_sums(n, m, N, shift))
 
-    def _running_sums(self, n, m, N):
+    def _running_sums(self, n, m, N, shift):
         """The tables of the float step's running window sums, or None.
 
         Each segment of the horizon adds a window sum ``H = sum_{j=ja}^{jb} E_i^(jb - j)
@@ -175,10 +208,10 @@ class ExactPredictor(Controller):
         ``shift >= 0``, where every input of these windows is final when step k runs,
         and only for the modes whose refresh interval is at least ``MIN_REFRESH``.
         """
-        if self._e != 1 or self._hist.shift < 0:
+        if self._e != 1 or shift < 0:
             return None
         slide, extend, leaving, refresh = [], [], [], []
-        for C, S, pw in zip(self._cols, self._first_sums, self._powers):
+        for E_i, C, pw in zip(self._E, self._cols, self._powers):
             r = refresh_steps([pw.table])
             refresh.append(r)
             if r < MIN_REFRESH:
@@ -187,7 +220,7 @@ class ExactPredictor(Controller):
                 leaving.append(None)
                 continue
             # C holds E^q G for q = N .. 0, left to right, m columns each
-            E, G = S.E.ravel().tolist(), C[:, N * m:].ravel().tolist()
+            E, G = E_i.ravel().tolist(), C[:, N * m:].ravel().tolist()
             slide.append(tuple(E + G + (-C[:, :m]).ravel().tolist()))
             extend.append(tuple(E + G + [0.0] * (n * m)))
             blocks = C.reshape(n, N + 1, m)[:, ::-1].transpose(1, 0, 2)

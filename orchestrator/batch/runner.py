@@ -186,9 +186,10 @@ class Design:
     those of the scenario and its overrides. A law that does not read the signal (U1, U2,
     state feedback, ...) is built once and reset by each run (``CoSimulation.run`` calls
     ``reset``); a law that does (``needs_signal``: the exact predictor) gets each run's
-    signal -- the Python law rebuilt by the scenario, the compiled twin by
-    :meth:`fmus.controller.CompiledController.with_signal` from the same zero-order holds,
-    without the Python law. ``tests/engine/test_worker_cache.py`` checks that the records
+    signal -- the Python law by its ``with_signal`` (the tables of the first sample's
+    law shared; a third-party law without one is rebuilt by the scenario), the compiled
+    twin by :meth:`fmus.controller.CompiledController.with_signal` from the same
+    zero-order holds, without the Python law. ``tests/engine/test_worker_cache.py`` checks that the records
     and series equal those of uncached runs bit for bit.
     """
 
@@ -208,9 +209,16 @@ class Design:
         return dict(self._start_values)
 
     def python(self, signal):
-        """The Python controller for a run on ``signal``."""
+        """The Python controller for a run on ``signal``: for a look-ahead law with a
+        ``with_signal`` method (:meth:`controllers.exact.ExactPredictor.with_signal`), the
+        first sample's law moved to this signal, its tables shared."""
         if self.needs_signal:
-            return self.scenario.controller(signal=signal)
+            if callable(getattr(self._python, "with_signal", None)):
+                return self._python.with_signal(signal)
+            law = self.scenario.controller(signal=signal)
+            if self._python is None:
+                self._python = law
+            return law
         if self._python is None:
             self._python = self.scenario.controller()
         return self._python

@@ -82,6 +82,41 @@ def test_exact_predictor_with_t0_not_zero():
         np.testing.assert_allclose(a(1.0 + k * h, x, s), b(k * h, x, s), rtol=1e-13)
 
 
+@pytest.mark.parametrize(("D", "discretization"), [(0.1, "exact"), (0.1, "compat"),
+                                                     (0.5, "exact")])
+def test_exact_predictor_with_signal_is_one_built_for_that_signal(D, discretization):
+    """``with_signal`` shares the tables and makes its own state: its calls equal those
+    of a predictor built for the new signal bit for bit, interleaved with calls of the
+    one it came from, which still equal those of a predictor built for the old signal
+    (D = 0.5: with the running sums of the float path; switches inside the horizon)."""
+    h, steps = 0.01, 400
+    rng = np.random.default_rng(4)
+    first, second = (ref.signal_from_steps(ref.random_modes(rng, 3, steps + 210, 20, 90), h)
+                     for _ in range(2))
+    options = {"delay": D, "h": h, "discretization": discretization}
+    template = ExactPredictor(A, B, K, signal=first, **options)
+    moved = template.with_signal(second)
+    built = [ExactPredictor(A, B, K, signal=sig, **options) for sig in (first, second)]
+    assert moved._cols is template._cols and moved._floats is template._floats
+    assert (template._floats[-1] is not None) == (D == 0.5)
+    assert moved.describe() == built[1].describe() != template.describe()
+    states = rng.normal(size=(steps, 2))
+    for k in range(steps):
+        for ctrl, twin, sig in ((template, built[0], first), (moved, built[1], second)):
+            sigma = int(sig.modes[np.searchsorted(sig.instants, k * h + 1e-9) - 1])
+            u = ctrl(k * h, states[k], sigma)
+            assert u.tobytes() == twin(k * h, states[k], sigma).tobytes()
+            assert ctrl.prediction.tobytes() == twin.prediction.tobytes()
+
+
+def test_exact_predictor_with_signal_refuses_a_bad_signal():
+    ctrl = ExactPredictor(A, B, K, delay=0.1, h=0.01, signal=ref.Signal([0.0, 0.05], [1, 2]))
+    with pytest.raises(ConfigurationError, match=r"signal.modes: expected integers in 1..3"):
+        ctrl.with_signal(ref.Signal([0.0, 0.05], [1, 4]))
+    with pytest.raises(ConfigurationError, match=r"signal: expected an object"):
+        ctrl.with_signal("not a signal")
+
+
 def test_lazy_prediction_is_stable_across_reads():
     ctrl = AveragingPredictor(A, B, K, delay=0.1, h=0.01, tau_d=0.03, discretization="compat")
     rng = np.random.default_rng(2)
