@@ -330,8 +330,8 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
     columns (x the first ``n_x``), ``u_vr`` the ``m`` inputs read from column ``u_col``
     of ``block`` (C-contiguous, one row per grid point); the wall-clock limit ``limit``
     (seconds, None: none) starts now. Untraced FMI 2, it is ``swd_loop_advance`` of
-    ``fmus/loop/loop.c``: one call from Python instead of three, the same FMI calls on
-    the same functions, the same checks. Otherwise, or without a C compiler, it is the
+    ``fmus/loop/loop.c`` (called as :func:`_advance_call` says): one call from Python
+    instead of three, the same FMI calls on the same functions, the same checks. Otherwise, or without a C compiler, it is the
     same work from Python with ``calls`` and ``time.perf_counter``; an exception of
     fmpy's traced wrappers becomes the status it reports.
     """
@@ -355,8 +355,8 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
             state = AdvanceState(loop=ctypes.addressof(loop), block=block.ctypes.data,
                              width=width, u_col=u_col, t0=t0, h=h,
                              deadline=math.inf if limit is None else now() + limit)
-            call = _raw(library.swd_loop_advance, "int (*)(size_t, int64_t)")
-            return Advance(call, ctypes.addressof(state), (state, loop, library, block))
+            return Advance(_advance_call(library), ctypes.addressof(state),
+                           (state, loop, library, block))
     get_real, set_real, _, do_step, comp = calls
     clock, flat = time.perf_counter, block.reshape(-1)
     base, stride, u_offset = block.ctypes.data, block.strides[0], u_col * block.itemsize
@@ -383,6 +383,20 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
         return 0
 
     return Advance(call, 0, block)
+
+
+def _advance_call(library):
+    """``swd_loop_advance`` as the ``advance`` of the extension module
+    (:func:`fmus.loop.extension_module`: about 300 instructions a call, against 2,600
+    through cffi), or where that cannot be built (no Python headers), through cffi on
+    ``library``: the same C function on the same state."""
+    from fmus.loop import extension_module
+    from swdelay.errors import FMUError
+
+    try:
+        return extension_module().advance
+    except FMUError:
+        return _raw(library.swd_loop_advance, "int (*)(size_t, int64_t)")
 
 
 def checked(status, name: str) -> None:

@@ -5,14 +5,21 @@ functions reach it as pointers (``orchestrator/engine.py``), so it is one small 
 library lives next to the controller core's (:func:`fmus.controller.build.cache_dir`),
 named by a SHA-256 over the source, the flags and the builder version, and is renamed into
 place atomically, so concurrent builders never see a partial file.
+
+The same source with ``advance.c`` is also built as a CPython extension module
+(:func:`extension_module`): the Python loop's one call per step, for a tenth of the cost
+of a cffi call. It needs Python's headers; where they are missing the loop uses the
+library through cffi.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import os
 import shutil
 import subprocess
+import sysconfig
 import tempfile
 from pathlib import Path
 
@@ -26,8 +33,14 @@ CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=199309L", "-O2", "-ffp-contract=off", "
           "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 BUILDER_VERSION = "1"
 LIBRARY_STEM = "swdelay_loop"
+EXTENSION_SOURCE = LOOP_DIR / "advance.c"
+#: Python.h defines _POSIX_C_SOURCE itself (200809L, which has clock_gettime)
+EXTENSION_CFLAGS = tuple(f for f in CFLAGS if not f.startswith("-D_POSIX_C_SOURCE"))
+#: the module's name, as its PyInit_ function says
+EXTENSION_NAME = "swdelay_advance"
 
 _memo: dict[str, Path] = {}
+_module: list = []
 
 
 def content_hash() -> str:
@@ -35,6 +48,12 @@ def content_hash() -> str:
     h = hashlib.sha256(f"{LIBRARY_STEM}/{BUILDER_VERSION}/{' '.join(CFLAGS)}/".encode())
     h.update(SOURCE.read_bytes())
     return h.hexdigest()
+
+
+def _python_headers() -> tuple[str, str]:
+    """(include directory, extension suffix) of this interpreter."""
+    return (sysconfig.get_paths()["include"],
+            sysconfig.get_config_var("EXT_SUFFIX") or ".so")
 
 
 def library_path() -> Path:
@@ -55,7 +74,43 @@ def library_path() -> Path:
     return target
 
 
-def _compile(target: Path) -> None:
+def extension_module():
+    """The CPython extension module of ``advance.c`` (its ``advance(handle, k)``), compiled
+    on first use into the cache and loaded once per process.
+
+    Raises
+    ------
+    FMUError
+        If no C compiler is found, Python's headers (``Python.h``) are missing, or
+        compilation fails.
+    """
+    if _module:
+        return _module[0]
+    include, suffix = _python_headers()
+    if not (Path(include) / "Python.h").is_file():
+        raise FMUError(f"Python's headers are not in {include} (no Python.h); the Python "
+                       "loop calls the closed-loop library through cffi")
+    h = hashlib.sha256(f"{EXTENSION_NAME}/{BUILDER_VERSION}/{' '.join(EXTENSION_CFLAGS)}/{include}/"
+                       f"{suffix}/".encode())
+    for source in (SOURCE, EXTENSION_SOURCE):
+        h.update(source.read_bytes())
+    target = cache_dir() / f"{EXTENSION_NAME}-{h.hexdigest()[:20]}{suffix}"
+    if not target.is_file():
+        _compile(target, "the Python loop's extension module",
+                 [*EXTENSION_CFLAGS, f"-I{include}", str(EXTENSION_SOURCE)])
+    spec = importlib.util.spec_from_file_location(EXTENSION_NAME, target)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except ImportError as exc:
+        raise FMUError(f"loading {target} failed: {exc}") from None
+    _module.append(module)
+    return module
+
+
+def _compile(target: Path, what: str = "the closed-loop engine",
+             arguments: list[str] | None = None) -> None:
+    """Compile ``arguments`` (flags and sources; default: the library's) to ``target``."""
     cc = os.environ.get("CC", "gcc")
     if shutil.which(cc) is None:
         raise FMUError(f"C compiler {cc!r} not found; install gcc or set CC to a C99 compiler")
@@ -64,11 +119,10 @@ def _compile(target: Path) -> None:
                                   dir=target.parent)
     os.close(fd)
     try:
-        cmd = [cc, *CFLAGS, "-shared", str(SOURCE), "-o", staged, "-lm"]
+        cmd = [cc, *(arguments or [*CFLAGS, str(SOURCE)]), "-shared", "-o", staged, "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
-            raise FMUError(f"compiling the closed-loop engine failed ({' '.join(cmd)}):\n"
-                           f"{proc.stderr}")
+            raise FMUError(f"compiling {what} failed ({' '.join(cmd)}):\n{proc.stderr}")
         os.replace(staged, target)
     finally:
         if os.path.exists(staged):

@@ -333,7 +333,31 @@ T0, STEP = 2.0, 0.25
 
 def _c_advance(fake, limit=None, t0=T0, h=STEP, rows=3):
     """``swd_loop_advance`` of the real library on a recording [x1 x2 | ud | u] of
-    ``rows`` rows, with the fake's functions."""
+    ``rows`` rows, with the fake's functions, called through the extension module."""
+    from fmus.loop import extension_module
+
+    call, block, keep = _c_advance_by_any_call(fake, limit, t0, h, rows)
+    assert keep[0].call is extension_module().advance
+    return call, block, keep
+
+
+def _cffi_advance(fake, limit=None, t0=T0, h=STEP, rows=3):
+    """The same C function called through cffi (the path without Python's headers)."""
+    import fmus.loop
+
+    def no_headers():
+        raise FMUError("Python's headers are not in /nowhere (no Python.h)")
+
+    real, fmus.loop.extension_module = fmus.loop.extension_module, no_headers
+    try:
+        call, block, keep = _c_advance_by_any_call(fake, limit, t0, h, rows)
+    finally:
+        fmus.loop.extension_module = real
+    assert keep[0].call is not real().advance
+    return call, block, keep
+
+
+def _c_advance_by_any_call(fake, limit, t0, h, rows):
     from fmus.loop import library_path
 
     out_vr = (ctypes.c_uint * 3)(7, 8, 9)
@@ -370,7 +394,8 @@ def _python_advance(fake, limit=None, t0=T0, h=STEP, rows=3):
     return (lambda k: traffic.call(traffic.handle, k)), block, (out_vr, u_vr, calls)
 
 
-MAKERS = pytest.mark.parametrize("make", [_c_advance, _python_advance], ids=["C", "Python"])
+MAKERS = pytest.mark.parametrize("make", [_c_advance, _cffi_advance, _python_advance],
+                                 ids=["C", "C through cffi", "Python"])
 
 
 @MAKERS
@@ -512,3 +537,39 @@ def test_whatever_a_step_returns_the_entry_stores_as_the_public_call(paper, pape
     assert got == _outcome(paper_sim, paper, PublicOnly(public))
     if type(u) is list and len(u) == 2:
         assert got[0] == "ValueError"           # a wrong length is refused, not cut short
+
+
+def test_the_extension_module_refuses_bad_arguments_with_an_error():
+    from fmus.loop import extension_module
+
+    advance = extension_module().advance
+    with pytest.raises(TypeError, match=r"advance\(handle, k\) takes 2 arguments \(1 given\)"):
+        advance(1)
+    with pytest.raises(ValueError, match="the handle is a null address"):
+        advance(0, 1)
+    with pytest.raises(ValueError, match="grid index -1 is negative"):
+        advance(1, -1)
+    with pytest.raises(TypeError):
+        advance("x", 1)
+
+
+def test_without_python_headers_the_extension_is_not_built_and_the_loop_uses_cffi(
+        paper, paper_sim, monkeypatch, tmp_path):
+    """No Python.h: ``extension_module`` names the directory it looked in, nothing is
+    compiled, and the loop's C call goes through cffi with the same recording."""
+    import fmus.loop.build as build
+
+    seen = _spy_advance(monkeypatch)
+    real = build.extension_module().advance
+    with_extension = _run(paper_sim, paper, paper.controller("U1")).df.to_numpy()
+    monkeypatch.setattr(build, "_module", [])
+    monkeypatch.setattr(build, "_python_headers", lambda: (str(tmp_path), ".so"))
+    monkeypatch.setenv("SWDELAY_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(FMUError, match=f"Python's headers are not in {tmp_path} "
+                                       r"\(no Python.h\)"):
+        build.extension_module()
+    through_cffi = _run(paper_sim, paper, paper.controller("U1")).df.to_numpy()
+    assert not list(tmp_path.rglob("swdelay_advance*"))
+    first, second = (t.call for t in seen)
+    assert first is real and second is not real and seen[1].handle
+    assert np.array_equal(with_extension, through_cffi, equal_nan=True)
