@@ -126,7 +126,8 @@ class SmallStep:
         (r = jb - j), so ``W window = [K; I] H`` with the Horner sum ``H = sum_{j=ja}^{jb}
         E^{jb - j} G u_j`` of :class:`controllers._tables.SlidingSum`. From step to step
         H moves on by ``E H + G u_{k-1}``, minus ``E^(N - n_tau) G u_ja`` for the term that
-        leaves (:func:`controllers._tables.horner_window`); it is summed afresh from the
+        leaves, in the same call as u_k and the prediction (the stacked product
+        :func:`controllers._tables.horner_window` adds); it is summed afresh from the
         history every :func:`refresh_steps` steps and whenever the window did not move on
         by one (a switch, the first call). At n = 2, m = 1, D/h = 1000 that replaces a
         1,000-term product and its NumPy calls by some twenty float operations.
@@ -175,33 +176,28 @@ class SmallStep:
             else:
                 self._S_key = None
         if nt > N - e:
-            w = no_window
-        elif horner is not None:
-            w = self._window_floats(k, nt, horner, W_parts[nt])
+            y = stacked(H_rows[nt], Xt, no_window)
+        elif horner is None:
+            y = stacked(H_rows[nt], Xt,
+                        hist.window(k - N + nt, k - e).dot(W_parts[nt]).tolist())
         else:
-            w = hist.window(k - N + nt, k - e).dot(W_parts[nt]).tolist()
-        y = stacked(H_rows[nt], Xt, w)
+            # the window k - N + n_tau .. k - 1 by its running sum (:meth:`_horner_tables`)
+            f, tables, refresh, full, none = horner
+            ja, st = k - N + nt, self._window_state
+            if (st is not None and st[0] == k - 1 and st[4] < refresh
+                    and 0 <= ja - st[1] <= 1):
+                _, ja0, nt0, Hs, age = st
+                Hs, y = f(tables[nt0], Hs, hist.value_floats(k - 1),
+                          hist.value_floats(ja0) if ja > ja0 else none, H_rows[nt], Xt)
+                self._window_state = (k, ja, nt, Hs, age + 1)
+            else:               # in full, and the product directly
+                Hs = full.value(k, ja, k - 1, k - 1, hist).tolist()
+                self._window_state = (k, ja, nt, Hs, 0)
+                y = stacked(H_rows[nt], Xt, hist.window(ja, k - 1).dot(W_parts[nt]).tolist())
         u = y[:m]
         self._stacked_P = y[m:]
         hist.end_step(k, u)
         return u
-
-    def _window_floats(self, k, nt, horner, W_part):
-        """The window product of the float step by running sums (:meth:`_horner_tables`);
-        the window is formula indices k - N + n_tau .. k - 1, ``W_part`` its columns for
-        the direct product."""
-        f, tables, refresh, full, none = horner
-        hist, ja, st = self._hist, k - self._N + nt, self._window_state
-        if st is not None and st[0] == k - 1 and st[4] < refresh and 0 <= ja - st[1] <= 1:
-            _, ja0, nt0, Hs, age = st
-            Hs, w = f(tables[nt0], Hs, hist.value_floats(k - 1),
-                      hist.value_floats(ja0) if ja > ja0 else none)
-            self._window_state = (k, ja, nt, Hs, age + 1)
-            return w
-        # in full, and the product directly
-        Hs = full.value(k, ja, k - 1, k - 1, hist).tolist()
-        self._window_state = (k, ja, nt, Hs, 0)
-        return hist.window(ja, k - 1).dot(W_part).tolist()
 
     def _dwell_sum_floats(self, k, nt, s, leaving, remove):
         """:meth:`_dwell_sum` on Python floats (None for an empty sum)."""

@@ -343,15 +343,19 @@ def _affine(rows: int, cols: int, subtract: bool):
 
 
 def horner_window(n: int, m: int, gain: bool = True):
-    """``f(T, H, u_in, u_out)`` -> ``(H', w)``: one step of a Horner window sum on floats.
+    """One step of a Horner window sum on floats, unrolled per size as :func:`affine`.
 
     ``H`` is the sum ``sum_j E^(jb - j) G u_j`` (n floats) over a window that gains
     ``u_in`` at its end and loses ``u_out`` at its start (zeros when nothing leaves);
     ``T`` is the flat row-major table of E (n x n), G (n x m), minus the leaving column
-    E^r G (n x m) and, with ``gain``, a gain K (m x n). Returns ``H' = E H + G u_in -
-    E^r G u_out`` (each row summed left to right, as :class:`SlidingSum` on arrays) and
-    ``w = [K H'; H']`` (``H'`` itself without ``gain``). Unrolled per size as
-    :func:`affine`.
+    E^r G (n x m) and, with ``gain``, a gain K (m x n). ``H' = E H + G u_in - E^r G
+    u_out``, each row summed left to right (as :class:`SlidingSum` on arrays).
+
+    Without ``gain``: ``f(T, H, u_in, u_out) -> (H', H')``. With ``gain``: ``f(T, H,
+    u_in, u_out, R, X) -> (H', y)``, ``y = R X + [K H'; H']`` for the (m + n) x n
+    matrix R (row-major) and n floats X: u_k and the prediction of the linear
+    predictors' stacked step in one call, each row of R X summed left to right and then
+    added to its entry of [K H'; H'], as :func:`affine` (R, X, [K H'; H']) would.
     """
     return _horner_window(operator.index(n), operator.index(m), bool(gain))
 
@@ -365,11 +369,17 @@ def _horner_window(n: int, m: int, gain: bool):
         terms += [f"T[{n * n + n * m + r * m + d}] * b[{d}]" for d in range(m)]
         lines.append(f"    h{r} = " + " + ".join(terms))
     state = f"[{', '.join(f'h{c}' for c in range(n))}]"
-    top = [" + ".join(f"T[{n * n + 2 * n * m + r * n + c}] * h{c}" for c in range(n))
-           for r in range(m if gain else 0)]
-    out = (f"H = {state}\n    return H, [{', '.join(top)}, *H]" if gain
-           else f"H = {state}\n    return H, H")
-    text = "def f(T, H, a, b):\n" + "\n".join(lines) + "\n    " + out
+    if gain:
+        top = [" + ".join(f"T[{n * n + 2 * n * m + r * n + c}] * h{c}" for c in range(n))
+               for r in range(m)]
+        parts = [f"({w})" for w in top] + [f"h{c}" for c in range(n)]
+        rows = [" + ".join(f"R[{i * n + j}] * X[{j}]" for j in range(n)) + f" + {w}"
+                for i, w in enumerate(parts)]
+        text = ("def f(T, H, a, b, R, X):\n" + "\n".join(lines)
+                + f"\n    return {state}, [{', '.join(rows)}]")
+    else:
+        text = ("def f(T, H, a, b):\n" + "\n".join(lines)
+                + f"\n    H = {state}\n    return H, H")
     namespace: dict = {}
     exec(text, namespace)  # noqa: S102
     f = namespace["f"]

@@ -164,20 +164,26 @@ def test_running_window_sum_only_where_it_pays_and_is_accurate():
 
 
 def test_horner_window_is_the_numpy_step():
+    """The generated update against NumPy, and with the gain its stacked output equals
+    :func:`affine` of R, X and [K H'; H'] bit for bit (the same sums in the same order)."""
     import pickle
 
-    from controllers._tables import horner_window
+    from controllers._tables import affine, horner_window
 
     rng = np.random.default_rng(2)
     for n, m in ((2, 1), (3, 1), (2, 2)):
         E, G, C, K = (rng.normal(size=s) for s in ((n, n), (n, m), (n, m), (m, n)))
-        H, a, b = rng.normal(size=n), rng.normal(size=m), rng.normal(size=m)
+        R = rng.normal(size=(m + n, n))
+        H, a, b, X = (rng.normal(size=s) for s in (n, m, m, n))
         f = horner_window(n, m)
         T = tuple(np.concatenate([E.ravel(), G.ravel(), -C.ravel(), K.ravel()]).tolist())
-        Hn, w = f(T, H.tolist(), a.tolist(), b.tolist())
+        Hn, y = f(T, H.tolist(), a.tolist(), b.tolist(), R.ravel().tolist(), X.tolist())
         want = E @ H + G @ a - C @ b
         assert np.allclose(Hn, want, rtol=1e-14, atol=1e-14)
-        assert np.allclose(w, np.concatenate([K @ want, want]), rtol=1e-14, atol=1e-14)
+        assert np.allclose(y, R @ X + np.concatenate([K @ want, want]), rtol=1e-14,
+                           atol=1e-14)
+        w = [sum(K[r, c] * Hn[c] for c in range(n)) for r in range(m)] + Hn
+        assert y == affine(m + n, n)(R.ravel().tolist(), X.tolist(), w)
         assert pickle.loads(pickle.dumps(f)) is f
         plain = horner_window(n, m, gain=False)
         Hp, same = plain(T[:n * (n + 2 * m)], H.tolist(), a.tolist(), b.tolist())
