@@ -126,8 +126,8 @@ class SmallStep:
         (r = jb - j), so ``W window = [K; I] H`` with the Horner sum ``H = sum_{j=ja}^{jb}
         E^{jb - j} G u_j`` of :class:`controllers._tables.SlidingSum`. From step to step
         H moves on by ``E H + G u_{k-1}``, minus ``E^(N - n_tau) G u_ja`` for the term that
-        leaves, in the same call as u_k and the prediction (the stacked product
-        :func:`controllers._tables.horner_window` adds); it is summed afresh from the
+        leaves, in the same call as the prediction P = E^(N - n_tau) X_t + H and u_k = K P
+        (:func:`controllers._tables.horner_window`); it is summed afresh from the
         history every :func:`refresh_steps` steps and whenever the window did not move on
         by one (a switch, the first call). At n = 2, m = 1, D/h = 1000 that replaces a
         1,000-term product and its NumPy calls by some twenty float operations.
@@ -136,9 +136,10 @@ class SmallStep:
         m = 1, 48,100 against 46,900 instructions per call). Only for the exact
         discretisation with ``shift >= 0``, where the window ends at u_{k-1} and every
         input in it is final when step k runs; and only if [K; I] E^r G reproduces the
-        stacked columns (it does by construction; the check keeps a change elsewhere
-        from going unnoticed). Returns (f, its table for each n_tau of the step before,
-        the refresh interval, the sliding sum that gives H in full, m zeros).
+        stacked columns and K E^(N - n_tau) the rows M(n_tau) (they do by construction;
+        the check keeps a change elsewhere from going unnoticed). Returns (f, its table
+        for each n_tau of the step before, the refresh interval, the sliding sum that
+        gives H in full, m zeros, E^(N - n_tau) row-major for each n_tau).
         """
         if self._e != 1 or self._shift < 0 or len(self._tail_sums) != 1:
             return None
@@ -148,8 +149,11 @@ class SmallStep:
         N = S.flat.shape[1] // m - 1
         refresh = refresh_steps([self._avg_powers[0].table])
         rebuilt = np.vstack([K, np.eye(n)]) @ S.flat[:, m:]
+        gains = K @ H[:, m:]
         if (refresh < MIN_REFRESH
-                or not np.allclose(rebuilt, W[:, m:], rtol=0, atol=1e-12 * np.max(np.abs(W)))):
+                or not np.allclose(rebuilt, W[:, m:], rtol=0, atol=1e-12 * np.max(np.abs(W)))
+                or not np.allclose(gains, H[:, :m], rtol=0,
+                                   atol=1e-12 * np.max(np.abs(H[:, :m])))):
             return None
         # for each n_tau of the step before: E, G, -E^(N - n_tau) G (block n_tau of the
         # columns: the term leaving then) and K, row-major
@@ -159,7 +163,8 @@ class SmallStep:
         tables = list(map(tuple, np.hstack([np.tile(fixed, (count, 1)),
                                             -leaving.reshape(count, n * m),
                                             np.tile(K.ravel(), (count, 1))]).tolist()))
-        return horner_window(n, m), tables, refresh, S, [0.0] * m
+        E_rows = [tuple(r) for r in H[:, m:].reshape(count, -1).tolist()]
+        return horner_window(n, m), tables, refresh, S, [0.0] * m, E_rows
 
     def _step_floats(self, k, x, nt, s):
         """:meth:`step` of the stacked tables on Python floats (see :meth:`_float_tables`);
@@ -182,13 +187,13 @@ class SmallStep:
                         hist.window(k - N + nt, k - e).dot(W_parts[nt]).tolist())
         else:
             # the window k - N + n_tau .. k - 1 by its running sum (:meth:`_horner_tables`)
-            f, tables, refresh, full, none = horner
+            f, tables, refresh, full, none, E_rows = horner
             ja, st = k - N + nt, self._window_state
             if (st is not None and st[0] == k - 1 and st[4] < refresh
                     and 0 <= ja - st[1] <= 1):
                 _, ja0, nt0, Hs, age = st
                 Hs, y = f(tables[nt0], Hs, hist.value_floats(k - 1),
-                          hist.value_floats(ja0) if ja > ja0 else none, H_rows[nt], Xt)
+                          hist.value_floats(ja0) if ja > ja0 else none, E_rows[nt], Xt)
                 self._window_state = (k, ja, nt, Hs, age + 1)
             else:               # in full, and the product directly
                 Hs = full.value(k, ja, k - 1, k - 1, hist).tolist()

@@ -352,10 +352,10 @@ def horner_window(n: int, m: int, gain: bool = True):
     u_out``, each row summed left to right (as :class:`SlidingSum` on arrays).
 
     Without ``gain``: ``f(T, H, u_in, u_out) -> (H', H')``. With ``gain``: ``f(T, H,
-    u_in, u_out, R, X) -> (H', y)``, ``y = R X + [K H'; H']`` for the (m + n) x n
-    matrix R (row-major) and n floats X: u_k and the prediction of the linear
-    predictors' stacked step in one call, each row of R X summed left to right and then
-    added to its entry of [K H'; H'], as :func:`affine` (R, X, [K H'; H']) would.
+    u_in, u_out, R, X) -> (H', y)`` with ``y = [K P; P]`` and ``P = R X + H'`` for the n x n
+    matrix R (row-major) and n floats X: u_k = K P and the prediction of a predictor
+    whose window sum is H', in one call; each row of R X is summed left to right and
+    then added to its entry of H', as :func:`affine` (R, X, H') would, and so is K P.
     """
     return _horner_window(operator.index(n), operator.index(m), bool(gain))
 
@@ -370,13 +370,13 @@ def _horner_window(n: int, m: int, gain: bool):
         lines.append(f"    h{r} = " + " + ".join(terms))
     state = f"[{', '.join(f'h{c}' for c in range(n))}]"
     if gain:
-        top = [" + ".join(f"T[{n * n + 2 * n * m + r * n + c}] * h{c}" for c in range(n))
+        lines += [f"    p{i} = " + " + ".join(f"R[{i * n + j}] * X[{j}]" for j in range(n))
+                  + f" + h{i}" for i in range(n)]
+        top = [" + ".join(f"T[{n * n + 2 * n * m + r * n + c}] * p{c}" for c in range(n))
                for r in range(m)]
-        parts = [f"({w})" for w in top] + [f"h{c}" for c in range(n)]
-        rows = [" + ".join(f"R[{i * n + j}] * X[{j}]" for j in range(n)) + f" + {w}"
-                for i, w in enumerate(parts)]
+        y = ", ".join(top + [f"p{i}" for i in range(n)])
         text = ("def f(T, H, a, b, R, X):\n" + "\n".join(lines)
-                + f"\n    return {state}, [{', '.join(rows)}]")
+                + f"\n    return {state}, [{y}]")
     else:
         text = ("def f(T, H, a, b):\n" + "\n".join(lines)
                 + f"\n    H = {state}\n    return H, H")

@@ -38,12 +38,15 @@ class _RunningSums(NamedTuple):
     """The tables of the float step's running window sums
     (:meth:`ExactPredictor._running_sums`); per mode, None where it has none."""
 
-    #: ``(T, H, u_in, u_out) -> (H', H')``: H' = E H + G u_in - C u_out on floats
+    #: ``(T, H, u_in, u_out, R, X) -> (H', [K P; P])``, H' = E H + G u_in - C u_out and
+    #: P = R X + H' on floats: the only segment slides, and u_k and the prediction
+    slide: Callable
+    #: ``(T, H, u_in, u_out) -> (H', H')``: the same H' alone
     window: Callable
     #: ``(C, u, H) -> H - C u`` on floats
     remove: Callable
-    #: per mode, T = (E, G, -E^N G) row-major: the only segment slides
-    slide: list
+    #: per mode i, per gain mode g: T = (E_i, G_i, -E_i^N G_i, K_g) row-major
+    slide_tables: list
     #: per mode, T = (E, G, 0): the last segment gains a term
     extend: list
     #: per mode, E^q G for q = 0 .. N row-major: the term the first segment loses
@@ -211,6 +214,7 @@ class ExactPredictor(Controller):
         if self._e != 1 or shift < 0:
             return None
         slide, extend, leaving, refresh = [], [], [], []
+        gains = [K_g.ravel().tolist() for K_g in self._K]
         for E_i, C, pw in zip(self._E, self._cols, self._powers):
             r = refresh_steps([pw.table])
             refresh.append(r)
@@ -221,29 +225,29 @@ class ExactPredictor(Controller):
                 continue
             # C holds E^q G for q = N .. 0, left to right, m columns each
             E, G = E_i.ravel().tolist(), C[:, N * m:].ravel().tolist()
-            slide.append(tuple(E + G + (-C[:, :m]).ravel().tolist()))
+            sliding = E + G + (-C[:, :m]).ravel().tolist()
+            slide.append([tuple(sliding + K_g) for K_g in gains])
             extend.append(tuple(E + G + [0.0] * (n * m)))
             blocks = C.reshape(n, N + 1, m)[:, ::-1].transpose(1, 0, 2)
             leaving.append([tuple(b) for b in blocks.reshape(N + 1, n * m).tolist()])
         if all(t is None for t in slide):
             return None
-        return _RunningSums(horner_window(n, m, gain=False), affine(n, m, subtract=True),
-                            slide, extend, leaving, refresh, [0.0] * m)
+        return _RunningSums(horner_window(n, m), horner_window(n, m, gain=False),
+                            affine(n, m, subtract=True), slide, extend, leaving, refresh,
+                            [0.0] * m)
 
     def _sum_floats(self, part, k, i, ja, jb, jf):
         """The window sum ``sum_{j=ja}^{jb} E_i^(jb - j) G_i u_j`` of mode i + 1 at step k
-        (a list of n floats) for ``part`` 0 (the horizon's only segment), 1 (the first of
-        several) or 2 (the last of several), inputs final up to jf: moved on from the
-        sum of step k - 1 as :meth:`_running_sums` describes where that applies, else in
-        full (the segment's :class:`controllers._tables.SlidingSum`)."""
+        (a list of n floats) for ``part`` 0 (the horizon's only segment, in full: its
+        running update is :meth:`_one_segment_floats`'), 1 (the first of several) or 2
+        (the last of several), inputs final up to jf: moved on from the sum of step
+        k - 1 as :meth:`_running_sums` describes where that applies, else in full (the
+        segment's :class:`controllers._tables.SlidingSum`)."""
         run, st, hist = self._floats[5], self._window_states[part], self._hist
-        if (run is not None and run.slide[i] is not None and st is not None
+        if (part and run is not None and run.slide_tables[i] is not None and st is not None
                 and st[0] == k - 1 and st[1] == i and st[5] < run.refresh[i]
-                and st[2] == ja - (part != 2) and st[3] == jb - (part != 1)):
-            if part == 0:
-                H, _ = run.window(run.slide[i], st[4], hist.value_floats(jb),
-                                  hist.value_floats(ja - 1))
-            elif part == 1:
+                and st[2] == ja - (part == 1) and st[3] == jb - (part == 2)):
+            if part == 1:
                 H = run.remove(run.leaving[i][jb - ja + 1], hist.value_floats(ja - 1), st[4])
             else:
                 H, _ = run.window(run.extend[i], st[4], hist.value_floats(jb), run.zeros)
@@ -350,14 +354,27 @@ class ExactPredictor(Controller):
     def _one_segment_floats(self, k, x, i, i1):
         """:meth:`_step_floats` when the horizon is one segment of mode i + 1 (no switch
         in (k, k + N - e]; ``i1`` indexes the next switch): the same operations, without
-        the walk. The gain's mode at k + N + 1 - e is that of switch i1 if it falls there."""
-        powers, gains, transition, gain, zeros, _ = self._floats
+        the walk. The gain's mode at k + N + 1 - e is that of switch i1 if it falls there.
+        Where the segment's window sum continues from step k - 1 (:meth:`_running_sums`),
+        it moves on in the same call as P = E_i^N x + H and u_k = K P."""
+        powers, gains, transition, gain, zeros, run = self._floats
         hist, N, e, sw = self._hist, self._N, self._e, self._sw
-        S = self._sum_floats(0, k, i, k - N, k - e, k - 1 + min(hist.shift, 0))
-        P = self._P = transition(powers[i][N], x if type(x) is list else x.tolist(), S)
-        self._interior = {}
         g = self._sw_modes[i1] if i1 < len(sw) and sw[i1] <= k + N + 1 - e else i + 1
-        u = gain(gains[g - 1], P, zeros)
+        xs = x if type(x) is list else x.tolist()
+        st = self._window_states[0]
+        self._interior = {}
+        if (run is not None and run.slide_tables[i] is not None and st is not None
+                and st[0] == k - 1 and st[1] == i and st[5] < run.refresh[i]):
+            # the window k - N .. k - 1 one on from that of step k - 1
+            H, y = run.slide(run.slide_tables[i][g - 1], st[4], hist.value_floats(k - 1),
+                             hist.value_floats(k - 1 - N), powers[i][N], xs)
+            self._window_states[0] = (k, i, k - N, k - 1, H, st[5] + 1)
+            m = self.n_inputs
+            u, self._P = y[:m], y[m:]
+        else:
+            S = self._sum_floats(0, k, i, k - N, k - e, k - 1 + min(hist.shift, 0))
+            P = self._P = transition(powers[i][N], xs, S)
+            u = gain(gains[g - 1], P, zeros)
         hist.end_step(k, u)
         return u
 

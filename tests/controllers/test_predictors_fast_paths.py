@@ -164,8 +164,8 @@ def test_running_window_sum_only_where_it_pays_and_is_accurate():
 
 
 def test_horner_window_is_the_numpy_step():
-    """The generated update against NumPy, and with the gain its stacked output equals
-    :func:`affine` of R, X and [K H'; H'] bit for bit (the same sums in the same order)."""
+    """The generated update against NumPy, and with the gain its output [K P; P], P = R X
+    + H', equals that of :func:`affine` bit for bit (the same sums in the same order)."""
     import pickle
 
     from controllers._tables import affine, horner_window
@@ -173,17 +173,17 @@ def test_horner_window_is_the_numpy_step():
     rng = np.random.default_rng(2)
     for n, m in ((2, 1), (3, 1), (2, 2)):
         E, G, C, K = (rng.normal(size=s) for s in ((n, n), (n, m), (n, m), (m, n)))
-        R = rng.normal(size=(m + n, n))
+        R = rng.normal(size=(n, n))
         H, a, b, X = (rng.normal(size=s) for s in (n, m, m, n))
         f = horner_window(n, m)
         T = tuple(np.concatenate([E.ravel(), G.ravel(), -C.ravel(), K.ravel()]).tolist())
         Hn, y = f(T, H.tolist(), a.tolist(), b.tolist(), R.ravel().tolist(), X.tolist())
         want = E @ H + G @ a - C @ b
         assert np.allclose(Hn, want, rtol=1e-14, atol=1e-14)
-        assert np.allclose(y, R @ X + np.concatenate([K @ want, want]), rtol=1e-14,
-                           atol=1e-14)
-        w = [sum(K[r, c] * Hn[c] for c in range(n)) for r in range(m)] + Hn
-        assert y == affine(m + n, n)(R.ravel().tolist(), X.tolist(), w)
+        P = R @ X + want
+        assert np.allclose(y, np.concatenate([K @ P, P]), rtol=1e-14, atol=1e-14)
+        P = affine(n, n)(R.ravel().tolist(), X.tolist(), Hn)
+        assert y == affine(m, n)(K.ravel().tolist(), P, [0.0] * m) + P
         assert pickle.loads(pickle.dumps(f)) is f
         plain = horner_window(n, m, gain=False)
         Hp, same = plain(T[:n * (n + 2 * m)], H.tolist(), a.tolist(), b.tolist())
@@ -252,7 +252,7 @@ def test_running_segment_sums_of_the_exact_predictor_agree_with_the_numpy_path(s
         A, B, K, delay=N * h, h=h, signal=signal, history=history,
         true_delay=(N + 3) * h if history == "published" else None) for _ in range(2))
     running = floats._floats[-1]
-    assert running is not None and all(t is not None for t in running.slide)
+    assert running is not None and all(t is not None for t in running.slide_tables)
     assert running.refresh == [N] * 3           # the powers known, E^0 .. E^N
     numpy_path._floats = None
     u_history = rng.normal(size=m)
@@ -288,8 +288,8 @@ def test_running_sums_of_the_exact_predictor_only_where_they_apply():
     fast[1] += 60.0 * np.eye(2)                 # e^(0.6 r) passes GROWTH within 3 steps
     K_fast[1] = -place_poles(fast[1], B[1], [-1.0, -2.0]).gain_matrix
     parts = running(fast, K_fast)
-    assert parts.slide[1] is None and parts.extend[1] is None and parts.leaving[1] is None
-    assert parts.slide[0] is not None and parts.refresh[1] < 32
+    assert parts.slide_tables[1] is None and parts.extend[1] is None and parts.leaving[1] is None
+    assert parts.slide_tables[0] is not None and parts.refresh[1] < 32
 
 
 def _run_from(ctrl, k0, states, sigmas):
