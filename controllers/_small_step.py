@@ -168,7 +168,7 @@ class SmallStep:
 
     def _step_floats(self, k, x, nt, s):
         """:meth:`step` of the stacked tables on Python floats (see :meth:`_float_tables`);
-        returns u_k as a list (``begin_step`` has run)."""
+        returns u_k as a list (the history's ``begin_step`` has run where it is lazy)."""
         (H_rows, powers, leaving, stacked, power, remove, no_window, zeros, W_parts,
          horner) = self._floats
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs

@@ -111,16 +111,22 @@ class InputHistory:
     the same thing for their zero history).
 
     Every value is written twice, at ``i`` and ``i + L`` with ``i = j mod L``, so any
-    window of at most L consecutive formula indices is one contiguous slice. The output
-    u_k is written lazily at the start of the next step, so that a prediction evaluated
-    after the call still sees the window as the formulas saw it.
+    window of at most L consecutive formula indices is one contiguous slice. Where the
+    formulas at step k read formula index k (``reads_k``: the compat scheme, windows to
+    u_k) or a history ahead of the plant makes it an output not yet computed
+    (``shift < 0``), the output u_k is written lazily at the start of the next step, so
+    that a prediction evaluated after the call still sees the window as the formulas saw
+    it (:attr:`lazy`: call :meth:`begin_step` at each step). Otherwise no formula of
+    step k reads where u_k goes (index k + shift > k - 1), and :meth:`end_step` writes
+    it at once.
 
     Memory: ``16 L m`` bytes with ``L = N + max(shift, 0) + 2``.
     """
 
-    def __init__(self, n_inputs: int, N: int, shift: int = 0):
+    def __init__(self, n_inputs: int, N: int, shift: int = 0, reads_k: bool = True):
         self.N = int(N)
         self.shift = int(shift)
+        self.lazy = bool(reads_k) or self.shift < 0
         self.L = self.N + max(self.shift, 0) + 2
         self.buf = np.zeros((2 * self.L, n_inputs))
         self.flat = self.buf.reshape(-1)
@@ -134,7 +140,8 @@ class InputHistory:
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         del state["_cells"]                      # a memoryview does not pickle
-        state.pop("begin_step", None)            # nor does a bound method of the instance
+        state.pop("begin_step", None)            # nor do bound methods of the instance
+        state.pop("end_step", None)
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -150,6 +157,8 @@ class InputHistory:
         self._zero = [0.0] * self.m
         if self.m == 1:
             self.begin_step = self._begin_step_scalar
+            if not self.lazy:
+                self.end_step = self._end_step_scalar
 
     def _begin_step_scalar(self, k: int) -> None:
         """:meth:`begin_step` for one input given as a list of one float, stores inlined."""
@@ -176,11 +185,21 @@ class InputHistory:
         if self.shift <= 0:
             self._write(k, self._zero)
 
+    def _end_step_scalar(self, k: int, u: list) -> None:
+        """:meth:`end_step` for one input given as a list of one float, not :attr:`lazy`
+        (then k + shift >= 0)."""
+        i = (k + self.shift) % self.L
+        self._cells[i] = self._cells[i + self.L] = u[0]
+
     def end_step(self, k: int, u: np.ndarray) -> None:
-        """Remember u_k; it is committed by the next :meth:`begin_step`."""
+        """Remember u_k: committed by the next :meth:`begin_step` where :attr:`lazy`,
+        else written now."""
         if k + self.shift >= 0:
-            self.pending = u
-            self.pending_k = k
+            if self.lazy:
+                self.pending = u
+                self.pending_k = k
+            else:
+                self._write(k + self.shift, u)
 
     def _write(self, j: int, value) -> None:
         if type(value) is list:         # a few Python floats: scalar stores are cheaper

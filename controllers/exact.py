@@ -132,7 +132,7 @@ class ExactPredictor(Controller):
         the first- and last-segment sliding sums of each mode."""
         self._first_sums = [SlidingSum(E, C, m) for E, C in zip(self._E, self._cols)]
         self._last_sums = [SlidingSum(E, C, m) for E, C in zip(self._E, self._cols)]
-        self._hist = InputHistory(m, N, shift)
+        self._hist = InputHistory(m, N, shift, reads_k=self._e == 0)
         if self._floats is not None:
             self._hist.use_floats()
 
@@ -317,7 +317,8 @@ class ExactPredictor(Controller):
                 f"sigma = {sigma} at t = {self._t0 + k * self.h!r} but the signal given to "
                 f"ExactPredictor has mode {modes[i0]} there")
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
-        hist.begin_step(k)
+        if hist.lazy:
+            hist.begin_step(k)
         i1 = bisect_right(sw, k + N - e, i0)
         if self._floats is not None:
             if i1 == i0 + 1:

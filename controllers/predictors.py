@@ -68,7 +68,7 @@ class _LinearPredictor(SmallStep, Controller):
         self._full = None
         if with_dwell_part:
             self._dwell_tables(A, B, h, N, n_top, cols_by_mode)
-        self._hist = InputHistory(B.shape[2], N, shift)
+        self._hist = InputHistory(B.shape[2], N, shift, reads_k=self._e == 0)
         self._shift = shift
         self._q = len(averaged)
         self._stacked = self._stacked_tables(N, n_top)
@@ -158,10 +158,12 @@ class _LinearPredictor(SmallStep, Controller):
         """u_k of (4) or (12); the prediction is left to :meth:`predict` (small problems:
         computed with u_k, see :meth:`_stacked_tables`)."""
         if self._floats is not None:
-            self._hist.begin_step(k)
+            if self._hist.lazy:
+                self._hist.begin_step(k)
             return self._step_floats(k, x, self._n_tau, self._s0 - 1)
         hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
-        hist.begin_step(k)
+        if hist.lazy:
+            hist.begin_step(k)
         nt = self._n_tau
         s = self._s0 - 1
         if self._stacked is not None:
