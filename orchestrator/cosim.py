@@ -446,6 +446,8 @@ class CoSimulation:
                             else (None, None))
         # x(t_k) as a list of floats for a law that steps on them (no array, no copy)
         x_floats = fast and controller.loop_takes_floats
+        # such a law returns u_k as a list of m floats: one input is one scalar store
+        one_float = x_floats and n_u == 1
         n_x = len(ports.states)
         # scalar stores through memoryviews cost a fifth of NumPy's item assignment
         cells, taus = memoryview(block.reshape(-1)), memoryview(TAU)
@@ -469,13 +471,14 @@ class CoSimulation:
                     if (status := set_mode(comp, mode_vr, 1, mode_address)) > 1:
                         checked(status, mode_name)
                     mode_set = sigma
-                xk = cells[k * width:k * width + n_x].tolist() if x_floats else X[k]
+                row = k * width
+                xk = cells[row:row + n_x].tolist() if x_floats else X[k]
                 if fast:
                     u, tau = call(k, xk, sigma), controller.tau
                     # one float from the float path, else the public call's conversion
                     # and NumPy's store (the same checks and coercions)
-                    if n_u == 1 and type(u) is list and len(u) == 1 and type(u[0]) is float:
-                        cells[k * width + u_cell] = u[0]
+                    if one_float and type(u) is list:
+                        cells[row + u_cell] = u[0]
                     else:
                         U[k] = u if type(u) is np.ndarray else np.array(u, dtype=float)
                     if type(tau) is float:
