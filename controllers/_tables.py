@@ -407,9 +407,50 @@ def _horner_window(n: int, m: int, gain: bool):
     return f
 
 
+def two_segments(n: int, m: int):
+    """``f(C, b, H1, T, H2, a, R1, X, R2, K) -> (H1', H2', [u; P])``: a step of a horizon
+    of two segments on floats, unrolled per size as :func:`affine`.
+
+    The first segment's window sum loses a term, ``H1' = H1 - C b`` (C: n x m); the last
+    one's gains one, ``H2' = E H2 + G a`` (T: E then G, row-major, as the first
+    n (n + m) entries of a :func:`horner_window` table); then ``P = R2 (R1 X + H1') +
+    H2'`` and ``u = K P`` (R1, R2: n x n, K: m x n). Each sum is taken left to right, as
+    :func:`affine` takes it.
+    """
+    return _two_segments(operator.index(n), operator.index(m))
+
+
+@functools.cache
+def _two_segments(n: int, m: int):
+    lines = []
+    for r in range(n):
+        lines.append(f"    g{r} = H1[{r}] - ("
+                     + " + ".join(f"C[{r * m + d}] * b[{d}]" for d in range(m)) + ")")
+        lines.append("    h{0} = ".format(r) + " + ".join(
+            [f"T[{r * n + c}] * H2[{c}]" for c in range(n)]
+            + [f"T[{n * n + r * m + d}] * a[{d}]" for d in range(m)]))
+    for r in range(n):
+        lines.append(f"    p{r} = " + " + ".join(f"R1[{r * n + c}] * X[{c}]" for c in range(n))
+                     + f" + g{r}")
+    for r in range(n):
+        lines.append(f"    q{r} = " + " + ".join(f"R2[{r * n + c}] * p{c}" for c in range(n))
+                     + f" + h{r}")
+    top = [" + ".join(f"K[{r * n + c}] * q{c}" for c in range(n)) for r in range(m)]
+    ends = ", ".join(f"[{', '.join(f'{v}{c}' for c in range(n))}]" for v in "gh")
+    text = ("def f(C, b, H1, T, H2, a, R1, X, R2, K):\n" + "\n".join(lines)
+            + f"\n    return {ends}, [{', '.join(top + [f'q{c}' for c in range(n)])}]")
+    namespace: dict = {}
+    exec(text, namespace)  # noqa: S102
+    f = namespace["f"]
+    f.__name__ = f.__qualname__ = f"_two_segments_{n}_{m}"
+    f.__module__ = __name__
+    return f
+
+
 def __getattr__(name: str):
-    """``_affine_R_C_S``: :func:`affine` (R, C, bool(S)), and ``_horner_N_M_G``:
-    :func:`horner_window` (N, M, bool(G)), for unpickling a float step."""
+    """``_affine_R_C_S``: :func:`affine` (R, C, bool(S)), ``_horner_N_M_G``:
+    :func:`horner_window` (N, M, bool(G)) and ``_two_segments_N_M``: :func:`two_segments`
+    (N, M), for unpickling a float step."""
     parts = name.split("_")
     if (len(parts) == 5 and parts[:2] == ["", "affine"] and parts[4] in ("0", "1")
             and all(p.isascii() and p.isdigit() for p in parts[2:4])):
@@ -417,4 +458,7 @@ def __getattr__(name: str):
     if (len(parts) == 5 and parts[:2] == ["", "horner"] and parts[4] in ("0", "1")
             and all(p.isascii() and p.isdigit() for p in parts[2:4])):
         return _horner_window(int(parts[2]), int(parts[3]), parts[4] == "1")
+    if (len(parts) == 5 and parts[:3] == ["", "two", "segments"]
+            and all(p.isascii() and p.isdigit() for p in parts[3:5])):
+        return _two_segments(int(parts[3]), int(parts[4]))
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

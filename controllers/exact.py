@@ -23,6 +23,7 @@ from controllers._tables import (
     column_powers,
     flat_reversed,
     horner_window,
+    two_segments,
 )
 from controllers.base import Controller
 from controllers.protocol import ControllerInputs
@@ -45,6 +46,9 @@ class _RunningSums(NamedTuple):
     window: Callable
     #: ``(C, u, H) -> H - C u`` on floats
     remove: Callable
+    #: the step of a horizon of two segments, both sums moved on
+    #: (:func:`controllers._tables.two_segments`)
+    two: Callable
     #: per mode i, per gain mode g: T = (E_i, G_i, -E_i^N G_i, K_g) row-major
     slide_tables: list
     #: per mode, T = (E, G, 0): the last segment gains a term
@@ -233,8 +237,8 @@ class ExactPredictor(Controller):
         if all(t is None for t in slide):
             return None
         return _RunningSums(horner_window(n, m), horner_window(n, m, gain=False),
-                            affine(n, m, subtract=True), slide, extend, leaving, refresh,
-                            [0.0] * m)
+                            affine(n, m, subtract=True), two_segments(n, m), slide, extend,
+                            leaving, refresh, [0.0] * m)
 
     def _sum_floats(self, part, k, i, ja, jb, jf):
         """The window sum ``sum_{j=ja}^{jb} E_i^(jb - j) G_i u_j`` of mode i + 1 at step k
@@ -384,13 +388,36 @@ class ExactPredictor(Controller):
         holds several segments: switches ``i0 + 1 .. i1 - 1`` fall in (k, k + N - e].
         The first segment ends at switch i0 + 1 and the last starts at switch i1 - 1
         (their sums by :meth:`_sum_floats`); an interior segment's sum is kept from one
-        step to the next once its inputs are final. Returns u_k as a list."""
-        powers, gains, transition, gain, zeros, _ = self._floats
+        step to the next once its inputs are final. With two segments whose sums both
+        continue from step k - 1, the step is one call
+        (:func:`controllers._tables.two_segments`). Returns u_k as a list."""
+        powers, gains, transition, gain, zeros, run = self._floats
         hist, N, e, sw, modes = self._hist, self._N, self._e, self._sw, self._sw_modes
         jf = k - 1 + min(hist.shift, 0)
         b, i = sw[i0 + 1], modes[i0] - 1
+        xs = x if type(x) is list else x.tolist()
+        if i1 == i0 + 2 and run is not None:
+            first, last, j = self._window_states[1], self._window_states[2], modes[i0 + 1] - 1
+            if (first is not None and last is not None and run.extend[i] is not None
+                    and run.extend[j] is not None and first[0] == k - 1 == last[0]
+                    and first[1] == i and first[3] == b - N - 1 and first[5] < run.refresh[i]
+                    and last[1] == j and last[2] == b - N and last[5] < run.refresh[j]):
+                # the first window k - N .. b - N - 1 lost u_(k-N-1), the last b - N ..
+                # k - 1 gained u_(k-1); the gain's mode at k + N is that of switch i1 if
+                # it falls there
+                g = modes[i1] if i1 < len(sw) and sw[i1] <= k + N else j + 1
+                H1, H2, y = run.two(run.leaving[i][b - k], hist.value_floats(k - N - 1),
+                                    first[4], run.extend[j], last[4], hist.value_floats(k - 1),
+                                    powers[i][b - k], xs, powers[j][k + N - b], gains[g - 1])
+                self._window_states[1] = (k, i, k - N, b - N - 1, H1, first[5] + 1)
+                self._window_states[2] = (k, j, b - N, k - 1, H2, last[5] + 1)
+                self._interior = {}
+                m = self.n_inputs
+                u, self._P = y[:m], y[m:]
+                hist.end_step(k, u)
+                return u
         S = self._sum_floats(1, k, i, k - N, b - N - e, jf)
-        P = transition(powers[i][b - k], x if type(x) is list else x.tolist(), S)
+        P = transition(powers[i][b - k], xs, S)
         cache = {}
         for s in range(i0 + 1, i1 - 1):
             a, b, i = sw[s], sw[s + 1], modes[s] - 1

@@ -190,6 +190,49 @@ def test_horner_window_is_the_numpy_step():
         assert Hp == Hn and same is Hp and pickle.loads(pickle.dumps(plain)) is plain
 
 
+def test_two_segments_is_the_numpy_step():
+    import pickle
+
+    from controllers._tables import two_segments
+
+    rng = np.random.default_rng(6)
+    for n, m in ((2, 1), (3, 1), (2, 2)):
+        C, E, G, R1, R2, K = (rng.normal(size=s) for s in ((n, m), (n, n), (n, m), (n, n),
+                                                          (n, n), (m, n)))
+        H1, H2, a, b, X = (rng.normal(size=s) for s in (n, n, m, m, n))
+        f = two_segments(n, m)
+        T = np.concatenate([E.ravel(), G.ravel(), np.zeros(n * m)]).tolist()
+        g, h, y = f(C.ravel().tolist(), b.tolist(), H1.tolist(), T, H2.tolist(), a.tolist(),
+                    R1.ravel().tolist(), X.tolist(), R2.ravel().tolist(), K.ravel().tolist())
+        P = R2 @ (R1 @ X + H1 - C @ b) + E @ H2 + G @ a
+        for got, want in ((g, H1 - C @ b), (h, E @ H2 + G @ a), (y, np.concatenate([K @ P, P]))):
+            assert np.allclose(got, want, rtol=1e-13, atol=1e-13)
+        assert pickle.loads(pickle.dumps(f)) is f
+
+
+def test_a_pickled_exact_predictor_continues_exactly():
+    """Its running tables hold generated functions (found again by name)."""
+    import pickle
+
+    from controllers import ExactPredictor
+
+    rng = np.random.default_rng(8)
+    A, B, K = ref.random_system(rng, p=3, n=2, m=1)
+    sigmas = ref.random_modes(rng, 3, STEPS + N + 2, N + 5, 2 * N)
+    ctrl = ExactPredictor(A, B, K, delay=N * 0.01, h=0.01,
+                          signal=ref.signal_from_steps(sigmas, 0.01))
+    assert ctrl._floats[-1] is not None
+    states = rng.normal(size=(STEPS, 2))
+    ctrl.reset(0.0)
+    for k in range(STEPS // 2):
+        ctrl(k * 0.01, states[k], int(sigmas[k]))
+    twin = pickle.loads(pickle.dumps(ctrl))
+    for k in range(STEPS // 2, STEPS):
+        x, sigma = states[k], int(sigmas[k])
+        assert ctrl(k * 0.01, x, sigma).tobytes() == twin(k * 0.01, x, sigma).tobytes()
+        assert ctrl.prediction.tobytes() == twin.prediction.tobytes()
+
+
 def test_no_float_step_above_the_size_limit():
     ctrl, *_ = _controllers("U2", 3, 2, delay=N * H, h=H, tau_d=TAU_D)
     assert ctrl._stacked is not None and ctrl._floats is None
