@@ -334,6 +334,17 @@ class SlidingSum:
         return H
 
 
+def _generated(text: str, name: str):
+    """The function ``f`` that ``text`` defines, named ``name`` in this module: a name
+    :func:`__getattr__` resolves again, so that pickle finds it by reference."""
+    namespace: dict = {}
+    exec(text, namespace)  # noqa: S102
+    f = namespace["f"]
+    f.__name__ = f.__qualname__ = name
+    f.__module__ = __name__
+    return f
+
+
 def affine(rows: int, cols: int, subtract: bool = False):
     """``f(A, x, b)`` = A x + b (or b - A x) on Python floats, unrolled for these sizes.
 
@@ -352,13 +363,8 @@ def _affine(rows: int, cols: int, subtract: bool):
     for i in range(rows):
         dot = " + ".join(f"A[{i * cols + j}] * x[{j}]" for j in range(cols)) or "0.0"
         rows_text.append(f"b[{i}] - ({dot})" if subtract else f"{dot} + b[{i}]")
-    namespace: dict = {}
-    exec(f"def f(A, x, b):\n    return [{', '.join(rows_text)}]", namespace)  # noqa: S102
-    f = namespace["f"]
-    # a name this module resolves (__getattr__ below), so that pickle finds it by reference
-    f.__name__ = f.__qualname__ = f"_affine_{rows}_{cols}_{int(subtract)}"
-    f.__module__ = __name__
-    return f
+    return _generated(f"def f(A, x, b):\n    return [{', '.join(rows_text)}]",
+                      f"_affine_{rows}_{cols}_{int(subtract)}")
 
 
 def horner_window(n: int, m: int, gain: bool = True):
@@ -399,12 +405,7 @@ def _horner_window(n: int, m: int, gain: bool):
     else:
         text = ("def f(T, H, a, b):\n" + "\n".join(lines)
                 + f"\n    H = {state}\n    return H, H")
-    namespace: dict = {}
-    exec(text, namespace)  # noqa: S102
-    f = namespace["f"]
-    f.__name__ = f.__qualname__ = f"_horner_{n}_{m}_{int(gain)}"
-    f.__module__ = __name__
-    return f
+    return _generated(text, f"_horner_{n}_{m}_{int(gain)}")
 
 
 def two_segments(n: int, m: int):
@@ -439,12 +440,7 @@ def _two_segments(n: int, m: int):
     ends = ", ".join(f"[{', '.join(f'{v}{c}' for c in range(n))}]" for v in "gh")
     text = ("def f(C, b, H1, T, H2, a, R1, X, R2, K):\n" + "\n".join(lines)
             + f"\n    return {ends}, [{', '.join(top + [f'q{c}' for c in range(n)])}]")
-    namespace: dict = {}
-    exec(text, namespace)  # noqa: S102
-    f = namespace["f"]
-    f.__name__ = f.__qualname__ = f"_two_segments_{n}_{m}"
-    f.__module__ = __name__
-    return f
+    return _generated(text, f"_two_segments_{n}_{m}")
 
 
 def __getattr__(name: str):
