@@ -55,8 +55,10 @@ class _RunningSums(NamedTuple):
     extend: list
     #: per mode, E^q G for q = 0 .. N row-major: the term the first segment loses
     leaving: list
-    #: per mode, the steps between two full sums
+    #: per mode, the steps between two full sums of the only segment's sum
     refresh: list
+    #: the same for the first and last of several segments (0: always in full)
+    refresh_several: int
     #: m zeros (nothing leaves the last segment)
     zeros: list
 
@@ -182,8 +184,9 @@ class ExactPredictor(Controller):
         NumPy products); the window sums are running sums where
         :meth:`_running_sums` applies, else NumPy products.
         """
-        # the power tables and the running sums' leaving columns
-        entries = p * (N + 1) * (n * n + n * m)
+        # the power tables, and the running sums' leaving columns where they apply
+        running = self._e == 1 and shift >= 0
+        entries = p * (N + 1) * (n * n + (n * m if running else 0))
         if (n * (n + m) > FLOAT_SIZE or entries > FLOAT_ENTRIES
                 or any(pw.table is None for pw in self._powers)):
             return None
@@ -208,12 +211,16 @@ class ExactPredictor(Controller):
         - the last one starts at the last switch and gains a term: ``H <- E_i H + G_i
           u_jb``.
 
-        A sum is taken afresh from the history every
-        :func:`controllers._small_step.refresh_steps` steps of its mode and whenever the
-        step before did not sum the same window one term back (a switch entered or left
-        the horizon, the first call). Only for the exact discretisation with
-        ``shift >= 0``, where every input of these windows is final when step k runs,
-        and only for the modes whose refresh interval is at least ``MIN_REFRESH``.
+        A sum is taken afresh from the history whenever the step before did not sum the
+        same window one term back (a switch entered or left the horizon, the first call),
+        and at the latest every :func:`controllers._small_step.refresh_steps` steps: of
+        its own mode's powers for the only segment, of every mode's for the first and
+        last of several, whose sums enter the prediction through the other segments'
+        powers too (with each mode's own interval, one unstable system with N = 1500
+        drifted to 1.03e-12 of max |u| from the NumPy path; with every mode's, 4.2e-13).
+        Only for the exact discretisation with ``shift >= 0``, where every input of these
+        windows is final when step k runs, and only for the modes whose interval is at
+        least ``MIN_REFRESH`` (for several segments, the interval of every mode).
         """
         if self._e != 1 or shift < 0:
             return None
@@ -236,9 +243,12 @@ class ExactPredictor(Controller):
             leaving.append([tuple(b) for b in blocks.reshape(N + 1, n * m).tolist()])
         if all(t is None for t in slide):
             return None
+        # the first or last of several sums enters P through the other segments' powers
+        several = refresh_steps([pw.table for pw in self._powers])
         return _RunningSums(horner_window(n, m), horner_window(n, m, gain=False),
                             affine(n, m, subtract=True), two_segments(n, m), slide, extend,
-                            leaving, refresh, [0.0] * m)
+                            leaving, refresh, several if several >= MIN_REFRESH else 0,
+                            [0.0] * m)
 
     def _sum_floats(self, part, k, i, ja, jb, jf):
         """The window sum ``sum_{j=ja}^{jb} E_i^(jb - j) G_i u_j`` of mode i + 1 at step k
@@ -249,7 +259,7 @@ class ExactPredictor(Controller):
         segment's :class:`controllers._tables.SlidingSum`)."""
         run, st, hist = self._floats[5], self._window_states[part], self._hist
         if (part and run is not None and run.slide_tables[i] is not None and st is not None
-                and st[0] == k - 1 and st[1] == i and st[5] < run.refresh[i]
+                and st[0] == k - 1 and st[1] == i and st[5] < run.refresh_several
                 and st[2] == ja - (part == 1) and st[3] == jb - (part == 2)):
             if part == 1:
                 H = run.remove(run.leaving[i][jb - ja + 1], hist.value_floats(ja - 1), st[4])
@@ -400,8 +410,9 @@ class ExactPredictor(Controller):
             first, last, j = self._window_states[1], self._window_states[2], modes[i0 + 1] - 1
             if (first is not None and last is not None and run.extend[i] is not None
                     and run.extend[j] is not None and first[0] == k - 1 == last[0]
-                    and first[1] == i and first[3] == b - N - 1 and first[5] < run.refresh[i]
-                    and last[1] == j and last[2] == b - N and last[5] < run.refresh[j]):
+                    and first[1] == i and first[3] == b - N - 1
+                    and first[5] < run.refresh_several and last[1] == j
+                    and last[2] == b - N and last[5] < run.refresh_several):
                 # the first window k - N .. b - N - 1 lost u_(k-N-1), the last b - N ..
                 # k - 1 gained u_(k-1); the gain's mode at k + N is that of switch i1 if
                 # it falls there

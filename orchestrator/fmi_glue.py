@@ -388,14 +388,14 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
 def _advance_call(library):
     """``swd_loop_advance`` as the ``advance`` of the extension module
     (:func:`fmus.loop.extension_module`: about 300 instructions a call, against 2,600
-    through cffi), or where that cannot be built (no Python headers), through cffi on
-    ``library``: the same C function on the same state."""
+    through cffi), or where that cannot be built (no Python headers, a cache that cannot
+    be written), through cffi on ``library``: the same C function on the same state."""
     from fmus.loop import extension_module
     from swdelay.errors import FMUError
 
     try:
         return extension_module().advance
-    except FMUError:
+    except (FMUError, OSError):
         return _raw(library.swd_loop_advance, "int (*)(size_t, int64_t)")
 
 

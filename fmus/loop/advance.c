@@ -16,11 +16,14 @@
 
 /* advance(handle, k) -> status: handle is the address of a swd_advance (an
  * fmus.loop.abi.AdvanceState the caller keeps alive), k the grid index; the status is
- * that of swd_loop_advance (0: the step went through). */
+ * that of swd_loop_advance (0: the step went through).  Only the types, a null handle
+ * and a negative k are checked: like the cffi call it replaces, it trusts the caller
+ * (orchestrator.fmi_glue.loop_advance) with the address and with k < rows. */
 static PyObject *advance(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     const swd_advance *state;
     long long k;
+    int status;
 
     (void)module;
     if (nargs != 2) {
@@ -40,7 +43,12 @@ static PyObject *advance(PyObject *module, PyObject *const *args, Py_ssize_t nar
         PyErr_Format(PyExc_ValueError, "advance: grid index %lld is negative", k);
         return NULL;
     }
-    return PyLong_FromLong(swd_loop_advance(state, (int64_t)k));
+    /* the FMI calls run without the GIL, as through cffi: other Python threads (a Dask
+     * worker's) go on meanwhile; the FMU's logger callback takes the GIL itself */
+    Py_BEGIN_ALLOW_THREADS
+    status = swd_loop_advance(state, (int64_t)k);
+    Py_END_ALLOW_THREADS
+    return PyLong_FromLong(status);
 }
 
 static PyMethodDef methods[] = {

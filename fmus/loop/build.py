@@ -76,16 +76,28 @@ def library_path() -> Path:
 
 def extension_module():
     """The CPython extension module of ``advance.c`` (its ``advance(handle, k)``), compiled
-    on first use into the cache and loaded once per process.
+    on first use into the cache and loaded once per process; a failure is remembered
+    too, so that a process tries (and runs the compiler) once.
 
     Raises
     ------
     FMUError
         If no C compiler is found, Python's headers (``Python.h``) are missing, or
-        compilation fails.
+        compilation or loading fails.
+    OSError
+        If the cache cannot be written.
     """
-    if _module:
-        return _module[0]
+    if not _module:
+        try:
+            _module.append(_build_extension())
+        except (FMUError, OSError) as exc:
+            _module.append(exc)
+    if isinstance(_module[0], BaseException):
+        raise _module[0]
+    return _module[0]
+
+
+def _build_extension():
     include, suffix = _python_headers()
     if not (Path(include) / "Python.h").is_file():
         raise FMUError(f"Python's headers are not in {include} (no Python.h); the Python "
@@ -104,7 +116,6 @@ def extension_module():
         spec.loader.exec_module(module)
     except ImportError as exc:
         raise FMUError(f"loading {target} failed: {exc}") from None
-    _module.append(module)
     return module
 
 

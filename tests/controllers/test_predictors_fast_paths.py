@@ -297,6 +297,7 @@ def test_running_segment_sums_of_the_exact_predictor_agree_with_the_numpy_path(s
     running = floats._floats[-1]
     assert running is not None and all(t is not None for t in running.slide_tables)
     assert running.refresh == [N] * 3           # the powers known, E^0 .. E^N
+    assert running.refresh_several == N
     numpy_path._floats = None
     u_history = rng.normal(size=m)
     error, ages = _against_the_numpy_path(floats, numpy_path, sigmas, 2400, u_history)
@@ -333,6 +334,7 @@ def test_running_sums_of_the_exact_predictor_only_where_they_apply():
     parts = running(fast, K_fast)
     assert parts.slide_tables[1] is None and parts.extend[1] is None and parts.leaving[1] is None
     assert parts.slide_tables[0] is not None and parts.refresh[1] < 32
+    assert parts.refresh_several == 0           # several segments: every mode's powers
 
 
 def _run_from(ctrl, k0, states, sigmas):

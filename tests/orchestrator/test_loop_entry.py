@@ -539,7 +539,8 @@ def test_whatever_a_step_returns_the_entry_stores_as_the_public_call(paper, pape
         assert got[0] == "ValueError"           # a wrong length is refused, not cut short
 
 
-def test_the_extension_module_refuses_bad_arguments_with_an_error():
+def test_the_extension_module_refuses_bad_types_a_null_handle_and_a_negative_k():
+    """What it checks (like the cffi call, it trusts the loop with the address)."""
     from fmus.loop import extension_module
 
     advance = extension_module().advance
@@ -573,3 +574,43 @@ def test_without_python_headers_the_extension_is_not_built_and_the_loop_uses_cff
     first, second = (t.call for t in seen)
     assert first is real and second is not real and seen[1].handle
     assert np.array_equal(with_extension, through_cffi, equal_nan=True)
+
+
+def test_a_failed_build_is_tried_once_per_process(monkeypatch, tmp_path):
+    """A compiler that fails: FMUError with its messages, and the second call raises the
+    same error without running the compiler again."""
+    import fmus.loop.build as build
+
+    counter = tmp_path / "calls"
+    cc = tmp_path / "cc.sh"
+    cc.write_text(f"#!/bin/sh\necho x >> {counter}\necho 'cc: broken' >&2\nexit 1\n")
+    cc.chmod(0o755)
+    monkeypatch.setattr(build, "_module", [])
+    monkeypatch.setenv("CC", str(cc))
+    monkeypatch.setenv("SWDELAY_CACHE", str(tmp_path / "cache"))
+    for _ in range(2):
+        with pytest.raises(FMUError, match="(?s)compiling the Python loop's extension module "
+                                           "failed .*cc: broken"):
+            build.extension_module()
+    assert counter.read_text().count("x") == 1
+
+
+def test_a_cache_that_cannot_be_written_falls_back_to_cffi(paper, paper_sim, monkeypatch):
+    import fmus.loop.build as build
+
+    seen = _spy_advance(monkeypatch)
+    real = build.extension_module().advance
+    want = _run(paper_sim, paper, paper.controller("U1")).df.to_numpy()
+
+    def read_only(*_args):
+        raise OSError(30, "Read-only file system")
+
+    monkeypatch.setattr(build, "_module", [])
+    monkeypatch.setattr(build, "_python_headers", lambda: (build.sysconfig.get_paths()[
+        "include"], ".cpython-test.so"))               # a module not yet in the cache
+    monkeypatch.setattr(build, "_compile", read_only)
+    with pytest.raises(OSError, match="Read-only file system"):
+        build.extension_module()
+    got = _run(paper_sim, paper, paper.controller("U1")).df.to_numpy()
+    assert seen[0].call is real and seen[1].call is not real
+    assert np.array_equal(want, got, equal_nan=True)
