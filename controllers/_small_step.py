@@ -41,10 +41,14 @@ def refresh_steps(tables) -> int:
       relative to P (measured 0.07-0.23 r eps ||E^N|| on unstable modes with long
       delays, up to 1.2e-11 of max |u| without this bound).
 
-    With both, the running float step differed from the NumPy path by at most 2.6e-13
+    With both, U1's running float step differed from the NumPy path by at most 2.6e-13
     of max |u|, |P| on 76 random systems (the direct float step: at most 1.6e-13), and
     by at most 1.2e-13 on oscillatory and unstable ones with N up to 4,000 (direct: at
-    most 6e-15); the paper's U1 gets a refresh every 63 steps.
+    most 6e-15); the paper's U1 gets a refresh every 63 steps. The exact predictor's
+    running sums (:meth:`controllers.exact.ExactPredictor._running_sums`), on 222 random
+    configurations (123 with running sums; one to several segments, both histories,
+    unstable modes with N up to 1,500): at most 7.4e-13, in a system where its direct
+    float step differs by 1.0e-12 too.
 
     The Frobenius norm bounds the 2-norm from above and costs no SVD.
     """
