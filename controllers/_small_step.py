@@ -47,8 +47,8 @@ def refresh_steps(tables) -> int:
     most 6e-15); the paper's U1 gets a refresh every 63 steps. The exact predictor's
     running sums (:meth:`controllers.exact.ExactPredictor._running_sums`), on 222 random
     configurations (123 with running sums; one to several segments, both histories,
-    unstable modes with N up to 1,500): at most 7.4e-13, in a system where its direct
-    float step differs by 1.0e-12 too.
+    unstable modes with N up to 1,500): at most 7.4e-13, in a system where the float
+    step with the sums of several segments taken in full differs by 1.0e-12.
 
     The Frobenius norm bounds the 2-norm from above and costs no SVD.
     """
