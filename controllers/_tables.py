@@ -427,7 +427,7 @@ def _two_segments(n: int, m: int):
     for r in range(n):
         lines.append(f"    g{r} = H1[{r}] - ("
                      + " + ".join(f"C[{r * m + d}] * b[{d}]" for d in range(m)) + ")")
-        lines.append("    h{0} = ".format(r) + " + ".join(
+        lines.append(f"    h{r} = " + " + ".join(
             [f"T[{r * n + c}] * H2[{c}]" for c in range(n)]
             + [f"T[{n * n + r * m + d}] * a[{d}]" for d in range(m)]))
     for r in range(n):

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import copy
 from bisect import bisect_right
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 

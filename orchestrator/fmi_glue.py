@@ -331,9 +331,10 @@ def loop_advance(fmu, calls: LoopCalls, fmi_version: int, traced: bool, out_vr: 
     of ``block`` (C-contiguous, one row per grid point); the wall-clock limit ``limit``
     (seconds, None: none) starts now. Untraced FMI 2, it is ``swd_loop_advance`` of
     ``fmus/loop/loop.c`` (called as :func:`_advance_call` says): one call from Python
-    instead of three, the same FMI calls on the same functions, the same checks. Otherwise, or without a C compiler, it is the
-    same work from Python with ``calls`` and ``time.perf_counter``; an exception of
-    fmpy's traced wrappers becomes the status it reports.
+    instead of three, the same FMI calls on the same functions, the same checks.
+    Otherwise, or without a C compiler, it is the same work from Python with ``calls``
+    and ``time.perf_counter``; an exception of fmpy's traced wrappers becomes the status
+    it reports.
     """
     if not (block.flags.c_contiguous and block.dtype == np.float64 and block.ndim == 2):
         raise ValueError("loop_advance: the recording must be a C-contiguous 2-d float64 "

@@ -2,8 +2,11 @@
 
 The parsing of callgrind's dump files and the difference of the two runs are checked on
 made-up dumps; one real run (when valgrind is on the machine) must order the loops as
-their designs do: compiled < the floor < the loop with the C core < Python loop < naive.
-Nothing here depends on the machine's speed: the counts are instructions, not times.
+their designs do: compiled < the floor < the loop with the C core, and the floor < the
+Python loop without the prediction < with it < naive. (Whether the C core through ctypes
+or the float step in Python costs less is not a design property: since 2026-12-24 they
+are within a few per cent of each other at U1's paper sizes.) Nothing here depends on
+the machine's speed: the counts are instructions, not times.
 """
 
 import re
@@ -64,4 +67,5 @@ def test_a_real_count_orders_the_loops_as_designed():
         int(c.replace(",", "")) for c in [c.strip() for c in row.strip("|").split("|")][1:6])
     floor_row = next(line for line in proc.stdout.splitlines() if "floor" in line)
     floor = int(re.search(r"\| ([\d,]+) \|", floor_row).group(1).replace(",", ""))
-    assert 0 < compiled < floor < core < bare < python < naive
+    assert 0 < compiled < floor < core < naive
+    assert floor < bare < python < naive

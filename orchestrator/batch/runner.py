@@ -189,8 +189,8 @@ class Design:
     signal -- the Python law by its ``with_signal`` (the tables of the first sample's
     law shared; a third-party law without one is rebuilt by the scenario), the compiled
     twin by :meth:`fmus.controller.CompiledController.with_signal` from the same
-    zero-order holds, without the Python law. ``tests/engine/test_worker_cache.py`` checks that the records
-    and series equal those of uncached runs bit for bit.
+    zero-order holds, without the Python law. ``tests/engine/test_worker_cache.py``
+    checks that the records and series equal those of uncached runs bit for bit.
     """
 
     def __init__(self, scenario):
