@@ -156,8 +156,9 @@ class InputHistory:
         """Take the values to write as lists of Python floats (scalar stores, no arrays)."""
         self._zero = [0.0] * self.m
         if self.m == 1:
-            self.begin_step = self._begin_step_scalar
-            if not self.lazy:
+            if self.lazy:
+                self.begin_step = self._begin_step_scalar
+            else:
                 self.end_step = self._end_step_scalar
 
     def _begin_step_scalar(self, k: int) -> None:

@@ -415,9 +415,9 @@ class ExactPredictor(Controller):
                     and first[5] < run.refresh_several and last[1] == j
                     and last[2] == b - N and last[5] < run.refresh_several):
                 # the first window k - N .. b - N - 1 lost u_(k-N-1), the last b - N ..
-                # k - 1 gained u_(k-1); the gain's mode at k + N is that of switch i1 if
-                # it falls there
-                g = modes[i1] if i1 < len(sw) and sw[i1] <= k + N else j + 1
+                # k - 1 gained u_(k-1); the gain's mode at k + N + 1 - e is that of
+                # switch i1 if it falls there
+                g = modes[i1] if i1 < len(sw) and sw[i1] <= k + N + 1 - e else j + 1
                 H1, H2, y = run.two(run.leaving[i][b - k], hist.value_floats(k - N - 1),
                                     first[4], run.extend[j], last[4], hist.value_floats(k - 1),
                                     powers[i][b - k], xs, powers[j][k + N - b], gains[g - 1])

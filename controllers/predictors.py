@@ -157,13 +157,12 @@ class _LinearPredictor(SmallStep, Controller):
     def step(self, k, x, sigma):
         """u_k of (4) or (12); the prediction is left to :meth:`predict` (small problems:
         computed with u_k, see :meth:`_stacked_tables`)."""
-        if self._floats is not None:
-            if self._hist.lazy:
-                self._hist.begin_step(k)
-            return self._step_floats(k, x, self._n_tau, self._s0 - 1)
-        hist, N, e, m = self._hist, self._N, self._e, self.n_inputs
+        hist = self._hist
         if hist.lazy:
             hist.begin_step(k)
+        if self._floats is not None:
+            return self._step_floats(k, x, self._n_tau, self._s0 - 1)
+        N, e, m = self._N, self._e, self.n_inputs
         nt = self._n_tau
         s = self._s0 - 1
         if self._stacked is not None:

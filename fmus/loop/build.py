@@ -43,10 +43,13 @@ _memo: dict[str, Path] = {}
 _module: list = []
 
 
-def content_hash() -> str:
-    """SHA-256 over the builder version, the flags and the source."""
-    h = hashlib.sha256(f"{LIBRARY_STEM}/{BUILDER_VERSION}/{' '.join(CFLAGS)}/".encode())
-    h.update(SOURCE.read_bytes())
+def content_hash(stem: str = LIBRARY_STEM, flags=CFLAGS, sources=(SOURCE,),
+                 extra: str = "") -> str:
+    """SHA-256 over the name, the builder version, the flags, ``extra`` and the sources
+    (by default: the library's)."""
+    h = hashlib.sha256(f"{stem}/{BUILDER_VERSION}/{' '.join(flags)}/{extra}".encode())
+    for source in sources:
+        h.update(source.read_bytes())
     return h.hexdigest()
 
 
@@ -102,11 +105,9 @@ def _build_extension():
     if not (Path(include) / "Python.h").is_file():
         raise FMUError(f"Python's headers are not in {include} (no Python.h); the Python "
                        "loop calls the closed-loop library through cffi")
-    h = hashlib.sha256(f"{EXTENSION_NAME}/{BUILDER_VERSION}/{' '.join(EXTENSION_CFLAGS)}/{include}/"
-                       f"{suffix}/".encode())
-    for source in (SOURCE, EXTENSION_SOURCE):
-        h.update(source.read_bytes())
-    target = cache_dir() / f"{EXTENSION_NAME}-{h.hexdigest()[:20]}{suffix}"
+    digest = content_hash(EXTENSION_NAME, EXTENSION_CFLAGS, (SOURCE, EXTENSION_SOURCE),
+                          f"{include}/{suffix}/")
+    target = cache_dir() / f"{EXTENSION_NAME}-{digest[:20]}{suffix}"
     if not target.is_file():
         _compile(target, "the Python loop's extension module",
                  [*EXTENSION_CFLAGS, f"-I{include}", str(EXTENSION_SOURCE)])
