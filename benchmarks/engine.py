@@ -28,6 +28,11 @@ ROOT = Path(__file__).resolve().parents[1]
 GRID_N = (2, 10, 50)
 GRID_P = (3, 30)
 GRID_D = (100, 1000, 10000)
+#: ``direct_max`` that sums every window directly: U2's input sum is then the folded
+#: c(l) = (1/p) sum_i K_i E_i^(l-1) G_i, (D/h + 1) m^2 terms per step whatever p is -- the
+#: p-independent form, which the core's own choice (running tails where cheaper) never
+#: exceeds by design.
+FOLDED = 10**12
 
 
 def _cpu_seconds(timer, steps: int) -> float:
@@ -40,7 +45,7 @@ def _cpu_seconds(timer, steps: int) -> float:
     return (time.process_time_ns() - start) * 1e-9
 
 
-def scaling_table(cases, name: str, budget: Budget) -> dict:
+def scaling_table(cases, name: str, budget: Budget, direct_max: int | None = None) -> dict:
     """{case: (seconds per compiled step, core bytes)} for ``name`` on each case.
 
     Runs record x, u, u_delayed and tau but not the prediction (``record_prediction=False``,
@@ -51,7 +56,8 @@ def scaling_table(cases, name: str, budget: Budget) -> dict:
     (``time.process_time_ns``): the whole run is one single-threaded C call, so the CPU time
     is the step's own cost, while the wall time of sub-microsecond steps on a shared
     machine measures the other processes' load. Cases with the same n are sampled in
-    turn, round after round.
+    turn, round after round. ``direct_max`` is the C twin's (None: the core's own choice;
+    :data:`FOLDED`: the p-independent form).
     """
     from benchmarks.loop import CosimTimer
 
@@ -62,13 +68,14 @@ def scaling_table(cases, name: str, budget: Budget) -> dict:
         try:
             for case in group:
                 k1 = case.N + 500
-                probe = CosimTimer(case, name, 4 * k1, "compiled", record_prediction=False)
+                probe = CosimTimer(case, name, 4 * k1, "compiled", record_prediction=False,
+                                   direct_max=direct_max)
                 per = max((_cpu_seconds(probe, 4 * k1) - _cpu_seconds(probe, k1)) / (3 * k1),
                           1e-8)
                 probe.close()
                 extra = max(20_000, int(budget.seconds / per))
                 timers.append(CosimTimer(case, name, k1 + extra, "compiled",
-                                         record_prediction=False))
+                                         record_prediction=False, direct_max=direct_max))
                 spans.append((k1, extra))
             samples = [[] for _ in group]
             for _ in range(max(3, budget.repeats)):

@@ -37,10 +37,15 @@ def build_fmu(case: Case, system):
 
 
 class CosimTimer:
-    """Runs of one case and controller, reusing one FMU instance and one controller."""
+    """Runs of one case and controller, reusing one FMU instance and one controller.
+
+    ``direct_max`` (compiled engines only) is passed to the C twin: None for the core's own
+    choice of direct and running window sums, :data:`benchmarks.engine.FOLDED` for every
+    sum direct.
+    """
 
     def __init__(self, case: Case, name: str, horizon_steps: int, engine: str = "python",
-                 record_prediction: bool = True):
+                 record_prediction: bool = True, direct_max: int | None = None):
         from orchestrator.cosim import CoSimulation
 
         self.case, self.engine, self.record_prediction = case, engine, record_prediction
@@ -50,7 +55,8 @@ class CosimTimer:
         if engine != "python":          # the C twin built once, not at every run
             from orchestrator.engine import compiled_twin
 
-            self.controller = compiled_twin(self.controller)
+            options = {} if direct_max is None else {"direct_max": direct_max}
+            self.controller = compiled_twin(self.controller, **options)
         if engine == "python-core":     # the Python loop stepping the C core through ctypes
             self.engine = "python"
         self.sim = CoSimulation(build_fmu(case, system))

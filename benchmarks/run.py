@@ -59,6 +59,7 @@ class Plan:
     compiled: tuple = ()              # co-sim (case, controller) also run with engine="compiled"
     core_loop: tuple = ()             # co-sim (case, controller) also in the Python loop + C core
     scaling: tuple = ()               # cases of the compiled engine's scaling table (U2)
+    folded: tuple = ()                # the same in the p-independent form (engine.FOLDED)
     core_cases: tuple = ()            # (case, controller): the controller core alone
     budget: Budget = field(default_factory=Budget)
     cosim_budget: Budget = field(default_factory=lambda: Budget(seconds=0.2, repeats=3))
@@ -81,6 +82,7 @@ FULL = Plan(
     compiled=tuple((c(2, 3, 1000), name) for name in CONTROLLERS),
     core_loop=((c(2, 3, 1000), "U1"),),
     scaling=tuple(c(n, p, N) for N in (100, 1000, 10000) for p in (3, 30) for n in (2, 10, 50)),
+    folded=tuple(c(n, p, N) for N in (1000, 10000) for p in (3, 30) for n in (2, 10, 50)),
     core_cases=tuple((c(2, 3, 1000), name) for name in CONTROLLERS),
 )
 
@@ -91,7 +93,7 @@ QUICK = Plan(
     batch_samples=(1, 2), batch_controllers=("U1",), batch_samples_compiled=(1, 2),
     batch_cpu_samples=(1, 2), batch_cpu_samples_compiled=(1, 3),
     compiled=((c(2, 3, 100), "U1"),), core_loop=((c(2, 3, 100), "U1"),),
-    scaling=(c(2, 3, 100),),
+    scaling=(c(2, 3, 100),), folded=(c(2, 3, 100),),
     core_cases=((c(2, 3, 100), "U1"),),
     budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
     cosim_budget=Budget(seconds=0.02, repeats=3, max_steps=2000),
@@ -153,10 +155,13 @@ def measure_dostep(results: Results, plan: Plan) -> None:
 
 
 def measure_engine(results: Results, plan: Plan) -> None:
-    """The compiled engine's scaling table (U2) and the controller core alone."""
-    from benchmarks.engine import core_step_s, scaling_table
+    """The compiled engine's scaling table (U2), in the core's choice and in the folded form,
+    and the controller core alone."""
+    from benchmarks.engine import FOLDED, core_step_s, scaling_table
 
     results.extra["scaling"] = scaling_table(plan.scaling, "U2", plan.cosim_budget)
+    results.extra["scaling-folded"] = scaling_table(plan.folded, "U2", plan.cosim_budget,
+                                                    direct_max=FOLDED)
     quick = plan is QUICK
     results.extra["core"] = {(name, case): core_step_s(name, case,
                                                        steps=20_000 if quick else 200_000)

@@ -96,11 +96,13 @@ def engine_rows(results: Results) -> list[Row]:
     for (name, case), step in results.extra.get("core", {}).items():
         rows.append(Row(f"C loop limit: {name} core step alone", case.label, us(step), "", "",
                         "", ""))
-    for case, (step, nbytes) in results.extra.get("scaling", {}).items():
-        # a difference of two runs can vanish in the noise: not a time, so not shown as one
-        shown = us(step) if step and step > 0 else "n/a (noise)"
-        rows.append(Row("compiled engine step U2, no P recorded", case.label,
-                        f"{shown}; core {nbytes / 2**20:.3g} MiB", "", "", "", ""))
+    for key, what in (("scaling", "compiled engine step U2, no P recorded"),
+                      ("scaling-folded", "compiled engine step U2, folded form, no P recorded")):
+        for case, (step, nbytes) in results.extra.get(key, {}).items():
+            # a difference of two runs can vanish in the noise: not a time, so not shown
+            shown = us(step) if step and step > 0 else "n/a (noise)"
+            rows.append(Row(what, case.label, f"{shown}; core {nbytes / 2**20:.3g} MiB", "",
+                            "", "", ""))
     for args, seconds in results.extra.get("startup", {}).items():
         rows.append(Row(f"start-up: swdelay {args}", "fresh process", f"{seconds:.2f} s", "",
                         "", f"< {STARTUP_TARGET_S:g} s (quiet machine)",
@@ -108,11 +110,19 @@ def engine_rows(results: Results) -> list[Row]:
     return rows
 
 
+def _steps(results: Results, key: str) -> dict:
+    """{case: seconds per step} of one scaling table, without the steps lost in the noise."""
+    return {case: step for case, (step, _) in results.extra.get(key, {}).items()
+            if step and step > 0}       # a difference of two runs can vanish in the noise
+
+
 def engine_scaling_rows(results: Results) -> list[Row]:
     """Ratios of the compiled engine's scaling table (U2, no P): p = 30 / p = 3 at each n and
-    D/h, and D/h x10 at each n and p (linear in D/h: at most 10x)."""
-    table = {case: step for case, (step, _) in results.extra.get("scaling", {}).items()
-             if step and step > 0}       # a difference of two runs can vanish in the noise
+    D/h, and D/h x10 at each n and p (linear in D/h: at most 10x); then the same p ratio in
+    the folded form (every sum direct, ``benchmarks.engine.FOLDED``), whose cost does not
+    depend on p, and the core's own choice against that form at the same case (at most
+    the p-independent cost: the core takes running tails only where they are cheaper)."""
+    table, folded = _steps(results, "scaling"), _steps(results, "scaling-folded")
     rows = []
     for case, step in sorted(table.items(), key=lambda kv: (kv[0].N, kv[0].n, kv[0].p)):
         wide = Case(case.n, case.m, 30, case.N)
@@ -126,6 +136,18 @@ def engine_scaling_rows(results: Results) -> list[Row]:
             ratio = table[longer] / step
             rows.append(Row("compiled U2: cost D/h x10", f"{case.label} -> D/h={longer.N}",
                             times(ratio), "", "", "<= 10x", status(ratio <= 10.0)))
+    for case, step in sorted(folded.items(), key=lambda kv: (kv[0].N, kv[0].n, kv[0].p)):
+        wide = Case(case.n, case.m, 30, case.N)
+        if case.p == 3 and wide in folded:
+            ratio = folded[wide] / step
+            rows.append(Row("compiled U2, folded form: cost p=30 / p=3",
+                            f"{case.label} -> p=30", times(ratio), "", "",
+                            f"<= {P_RATIO_TARGET:g}x", status(ratio <= P_RATIO_TARGET)))
+        if case in table:
+            ratio = table[case] / step
+            rows.append(Row("compiled U2: core's choice / folded form", case.label,
+                            times(ratio), "", "", f"<= {P_RATIO_TARGET:g}x",
+                            status(ratio <= P_RATIO_TARGET)))
     return rows
 
 

@@ -60,11 +60,19 @@ def _library() -> ctypes.CDLL:
     return lib
 
 
-def compiled_twin(controller):
+def compiled_twin(controller, **options):
     """The :class:`fmus.controller.CompiledController` that steps like ``controller``.
 
     A compiled controller is returned as it is; a controller of :mod:`controllers`
     (U1, U2, exact, state-feedback, single-mode) is mirrored from its ``describe()``.
+
+    Parameters
+    ----------
+    controller : object
+    **options
+        For a mirrored controller, passed on to
+        :meth:`fmus.controller.CompiledController.like` (``direct_max``: the core's choice
+        of direct and running window sums by default).
 
     Raises
     ------
@@ -88,7 +96,7 @@ def compiled_twin(controller):
     d = describe()
     # the Python controller's zero-order holds, so that both step the same coefficients;
     # the core's own direct/running choice of window sums (CTRL_DIRECT_SIZE, core.h)
-    return CompiledController.like(d, zoh=_zoh_of(cls.__module__, d))
+    return CompiledController.like(d, zoh=_zoh_of(cls.__module__, d), **options)
 
 
 def _zoh_of(module: str, d: dict) -> dict:

@@ -37,15 +37,18 @@ typedef struct {
  * (benchmarks/README.md, "The compiled engine"). */
 #define CTRL_DIRECT_SIZE 128
 /* The cost of one running sum's update in units of directly summed coefficients, besides
- * its 4 (n^2 + n m) (measured: 80-90 ns per tail at n = 2 against 0.15-0.3 ns per
- * coefficient; the update's matrix-vector products cost about twice a directly summed
- * coefficient each: with 2 (n^2 + n m) U2 at n = 50, m = 5, p = 3, D/h = 1000 took the
- * running tails at 15.4 us per step where the folded sum takes 13.0 us): what the choice
- * between U2's folded input sum (O(N m^2), independent of p) and its q running tails
- * weighs.  (512 would be closer to the -O3 dot's cost, but at
- * the paper's sizes it moves U2's recorded prediction to within 1.06e-12 of the Python
- * loop's direct sums, past the engine tests' 1e-12; 256 keeps it at 9e-13.) */
-#define CTRL_RUNNING_TERMS 256
+ * its 4 (n^2 + n m) products (the update's matrix-vector products cost about twice a
+ * directly summed coefficient each: with 2 (n^2 + n m) U2 at n = 50, m = 5, p = 3,
+ * D/h = 1000 took the running tails at 15.4 us per step where the folded sum takes
+ * 13.0 us): what the choice between U2's folded input sum (O(N m^2), independent of p)
+ * and its q running tails weighs.  U2's tails move on in one pass (sums_value_all), about
+ * 15 ns per tail at n = 2 against 0.19 ns per directly summed coefficient; at n = 2,
+ * m = 1, p = 3 the two forms cost the same near D/h = 500 (0.128 us running against
+ * 0.132 us folded at 600, 0.097 against 0.093 at 300, the core alone), where this weight
+ * puts the switch.  (Before the one-pass update a tail cost 80-90 ns and the weight was
+ * 256; either way the paper's U2 takes the running tails, as the Python loop does, which
+ * keeps its recorded prediction within 9e-13 of the Python loop's.) */
+#define CTRL_RUNNING_TERMS 128
 /* Full recomputation of a running sum every this many steps (SlidingSum.refresh). */
 #define CTRL_REFRESH 512
 
@@ -173,6 +176,8 @@ int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg
 void sums_init(Sliding *S, const double *flat, int64_t Q, const Powers *pw, double *H);
 void sums_value(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int64_t jb, int64_t jf,
                 double *out);
+void sums_value_all(ctrl_controller *c, Sliding *S, int count, int64_t k, int64_t ja,
+                    int64_t jb, int64_t jf, double *out);
 
 /* Allocate count zeroed objects for ptr from the controller c's allocator; true on failure. */
 #define NEW(ptr, count) (((ptr) = mem_alloc(&c->mem, (size_t)(count), sizeof *(ptr))) == NULL)

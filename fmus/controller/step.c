@@ -105,8 +105,7 @@ static void tails(ctrl_controller *c, int64_t k, int64_t nt)
     int64_t N = c->cfg.N, e = c->cfg.e;
     int64_t jf = k - 1 + (c->cfg.shift < 0 ? c->cfg.shift : 0);
     if (c->tails_k == k) return;
-    for (int a = 0; a < c->q; ++a)
-        sums_value(c, &c->tail[a], k, k - N + nt, k - e, jf, c->tails_v + (size_t)a * c->cfg.n);
+    sums_value_all(c, c->tail, c->q, k, k - N + nt, k - e, jf, c->tails_v);
     c->tails_k = k;
 }
 

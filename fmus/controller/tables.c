@@ -143,15 +143,10 @@ double *tbl_flat_reversed(const Mem *mem, const double *X, int64_t Q, int r, int
 }
 
 /* Eight partial sums: without them the loop waits on one add's latency per term. */
-static double dot(const double *a, const double *w, int64_t len)
+double tbl_dot_long(const double *a, const double *w, int64_t len)
 {
     double s[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     int64_t t = 0;
-    if (len <= 3) {     /* the running sums' one-column terms: the same additions below */
-        double s0 = len > 0 ? a[0] * w[0] : 0.0, s1 = len > 1 ? a[1] * w[1] : 0.0;
-        double s2 = len > 2 ? a[2] * w[2] : 0.0;
-        return ((s0 + s1) + (s2 + 0.0)) + 0.0;
-    }
     for (; t + 8 <= len; t += 8)
         for (int i = 0; i < 8; ++i) s[i] += a[t + i] * w[t + i];
     for (; t < len; ++t) s[t & 7] += a[t] * w[t];
@@ -162,7 +157,7 @@ void tbl_flat_dot(const double *flat, int rows, int64_t W, int64_t offset, const
                   int64_t len, double *out, int accumulate)
 {
     for (int r = 0; r < rows; ++r) {
-        double acc = dot(flat + r * W + offset, w, len);
+        double acc = tbl_dot(flat + r * W + offset, w, len);
         out[r] = accumulate ? out[r] + acc : acc;
     }
 }

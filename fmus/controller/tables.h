@@ -18,6 +18,19 @@ int tbl_column_powers(const Mem *mem, const double *G, const double *E, int n, i
                       int64_t count, double *C);
 /* The (r, Q c) matrix whose column block b is scale * X[Q - 1 - b] (X of shape (Q, r, c)). */
 double *tbl_flat_reversed(const Mem *mem, const double *X, int64_t Q, int r, int c, double scale);
+/* a . w over len > 3 terms, in eight partial sums. */
+double tbl_dot_long(const double *a, const double *w, int64_t len);
+/* a . w over len terms: eight partial sums, or for the running sums' one-column terms
+ * (len <= 3) the same additions in order, inline. */
+static inline double tbl_dot(const double *a, const double *w, int64_t len)
+{
+    if (len <= 3) {
+        double s0 = len > 0 ? a[0] * w[0] : 0.0, s1 = len > 1 ? a[1] * w[1] : 0.0;
+        double s2 = len > 2 ? a[2] * w[2] : 0.0;
+        return ((s0 + s1) + (s2 + 0.0)) + 0.0;
+    }
+    return tbl_dot_long(a, w, len);
+}
 /* out[r] (+)= flat[r, offset : offset + len] . w for r < rows (row length W). */
 void tbl_flat_dot(const double *flat, int rows, int64_t W, int64_t offset, const double *w,
                   int64_t len, double *out, int accumulate);
