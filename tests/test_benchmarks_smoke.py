@@ -135,3 +135,27 @@ def test_a_scaling_step_lost_in_the_noise_is_not_shown_as_a_time():
                      "0.3 us; core 0.00391 MiB"]
     ratios = [(row.measurement, row.case) for row in engine_scaling_rows(results)]
     assert ratios == [("compiled U2: cost D/h x10", "n=2 m=1 p=3 D/h=100 -> D/h=1000")]
+
+
+def test_the_folded_form_rows_compare_p_and_the_cores_choice():
+    """The folded form's p ratio and the core's choice against the folded form at the same
+    case, each judged against 1.5x; a step lost in the noise enters neither."""
+    from benchmarks.measure import Results
+    from benchmarks.systems import Case
+    from benchmarks.targets import engine_scaling_rows
+
+    results = Results()
+    results.extra["scaling"] = {Case(2, 1, 3, 10000): (3e-7, 1), Case(2, 1, 30, 10000): (9e-7, 1),
+                                Case(10, 1, 3, 10000): (1e-6, 1)}
+    results.extra["scaling-folded"] = {Case(2, 1, 3, 10000): (2e-6, 1),
+                                       Case(2, 1, 30, 10000): (2.2e-6, 1),
+                                       Case(10, 1, 3, 10000): (-1e-9, 1)}
+    rows = [(row.measurement, row.case, row.ours, row.status)
+            for row in engine_scaling_rows(results)]
+    assert rows == [
+        ("compiled U2: cost p=30 / p=3", "n=2 m=1 p=3 D/h=10000 -> p=30", "3x", "MISSED"),
+        ("compiled U2, folded form: cost p=30 / p=3", "n=2 m=1 p=3 D/h=10000 -> p=30",
+         "1.1x", "met"),
+        ("compiled U2: core's choice / folded form", "n=2 m=1 p=3 D/h=10000", "0.15x", "met"),
+        ("compiled U2: core's choice / folded form", "n=2 m=1 p=30 D/h=10000", "0.409x",
+         "met")]
