@@ -151,8 +151,10 @@ class CompiledController:
         e.g. ``orchestrator.signals.SwitchingSignal``.
     direct_max : int
         Windows of at most this many coefficients (terms x n x m) are summed directly,
-        longer ones in running (Horner) form; 0 is the default 16384 of
-        ``controllers._tables.SlidingSum.direct_size``, -1 the running form everywhere.
+        longer ones in running (Horner) form; 0 is the core's default
+        (``CTRL_DIRECT_SIZE`` = 128 of ``core.h``), -1 the running form for every window.
+        U1's and U2's input sum is either the folded c(l) or running tails: the core's
+        cost model chooses at 0 and -1, a value of at least (D/h + 1) n m makes it folded.
     zoh : mapping, optional
         Zero-order holds to use instead of the core's expm: ``"E"`` (p, n, n) and ``"G"``
         (p, n, m) of the modes, for U1 ``"E_bar"`` (n, n) and ``"G_bar"`` (n, m) of the

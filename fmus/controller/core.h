@@ -45,9 +45,10 @@ typedef struct {
  * 15 ns per tail at n = 2 against 0.19 ns per directly summed coefficient; at n = 2,
  * m = 1, p = 3 the two forms cost the same near D/h = 500 (0.128 us running against
  * 0.132 us folded at 600, 0.097 against 0.093 at 300, the core alone), where this weight
- * puts the switch.  (Before the one-pass update a tail cost 80-90 ns and the weight was
- * 256; either way the paper's U2 takes the running tails, as the Python loop does, which
- * keeps its recorded prediction within 9e-13 of the Python loop's.) */
+ * puts the switch.  (Before the one-pass update a tail cost about 40-50 ns at n = 2,
+ * refresh included: 1.31 us at p = 30 against 0.184 us at p = 3, D/h = 10000, the core
+ * alone; the weight was 256.  Either way the paper's U2 takes the running tails, which
+ * keeps its recorded prediction within 9e-13 of the Python loop's direct sums.) */
 #define CTRL_RUNNING_TERMS 128
 /* Full recomputation of a running sum every this many steps (SlidingSum.refresh). */
 #define CTRL_REFRESH 512

@@ -275,6 +275,7 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
     Sliding *sums[MAX_SUMS];
     int n_sums = sums_list(c, sums);
     const unsigned char *sum_data = r.p;
+    int sums_beyond = 0;    /* judged after the step counters, which it compares with */
     for (int i = 0; i < n_sums; ++i) {
         int32_t valid = get_i32(&r);
         int64_t ks = get_i64(&r), ja = get_i64(&r), jf = get_i64(&r), age = get_i64(&r);
@@ -282,6 +283,9 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
         if (!flag(valid) || age < 0 || age > CTRL_REFRESH || ks < 0 || ja > jf
             || !all_finite(H, n))
             FAIL(CTRL_ERR_BLOB, "state has an inconsistent running sum");
+        /* a valid sum covers fewer columns than its table holds (the next step's update
+         * reads the column of age jf - ja + 1) and was last moved on before step k */
+        sums_beyond |= valid && (jf - ja + 1 >= sums[i]->Q || ks >= d.k || jf > ks);
     }
     int64_t tails_k = get_i64(&r);
     const unsigned char *tails_v = c->tails_v ? skip(&r, (size_t)c->q * n) : NULL;
@@ -300,6 +304,7 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
     if (d.k < 0 || d.k0 < 0 || d.k0 > d.k || d.s0 < 0 || d.s0 > cfg->p || d.sigma_prev < 0
         || d.sigma_prev > cfg->p || d.n_tau < 0 || d.n_tau > cfg->N)
         FAIL(CTRL_ERR_BLOB, "state has inconsistent step counters or modes");
+    if (sums_beyond) FAIL(CTRL_ERR_BLOB, "state has an inconsistent running sum");
     if (!flag(d.has_pending) || !flag(d.S_key_valid) || !flag(d.S_final) || !flag(d.has_last)
         || !flag(d.Xt_valid) || !flag(d.pred_valid) || d.pending_k < -1 || d.pending_k >= d.k + 0
         || d.S_key_s < 0 || d.S_key_s >= cfg->p || d.last_s < 0 || d.last_s >= cfg->p

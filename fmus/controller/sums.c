@@ -92,18 +92,21 @@ void sums_value(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int64_t j
 
 /* The step of count sums that slide in lockstep over the same window (U2's q tails: the
  * same ja, jb, jf at every step), in one pass: out[a n ..] = the value of S[a].  Where every
- * sum continues by one final input, the update of final_part is done for all of them
- * without its per-sum bookkeeping (the same products and sums in the same order, so the
- * same rounding); anything else goes to sums_value one sum at a time. */
+ * sum's final part continues by one input, final_part's update and sums_value's ending
+ * (the non-final inputs jf + 1 .. jb, for the compat scheme and a history behind the
+ * plant) are done for all of them without the per-sum bookkeeping: the same products and
+ * sums in the same order, so the same rounding.  Anything else goes to sums_value one sum
+ * at a time. */
 void sums_value_all(ctrl_controller *c, Sliding *S, int count, int64_t k, int64_t ja,
                     int64_t jb, int64_t jf, double *out)
 {
     int n = c->cfg.n, m = c->cfg.m;
     size_t nn = (size_t)n * n;
     const Sliding *S0 = &S[0];
-    int lockstep = jb >= ja && (jb - ja + 1) * n * m > c->cfg.direct_max && jf >= jb
-                   && ja <= jb && S0->valid && S0->k == k - 1 && S0->jf + 1 == jb
-                   && S0->ja <= ja && S0->age < CTRL_REFRESH;
+    if (jf > jb) jf = jb;
+    int lockstep = ja <= jf && (jb - ja + 1) * n * m > c->cfg.direct_max && S0->valid
+                   && S0->k == k - 1 && S0->jf + 1 == jf && S0->ja <= ja
+                   && S0->age < CTRL_REFRESH;
     for (int a = 1; a < count && lockstep; ++a)
         lockstep = S[a].valid == S0->valid && S[a].k == S0->k && S[a].ja == S0->ja
                    && S[a].jf == S0->jf && S[a].age == S0->age && S[a].Q == S0->Q;
@@ -112,25 +115,28 @@ void sums_value_all(ctrl_controller *c, Sliding *S, int count, int64_t k, int64_
         return;
     }
     int64_t Q = S0->Q, W = Q * m, ja0 = S0->ja, gone = (ja - ja0) * m;
-    const double *u_new = ctrl_hist_at(c, jb), *u_old = ctrl_hist_at(c, ja0);
+    const double *u_new = ctrl_hist_at(c, jf), *u_old = ctrl_hist_at(c, ja0);
     for (int a = 0; a < count; ++a) {
         Sliding *Sa = &S[a];
         const double *E = Sa->pw->table != NULL ? Sa->pw->table + nn : Sa->pw->squares;
         const double *col_new = Sa->flat + (Q - 1) * m;
-        const double *col_old = Sa->flat + (Q - 1 - (jb - ja0)) * m;
-        double *H = Sa->H, *w = c->w1;
+        const double *col_old = Sa->flat + (Q - 1 - (jf - ja0)) * m;
+        double *H = Sa->H, *w = c->w1, *o = out + (size_t)a * n;
         for (int i = 0; i < n; ++i) {
             double acc = 0.0;
             for (int l = 0; l < n; ++l) acc += E[i * n + l] * H[l];
             w[i] = acc + tbl_dot(col_new + i * W, u_new, m);
         }
-        for (int i = 0; i < n; ++i) {
-            H[i] = gone ? w[i] - tbl_dot(col_old + i * W, u_old, gone) : w[i];
-            out[(size_t)a * n + i] = H[i];
+        for (int i = 0; i < n; ++i) H[i] = gone ? w[i] - tbl_dot(col_old + i * W, u_old, gone) : w[i];
+        if (jb == jf) {
+            for (int i = 0; i < n; ++i) o[i] = H[i];
+        } else {
+            tbl_powers_apply(Sa->pw, jb - jf, H, 1, o, c->w2);
+            cols_dot(c, Sa, jb, jf + 1, jb, o, 1);
         }
         Sa->age += 1;
         Sa->k = k;
         Sa->ja = ja;
-        Sa->jf = jb;
+        Sa->jf = jf;
     }
 }

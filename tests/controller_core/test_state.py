@@ -65,6 +65,14 @@ def _blob_and_controller():
     return system, c, c.get_state()
 
 
+def _fnv1a(data):
+    """The blob's checksum (FNV-1a, 64 bit)."""
+    h = 1469598103934665603
+    for byte in data:
+        h = ((h ^ byte) * 1099511628211) % 2**64
+    return h
+
+
 def _patched(blob, offset, data):
     out = bytearray(blob)
     out[offset:offset + len(data)] = data
@@ -111,12 +119,6 @@ def test_values_inside_a_valid_checksum_are_still_checked():
 
     system, c, blob = _blob_and_controller()
 
-    def fnv1a(data):
-        h = 1469598103934665603
-        for byte in data:
-            h = ((h ^ byte) * 1099511628211) % 2**64
-        return h
-
     header, t0 = 64, 8
     k_offset = header + t0
     # payload: t0, k, k0 (8 bytes each), s0, sigma_prev (4 each), n_tau (8), u_history (m = 1)
@@ -127,9 +129,38 @@ def test_values_inside_a_valid_checksum_are_still_checked():
     ]:
         body = bytearray(blob[:-8])
         body[offset:offset + len(data)] = data
-        forged = bytes(body) + struct.pack("<Q", fnv1a(body))
+        forged = bytes(body) + struct.pack("<Q", _fnv1a(body))
         with pytest.raises(ConfigurationError, match=match):
             c.set_state(forged)
+
+
+def test_a_running_sum_reaching_outside_its_table_is_refused():
+    """A re-checksummed blob whose running sum would read outside its coefficient table at
+    the next step (a window longer than the table, or a sum moved on at a step not yet
+    taken) is refused; before the check the first of these crashed the process."""
+    import struct
+
+    system, c, blob = _blob_and_controller()
+    p, n = 3, 2
+    # the blob ends: running sums (U2: q = p tails, then p (7) sums), tails_k, tails_v,
+    # int_count, checksum; a sum is valid (4), k, ja, jf, age (8 each), H (8 n)
+    size = 4 + 32 + 8 * n
+    first = len(blob) - 8 - 8 - 8 * p * n - 8 - 2 * p * size
+    valid, k, ja, jf, age = struct.unpack_from("<i4q", blob, first)
+    assert valid == 1 and 0 < jf - ja + 1 < 1001 and k == 1499    # the first tail
+
+    def forged(**fields):
+        body = bytearray(blob[:-8])
+        values = {"k": k, "ja": ja, "jf": jf, "age": age, **fields}
+        struct.pack_into("<i4q", body, first, 1, values["k"], values["ja"], values["jf"],
+                         values["age"])
+        return bytes(body) + struct.pack("<Q", _fnv1a(body))
+
+    fresh = twin(system.python("U2"))
+    fresh.set_state(forged())           # the offsets are right: the unchanged sum is taken
+    for bad in ({"ja": jf - 10**8}, {"ja": jf - 1000}, {"k": 1500}, {"jf": k + 1}):
+        with pytest.raises(ConfigurationError, match="inconsistent running sum"):
+            fresh.set_state(forged(**bad))
 
 
 def test_exact_predictor_interior_cache_travels_with_the_state():
