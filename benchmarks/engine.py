@@ -30,8 +30,8 @@ GRID_P = (3, 30)
 GRID_D = (100, 1000, 10000)
 #: ``direct_max`` that sums every window directly: U2's input sum is then the folded
 #: c(l) = (1/p) sum_i K_i E_i^(l-1) G_i, (D/h + 1) m^2 terms per step whatever p is -- the
-#: p-independent form, which the core's own choice (running tails where cheaper) never
-#: exceeds by design.
+#: p-independent form, which the core's own choice (its cost model takes running tails
+#: where they are cheaper) is meant not to exceed.
 FOLDED = 10**12
 
 
