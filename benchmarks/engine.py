@@ -1,8 +1,9 @@
 """The compiled engine's own measurements: its scaling table, the C limit, CLI start-up.
 
 - :func:`scaling_table`: per-step cost of ``engine="compiled"`` runs (U2 by default) over
-  D/h x p x n, as (run of K2 steps - run of K1 steps) / (K2 - K1) like the co-sim rows
-  but in the process's CPU time, and the bytes the controller core holds (its tables,
+  D/h x p x n, in the core's choice of sums and in the folded form (:data:`FOLDED`), as
+  (run of K2 steps - run of K1 steps) / (K2 - K1) like the co-sim rows but in the
+  process's CPU time, and the bytes the controller core holds (its tables,
   history and scratch: ``CompiledController.nbytes``), the memory that grows with D/h.
 - :func:`core_step_s`: the controller core alone, ``ctrl_step_many`` without recording,
   per step -- with the FMI traffic of one step measured from C (``fmu_dostep.py``) the
@@ -45,8 +46,9 @@ def _cpu_seconds(timer, steps: int) -> float:
     return (time.process_time_ns() - start) * 1e-9
 
 
-def scaling_table(cases, name: str, budget: Budget, direct_max: int | None = None) -> dict:
-    """{case: (seconds per compiled step, core bytes)} for ``name`` on each case.
+def scaling_table(cases, name: str, budget: Budget, folded=()) -> tuple[dict, dict]:
+    """{case: (seconds per compiled step, core bytes)} for ``name`` on each case, in the
+    core's own choice of sums and, for the cases of ``folded``, in the folded form.
 
     Runs record x, u, u_delayed and tau but not the prediction (``record_prediction=False``,
     what a batch with summary storage needs: U2's recorded prediction is the average of p
@@ -55,18 +57,25 @@ def scaling_table(cases, name: str, budget: Budget, direct_max: int | None = Non
     median over ``budget.repeats`` pairs, in **CPU time of the process**
     (``time.process_time_ns``): the whole run is one single-threaded C call, so the CPU time
     is the step's own cost, while the wall time of sub-microsecond steps on a shared
-    machine measures the other processes' load. Cases with the same n are sampled in
-    turn, round after round. ``direct_max`` is the C twin's (None: the core's own choice;
-    :data:`FOLDED`: the p-independent form).
+    machine measures the other processes' load. The runs with the same n, in both forms,
+    are sampled in turn, round after round, so that the ratios between them come from the
+    same stretch of time.
+
+    Returns
+    -------
+    tuple of dict
+        The core's choice (``direct_max`` by default), and the folded form
+        (``direct_max`` = :data:`FOLDED`).
     """
     from benchmarks.loop import CosimTimer
 
+    runs = [(case, None) for case in cases] + [(case, FOLDED) for case in folded]
     out = {}
-    for n in sorted({case.n for case in cases}):
-        group = [case for case in cases if case.n == n]
+    for n in sorted({case.n for case, _ in runs}):
+        group = [run for run in runs if run[0].n == n]
         timers, spans = [], []
         try:
-            for case in group:
+            for case, direct_max in group:
                 k1 = case.N + 500
                 probe = CosimTimer(case, name, 4 * k1, "compiled", record_prediction=False,
                                    direct_max=direct_max)
@@ -85,9 +94,10 @@ def scaling_table(cases, name: str, budget: Budget, direct_max: int | None = Non
         finally:
             for timer in timers:
                 timer.close()
-        for case, timer, values in zip(group, timers, samples):
-            out[case] = (statistics.median(values), timer.controller.nbytes)
-    return out
+        for run, timer, values in zip(group, timers, samples):
+            out[run] = (statistics.median(values), timer.controller.nbytes)
+    return ({case: v for (case, dm), v in out.items() if dm is None},
+            {case: v for (case, dm), v in out.items() if dm is not None})
 
 
 def core_step_s(name: str, case: Case, steps: int = 200_000, repeats: int = 5) -> float:

@@ -157,11 +157,10 @@ def measure_dostep(results: Results, plan: Plan) -> None:
 def measure_engine(results: Results, plan: Plan) -> None:
     """The compiled engine's scaling table (U2), in the core's choice and in the folded form,
     and the controller core alone."""
-    from benchmarks.engine import FOLDED, core_step_s, scaling_table
+    from benchmarks.engine import core_step_s, scaling_table
 
-    results.extra["scaling"] = scaling_table(plan.scaling, "U2", plan.cosim_budget)
-    results.extra["scaling-folded"] = scaling_table(plan.folded, "U2", plan.cosim_budget,
-                                                    direct_max=FOLDED)
+    results.extra["scaling"], results.extra["scaling-folded"] = scaling_table(
+        plan.scaling, "U2", plan.cosim_budget, folded=plan.folded)
     quick = plan is QUICK
     results.extra["core"] = {(name, case): core_step_s(name, case,
                                                        steps=20_000 if quick else 200_000)
