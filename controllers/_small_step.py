@@ -68,12 +68,14 @@ class SmallStep:
         """[M(n_tau); averaged E^(N - n_tau)] and [c; averaged input columns], or None.
 
         For small problems (the averaged power table and input columns of
-        :meth:`predict` exist, and tau < D_c) u_k and the prediction share their two
-        products: ``y = H[n_tau] X_t + W[:, (n_tau + e) m:] window``, u_k = y[:m] and
+        :meth:`predict` exist) u_k and the prediction share their two products:
+        ``y = H[n_tau] X_t + W[:, (n_tau + e) m:] window``, u_k = y[:m] and
         P = y[m:]; the c columns are shifted by e blocks so that both parts read the same
-        window. The prediction then costs n more rows in the same two calls.
+        window. The prediction then costs n more rows in the same two calls. At
+        tau = D_c (n_tau = N, where D_c <= tau_d) the exact scheme has no window:
+        u_k = M(N) X_t and P = X_t, with X_t = E_s^N x_k + S_k from (7).
         """
-        if self._pred_direct is None or self._full is not None:
+        if self._pred_direct is None:
             return None
         powers, flat = self._pred_direct
         m = self._M.shape[1]
@@ -119,8 +121,34 @@ class SmallStep:
         W_t = np.ascontiguousarray(self._stacked[1].T)
         # its rows for each n_tau, sliced once (a slice costs about as much as a product)
         W_parts = [W_t[(nt + self._e) * m:] for nt in range(n_top + 1)]
+        self._sliding = self._sliding_tables(n_top)
         return (as_rows, powers, leaving, affine(rows, n), affine(n, n), affine(n, m, True),
                 [0.0] * rows, [0.0] * n, W_parts, self._horner_tables(n_top))
+
+    def _sliding_tables(self, n_top):
+        """The (7) sum at tau = D_c as a running float sum, or None.
+
+        At n_tau = N (D_c <= tau_d) the window of S_k is k - N .. k - 1 and moves on with
+        k: S_k = E_s S_{k-1} + C_s(0) u_{k-1} - C_s(N) u_{k-1-N}
+        (:func:`controllers._tables.horner_window` without a gain), summed afresh every
+        :func:`refresh_steps` steps of the modes' powers and whenever it did not move on
+        by one (a switch, the first call). Only for the exact discretisation with
+        ``shift >= 0`` (every input in the window is final when step k runs). Returns
+        (f, the table of each mode, the refresh interval).
+        """
+        N = self._c.shape[1] // self._c.shape[0] - 1
+        if self._e != 1 or self._shift < 0 or n_top != N or not self._with_seven:
+            return None
+        refresh = refresh_steps([pw.table for pw in self._seven_powers])
+        if refresh < MIN_REFRESH:
+            return None
+        tables = []
+        for C, S in zip(self._seven_cols, self._seven_sums):
+            n, m = C.shape[0], S.m
+            blocks = C.reshape(n, C.shape[1] // m, m)       # block b: C_s(Q - 1 - b)
+            tables.append(tuple(np.concatenate([S.E.ravel(), blocks[:, -1].ravel(),
+                                                -blocks[:, -1 - N].ravel()]).tolist()))
+        return horner_window(n, m, gain=False), tables, refresh
 
     def _horner_tables(self, n_top):
         """The window product of the float step as a running sum, or None.
@@ -216,13 +244,22 @@ class SmallStep:
             self._S_key = None
             return None
         key = (k + nt, s)
+        sliding = self._sliding
         if key == self._S_key and self._S_final and self._S_k == k - 1:
             self._S = remove(leaving[nt], hist.value_floats(k - 1 - N), self._S)
+        elif (sliding is not None and nt == N and self._S_key == (k - 1 + N, s)
+              and self._S_k == k - 1 and self._S_age < sliding[2]):
+            # tau = D_c: the window k - N .. k - 1 moved on by one (:meth:`_sliding_tables`)
+            self._S, _ = sliding[0](sliding[1][s], self._S, hist.value_floats(k - 1),
+                                    hist.value_floats(k - 1 - N))
+            self._S_key = key
+            self._S_age += 1
         else:
             C = self._seven_cols[s]
             Q = C.shape[1] // m
             self._S = C[:, (Q - 1 - nt + e) * m:Q * m].dot(hist.window(ja, jb)).tolist()
             self._S_key = key
             self._S_final = jb <= k - 1 + min(self._shift, 0)
+            self._S_age = 0
         self._S_k = k
         return self._S

@@ -128,6 +128,8 @@ class _LinearPredictor(SmallStep, Controller):
         if n_top == N:
             # tau = D_c (D_c <= tau_d): k + n_tau moves with k, so S_k cannot be updated
             # in place; project (7) through M(N) once and step in input space instead
+            # (large problems; small ones take the stacked tables, and their float step
+            # keeps S_k as a running sum, SmallStep._sliding_tables)
             self._full = [(self._M[N] @ self._seven_powers[s].apply(N, np.eye(n)),
                            self._M[N] @ self._seven_cols[s]) for s in range(p)]
 
@@ -149,6 +151,7 @@ class _LinearPredictor(SmallStep, Controller):
         self._hist.reset(self._u_hist)
         self._S = np.zeros(self.n_states)
         self._S_key = None
+        self._S_age = 0
         self._last = None
         self._window_state = None
         for S in self._tail_sums + self._seven_sums:

@@ -73,10 +73,42 @@ def test_shortcuts_agree_with_the_numpy_path(law, sizes, discretization, use_dwe
             assert np.max(np.abs(got - want)) <= RTOL * scale
 
 
-def test_no_shortcut_when_tau_reaches_the_delay():
-    """With D_c <= tau_d the step takes the projected (7) path; no shortcut is built."""
-    ctrl, *_ = _controllers("U1", 2, 1, delay=N * H, h=H, tau_d=(N + 5) * H)
-    assert ctrl._stacked is None and ctrl._floats is None
+@pytest.mark.parametrize(("law", "sizes", "discretization", "history"),
+                         list(itertools.product(["U1", "U2"], [(2, 1), (3, 1), (2, 2)],
+                                                ["exact", "compat"], ["own", "published"])))
+def test_shortcuts_at_tau_equal_to_the_delay_agree_with_the_projected_path(
+        law, sizes, discretization, history):
+    """With D_c <= tau_d, n_tau is N for the first (tau_d - D_c) / h steps after each switch
+    (here 360 of them): u_k = M(N) X_t and P = X_t, which the NumPy path steps through (7)
+    projected by M(N) (``_full``). The float step keeps the (7) sum there as a running float sum
+    (``_sliding_tables``: exact discretisation, shift >= 0; the published history here is
+    3 steps behind, shift = +3), refreshed every ``refresh_steps``. Over 400 steps of
+    switches and 1,000 without, every u_k and prediction agrees with the NumPy path to
+    1e-12, and the running update, not the full sum, made most steps at n_tau = N."""
+    n, m, h = *sizes, 0.01
+    floats, numpy_path = _controllers(
+        law, n, m, delay=N * h, h=h, tau_d=10 * N * h, discretization=discretization,
+        history=history, true_delay=(N + 3) * h if history == "published" else None)[:2]
+    assert floats._floats is not None and numpy_path._full is not None
+    sliding = floats._sliding
+    assert (sliding is not None) == (discretization == "exact")
+    numpy_path._stacked = numpy_path._floats = None
+    rng = np.random.default_rng(5)
+    u_history = rng.normal(size=m)
+    sigmas = np.concatenate([ref.random_modes(rng, 3, 400, 1, 60), np.full(1000, 2)])
+    got, want, ages = [], [], []
+    for ctrl, out in ((floats, got), (numpy_path, want)):
+        ctrl.reset(0.0, u_history=u_history)
+        states = np.random.default_rng(9)
+        for k in range(len(sigmas)):
+            u = ctrl(k * h, states.normal(size=n), int(sigmas[k]))
+            out.append(np.concatenate([u, ctrl.prediction]))
+            if ctrl is floats and floats._n_tau == N:
+                ages.append(floats._S_age)
+    got, want = np.array(got), np.array(want)
+    assert np.max(np.abs(got - want)) <= RTOL * np.max(np.abs(want))
+    if sliding is not None:
+        assert sum(age > 0 for age in ages) > 0.9 * len(ages) and max(ages) == sliding[2]
 
 
 def _against_the_numpy_path(floats, numpy_path, sigmas, steps, u_history):
