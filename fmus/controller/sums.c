@@ -31,25 +31,46 @@ static void cols_dot(const ctrl_controller *c, const Sliding *S, int64_t top, in
                  (hi - lo + 1) * m, out, accumulate);
 }
 
+/* Move S's final part on to ja..jf from S->ja..S->jf (jf <= S->jf + 1, ja >= S->ja):
+ * H <- E H + G u_jf when jf advances, then minus the columns of S->ja .. ja - 1 that leave,
+ * with the sums of tbl_matmul and tbl_flat_dot in their order.  u_new and u_old are the
+ * history at jf and at S->ja (the caller's, so that sums sharing a window look them up
+ * once). */
+static inline void move_on(ctrl_controller *c, Sliding *S, int64_t ja, int64_t jf,
+                           const double *u_new, const double *u_old)
+{
+    int n = c->cfg.n, m = c->cfg.m;
+    int64_t W = S->Q * m, gone = (ja - S->ja) * m;
+    const double *leaving = S->flat + (S->Q - 1 - (jf - S->ja)) * m;
+    double *H = S->H;
+    if (S->jf < jf) {
+        const Powers *pw = S->pw;
+        const double *E = pw->table != NULL ? pw->table + (size_t)n * n : pw->squares;
+        const double *col = S->flat + (S->Q - 1) * m;
+        double *w = c->w1;
+        for (int i = 0; i < n; ++i) {
+            double acc = 0.0;
+            for (int l = 0; l < n; ++l) acc += E[i * n + l] * H[l];
+            w[i] = acc + tbl_dot(col + i * W, u_new, m);
+        }
+        for (int i = 0; i < n; ++i)
+            H[i] = gone ? w[i] - tbl_dot(leaving + i * W, u_old, gone) : w[i];
+    } else if (gone) {
+        for (int i = 0; i < n; ++i) H[i] = H[i] - tbl_dot(leaving + i * W, u_old, gone);
+    }
+}
+
 /* H for the final part ja..jf; returns 0 when that part is empty. */
 static int final_part(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int64_t jf)
 {
-    int n = c->cfg.n;
     if (ja > jf) {
         S->valid = 0;
         return 0;
     }
     if (S->valid && S->k == k - 1 && jf - 1 <= S->jf && S->jf <= jf && S->ja <= ja
         && S->age < CTRL_REFRESH) {
-        if (S->jf < jf) {
-            tbl_powers_apply(S->pw, 1, S->H, 1, c->w1, c->w2);
-            cols_dot(c, S, jf, jf, jf, c->w1, 1);
-            memcpy(S->H, c->w1, sizeof(double) * (size_t)n);
-        }
-        if (ja > S->ja) {
-            cols_dot(c, S, jf, S->ja, ja - 1, c->w1, 0);
-            for (int i = 0; i < n; ++i) S->H[i] = S->H[i] - c->w1[i];
-        }
+        move_on(c, S, ja, jf, S->jf < jf ? ctrl_hist_at(c, jf) : NULL,
+                ja > S->ja ? ctrl_hist_at(c, S->ja) : NULL);
         S->age += 1;
     } else {
         cols_dot(c, S, jf, ja, jf, S->H, 0);
@@ -62,10 +83,23 @@ static int final_part(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int
     return 1;
 }
 
+/* out = the sum over ja..jb from S's final part ..jf (not empty): H moved to jb, plus the
+ * non-final inputs jf + 1 .. jb. */
+static inline void from_final(ctrl_controller *c, const Sliding *S, int64_t jb, int64_t jf,
+                       double *out)
+{
+    if (jb == jf) {
+        for (int i = 0; i < c->cfg.n; ++i) out[i] = S->H[i];   /* no libc call for n doubles */
+        return;
+    }
+    tbl_powers_apply(S->pw, jb - jf, S->H, 1, out, c->w2);
+    cols_dot(c, S, jb, jf + 1, jb, out, 1);
+}
+
 void sums_value(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int64_t jb, int64_t jf,
                 double *out)
 {
-    int n = c->cfg.n, have = 0;
+    int n = c->cfg.n;
     if (jb < ja) {
         S->valid = 0;
         memset(out, 0, sizeof(double) * (size_t)n);
@@ -77,34 +111,23 @@ void sums_value(ctrl_controller *c, Sliding *S, int64_t k, int64_t ja, int64_t j
         return;
     }
     if (jf > jb) jf = jb;
-    if (final_part(c, S, k, ja, jf)) {
-        if (jb == jf) memcpy(out, S->H, sizeof(double) * (size_t)n);
-        else tbl_powers_apply(S->pw, jb - jf, S->H, 1, out, c->w2);
-        have = 1;
-    }
-    if (jb > jf) {
-        int64_t lo = jf + 1 > ja ? jf + 1 : ja;
-        cols_dot(c, S, jb, lo, jb, out, have);
-        have = 1;
-    }
-    if (!have) memset(out, 0, sizeof(double) * (size_t)n);
+    if (final_part(c, S, k, ja, jf)) from_final(c, S, jb, jf, out);
+    else if (jb > jf) cols_dot(c, S, jb, ja, jb, out, 0);   /* ja > jf: nothing final */
+    else memset(out, 0, sizeof(double) * (size_t)n);
 }
 
 /* The step of count sums that slide in lockstep over the same window (U2's q tails: the
  * same ja, jb, jf at every step), in one pass: out[a n ..] = the value of S[a].  Where every
- * sum's final part continues by one input, final_part's update and sums_value's ending
- * (the non-final inputs jf + 1 .. jb, for the compat scheme and a history behind the
- * plant) are done for all of them without the per-sum bookkeeping: the same products and
- * sums in the same order, so the same rounding.  Anything else goes to sums_value one sum
- * at a time. */
+ * sum's final part continues by one input, final_part's update and sums_value's ending are
+ * done for all of them without the per-sum checks and calls (move_on, from_final: the same
+ * rounding).  Anything else goes to sums_value one sum at a time. */
 void sums_value_all(ctrl_controller *c, Sliding *S, int count, int64_t k, int64_t ja,
                     int64_t jb, int64_t jf, double *out)
 {
-    int n = c->cfg.n, m = c->cfg.m;
-    size_t nn = (size_t)n * n;
+    int n = c->cfg.n;
     const Sliding *S0 = &S[0];
     if (jf > jb) jf = jb;
-    int lockstep = ja <= jf && (jb - ja + 1) * n * m > c->cfg.direct_max && S0->valid
+    int lockstep = ja <= jf && (jb - ja + 1) * n * c->cfg.m > c->cfg.direct_max && S0->valid
                    && S0->k == k - 1 && S0->jf + 1 == jf && S0->ja <= ja
                    && S0->age < CTRL_REFRESH;
     for (int a = 1; a < count && lockstep; ++a)
@@ -114,26 +137,11 @@ void sums_value_all(ctrl_controller *c, Sliding *S, int count, int64_t k, int64_
         for (int a = 0; a < count; ++a) sums_value(c, &S[a], k, ja, jb, jf, out + (size_t)a * n);
         return;
     }
-    int64_t Q = S0->Q, W = Q * m, ja0 = S0->ja, gone = (ja - ja0) * m;
-    const double *u_new = ctrl_hist_at(c, jf), *u_old = ctrl_hist_at(c, ja0);
+    const double *u_new = ctrl_hist_at(c, jf), *u_old = ctrl_hist_at(c, S0->ja);
     for (int a = 0; a < count; ++a) {
         Sliding *Sa = &S[a];
-        const double *E = Sa->pw->table != NULL ? Sa->pw->table + nn : Sa->pw->squares;
-        const double *col_new = Sa->flat + (Q - 1) * m;
-        const double *col_old = Sa->flat + (Q - 1 - (jf - ja0)) * m;
-        double *H = Sa->H, *w = c->w1, *o = out + (size_t)a * n;
-        for (int i = 0; i < n; ++i) {
-            double acc = 0.0;
-            for (int l = 0; l < n; ++l) acc += E[i * n + l] * H[l];
-            w[i] = acc + tbl_dot(col_new + i * W, u_new, m);
-        }
-        for (int i = 0; i < n; ++i) H[i] = gone ? w[i] - tbl_dot(col_old + i * W, u_old, gone) : w[i];
-        if (jb == jf) {
-            for (int i = 0; i < n; ++i) o[i] = H[i];
-        } else {
-            tbl_powers_apply(Sa->pw, jb - jf, H, 1, o, c->w2);
-            cols_dot(c, Sa, jb, jf + 1, jb, o, 1);
-        }
+        move_on(c, Sa, ja, jf, u_new, u_old);
+        from_final(c, Sa, jb, jf, out + (size_t)a * n);
         Sa->age += 1;
         Sa->k = k;
         Sa->ja = ja;
