@@ -121,23 +121,22 @@ class SmallStep:
         W_t = np.ascontiguousarray(self._stacked[1].T)
         # its rows for each n_tau, sliced once (a slice costs about as much as a product)
         W_parts = [W_t[(nt + self._e) * m:] for nt in range(n_top + 1)]
-        self._sliding = self._sliding_tables(n_top)
         return (as_rows, powers, leaving, affine(rows, n), affine(n, n), affine(n, m, True),
                 [0.0] * rows, [0.0] * n, W_parts, self._horner_tables(n_top))
 
-    def _sliding_tables(self, n_top):
+    def _sliding_tables(self, N, n_top):
         """The (7) sum at tau = D_c as a running float sum, or None.
 
         At n_tau = N (D_c <= tau_d) the window of S_k is k - N .. k - 1 and moves on with
         k: S_k = E_s S_{k-1} + C_s(0) u_{k-1} - C_s(N) u_{k-1-N}
         (:func:`controllers._tables.horner_window` without a gain), summed afresh every
         :func:`refresh_steps` steps of the modes' powers and whenever it did not move on
-        by one (a switch, the first call). Only for the exact discretisation with
-        ``shift >= 0`` (every input in the window is final when step k runs). Returns
-        (f, the table of each mode, the refresh interval).
+        by one (a switch, the first call). Only for the float step, and only for the exact
+        discretisation with ``shift >= 0`` (every input in the window is final when step k
+        runs). Returns (f, the table of each mode, the refresh interval).
         """
-        N = self._c.shape[1] // self._c.shape[0] - 1
-        if self._e != 1 or self._shift < 0 or n_top != N or not self._with_seven:
+        if (self._floats is None or self._e != 1 or self._shift < 0 or n_top != N
+                or not self._with_seven):
             return None
         refresh = refresh_steps([pw.table for pw in self._seven_powers])
         if refresh < MIN_REFRESH:

@@ -73,6 +73,7 @@ class _LinearPredictor(SmallStep, Controller):
         self._q = len(averaged)
         self._stacked = self._stacked_tables(N, n_top)
         self._floats = self._float_tables(n_top)
+        self._sliding = self._sliding_tables(N, n_top)
         if self._floats is not None:
             self._hist.use_floats()
 
