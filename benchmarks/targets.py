@@ -116,6 +116,15 @@ def _steps(results: Results, key: str) -> dict:
             if step and step > 0}       # a difference of two runs can vanish in the noise
 
 
+def _p_ratio_row(rows: list, what: str, table: dict, case: Case, step: float) -> None:
+    """Append the row of ``table``'s cost at p = 30 over its cost at ``case`` (p = 3)."""
+    wide = Case(case.n, case.m, 30, case.N)
+    if case.p == 3 and wide in table:
+        ratio = table[wide] / step
+        rows.append(Row(what, f"{case.label} -> p=30", times(ratio), "", "",
+                        f"<= {P_RATIO_TARGET:g}x", status(ratio <= P_RATIO_TARGET)))
+
+
 def engine_scaling_rows(results: Results) -> list[Row]:
     """Ratios of the compiled engine's scaling table (U2, no P): p = 30 / p = 3 at each n and
     D/h, and D/h x10 at each n and p (linear in D/h: at most 10x); then the same p ratio in
@@ -125,24 +134,14 @@ def engine_scaling_rows(results: Results) -> list[Row]:
     table, folded = _steps(results, "scaling"), _steps(results, "scaling-folded")
     rows = []
     for case, step in sorted(table.items(), key=lambda kv: (kv[0].N, kv[0].n, kv[0].p)):
-        wide = Case(case.n, case.m, 30, case.N)
-        if case.p == 3 and wide in table:
-            ratio = table[wide] / step
-            rows.append(Row("compiled U2: cost p=30 / p=3", f"{case.label} -> p=30",
-                            times(ratio), "", "", f"<= {P_RATIO_TARGET:g}x",
-                            status(ratio <= P_RATIO_TARGET)))
+        _p_ratio_row(rows, "compiled U2: cost p=30 / p=3", table, case, step)
         longer = Case(case.n, case.m, case.p, case.N * 10)
         if longer in table:
             ratio = table[longer] / step
             rows.append(Row("compiled U2: cost D/h x10", f"{case.label} -> D/h={longer.N}",
                             times(ratio), "", "", "<= 10x", status(ratio <= 10.0)))
     for case, step in sorted(folded.items(), key=lambda kv: (kv[0].N, kv[0].n, kv[0].p)):
-        wide = Case(case.n, case.m, 30, case.N)
-        if case.p == 3 and wide in folded:
-            ratio = folded[wide] / step
-            rows.append(Row("compiled U2, folded form: cost p=30 / p=3",
-                            f"{case.label} -> p=30", times(ratio), "", "",
-                            f"<= {P_RATIO_TARGET:g}x", status(ratio <= P_RATIO_TARGET)))
+        _p_ratio_row(rows, "compiled U2, folded form: cost p=30 / p=3", folded, case, step)
         if case in table:
             ratio = table[case] / step
             rows.append(Row("compiled U2: core's choice / folded form", case.label,
