@@ -29,8 +29,9 @@ _COMMON = CORE_DIR.parent / "common"
 #: The plant's matrix exponential and the headers it needs (linalg.h, runtime.h).
 EXPM_SOURCE = _COMMON / "linalg.c"
 EXPM_HEADERS = ("linalg.h", "runtime.h")
-C_SOURCES = ("predictor.c", "step.c", "params.c", "tables.c", "sums.c", "state.c")
-HEADERS = ("predictor.h", "core.h", "tables.h")
+C_SOURCES = ("predictor.c", "step.c", "params.c", "tables.c", "sums.c", "state.c", "conv.c",
+             "pocketfft.c")
+HEADERS = ("predictor.h", "core.h", "tables.h", "conv.h", "pocketfft.h")
 CFLAGS = ("-std=c99", "-O3", "-flto", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 BUILDER_VERSION = "3"
 LIBRARY_STEM = "swdelay_controller_core"

@@ -45,7 +45,8 @@ class _Params(ctypes.Structure):
                 ("signal_modes", ctypes.POINTER(ctypes.c_int32)),
                 ("signal_length", ctypes.c_int64), ("allocate", ctypes.c_void_p),
                 ("release", ctypes.c_void_p), ("direct_max", ctypes.c_int64),
-                ("zoh_E", _dp), ("zoh_G", _dp), ("zoh_E_bar", _dp), ("zoh_G_bar", _dp)]
+                ("zoh_E", _dp), ("zoh_G", _dp), ("zoh_E_bar", _dp), ("zoh_G_bar", _dp),
+                ("conv_block", ctypes.c_int64)]
 
 
 @functools.cache
@@ -57,6 +58,7 @@ def _library(path: str) -> ctypes.CDLL:
         "ctrl_free": ([vp], None),
         "ctrl_reset": ([vp, ctypes.c_double, vp, vp, msg, sz], ctypes.c_int),
         "ctrl_step": ([vp, ctypes.c_int64, vp, ctypes.c_int, vp, msg, sz], ctypes.c_int),
+        "ctrl_input_sum": ([vp, ctypes.POINTER(ctypes.c_int64)], ctypes.c_int),
         "ctrl_step_many": ([vp, ctypes.c_int64, ctypes.c_int64, vp, vp, vp, vp, vp, msg, sz],
                            ctypes.c_int),
         "ctrl_tau": ([vp], ctypes.c_double),
@@ -153,8 +155,15 @@ class CompiledController:
         Windows of at most this many coefficients (terms x n x m) are summed directly,
         longer ones in running (Horner) form; 0 is the core's default
         (``CTRL_DIRECT_SIZE`` = 128 of ``core.h``), -1 the running form for every window.
-        U1's and U2's input sum is either the folded c(l) or running tails: the core's
-        cost model chooses at 0 and -1, a value of at least (D/h + 1) n m makes it folded.
+        U1's and U2's input sum is the folded c(l), running tails or the FFT form (see
+        ``conv_block``): the core's cost model chooses at 0 and -1, a value of at least
+        (D/h + 1) n m makes it folded (:attr:`input_sum` tells which).
+    conv_block : int
+        U1's and U2's input sum as the folded c(l) by a blocked FFT convolution
+        (``fmus/controller/conv.c``), independent of p, O(m^2 (B + D/h / B) + m log B)
+        per step: 0 where the core's cost model finds it the cheapest form (with one or
+        two levels of blocks), -1 never, a power of 2 (>= 2) always, with one level of
+        blocks of that many steps.
     zoh : mapping, optional
         Zero-order holds to use instead of the core's expm: ``"E"`` (p, n, n) and ``"G"``
         (p, n, m) of the modes, for U1 ``"E_bar"`` (n, n) and ``"G_bar"`` (n, m) of the
@@ -178,7 +187,8 @@ class CompiledController:
     def __init__(self, kind: str, A, B, K=None, *, A_bar=None, B_bar=None, K_bar=None,
                  delay=None, h, tau_d=None, use_dwell_time: bool = True,
                  discretization: str = "exact", history: str = "own", true_delay=None,
-                 mode=None, signal=None, direct_max: int = 0, zoh=None):
+                 mode=None, signal=None, direct_max: int = 0, conv_block: int = 0,
+                 zoh=None):
         self._handle = None
         if kind not in KINDS:
             raise ConfigurationError(f"kind: {kind!r} is not one of {', '.join(KINDS)}")
@@ -231,6 +241,9 @@ class CompiledController:
         if isinstance(direct_max, bool) or not isinstance(direct_max, (int, np.integer)):
             raise ConfigurationError(f"direct_max: expected an integer, got {direct_max!r}")
         par.direct_max = int(direct_max)
+        if isinstance(conv_block, bool) or not isinstance(conv_block, (int, np.integer)):
+            raise ConfigurationError(f"conv_block: expected an integer, got {conv_block!r}")
+        par.conv_block = int(conv_block)
         shapes = {"E": (p, n, n), "G": (p, n, m), "E_bar": (n, n), "G_bar": (n, m)}
         for key, value in (zoh or {}).items():
             if key not in shapes:
@@ -253,7 +266,8 @@ class CompiledController:
         self._lib.ctrl_dims(handle, None, None, None, ctypes.byref(N), None)
         self._N = int(N.value)
         self.delay = self._N * self.h
-        self._given = {"delay": delay, "direct_max": int(direct_max)}
+        self._given = {"delay": delay, "direct_max": int(direct_max),
+                       "conv_block": int(conv_block)}
         self._params = {"kind": kind, **{k: v for k, v in keep.items()},
                         "tau_d": None if tau_d is None else float(tau_d),
                         "use_dwell_time": bool(use_dwell_time),
@@ -308,7 +322,7 @@ class CompiledController:
         signal : object, optional
             The exact predictor's signal (default: ``description["signal"]``).
         **options
-            Passed on (``direct_max``).
+            Passed on (``direct_max``, ``conv_block``).
         """
         d = dict(description)
         kind = d.get("name")
@@ -344,7 +358,8 @@ class CompiledController:
         return type(self)("exact", p["A"], p["B"], p["K"], delay=self._given["delay"],
                           h=self.h, discretization=p["discretization"], history=p["history"],
                           true_delay=p["true_delay"], signal=signal,
-                          direct_max=self._given["direct_max"], zoh=zoh or None)
+                          direct_max=self._given["direct_max"],
+                          conv_block=self._given["conv_block"], zoh=zoh or None)
 
     def __del__(self):
         handle, self._handle = getattr(self, "_handle", None), None
@@ -453,6 +468,20 @@ class CompiledController:
     def nbytes(self) -> int:
         """Bytes held by the core's tables, history and scratch."""
         return int(self._lib.ctrl_nbytes(self._handle))
+
+    @property
+    def input_sum(self) -> tuple[str, tuple[int, ...]]:
+        """The form the core chose for U1's / U2's input sum in u, and its blocks.
+
+        ``("folded", ())``: the folded c(l) summed directly; ``("running", ())``: running
+        tails; ``("fft", (B,))`` or ``("fft", (B1, B2))``: the FFT convolution with one or
+        two levels of blocks of that many steps; ``("none", ())`` for the exact predictor
+        and state feedback.
+        """
+        blocks = (ctypes.c_int64 * 2)()
+        form = self._lib.ctrl_input_sum(self._handle, blocks)
+        return ({0: "folded", 1: "running", 2: "fft"}.get(form, "none"),
+                tuple(int(b) for b in blocks if b > 0))
 
     def describe(self) -> dict:
         """Parameters as plain Python values (matrices as nested lists), for result metadata."""

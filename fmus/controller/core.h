@@ -50,6 +50,10 @@ typedef struct {
  * alone; the weight was 256.  Either way the paper's U2 takes the running tails, which
  * keeps its recorded prediction within 9e-13 of the Python loop's direct sums.) */
 #define CTRL_RUNNING_TERMS 128
+/* U1's and U2's input sum in u, sum_l c(l) u_{k-l}: the folded c(l) summed directly, q
+ * running tails (1/q) sum_a K_a tail_a, or the folded c(l) as a blocked FFT convolution
+ * (conv.c); params.c::choose_sum_form takes the cheapest. */
+enum { CTRL_SUM_FOLDED = 0, CTRL_SUM_RUNNING = 1, CTRL_SUM_CONV = 2 };
 /* Full recomputation of a running sum every this many steps (SlidingSum.refresh). */
 #define CTRL_REFRESH 512
 
@@ -78,6 +82,8 @@ typedef struct {
     int mode;         /* single-mode: 0-based */
     int64_t n_signal;
     int64_t direct_max; /* see CTRL_DIRECT_SIZE */
+    int sum_form;     /* U1's and U2's input sum in u: CTRL_SUM_* */
+    int64_t conv_B[2]; /* its blocks when CTRL_SUM_CONV, nearer level first (0: none) */
     uint64_t digest;  /* FNV-1a over every parameter, checked by ctrl_deserialize */
 } Config;
 
@@ -104,6 +110,7 @@ struct ctrl_controller {
     Sliding *tail;          /* q entries over cols[a] (the prediction's input part) */
     double *K_tri;          /* (q, m, n): each triple's gain */
     int u_running;          /* u's input sum as (1/q) sum K_a tail_a instead of c(l) */
+    struct Conv *conv[2];   /* u's input sum by FFT (CTRL_SUM_CONV): its levels, or NULL */
     double *tails_v;        /* (q, n): tail values of step tails_k */
     int64_t tails_k;        /* -1: none */
     double **seven_cols;    /* p entries n x seven_Q m: C_s(r) = E_s^r G_s (U2: = cols[s]) */
@@ -172,6 +179,9 @@ int ctrl_fail(char *msg, size_t msg_size, int status, const char *fmt, ...)
 const char *ctrl_num(char *buf, double v);
 #define NUM(v) ctrl_num((char[32]){0}, (v))
 int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg_size);
+/* Entries of the input history ring: the window, the steps it runs ahead (history
+ * "published"), and the blocks of the FFT convolution's far part. */
+int64_t ctrl_history_length(const Config *cfg);
 
 /* sums.c */
 void sums_init(Sliding *S, const double *flat, int64_t Q, const Powers *pw, double *H);

@@ -43,8 +43,8 @@ from swdelay.errors import ConfigurationError, DimensionError
 CONTROLLER_DIR = Path(__file__).resolve().parent
 COMMON_DIR = plant_build.COMMON_DIR
 _MODEL_SOURCES = ("instance.c", "fmu_state.c", "runtime.c", "linalg.c", "predictor.c",
-                  "step.c", "params.c", "tables.c", "sums.c", "state.c", "model.c",
-                  "model_state.c")
+                  "step.c", "params.c", "tables.c", "sums.c", "conv.c", "pocketfft.c",
+                  "state.c", "model.c", "model_state.c")
 
 
 def c_sources(fmi_version: int = 2) -> tuple[str, ...]:
@@ -54,8 +54,9 @@ def c_sources(fmi_version: int = 2) -> tuple[str, ...]:
 
 #: The C sources of the FMI 2 controller FMU (what C harnesses link).
 C_SOURCES = c_sources(2)
-_OWN = ("predictor.c", "step.c", "params.c", "tables.c", "sums.c", "state.c", "model.c",
-        "model_state.c", "predictor.h", "core.h", "tables.h", "ctrl_fmu.h", "readme.md")
+_OWN = ("predictor.c", "step.c", "params.c", "tables.c", "sums.c", "conv.c", "pocketfft.c",
+        "state.c", "model.c", "model_state.c", "predictor.h", "core.h", "tables.h", "conv.h",
+        "pocketfft.h", "LICENSE-pocketfft", "ctrl_fmu.h", "readme.md")
 FMU_BUILDER_VERSION = "1"
 #: The DefaultExperiment lasts this many samples, so that a tool that divides it into 500
 #: communication steps (the FMI Compliance Checker's default) steps the controller with h.

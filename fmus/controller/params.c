@@ -5,7 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "core.h"
+#include "conv.h"
 
 int ctrl_fail(char *msg, size_t msg_size, int status, const char *fmt, ...)
 {
@@ -91,7 +91,8 @@ static uint64_t digest(const ctrl_params *par, const Config *cfg)
 {
     int n = cfg->n, m = cfg->m, p = cfg->p;
     int32_t ints[] = {cfg->kind, n, m, p, cfg->use_dwell, cfg->e, cfg->history, cfg->mode};
-    int64_t longs[] = {cfg->N, cfg->n_d, cfg->shift, cfg->n_signal, cfg->direct_max};
+    int64_t longs[] = {cfg->N, cfg->n_d, cfg->shift, cfg->n_signal, cfg->direct_max,
+                       cfg->sum_form, cfg->conv_B[0], cfg->conv_B[1]};
     uint64_t h = fnv(1469598103934665603ull, "swdelay-ctrl/1", 13);
     h = fnv(h, ints, sizeof ints);
     h = fnv(h, longs, sizeof longs);
@@ -118,12 +119,55 @@ static double powers_bytes(int n, double qmax)
     return table <= CTRL_POWER_TABLE_BYTES ? table : 8.0 * n * n * (log2(qmax + 1) + 1);
 }
 
+int64_t ctrl_history_length(const Config *cfg)
+{
+    return cfg->N + (cfg->shift > 0 ? cfg->shift : 0) + 2
+           + (cfg->sum_form == CTRL_SUM_CONV ? 2 * (cfg->conv_B[1] > 0 ? cfg->conv_B[1]
+                                                                        : cfg->conv_B[0])
+                                              : 0);
+}
+
+/* U1's and U2's input sum in u (core.h's CTRL_SUM_*): the folded c(l) costs (N + 1) m^2
+ * terms per step, independent of p; q running tails about q (CTRL_RUNNING_TERMS
+ * + 4 (n^2 + n m)) plus their refresh, (N + 1) n m every CTRL_REFRESH steps; the FFT
+ * convolution of c(l) conv_plan's cost, independent of p too.  The cheapest is taken, so
+ * that U2's step never costs more than a p-independent form.  A problem small enough to be
+ * summed directly (at most direct_max terms) stays folded. */
+static int choose_sum_form(Config *cfg, int64_t conv_block, char *msg, size_t msg_size)
+{
+    double n = cfg->n, m = cfg->m, N1 = (double)cfg->N + 1;
+    double q = cfg->kind == CTRL_U2 ? cfg->p : 1;
+    double folded = N1 * m * m, conv = -1.0;
+    double running = q * (CTRL_RUNNING_TERMS + 4.0 * (n * n + n * m) + N1 * n * m / CTRL_REFRESH);
+    int small = N1 * n * m <= (double)cfg->direct_max;
+    ConvPlan plan;
+    cfg->sum_form = CTRL_SUM_FOLDED;
+    cfg->conv_B[0] = cfg->conv_B[1] = 0;
+    if (conv_block != -1)
+        conv = conv_plan(cfg->N, cfg->m, cfg->shift < 0 ? -cfg->shift : 0, conv_block, &plan);
+    if (conv_block > 0 && conv < 0)
+        FAIL(CTRL_ERR_VALUE, "conv_block = %lld leaves no ages for the FFT's blocks (delay / h "
+             "= %lld%s); it needs a power of 2 well below the delay", (long long)conv_block,
+             (long long)cfg->N,
+             cfg->shift < 0 ? ", history \"published\" with the true delay shorter" : "");
+    if (conv_block > 0 || (!small && conv >= 0 && conv < folded && conv < running)) {
+        cfg->sum_form = CTRL_SUM_CONV;
+        cfg->conv_B[0] = plan.B[0];
+        cfg->conv_B[1] = plan.B[1];
+    } else if (!small && running < folded) {
+        cfg->sum_form = CTRL_SUM_RUNNING;
+    }
+    return CTRL_OK;
+}
+
 /* Bytes the tables of this configuration will take (checked against the cap first). */
 static double table_bytes(const Config *cfg)
 {
     double n = cfg->n, m = cfg->m, p = cfg->p, N = (double)cfg->N;
-    double L = N + (cfg->shift > 0 ? (double)cfg->shift : 0) + 2;
+    double L = (double)ctrl_history_length(cfg);
     double total = 16.0 * L * m;
+    if (cfg->sum_form == CTRL_SUM_CONV)   /* the spectra of c(l) and of the input blocks */
+        total += 8.0 * 2 * 2 * (N + 2.0 * (cfg->conv_B[0] + cfg->conv_B[1])) * (m * m + m);
     if (cfg->kind == CTRL_EXACT)
         return total + p * (8.0 * (N + 1) * n * m + powers_bytes(cfg->n, N));
     if (cfg->kind == CTRL_STATE_FEEDBACK) return 8.0 * p * m * n;
@@ -179,6 +223,11 @@ int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg
              (long long)par->direct_max);
     cfg->direct_max = par->direct_max == 0 ? CTRL_DIRECT_SIZE
                       : (par->direct_max < 0 ? 0 : par->direct_max);
+    if (par->conv_block < -1
+        || (par->conv_block > 0 && (par->conv_block & (par->conv_block - 1)) != 0)
+        || par->conv_block == 1)
+        FAIL(CTRL_ERR_VALUE, "conv_block = %lld must be -1 (never), 0 (the cost model) or a "
+             "power of 2 >= 2", (long long)par->conv_block);
     cfg->n_d = -1;
     cfg->mode = 0;
     if (kind == CTRL_STATE_FEEDBACK) {
@@ -234,6 +283,9 @@ int ctrl_check_params(const ctrl_params *par, Config *cfg, char *msg, size_t msg
                      (long long)i + 1, (int)md, p);
         }
     }
+    if (kind != CTRL_EXACT
+        && (st = choose_sum_form(cfg, par->conv_block, msg, msg_size)) != CTRL_OK)
+        return st;
     double bytes = table_bytes(cfg);
     if (bytes > (double)CTRL_MAX_TABLE_BYTES)
         FAIL(CTRL_ERR_DIMENSION, "delay = %s (N = %lld steps) needs %.3g bytes of tables; "

@@ -4,6 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "conv.h"
 #include "tables.h"
 
 #define FAIL(status, ...) return ctrl_fail(msg, msg_size, (status), __VA_ARGS__)
@@ -63,6 +64,10 @@ static void free_tables(ctrl_controller *c)
     mem_free(&c->mem, c->tails_v);
     mem_free(&c->mem, c->M);
     mem_free(&c->mem, c->c);
+    for (int l = 0; l < 2; ++l) {
+        conv_free(c->conv[l]);
+        c->conv[l] = NULL;
+    }
     mem_free(&c->mem, c->avg_cols);
     mem_free(&c->mem, c->int_ab);
     mem_free(&c->mem, c->int_v);
@@ -189,14 +194,17 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
     }
     if ((c->c = tbl_flat_reversed(&c->mem, stackc, N + 1, m, m, 1.0)) == NULL) goto done;
     c->pred_direct = (N + 1) * n * m <= cfg->direct_max;
-    /* u's input sum: the folded c(l) costs (N + 1) m^2 terms per step, independent of p;
-     * q running tails about q (CTRL_RUNNING_TERMS + 4 (n^2 + n m)) plus their refresh,
-     * (N + 1) n m every CTRL_REFRESH steps; take the cheaper, so
-     * that U2's step never costs more than the p-independent folded sum */
-    c->u_running = (N + 1) * n * m > cfg->direct_max
-                   && c->q * (CTRL_RUNNING_TERMS + 4.0 * (n * n + n * m)
-                              + (double)(N + 1) * n * m / CTRL_REFRESH)
-                      < (double)(N + 1) * m * m;
+    /* u's input sum: the form params.c::choose_sum_form found cheapest */
+    c->u_running = cfg->sum_form == CTRL_SUM_RUNNING;
+    if (cfg->sum_form == CTRL_SUM_CONV) {
+        ConvPlan plan;
+        conv_geometry(N, cfg->shift < 0 ? -cfg->shift : 0, cfg->conv_B[0], cfg->conv_B[1],
+                      &plan);
+        for (int l = 0; l < plan.levels; ++l)
+            if ((c->conv[l] = conv_new(&c->mem, c->c, N, m, plan.B[l], plan.first[l],
+                                       plan.end[l])) == NULL)
+                goto done;
+    }
     for (int a = 0; a < c->q; ++a) c->pred_direct = c->pred_direct && c->avg_pw[a].table;
     if (c->pred_direct) {
         /* small problems: the recorded prediction is two products on averaged tables */
@@ -325,7 +333,7 @@ int ctrl_create(const ctrl_params *par, ctrl_controller **out, char *msg, size_t
     if ((c = mem_alloc(&mem, 1, sizeof *c)) == NULL) FAIL(CTRL_ERR_MEMORY, "out of memory");
     c->mem = mem;
     c->cfg = cfg;
-    c->L = cfg.N + (cfg.shift > 0 ? cfg.shift : 0) + 2;
+    c->L = ctrl_history_length(&cfg);
     int n = cfg.n, m = cfg.m, p = cfg.p;
     if (NEW(c->buf, 2 * c->L * m) || NEW(c->pending, m) || NEW(c->u_hist, m) || NEW(c->S, n)
         || NEW(c->Xt, n) || NEW(c->x_last, n) || NEW(c->P, n) || NEW(c->v1, n * n)
@@ -420,6 +428,8 @@ void ctrl_clear_dynamic(ctrl_controller *c)
     }
     c->int_count = 0;
     c->tails_k = -1;
+    conv_invalidate(c->conv[0]);
+    conv_invalidate(c->conv[1]);
 }
 
 int ctrl_reset(ctrl_controller *c, double t0, const double *x0, const double *u_history,
@@ -461,6 +471,14 @@ int ctrl_reset(ctrl_controller *c, double t0, const double *x0, const double *u_
 }
 
 
+int ctrl_input_sum(const ctrl_controller *c, int64_t *blocks)
+{
+    int linear = c != NULL && c->cfg.kind != CTRL_EXACT && c->cfg.kind != CTRL_STATE_FEEDBACK;
+    for (int l = 0; l < 2 && blocks; ++l)
+        blocks[l] = linear && c->cfg.sum_form == CTRL_SUM_CONV ? c->cfg.conv_B[l] : 0;
+    return linear ? c->cfg.sum_form : -1;
+}
+
 size_t ctrl_nbytes(const ctrl_controller *c)
 {
     if (c == NULL) return 0;
@@ -478,6 +496,7 @@ size_t ctrl_nbytes(const ctrl_controller *c)
     for (int a = 0; a < c->q && c->avg_pw; ++a) total += tbl_powers_bytes(&c->avg_pw[a]);
     if (c->M) total += sizeof(double) * ((size_t)(c->n_top + 1) * m * n + N1 * m * m);
     if (c->avg_cols) total += sizeof(double) * N1 * n * m;
+    total += conv_nbytes(c->conv[0]) + conv_nbytes(c->conv[1]);
     if (c->K) total += sizeof(double) * (size_t)cfg->p * m * n;
     if (c->int_ab) total += 2 * (size_t)c->int_cap * (2 * sizeof(int64_t) + sizeof(double) * n);
     return total;

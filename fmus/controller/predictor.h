@@ -88,6 +88,9 @@ typedef struct {
      * (n, m) of U1's averages.  NULL: computed here.  Only read during ctrl_create (and not
      * part of the state blob's parameter digest). */
     const double *zoh_E, *zoh_G, *zoh_E_bar, *zoh_G_bar;
+    int64_t conv_block;     /* U1's and U2's input sum as a blocked FFT convolution (conv.c):
+                               0 where the core's cost model finds it cheapest, -1 never,
+                               a power of 2 >= 2: always, with blocks of that many steps */
 } ctrl_params;
 
 typedef struct ctrl_controller ctrl_controller;
@@ -125,6 +128,11 @@ void ctrl_prediction(ctrl_controller *c, double *P);
 void ctrl_dims(const ctrl_controller *c, int *n, int *m, int *p, int64_t *N, int64_t *k_next);
 /* Bytes held by the tables, the history and the scratch. */
 size_t ctrl_nbytes(const ctrl_controller *c);
+/* The form of U1's, U2's and the single-mode predictor's input sum in u, chosen at
+ * ctrl_create: 0 the folded c(l) summed directly, 1 running tails, 2 the FFT convolution,
+ * whose one or two levels have blocks of blocks[0] (and blocks[1]) steps (else 0); -1 for
+ * the other kinds.  blocks (2 entries) may be NULL. */
+int ctrl_input_sum(const ctrl_controller *c, int64_t *blocks);
 
 /* The whole dynamic state (time, counters, dwell logic, input history, running sums) as a
  * pointer-free, versioned, checksummed blob.  It can be restored into any controller

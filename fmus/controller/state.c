@@ -14,7 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "core.h"
+#include "conv.h"
 
 #define BLOB_VERSION 1u
 #define BYTE_ORDER_MARK 0x01020304u
@@ -361,6 +361,8 @@ int ctrl_deserialize(ctrl_controller *c, const unsigned char *blob, size_t size,
         get(&r, sums[i]->H, 8 * n);
     }
     c->tails_k = tails_k;
+    conv_invalidate(c->conv[0]);
+    conv_invalidate(c->conv[1]);
     if (tails_v) memcpy(c->tails_v, tails_v, 8 * (size_t)c->q * n);
     r.p = int_data;
     c->int_count = int_count;

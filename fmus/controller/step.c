@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "conv.h"
 #include "tables.h"
 
 #define FAIL(status, ...) return ctrl_fail(msg, msg_size, (status), __VA_ARGS__)
@@ -109,7 +110,33 @@ static void tails(ctrl_controller *c, int64_t k, int64_t nt)
     c->tails_k = k;
 }
 
-static void step_linear(ctrl_controller *c, int64_t k, const double *x, double *u)
+/* The mask of the FFT convolution at step k: the window's lower end k - N + n_tau while it
+ * stays put (inside a dwell window), else its last such value; every input below it is
+ * outside the window (older than N, or before the dwell window's start).  It never
+ * decreases. */
+static int64_t conv_mask(const ctrl_controller *c, int64_t k, int64_t nt)
+{
+    int64_t ja = k - c->cfg.N + nt, dwell_start = c->k0 + c->cfg.n_d - c->cfg.N;
+    if (!c->cfg.use_dwell) return INT64_MIN;
+    return ja < dwell_start ? ja : dwell_start;
+}
+
+/* u += sum_{j=k-N+n_tau}^{k-e} c(k - j) u_j with the FFT's levels: the ages below the
+ * nearer level's first summed directly, the others by conv_add (a level whose ages are all
+ * beyond the window's N - n_tau adds nothing). */
+static int input_sum_conv(ctrl_controller *c, int64_t k, int64_t nt, double *u)
+{
+    int64_t N = c->cfg.N, e = c->cfg.e, near = conv_first_age(c->conv[0]);
+    int64_t lo = k - N + nt > k - near + 1 ? k - N + nt : k - near + 1;
+    if (k - e >= lo) window_dot(c, c->c, c->cfg.m, N + 1, N - (k - lo), lo, k - e, u, 1);
+    for (int l = 0; l < 2 && c->conv[l] != NULL; ++l)
+        if (N - nt >= conv_first_age(c->conv[l])
+            && conv_add(c->conv[l], c, k, conv_mask(c, k, nt), u) != 0)
+            return -1;
+    return 0;
+}
+
+static int step_linear(ctrl_controller *c, int64_t k, const double *x, double *u)
 {
     int n = c->cfg.n, m = c->cfg.m, e = c->cfg.e;
     int64_t N = c->cfg.N, nt = c->n_tau;
@@ -155,6 +182,8 @@ static void step_linear(ctrl_controller *c, int64_t k, const double *x, double *
                     acc += c->K_tri[((size_t)a * m + r) * n + i] * c->tails_v[a * n + i];
             u[r] += acc / c->q;
         }
+    } else if (c->conv[0] != NULL) {
+        if (input_sum_conv(c, k, nt, u) != 0) return -1;
     } else if (k - e >= k - N + nt) {
         window_dot(c, c->c, m, N + 1, nt, k - N + nt, k - e, u, 1);
     }
@@ -163,6 +192,7 @@ static void step_linear(ctrl_controller *c, int64_t k, const double *x, double *
     c->last_nt = nt;
     c->last_s = s;
     memcpy(c->x_last, x, sizeof(double) * (size_t)n);
+    return 0;
 }
 
 /* (1/q) sum_i [E_i^{N - n_tau} X(t + tau) + sum_{j=k-N+n_tau}^{k-e} E_i^{k-e-j} G_i u_j]. */
@@ -312,7 +342,9 @@ int ctrl_step(ctrl_controller *c, int64_t k, const double *x, int sigma, double 
         break;
     default:
         hist_begin(c, k);
-        step_linear(c, k, x, u);
+        if (step_linear(c, k, x, u) != 0)
+            FAIL(CTRL_ERR_MEMORY, "out of memory for an FFT's scratch at t = %s",
+                 NUM(c->t0 + (double)k * cfg->h));
         c->pred_valid = 0;
         hist_end(c, k, u);
         break;

@@ -58,8 +58,10 @@ def test_round_trip_and_continuation(system_name, kind, dwell, disc, history, di
 
 
 def _blob_and_controller():
+    """U2 of the paper with u's input sum in running tails (``conv_block=-1``; the cost
+    model takes the FFT form there), so that the blob holds moving sums."""
     system = paper_system()
-    c = twin(system.python("U2"))
+    c = twin(system.python("U2"), conv_block=-1)
     for k in range(1500):
         c(k * system.h, np.array([np.sin(k), 1.0]), 1 + (k // 400) % 3)
     return system, c, c.get_state()
@@ -81,7 +83,7 @@ def _patched(blob, offset, data):
 
 def test_damaged_blobs_are_refused_and_change_nothing():
     system, c, blob = _blob_and_controller()
-    other = twin(system.python("U2"))
+    other = twin(system.python("U2"), conv_block=-1)
     before = other.get_state()
     flipped = bytearray(blob)
     flipped[len(blob) // 2] ^= 0x10
@@ -156,7 +158,7 @@ def test_a_running_sum_reaching_outside_its_table_is_refused():
                          values["age"])
         return bytes(body) + struct.pack("<Q", _fnv1a(body))
 
-    fresh = twin(system.python("U2"))
+    fresh = twin(system.python("U2"), conv_block=-1)
     fresh.set_state(forged())           # the offsets are right: the unchanged sum is taken
     for bad in ({"ja": jf - 10**8}, {"ja": jf - 1000}, {"k": 1500}, {"jf": k + 1}):
         with pytest.raises(ConfigurationError, match="inconsistent running sum"):
@@ -195,7 +197,7 @@ def predictors_exact(system, signal):
 def test_random_damage_is_always_detected():
     """300 random corruptions (flipped bytes, truncations, splices): every one refused."""
     system, c, blob = _blob_and_controller()
-    target = twin(system.python("U2"))
+    target = twin(system.python("U2"), conv_block=-1)
     before = target.get_state()
     rng = np.random.default_rng(17)
     for trial in range(300):
