@@ -5,9 +5,12 @@ least the window), so the folded form is its oracle: over random configurations 
 U2, both discretisations, both histories with the true delay longer and shorter, dwell
 logic on and off with tau_d below and above D_c, block sizes from 2 to 32) every u agrees
 to 1e-12 of the run's largest. A state saved in the middle of a run and restored into a
-controller that has run on other inputs continues with the same bits. The Python controller is a second oracle,
-on the shared systems. Measured when written: at most 6e-15 over 200 random
-configurations; 4e-16 against the Python controller.
+controller that has run on other inputs continues with the same bits. Two levels of
+blocks are checked the same way, and the Python controller is a second oracle, on the
+shared systems. Measured when written: at most 6.2e-15 against the folded sum over 197
+random configurations (5 seeds of a throwaway script like the first test); against the
+Python controller (its scipy expm included) 8.3e-13 on the paper's system and 1.0e-13 on
+the random one.
 """
 
 from __future__ import annotations
