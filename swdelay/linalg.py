@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
 
 def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -24,6 +23,9 @@ def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
     Phi : ndarray, shape (n, n)
     Gamma : ndarray, shape (n, m)
     """
+    # imported here: scipy takes ~0.3 s, which commands that build no controller skip
+    from scipy.linalg import expm
+
     n, m = B.shape
     aug = np.zeros((n + m, n + m))
     aug[:n, :n] = A

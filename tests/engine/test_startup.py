@@ -30,3 +30,27 @@ def test_cli_and_runs_without_convex_averaging_do_not_import_cvxpy():
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "False"
+
+
+LIST_PROBE = """
+import runpy
+import sys
+sys.argv = ["swdelay", "scenario", "list"]
+try:
+    runpy.run_module("orchestrator", run_name="__main__")
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print(sorted(name for name in ("scipy", "cvxpy", "pandas", "fmpy") if name in sys.modules))
+"""
+
+
+def test_scenario_list_validates_every_scenario_without_scipy():
+    """``swdelay scenario list`` loads (and so validates) each shipped scenario, which
+    consults the controller registry; neither that nor the CLI imports scipy (about
+    0.3 s), cvxpy, pandas or fmpy: scipy loads with the first zero-order hold or design."""
+    proc = subprocess.run([sys.executable, "-c", LIST_PROBE], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert any(line.startswith("paper ") for line in lines)
+    assert lines[-1] == "[]"
