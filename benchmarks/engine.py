@@ -47,8 +47,9 @@ def _cpu_seconds(timer, steps: int) -> float:
 
 
 def scaling_table(cases, name: str, budget: Budget, folded=()) -> tuple[dict, dict]:
-    """{case: (seconds per compiled step, core bytes)} for ``name`` on each case, in the
-    core's own choice of sums and, for the cases of ``folded``, in the folded form.
+    """{case: (seconds per compiled step, core bytes, form of the input sum)} for ``name``
+    on each case, in the core's own choice of sums and, for the cases of ``folded``, in the
+    folded form (the form: :func:`input_sum_label`).
 
     Runs record x, u, u_delayed and tau but not the prediction (``record_prediction=False``,
     what a batch with summary storage needs: U2's recorded prediction is the average of p
@@ -95,9 +96,16 @@ def scaling_table(cases, name: str, budget: Budget, folded=()) -> tuple[dict, di
             for timer in timers:
                 timer.close()
         for run, timer, values in zip(group, timers, samples):
-            out[run] = (statistics.median(values), timer.controller.nbytes)
+            out[run] = (statistics.median(values), timer.controller.nbytes,
+                        input_sum_label(timer.controller))
     return ({case: v for (case, dm), v in out.items() if dm is None},
             {case: v for (case, dm), v in out.items() if dm is not None})
+
+
+def input_sum_label(controller) -> str:
+    """The form of U2's input sum the core took, e.g. ``fft 64+1024`` or ``running``."""
+    form, blocks = controller.input_sum
+    return form + (" " + "+".join(map(str, blocks)) if blocks else "")
 
 
 def core_step_s(name: str, case: Case, steps: int = 200_000, repeats: int = 5) -> float:

@@ -98,11 +98,12 @@ def engine_rows(results: Results) -> list[Row]:
                         "", ""))
     for key, what in (("scaling", "compiled engine step U2, no P recorded"),
                       ("scaling-folded", "compiled engine step U2, folded form, no P recorded")):
-        for case, (step, nbytes) in results.extra.get(key, {}).items():
+        for case, (step, nbytes, *form) in results.extra.get(key, {}).items():
             # a difference of two runs can vanish in the noise: not a time, so not shown
             shown = us(step) if step and step > 0 else "n/a (noise)"
-            rows.append(Row(what, case.label, f"{shown}; core {nbytes / 2**20:.3g} MiB", "",
-                            "", "", ""))
+            sums = f"; {form[0]}" if form else ""
+            rows.append(Row(what, case.label, f"{shown}; core {nbytes / 2**20:.3g} MiB{sums}",
+                            "", "", "", ""))
     for args, seconds in results.extra.get("startup", {}).items():
         rows.append(Row(f"start-up: swdelay {args}", "fresh process", f"{seconds:.2f} s", "",
                         "", f"< {STARTUP_TARGET_S:g} s (quiet machine)",
@@ -112,7 +113,7 @@ def engine_rows(results: Results) -> list[Row]:
 
 def _steps(results: Results, key: str) -> dict:
     """{case: seconds per step} of one scaling table, without the steps lost in the noise."""
-    return {case: step for case, (step, _) in results.extra.get(key, {}).items()
+    return {case: step for case, (step, *_) in results.extra.get(key, {}).items()
             if step and step > 0}       # a difference of two runs can vanish in the noise
 
 
