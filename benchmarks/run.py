@@ -48,7 +48,8 @@ class Plan:
     dostep_steps: int = 200_000
     dostep_delays: tuple = (1000, 16382)   # D/h; 16382 = 2^14 - 2, the buffer's capacity edge
     dostep_repeats: int = 7
-    batch_samples: tuple = (4, 12)   # Monte Carlo signals of the small and large batch
+    batch_samples: tuple = (4, 40)   # Monte Carlo signals of the small and large batch:
+    # 108 extra runs, about 3 s of work on 2 workers, against a start-up of 2-4 s
     batch_samples_compiled: tuple = (20, 80)   # the same with engine="compiled"
     batch_cpu_samples: tuple = (4, 16)        # CPU per run (benchmarks.engine), Python loop
     batch_cpu_samples_compiled: tuple = (20, 220)   # and compiled: 600 extra runs, so that

@@ -157,7 +157,8 @@ class CompiledController:
         (``CTRL_DIRECT_SIZE`` = 128 of ``core.h``), -1 the running form for every window.
         U1's and U2's input sum is the folded c(l), running tails or the FFT form (see
         ``conv_block``): the core's cost model chooses at 0 and -1, a value of at least
-        (D/h + 1) n m makes it folded (:attr:`input_sum` tells which).
+        (D/h + 1) n m makes it folded unless ``conv_block`` > 0 (:attr:`input_sum` tells
+        which).
     conv_block : int
         U1's and U2's input sum as the folded c(l) by a blocked FFT convolution
         (``fmus/controller/conv.c``), independent of p, O(m^2 (B + D/h / B) + m log B)
@@ -238,12 +239,8 @@ class CompiledController:
             par.signal_instants = instants.ctypes.data_as(_dp)
             par.signal_modes = modes.ctypes.data_as(ctypes.POINTER(ctypes.c_int32))
             par.signal_length = instants.size
-        if isinstance(direct_max, bool) or not isinstance(direct_max, (int, np.integer)):
-            raise ConfigurationError(f"direct_max: expected an integer, got {direct_max!r}")
-        par.direct_max = int(direct_max)
-        if isinstance(conv_block, bool) or not isinstance(conv_block, (int, np.integer)):
-            raise ConfigurationError(f"conv_block: expected an integer, got {conv_block!r}")
-        par.conv_block = int(conv_block)
+        par.direct_max = self._int64(direct_max, "direct_max")
+        par.conv_block = self._int64(conv_block, "conv_block")
         shapes = {"E": (p, n, n), "G": (p, n, m), "E_bar": (n, n), "G_bar": (n, m)}
         for key, value in (zoh or {}).items():
             if key not in shapes:
@@ -292,6 +289,15 @@ class CompiledController:
             return float(value)
         except (TypeError, ValueError):
             raise ConfigurationError(f"{name}: expected a number, got {value!r}") from None
+
+    @staticmethod
+    def _int64(value, name: str) -> int:
+        """An integer option of the core, refused in one line unless it fits int64."""
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ConfigurationError(f"{name}: expected an integer, got {value!r}")
+        if not -2**63 <= int(value) < 2**63:
+            raise ConfigurationError(f"{name} = {int(value)} is out of range (a 64-bit integer)")
+        return int(value)
 
     @staticmethod
     def _signal(signal):

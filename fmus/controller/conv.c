@@ -15,8 +15,9 @@
  * level's first B are the caller's direct sum.
  *
  * The window's lower end ja (n_tau > 0 inside a dwell window) is a mask J: inputs j < J are
- * taken as 0 in the spectra.  J never decreases (conv_add), so a raise recomputes the few
- * spectra it cuts; a j < J outside the window has an age beyond N, whose coefficient is 0.
+ * taken as 0 in the spectra.  J never decreases (conv_add): a raise recomputes the spectra
+ * it cuts and the two block products of the current output block (conv_plan counts that
+ * per switch); a j < J outside the window has an age beyond N, whose coefficient is 0.
  *
  * Every spectrum and P is a function of the history, J and the block alone, computed when
  * first needed and in the same order whatever happened before: a controller restored from a
@@ -48,6 +49,7 @@ struct Conv {
     double *next;            /* B x m: the second half of P(zo), for block zo + 1 */
     double *Y;               /* m spectra, then m x 2B reals: P of one block */
     double *T;               /* 2B scratch for one FFT */
+    double *W;               /* 2B: the FFT's own scratch, so that a step allocates nothing */
     const double **Xs;       /* end - first: the input spectra of one block_product */
     pocketfft_plan plan;
     Mem mem;
@@ -58,7 +60,7 @@ static int to_spectrum(Conv *cv, double *T, double *spec)
 {
     int64_t B = cv->B;
     double *re = spec, *im = spec + FREQ(B);
-    if (pocketfft_forward(cv->plan, T, 1.0) != 0) return -1;
+    if (pocketfft_forward(cv->plan, T, 1.0, cv->W) != 0) return -1;
     re[0] = T[0];
     im[0] = 0.0;
     for (int64_t t = 1; t < B; ++t) {
@@ -81,7 +83,7 @@ static int from_spectrum(Conv *cv, const double *spec, double *T)
         T[2 * t] = im[t];
     }
     T[2 * B - 1] = re[B];
-    return pocketfft_backward(cv->plan, T, 1.0 / (double)(2 * B));
+    return pocketfft_backward(cv->plan, T, 1.0 / (double)(2 * B), cv->W);
 }
 
 static int64_t floor_div(int64_t a, int64_t b)
@@ -116,7 +118,8 @@ static double log2_of(int64_t v)
     return lg;
 }
 
-double conv_plan(int64_t N, int m, int64_t not_final, int64_t forced, ConvPlan *best)
+double conv_plan(int64_t N, int m, int64_t not_final, int64_t switch_steps, int64_t forced,
+                 ConvPlan *best)
 {
     double best_cost = -1.0;
     ConvPlan plan;
@@ -126,10 +129,16 @@ double conv_plan(int64_t N, int m, int64_t not_final, int64_t forced, ConvPlan *
             if ((forced > 0 && B2 > 0) || !conv_geometry(N, not_final, B1, B2, &plan))
                 continue;
             double cost = (double)m * m * CONV_NEAR_TERMS * (double)(plan.first[0] * B1);
-            for (int l = 0; l < plan.levels; ++l)
-                cost += (double)m * m * CONV_SPECTRAL_TERMS
-                            * (double)(plan.end[l] - plan.first[l])
-                        + CONV_FFT_TERMS * m * log2_of(2 * plan.B[l]) + CONV_LEVEL_TERMS;
+            for (int l = 0; l < plan.levels; ++l) {
+                double B = (double)plan.B[l], lg = log2_of(2 * plan.B[l]);
+                double spectral = (double)m * m * CONV_SPECTRAL_TERMS
+                                  * (double)(plan.end[l] - plan.first[l]);
+                cost += spectral + CONV_FFT_TERMS * m * lg + CONV_LEVEL_TERMS;
+                /* a mask raise (a switch inside the dwell logic) redoes two products of the
+                 * level: 2 B (spectral + one backward FFT) */
+                if (switch_steps > 0)
+                    cost += B * (2.0 * spectral + CONV_FFT_TERMS * m * lg) / (double)switch_steps;
+            }
             if (best_cost < 0 || cost < best_cost) {
                 best_cost = cost;
                 *best = plan;
@@ -138,6 +147,24 @@ double conv_plan(int64_t N, int m, int64_t not_final, int64_t forced, ConvPlan *
         if (forced > 0) break;
     }
     return best_cost;
+}
+
+/* The bytes of one level as conv_new allocates them. */
+static double level_bytes(int m, int64_t B, int64_t first, int64_t end)
+{
+    double sp = (double)SPEC(B), B2 = 2.0 * (double)B, R = (double)(end - first + 1);
+    /* C, X, then Z and next, Y, T and W; tag and Xs */
+    return sizeof(double) * ((double)(end - first) * m * m * sp + R * m * sp + B2 * m
+                             + m * (sp + B2) + 2 * B2)
+           + sizeof(int64_t) * R + sizeof(double *) * (double)(end - first);
+}
+
+double conv_bytes(const ConvPlan *plan, int m)
+{
+    double total = 0.0;
+    for (int l = 0; l < plan->levels; ++l)
+        total += level_bytes(m, plan->B[l], plan->first[l], plan->end[l]);
+    return total;
 }
 
 void conv_free(Conv *cv)
@@ -152,6 +179,7 @@ void conv_free(Conv *cv)
     mem_free(&mem, cv->next);
     mem_free(&mem, cv->Y);
     mem_free(&mem, cv->T);
+    mem_free(&mem, cv->W);
     mem_free(&mem, (void *)cv->Xs);
     mem_free(&mem, cv);
 }
@@ -171,11 +199,7 @@ int64_t conv_first_age(const Conv *cv)
 
 size_t conv_nbytes(const Conv *cv)
 {
-    if (cv == NULL) return 0;
-    size_t m = (size_t)cv->m, B2 = 2 * (size_t)cv->B, sp = SPEC(cv->B);
-    return sizeof(double) * ((size_t)(cv->end - cv->first) * m * m * sp + (size_t)cv->R * m * sp
-                             + 2 * (size_t)cv->B * m + m * (sp + B2) + B2)
-           + (sizeof(int64_t) + sizeof(double *)) * (size_t)cv->R;
+    return cv == NULL ? 0 : (size_t)level_bytes(cv->m, cv->B, cv->first, cv->end);
 }
 
 Conv *conv_new(const Mem *mem, const double *flat, int64_t N, int m, int64_t B,
@@ -198,10 +222,11 @@ Conv *conv_new(const Mem *mem, const double *flat, int64_t N, int m, int64_t B,
     cv->next = mem_alloc(mem, (size_t)B * m, sizeof(double));
     cv->Y = mem_alloc(mem, (size_t)m * (sp + B2), sizeof(double));
     cv->T = mem_alloc(mem, B2, sizeof(double));
+    cv->W = mem_alloc(mem, B2, sizeof(double));
     cv->Xs = mem_alloc(mem, (size_t)(end - first), sizeof *cv->Xs);
     cv->plan = pocketfft_make(B2);
-    if (!cv->C || !cv->X || !cv->tag || !cv->Z || !cv->next || !cv->Y || !cv->T || !cv->Xs
-        || !cv->plan) {
+    if (!cv->C || !cv->X || !cv->tag || !cv->Z || !cv->next || !cv->Y || !cv->T || !cv->W
+        || !cv->Xs || !cv->plan) {
         conv_free(cv);
         return NULL;
     }

@@ -34,8 +34,13 @@ typedef struct {
  * level has ages to cover, else 0. */
 int conv_geometry(int64_t N, int64_t not_final, int64_t B1, int64_t B2, ConvPlan *plan);
 /* The cheapest plan by the cost model above, one level of CONV_MIN_BLOCK..N or two; with
- * `forced` > 0 the one level of that block.  Its cost, or -1 when no plan fits. */
-double conv_plan(int64_t N, int m, int64_t not_final, int64_t forced, ConvPlan *plan);
+ * `forced` > 0 the one level of that block.  `switch_steps` > 0: the mask may rise (a
+ * switch in the dwell logic) every that many steps, each rise redoing two block products
+ * per level.  Its cost, or -1 when no plan fits. */
+double conv_plan(int64_t N, int m, int64_t not_final, int64_t switch_steps, int64_t forced,
+                 ConvPlan *plan);
+/* The bytes conv_new takes for the levels of a plan. */
+double conv_bytes(const ConvPlan *plan, int m);
 /* One level, blocks of B, kernel segments first .. end - 1 of `flat` (core.h's c:
  * m x (N + 1) m); NULL when out of memory. */
 Conv *conv_new(const Mem *mem, const double *flat, int64_t N, int m, int64_t B,

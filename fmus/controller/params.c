@@ -138,13 +138,17 @@ static int choose_sum_form(Config *cfg, int64_t conv_block, char *msg, size_t ms
     double n = cfg->n, m = cfg->m, N1 = (double)cfg->N + 1;
     double q = cfg->kind == CTRL_U2 ? cfg->p : 1;
     double folded = N1 * m * m, conv = -1.0;
-    double running = q * (CTRL_RUNNING_TERMS + 4.0 * (n * n + n * m) + N1 * n * m / CTRL_REFRESH);
+    double not_final = cfg->shift < 0 ? (double)-cfg->shift : 0.0;
+    /* each tail adds its not_final newest inputs afresh at every step (sums.c::from_final) */
+    double running = q * (CTRL_RUNNING_TERMS + 4.0 * (n * n + n * m) + N1 * n * m / CTRL_REFRESH
+                          + not_final * n * m);
     int small = N1 * n * m <= (double)cfg->direct_max;
     ConvPlan plan;
     cfg->sum_form = CTRL_SUM_FOLDED;
     cfg->conv_B[0] = cfg->conv_B[1] = 0;
     if (conv_block != -1)
-        conv = conv_plan(cfg->N, cfg->m, cfg->shift < 0 ? -cfg->shift : 0, conv_block, &plan);
+        conv = conv_plan(cfg->N, cfg->m, cfg->shift < 0 ? -cfg->shift : 0,
+                         cfg->use_dwell ? (cfg->n_d > 1 ? cfg->n_d : 1) : 0, conv_block, &plan);
     if (conv_block > 0 && conv < 0)
         FAIL(CTRL_ERR_VALUE, "conv_block = %lld leaves no ages for the FFT's blocks (delay / h "
              "= %lld%s); it needs a power of 2 well below the delay", (long long)conv_block,
@@ -166,8 +170,12 @@ static double table_bytes(const Config *cfg)
     double n = cfg->n, m = cfg->m, p = cfg->p, N = (double)cfg->N;
     double L = (double)ctrl_history_length(cfg);
     double total = 16.0 * L * m;
-    if (cfg->sum_form == CTRL_SUM_CONV)   /* the spectra of c(l) and of the input blocks */
-        total += 8.0 * 2 * 2 * (N + 2.0 * (cfg->conv_B[0] + cfg->conv_B[1])) * (m * m + m);
+    if (cfg->sum_form == CTRL_SUM_CONV) {   /* the spectra of c(l) and of the input blocks */
+        ConvPlan plan;
+        conv_geometry(cfg->N, cfg->shift < 0 ? -cfg->shift : 0, cfg->conv_B[0], cfg->conv_B[1],
+                      &plan);
+        total += conv_bytes(&plan, cfg->m);
+    }
     if (cfg->kind == CTRL_EXACT)
         return total + p * (8.0 * (N + 1) * n * m + powers_bytes(cfg->n, N));
     if (cfg->kind == CTRL_STATE_FEEDBACK) return 8.0 * p * m * n;

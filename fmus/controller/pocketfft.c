@@ -1,8 +1,10 @@
 /* pocketfft (C version), vendored from NumPy 1.26.4's numpy/fft/_pocketfft.c.  Changes:
  * NumPy's Python bindings and includes removed (the file's tail from execute_complex on),
  * <assert.h> included, a pragma against unused-function warnings (the complex-FFT interface
- * is kept though unused), and the interface of pocketfft.h appended at the end.  BSD
- * 3-clause licence: LICENSE-pocketfft beside this file.  conv.c uses its real FFTs. */
+ * is kept though unused), rfftp_forward / rfftp_backward split into rfftp_*_in taking the
+ * caller's scratch (NULL: allocated as before), and the interface of pocketfft.h appended
+ * at the end.  BSD 3-clause licence: LICENSE-pocketfft beside this file.  conv.c uses its
+ * real FFTs. */
 #if defined(__GNUC__)
 #pragma GCC diagnostic ignored "-Wunused-function"
 #endif
@@ -1716,12 +1718,12 @@ static void copy_and_norm(double *c, double *p1, size_t n, double fct)
   }
 
 WARN_UNUSED_RESULT
-static int rfftp_forward(rfftp_plan plan, double c[], double fct)
+static int rfftp_forward_in(rfftp_plan plan, double c[], double fct, double *scratch)
   {
   if (plan->length==1) return 0;
   size_t n=plan->length;
   size_t l1=n, nf=plan->nfct;
-  double *ch = RALLOC(double, n);
+  double *ch = scratch ? scratch : RALLOC(double, n);
   if (!ch) return -1;
   double *p1=c, *p2=ch;
 
@@ -1747,17 +1749,21 @@ static int rfftp_forward(rfftp_plan plan, double c[], double fct)
     SWAP (p1,p2,double *);
     }
   copy_and_norm(c,p1,n,fct);
-  DEALLOC(ch);
+  if (!scratch) DEALLOC(ch);
   return 0;
   }
 
 WARN_UNUSED_RESULT
-static int rfftp_backward(rfftp_plan plan, double c[], double fct)
+static int rfftp_forward(rfftp_plan plan, double c[], double fct)
+  { return rfftp_forward_in(plan, c, fct, NULL); }
+
+WARN_UNUSED_RESULT
+static int rfftp_backward_in(rfftp_plan plan, double c[], double fct, double *scratch)
   {
   if (plan->length==1) return 0;
   size_t n=plan->length;
   size_t l1=1, nf=plan->nfct;
-  double *ch = RALLOC(double, n);
+  double *ch = scratch ? scratch : RALLOC(double, n);
   if (!ch) return -1;
   double *p1=c, *p2=ch;
 
@@ -1779,9 +1785,13 @@ static int rfftp_backward(rfftp_plan plan, double c[], double fct)
     l1*=ip;
     }
   copy_and_norm(c,p1,n,fct);
-  DEALLOC(ch);
+  if (!scratch) DEALLOC(ch);
   return 0;
   }
+
+WARN_UNUSED_RESULT
+static int rfftp_backward(rfftp_plan plan, double c[], double fct)
+  { return rfftp_backward_in(plan, c, fct, NULL); }
 
 WARN_UNUSED_RESULT
 static int rfftp_factorize (rfftp_plan plan)
@@ -2201,11 +2211,13 @@ WARN_UNUSED_RESULT static int rfft_forward(rfft_plan plan, double c[], double fc
 
 pocketfft_plan pocketfft_make(size_t length) { return make_rfft_plan(length); }
 void pocketfft_destroy(pocketfft_plan plan) { if (plan) destroy_rfft_plan(plan); }
-int pocketfft_forward(pocketfft_plan plan, double c[], double fct)
+int pocketfft_forward(pocketfft_plan plan, double c[], double fct, double *scratch)
 {
-    return rfft_forward(plan, c, fct);
+    return plan->packplan ? rfftp_forward_in(plan->packplan, c, fct, scratch)
+                          : rfft_forward(plan, c, fct);
 }
-int pocketfft_backward(pocketfft_plan plan, double c[], double fct)
+int pocketfft_backward(pocketfft_plan plan, double c[], double fct, double *scratch)
 {
-    return rfft_backward(plan, c, fct);
+    return plan->packplan ? rfftp_backward_in(plan->packplan, c, fct, scratch)
+                          : rfft_backward(plan, c, fct);
 }

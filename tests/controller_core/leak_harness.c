@@ -64,6 +64,7 @@ static ctrl_params params(int kind, int cycle)
     p.signal_modes = modes;
     p.signal_length = 5;
     p.direct_max = cycle % 5 == 0 ? 0 : -1;     /* mostly the running (Horner) sums */
+    p.conv_block = cycle % 3 == 1 ? 16 : 0;     /* U1's and U2's input sum by FFT (conv.c) */
     p.allocate = counting_calloc;
     p.release = counting_free;
     return p;

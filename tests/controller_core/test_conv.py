@@ -85,8 +85,9 @@ def test_the_fft_form_is_the_folded_sum_and_resumes_from_a_state_with_the_same_b
 
 @pytest.mark.parametrize("history", ["own", "published"])
 def test_two_levels_of_blocks_are_the_folded_sum(history):
-    """At n = 10, D/h = 3000 the cost model takes two levels (blocks of 32 and 256 steps):
-    with dwell windows, both discretisations, a history ahead and behind."""
+    """At n = 10, D/h = 3000, tau_d = 2 the cost model takes two levels (blocks of 32 and
+    256 steps, or 16 and 128 with 70 inputs not final): with dwell windows (and switches
+    faster than tau_d), both discretisations, a history ahead and behind."""
     rng = np.random.default_rng(11)
     p, n, m, N = 3, 10, 1, 3000
     A = rng.normal(size=(p, n, n)) * 0.3 / np.sqrt(n)
@@ -96,7 +97,7 @@ def test_two_levels_of_blocks_are_the_folded_sum(history):
     modes = np.repeat(rng.integers(1, p + 1, steps // 300 + 1), 300)[:steps].astype(np.int32)
     states = rng.normal(size=(steps, n))
     for disc, true_delay in (("exact", N + 7), ("compat", N - 70)):
-        kw = {"h": 1e-3, "delay": N * 1e-3, "tau_d": 0.25, "discretization": disc,
+        kw = {"h": 1e-3, "delay": N * 1e-3, "tau_d": 2.0, "discretization": disc,
               "history": history}
         if history == "published":
             kw["true_delay"] = true_delay * 1e-3
@@ -159,6 +160,31 @@ def test_the_cost_model_takes_the_fft_form_where_p_makes_the_tails_dear():
     assert _u2(3, 100).input_sum == ("folded", ())   # short enough to sum directly
     assert _u2(30, 10000, conv_block=-1).input_sum == ("running", ())
     assert _u2(30, 10000, direct_max=FOLDED).input_sum == ("folded", ())
+
+
+def test_the_cost_model_counts_frequent_mask_raises_and_a_history_behind():
+    """Each switch inside the dwell logic redoes two block products per level, and each
+    running tail adds the inputs not yet final afresh at every step: with switches every 10
+    steps the tails win, with 3000 inputs not final the FFT form does (a review measured
+    5-9x and 4-22x slower steps when the model ignored these)."""
+    rng = np.random.default_rng(2)
+    p, n, N = 30, 2, 10000
+    A, B, K = rng.normal(size=(p, n, n)) * 0.2, rng.normal(size=(p, n, 1)), np.ones((p, 1, n))
+    common = {"h": 1e-3, "delay": N * 1e-3}
+    assert CompiledController("U2", A, B, K, tau_d=0.9, **common).input_sum[0] == "fft"
+    assert CompiledController("U2", A, B, K, tau_d=0.01, **common).input_sum == ("running", ())
+    assert CompiledController("U2", A, B, K, tau_d=0.01, use_dwell_time=False,
+                              **common).input_sum[0] == "fft"
+    behind = CompiledController("U2", A[:3], B[:3], K[:3], tau_d=0.9, history="published",
+                                true_delay=(N - 3000) * 1e-3, **common)
+    assert behind.input_sum[0] == "fft"
+
+
+@pytest.mark.parametrize("value", [2**63, -2**63 - 1, 2**64 + 64])
+def test_an_option_outside_64_bits_is_refused(value):
+    for name in ("conv_block", "direct_max"):
+        with pytest.raises(ConfigurationError, match=f"{name} = .* is out of range"):
+            _u2(3, 1000, **{name: value})
 
 
 @pytest.mark.parametrize("value", [1, 3, 96, -2, True, 2.0, "64"])
