@@ -193,8 +193,14 @@ void sums_value_all(ctrl_controller *c, Sliding *S, int count, int64_t k, int64_
 /* Allocate count zeroed objects for ptr from the controller c's allocator; true on failure. */
 #define NEW(ptr, count) (((ptr) = mem_alloc(&c->mem, (size_t)(count), sizeof *(ptr))) == NULL)
 
+/* The input history's entry of formula index j (step.c writes it: slot j mod L). */
+static inline const double *ctrl_hist_at(const ctrl_controller *c, int64_t j)
+{
+    int64_t r = j % c->L;
+    return c->buf + (r < 0 ? r + c->L : r) * c->cfg.m;
+}
+
 /* predictor.c, step.c */
-const double *ctrl_hist_at(const ctrl_controller *c, int64_t j);
 int ctrl_prepare_signal(ctrl_controller *c, double t0, int64_t **sw, int32_t **sw_modes,
                         int64_t *n_sw, char *msg, size_t msg_size);
 void ctrl_clear_dynamic(ctrl_controller *c);

@@ -33,11 +33,6 @@ static void hist_write(ctrl_controller *c, int64_t j, const double *v)
     }
 }
 
-const double *ctrl_hist_at(const ctrl_controller *c, int64_t j)
-{
-    return c->buf + imod(j, c->L) * c->cfg.m;
-}
-
 static void hist_begin(ctrl_controller *c, int64_t k)
 {
     if (c->has_pending) {
