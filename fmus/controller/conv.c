@@ -39,7 +39,7 @@
 
 struct Conv {
     int m;
-    int64_t N, B, first, end, R;  /* kernel segments first .. end - 1; R ring slots */
+    int64_t B, first, end, R;     /* kernel segments first .. end - 1; R ring slots */
     double *C;               /* (end - first) x m x m spectra: segment s, entry (r, col) */
     double *X;               /* R x m spectra: input block b in slot b mod R */
     int64_t *tag;            /* R: the block held in each slot, NONE */
@@ -55,12 +55,15 @@ struct Conv {
     Mem mem;
 };
 
+/* The FFTs cannot fail: every length here is a power of 2, whose plan is pocketfft's packed
+ * one, and with the scratch W given it allocates nothing (pocketfft.h). */
+
 /* The split spectrum of T (2B reals, zero-padded by the caller), T overwritten. */
-static int to_spectrum(Conv *cv, double *T, double *spec)
+static void to_spectrum(Conv *cv, double *T, double *spec)
 {
     int64_t B = cv->B;
     double *re = spec, *im = spec + FREQ(B);
-    if (pocketfft_forward(cv->plan, T, 1.0, cv->W) != 0) return -1;
+    (void)pocketfft_forward(cv->plan, T, 1.0, cv->W);
     re[0] = T[0];
     im[0] = 0.0;
     for (int64_t t = 1; t < B; ++t) {
@@ -69,11 +72,10 @@ static int to_spectrum(Conv *cv, double *T, double *spec)
     }
     re[B] = T[2 * B - 1];
     im[B] = 0.0;
-    return 0;
 }
 
 /* T (2B reals) <- the inverse of the split spectrum spec. */
-static int from_spectrum(Conv *cv, const double *spec, double *T)
+static void from_spectrum(Conv *cv, const double *spec, double *T)
 {
     int64_t B = cv->B;
     const double *re = spec, *im = spec + FREQ(B);
@@ -83,7 +85,7 @@ static int from_spectrum(Conv *cv, const double *spec, double *T)
         T[2 * t] = im[t];
     }
     T[2 * B - 1] = re[B];
-    return pocketfft_backward(cv->plan, T, 1.0 / (double)(2 * B), cv->W);
+    (void)pocketfft_backward(cv->plan, T, 1.0 / (double)(2 * B), cv->W);
 }
 
 static int64_t floor_div(int64_t a, int64_t b)
@@ -159,6 +161,12 @@ static double level_bytes(int m, int64_t B, int64_t first, int64_t end)
            + sizeof(int64_t) * R + sizeof(double *) * (double)(end - first);
 }
 
+int conv_levels(const Config *cfg, ConvPlan *plan)
+{
+    return conv_geometry(cfg->N, cfg->shift < 0 ? -cfg->shift : 0, cfg->conv_B[0],
+                         cfg->conv_B[1], plan);
+}
+
 double conv_bytes(const ConvPlan *plan, int m)
 {
     double total = 0.0;
@@ -209,12 +217,11 @@ Conv *conv_new(const Mem *mem, const double *flat, int64_t N, int m, int64_t B,
     if (cv == NULL) return NULL;
     cv->mem = *mem;
     cv->m = m;
-    cv->N = N;
     cv->B = B;
     cv->first = first;
     cv->end = end;
     cv->R = end - first + 1;
-    size_t B2 = 2 * (size_t)B, sp = SPEC(B), W = (size_t)(N + 1) * m;
+    size_t B2 = 2 * (size_t)B, sp = SPEC(B), width = (size_t)(N + 1) * m;
     cv->C = mem_alloc(mem, (size_t)(end - first) * m * m * sp, sizeof(double));
     cv->X = mem_alloc(mem, (size_t)cv->R * m * sp, sizeof(double));
     cv->tag = mem_alloc(mem, (size_t)cv->R, sizeof(int64_t));
@@ -235,27 +242,21 @@ Conv *conv_new(const Mem *mem, const double *flat, int64_t N, int m, int64_t B,
             for (int col = 0; col < m; ++col) {
                 memset(cv->T, 0, sizeof(double) * B2);
                 for (int64_t t = 0; t < B && s * B + t <= N; ++t)
-                    cv->T[t] = flat[r * W + (size_t)(N - (s * B + t)) * m + col];
-                if (to_spectrum(cv, cv->T,
-                                cv->C + (((size_t)(s - first) * m + r) * m + col) * sp) != 0) {
-                    conv_free(cv);
-                    return NULL;
-                }
+                    cv->T[t] = flat[r * width + (size_t)(N - (s * B + t)) * m + col];
+                to_spectrum(cv, cv->T, cv->C + (((size_t)(s - first) * m + r) * m + col) * sp);
             }
     conv_invalidate(cv);
     return cv;
 }
 
 /* The spectra of input block b (masked by J) in its slot. */
-static int block_spectra(Conv *cv, const ctrl_controller *c, int64_t b, const double **out)
+static const double *block_spectra(Conv *cv, const ctrl_controller *c, int64_t b)
 {
     int m = cv->m;
     int64_t slot = b - floor_div(b, cv->R) * cv->R, B = cv->B;
     size_t B2 = 2 * (size_t)B, sp = SPEC(B);
     double *X = cv->X + (size_t)slot * m * sp;
-    *out = X;
-    if (cv->tag[slot] == b) return 0;
-    cv->tag[slot] = NONE;
+    if (cv->tag[slot] == b) return X;
     if (b * B + B <= cv->J) {
         memset(X, 0, sizeof(double) * m * sp);
     } else {
@@ -263,11 +264,11 @@ static int block_spectra(Conv *cv, const ctrl_controller *c, int64_t b, const do
             memset(cv->T, 0, sizeof(double) * B2);
             for (int64_t t = b * B < cv->J ? cv->J - b * B : 0; t < B; ++t)
                 cv->T[t] = ctrl_hist_at(c, b * B + t)[col];
-            if (to_spectrum(cv, cv->T, X + col * sp) != 0) return -1;
+            to_spectrum(cv, cv->T, X + col * sp);
         }
     }
     cv->tag[slot] = b;
-    return 0;
+    return X;
 }
 
 #if defined(__GNUC__)
@@ -305,15 +306,14 @@ static inline void multiply_add(double *y, const double *a, const double *x, siz
 
 /* Y <- P(o) = IFFT(sum_s X_{o-s} C_s): m rows of 2B reals at Y + m SPEC.  For each row and
  * LANES frequencies the sum over s and col runs in registers. */
-static int block_product(Conv *cv, const ctrl_controller *c, int64_t o)
+static void block_product(Conv *cv, const ctrl_controller *c, int64_t o)
 {
     int m = cv->m;
     int64_t B = cv->B, nseg = cv->end - cv->first;
     size_t B2 = 2 * (size_t)B, sp = SPEC(B), F = FREQ(B);
     double *Ys = cv->Y, *Yt = cv->Y + m * sp;
     const double **Xs = cv->Xs;
-    for (int64_t s = cv->first; s < cv->end; ++s)
-        if (block_spectra(cv, c, o - s, &Xs[s - cv->first]) != 0) return -1;
+    for (int64_t s = cv->first; s < cv->end; ++s) Xs[s - cv->first] = block_spectra(cv, c, o - s);
     for (int r = 0; r < m; ++r)
         for (size_t t0 = 0; t0 < F; t0 += LANES) {
             double y[2 * LANES] = {0};
@@ -324,12 +324,10 @@ static int block_product(Conv *cv, const ctrl_controller *c, int64_t o)
             memcpy(Ys + r * sp + t0, y, sizeof(double) * LANES);
             memcpy(Ys + r * sp + F + t0, y + LANES, sizeof(double) * LANES);
         }
-    for (int r = 0; r < m; ++r)
-        if (from_spectrum(cv, Ys + r * sp, Yt + r * B2) != 0) return -1;
-    return 0;
+    for (int r = 0; r < m; ++r) from_spectrum(cv, Ys + r * sp, Yt + r * B2);
 }
 
-int conv_add(Conv *cv, const ctrl_controller *c, int64_t k, int64_t J, double *out)
+void conv_add(Conv *cv, const ctrl_controller *c, int64_t k, int64_t J, double *out)
 {
     int m = cv->m;
     int64_t B = cv->B, o = floor_div(k, B);
@@ -343,12 +341,11 @@ int conv_add(Conv *cv, const ctrl_controller *c, int64_t k, int64_t J, double *o
     }
     if (cv->zo != o) {
         if (cv->zo != o - 1) {
-            if (block_product(cv, c, o - 1) != 0) return -1;
+            block_product(cv, c, o - 1);
             for (int64_t t = 0; t < B; ++t)
                 for (int r = 0; r < m; ++r) cv->next[t * m + r] = Y[r * B2 + B + t];
         }
-        cv->zo = NONE;
-        if (block_product(cv, c, o) != 0) return -1;
+        block_product(cv, c, o);
         for (int64_t t = 0; t < B; ++t)
             for (int r = 0; r < m; ++r) {
                 cv->Z[t * m + r] = cv->next[t * m + r] + Y[r * B2 + t];
@@ -357,5 +354,4 @@ int conv_add(Conv *cv, const ctrl_controller *c, int64_t k, int64_t J, double *o
         cv->zo = o;
     }
     for (int r = 0; r < m; ++r) out[r] += cv->Z[(k - o * B) * m + r];
-    return 0;
 }

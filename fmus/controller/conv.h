@@ -39,6 +39,8 @@ int conv_geometry(int64_t N, int64_t not_final, int64_t B1, int64_t B2, ConvPlan
  * per level.  Its cost, or -1 when no plan fits. */
 double conv_plan(int64_t N, int m, int64_t not_final, int64_t switch_steps, int64_t forced,
                  ConvPlan *plan);
+/* The levels of a configuration whose input sum is CTRL_SUM_CONV (its conv_B). */
+int conv_levels(const Config *cfg, ConvPlan *plan);
 /* The bytes conv_new takes for the levels of a plan. */
 double conv_bytes(const ConvPlan *plan, int m);
 /* One level, blocks of B, kernel segments first .. end - 1 of `flat` (core.h's c:
@@ -52,8 +54,7 @@ void conv_invalidate(Conv *cv);
 int64_t conv_first_age(const Conv *cv);
 size_t conv_nbytes(const Conv *cv);
 /* out (m) += sum over inputs j >= J of c(k - j) u_j for the level's ages k - j;
- * J must not decrease between calls (it may between a conv_invalidate and the next call).
- * 0, or -1 when an FFT's scratch could not be allocated. */
-int conv_add(Conv *cv, const ctrl_controller *c, int64_t k, int64_t J, double *out);
+ * J must not decrease between calls (it may between a conv_invalidate and the next call). */
+void conv_add(Conv *cv, const ctrl_controller *c, int64_t k, int64_t J, double *out);
 
 #endif

@@ -147,8 +147,7 @@ static int choose_sum_form(Config *cfg, int64_t conv_block, char *msg, size_t ms
     cfg->sum_form = CTRL_SUM_FOLDED;
     cfg->conv_B[0] = cfg->conv_B[1] = 0;
     if (conv_block != -1)
-        conv = conv_plan(cfg->N, cfg->m, cfg->shift < 0 ? -cfg->shift : 0,
-                         cfg->use_dwell ? (cfg->n_d > 1 ? cfg->n_d : 1) : 0, conv_block, &plan);
+        conv = conv_plan(cfg->N, cfg->m, (int64_t)not_final, cfg->use_dwell ? (cfg->n_d > 1 ? cfg->n_d : 1) : 0, conv_block, &plan);
     if (conv_block > 0 && conv < 0)
         FAIL(CTRL_ERR_VALUE, "conv_block = %lld leaves no ages for the FFT's blocks (delay / h "
              "= %lld%s); it needs a power of 2 well below the delay", (long long)conv_block,
@@ -172,8 +171,7 @@ static double table_bytes(const Config *cfg)
     double total = 16.0 * L * m;
     if (cfg->sum_form == CTRL_SUM_CONV) {   /* the spectra of c(l) and of the input blocks */
         ConvPlan plan;
-        conv_geometry(cfg->N, cfg->shift < 0 ? -cfg->shift : 0, cfg->conv_B[0], cfg->conv_B[1],
-                      &plan);
+        conv_levels(cfg, &plan);
         total += conv_bytes(&plan, cfg->m);
     }
     if (cfg->kind == CTRL_EXACT)

@@ -198,8 +198,7 @@ static int build_linear(ctrl_controller *c, const ctrl_params *par, char *msg, s
     c->u_running = cfg->sum_form == CTRL_SUM_RUNNING;
     if (cfg->sum_form == CTRL_SUM_CONV) {
         ConvPlan plan;
-        conv_geometry(N, cfg->shift < 0 ? -cfg->shift : 0, cfg->conv_B[0], cfg->conv_B[1],
-                      &plan);
+        conv_levels(cfg, &plan);
         for (int l = 0; l < plan.levels; ++l)
             if ((c->conv[l] = conv_new(&c->mem, c->c, N, m, plan.B[l], plan.first[l],
                                        plan.end[l])) == NULL)

@@ -119,19 +119,17 @@ static int64_t conv_mask(const ctrl_controller *c, int64_t k, int64_t nt)
 /* u += sum_{j=k-N+n_tau}^{k-e} c(k - j) u_j with the FFT's levels: the ages below the
  * nearer level's first summed directly, the others by conv_add (a level whose ages are all
  * beyond the window's N - n_tau adds nothing). */
-static int input_sum_conv(ctrl_controller *c, int64_t k, int64_t nt, double *u)
+static void input_sum_conv(ctrl_controller *c, int64_t k, int64_t nt, double *u)
 {
     int64_t N = c->cfg.N, e = c->cfg.e, near = conv_first_age(c->conv[0]);
     int64_t lo = k - N + nt > k - near + 1 ? k - N + nt : k - near + 1;
     if (k - e >= lo) window_dot(c, c->c, c->cfg.m, N + 1, N - (k - lo), lo, k - e, u, 1);
     for (int l = 0; l < 2 && c->conv[l] != NULL; ++l)
-        if (N - nt >= conv_first_age(c->conv[l])
-            && conv_add(c->conv[l], c, k, conv_mask(c, k, nt), u) != 0)
-            return -1;
-    return 0;
+        if (N - nt >= conv_first_age(c->conv[l]))
+            conv_add(c->conv[l], c, k, conv_mask(c, k, nt), u);
 }
 
-static int step_linear(ctrl_controller *c, int64_t k, const double *x, double *u)
+static void step_linear(ctrl_controller *c, int64_t k, const double *x, double *u)
 {
     int n = c->cfg.n, m = c->cfg.m, e = c->cfg.e;
     int64_t N = c->cfg.N, nt = c->n_tau;
@@ -178,7 +176,7 @@ static int step_linear(ctrl_controller *c, int64_t k, const double *x, double *u
             u[r] += acc / c->q;
         }
     } else if (c->conv[0] != NULL) {
-        if (input_sum_conv(c, k, nt, u) != 0) return -1;
+        input_sum_conv(c, k, nt, u);
     } else if (k - e >= k - N + nt) {
         window_dot(c, c->c, m, N + 1, nt, k - N + nt, k - e, u, 1);
     }
@@ -187,7 +185,6 @@ static int step_linear(ctrl_controller *c, int64_t k, const double *x, double *u
     c->last_nt = nt;
     c->last_s = s;
     memcpy(c->x_last, x, sizeof(double) * (size_t)n);
-    return 0;
 }
 
 /* (1/q) sum_i [E_i^{N - n_tau} X(t + tau) + sum_{j=k-N+n_tau}^{k-e} E_i^{k-e-j} G_i u_j]. */
@@ -337,9 +334,7 @@ int ctrl_step(ctrl_controller *c, int64_t k, const double *x, int sigma, double 
         break;
     default:
         hist_begin(c, k);
-        if (step_linear(c, k, x, u) != 0)
-            FAIL(CTRL_ERR_MEMORY, "out of memory for an FFT's scratch at t = %s",
-                 NUM(c->t0 + (double)k * cfg->h));
+        step_linear(c, k, x, u);
         c->pred_valid = 0;
         hist_end(c, k, u);
         break;
