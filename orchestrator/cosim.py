@@ -273,7 +273,7 @@ class CoSimulation:
         start_values = dict(start_values or {})
         setup = self._start_setup(start_values)
         n_steps = _n_steps(h, T)
-        sigmas = self._check_loop(controller, signal, h, n_steps)
+        sigmas = self._check_loop(controller, signal, h, n_steps, t0)
         stepper = controller
         if check_engine(engine) == "compiled":
             check_compiled(self)
@@ -322,7 +322,7 @@ class CoSimulation:
             self._setups[key] = setup
         return setup
 
-    def _check_loop(self, controller, signal, h, n_steps) -> np.ndarray:
+    def _check_loop(self, controller, signal, h, n_steps, t0=0.0) -> np.ndarray:
         problems = []
         n, m = len(self.ports.states), len(self.ports.inputs)
         for attr, want, names in (("n_states", n, self.ports.states),
@@ -340,7 +340,7 @@ class CoSimulation:
             problems.append(f"controller.h = {ch!r} differs from the step h = {h!r}")
         if problems:
             raise DimensionError(problems)
-        return _integer_modes(signal.modes_on_grid(h, n_steps), n_steps)
+        return _integer_modes(signal.modes_on_grid(h, n_steps, t0), n_steps)
 
     def _u_history(self, u_history, merged) -> np.ndarray:
         m = len(self.ports.inputs)

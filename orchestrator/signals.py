@@ -117,37 +117,44 @@ class SwitchingSignal:
         out = self.instants[idx]
         return float(out) if np.ndim(out) == 0 else out
 
-    def modes_on_grid(self, h: float, n_steps: int) -> np.ndarray:
-        """Return sigma(t_k) for t_k = k h, k = 0 .. n_steps (exact integer arithmetic).
+    def modes_on_grid(self, h: float, n_steps: int, t0: float = 0.0) -> np.ndarray:
+        """Return sigma(t_k) for t_k = t0 + k h, k = 0 .. n_steps (exact integer arithmetic).
 
-        The instants must lie on the grid (:meth:`on_grid`); each is mapped to its step
-        index first, so no floating-point comparison decides a mode.
+        The instants must lie on that grid (:meth:`on_grid`); each is mapped to its step
+        index first, so no floating-point comparison decides a mode. ConfigurationError
+        for a t0 before the signal's start (where sigma is undefined).
         """
-        steps = self.grid_steps(h)
+        if not t0 >= 0.0:
+            raise ConfigurationError(f"t0 = {t0!r} lies before the switching signal's start "
+                                     f"0.0 (or is not a number): sigma(t0) is undefined")
+        steps = self.grid_steps(h, t0)
         k = np.arange(n_steps + 1)
         return self.modes[np.searchsorted(steps, k, side="right") - 1]
 
     # -- grid -------------------------------------------------------------------------
 
-    def off_grid(self, h: float) -> list[float]:
-        """Return the instants that are not integer multiples of ``h`` (rtol 1e-9)."""
-        steps = np.rint(self.instants / h)
-        bad = np.abs(steps * h - self.instants) > TIME_RTOL * np.maximum(self.instants, h)
+    def off_grid(self, h: float, t0: float = 0.0) -> list[float]:
+        """Return the instants that are not on the grid t0 + k h (integer k, rtol 1e-9)."""
+        rel = self.instants - t0
+        steps = np.rint(rel / h)
+        bad = np.abs(steps * h - rel) > TIME_RTOL * np.maximum(np.abs(rel), h)
         return [float(t) for t in self.instants[bad]]
 
-    def on_grid(self, h: float) -> bool:
-        """True when every switching instant is an integer multiple of ``h``."""
-        return not self.off_grid(h)
+    def on_grid(self, h: float, t0: float = 0.0) -> bool:
+        """True when every switching instant lies on the grid t0 + k h."""
+        return not self.off_grid(h, t0)
 
-    def grid_steps(self, h: float) -> np.ndarray:
-        """Return the step index of each instant; ConfigurationError if one is off the grid."""
-        bad = self.off_grid(h)
+    def grid_steps(self, h: float, t0: float = 0.0) -> np.ndarray:
+        """Return the step index k of each instant t0 + k h (negative before t0);
+        ConfigurationError if one is off the grid."""
+        bad = self.off_grid(h, t0)
         if bad:
             listed = ", ".join(f"{t!r}" for t in bad[:5])
+            grid = f"h = {h!r}" if t0 == 0.0 else f"t0 + k h (t0 = {t0!r}, h = {h!r})"
             raise ConfigurationError(
-                f"switching instant(s) {listed} not on the grid h = {h!r} "
+                f"switching instant(s) {listed} not on the grid {grid} "
                 f"({len(bad)} off the grid); use SwitchingSignal.snap(h) or signal.snap = true")
-        return np.rint(self.instants / h).astype(np.int64)
+        return np.rint((self.instants - t0) / h).astype(np.int64)
 
     def snap(self, h: float) -> SwitchingSignal:
         """Return the signal with every instant rounded to the nearest multiple of ``h``.

@@ -40,6 +40,29 @@ def test_sigma_is_recorded_on_the_grid(paper, paper_sim, scripted):
     assert sigma[249] == 2 and sigma[250] == 3 and sigma[500] == 1
 
 
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_sigma_follows_the_signal_from_t0(paper, paper_sim, engine):
+    """A run from t0 > 0 samples sigma at t0 + k h, not at k h (oracle: ``mode_at``); the
+    exact predictor, which reads the signal itself, accepts those modes."""
+    sig, t0 = paper.signal(), 1.5
+    for controller in (paper.controller(), paper.controller(type="exact")):
+        res = paper_sim.run(controller, sig, H, 0.5, start_values=_values(paper), t0=t0,
+                            engine=engine)
+        assert res.status == "ok"
+        want = [sig.mode_at(t0 + k * H) for k in range(len(res.df))]
+        np.testing.assert_array_equal(res.df["sigma"].to_numpy(), want)
+        assert res.time[0] == pytest.approx(t0)
+    assert want[0] == 1 and want[-1] == 3             # the switch at 1.826 is inside
+
+
+def test_t0_before_the_signal_or_off_its_grid_is_refused(paper, paper_sim, scripted):
+    with pytest.raises(ConfigurationError, match=r"t0 = -0.5 lies before"):
+        paper_sim.run(scripted(np.zeros((1, 1))), paper.signal(), H, 1.0, t0=-0.5)
+    sig = SwitchingSignal([0.0, 0.5], [1, 2])
+    with pytest.raises(ConfigurationError, match=r"0.5 not on the grid t0 \+ k h \(t0 = 0.0005"):
+        paper_sim.run(scripted(np.zeros((1, 1))), sig, H, 1.0, t0=0.0005)
+
+
 def test_reuse_with_reset_gives_identical_runs(paper, paper_sim):
     sig = paper.signal()
     first = paper_sim.run(paper.controller(), sig, H, 2.0, start_values=_values(paper))
