@@ -459,7 +459,8 @@ def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None, *,
     Returns
     -------
     float
-        The ratio; ``inf`` when the run stopped before T.
+        The ratio; ``inf`` when the run stopped before T; NaN when a window holds no
+        grid point (T shorter than about 4 steps: no verdict).
     """
     if len(time) == 0:
         return math.inf
@@ -467,8 +468,10 @@ def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None, *,
     if time[-1] < T * (1 - 1e-9):
         return math.inf
     norm = state_norms(x) if norms is None else norms
-    early = norm[(time >= T / 4) & (time <= T / 2)].max()
-    late = norm[time >= 3 * T / 4].max()
+    early, late = norm[(time >= T / 4) & (time <= T / 2)], norm[time >= 3 * T / 4]
+    if not early.size or not late.size:     # a horizon of a few steps: nothing to compare
+        return math.nan
+    early, late = early.max(), late.max()
     if not np.isfinite(late):
         return math.inf
     return float(late / early) if early > 0 else 0.0

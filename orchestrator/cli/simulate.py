@@ -2,7 +2,8 @@
 
 Exit codes of ``simulate`` (the same for every run, and in its ``--help``):
 0 the run reached T and the stability verdict is ``stable``; 1 the run failed (diverged,
-fmu_error, timeout) or its verdict is ``unstable``; 2 a configuration or environment error
+fmu_error, timeout) or its verdict is ``unstable`` (or ``none``: a horizon of a few steps
+has no decay ratio); 2 a configuration or environment error
 (bad scenario, unusable output path, a horizon too large for memory); 130 interrupted
 (Ctrl-C). The printed ``verdict:`` line says the same for a script that reads the output.
 """
@@ -10,6 +11,7 @@ fmu_error, timeout) or its verdict is ``unstable``; 2 a configuration or environ
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -33,7 +35,7 @@ and a one-line summary. The verdict is orchestrator.results.is_stable: max |x| o
 enough for the loop's decay to show).
 
 exit status: 0 reached T and stable; 1 failed run (diverged, fmu_error, timeout) or
-verdict unstable; 2 configuration or output-path error (nothing is simulated);
+verdict unstable (or none: T of a few steps); 2 configuration or output-path error (nothing is simulated);
 130 interrupted (Ctrl-C)."""
 
 
@@ -176,6 +178,9 @@ def _verdict_line(v: dict, reached: bool) -> str:
     norms = f"|x(T)| = {v['x_T_norm']:.3g}, max |x| = {v['max_x_norm']:.3g}"
     if not reached:
         return f"verdict: unstable (the run did not reach T); {norms}"
+    if math.isnan(v["decay_ratio"]):
+        return (f"verdict: none (T = {v['T']:g} is too short for a decay ratio: no grid "
+                f"point in [T/4, T/2] or [3T/4, T]); {norms}")
     word, rel = ("stable", "<") if v["stable"] else ("unstable", ">=")
     return (f"verdict: {word} (decay ratio {v['decay_ratio']:.3g} {rel} {v['threshold']:g}); "
             f"{norms}")

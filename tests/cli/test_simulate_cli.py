@@ -92,6 +92,15 @@ def test_state_feedback_blows_up_and_is_reported_unstable_with_rc_1(capsys):
     assert x_T > 1e6
 
 
+def test_a_horizon_of_one_step_runs_and_says_there_is_no_verdict(tmp_path, capsys):
+    out = tmp_path / "one.parquet"
+    code = main(["simulate", "paper", "--set", "simulation.T=0.001", "--out", str(out)])
+    lines = capsys.readouterr().out.splitlines()
+    assert code == 1 and lines[1] == "status: ok"
+    assert lines[2].startswith("verdict: none (T = 0.001 is too short for a decay ratio")
+    assert len(SimulationResult.read_parquet(out).df) == 2
+
+
 def test_a_failed_run_exits_non_zero_and_says_why(capsys):
     code = main(["simulate", "paper", "--controller", "state-feedback", "--set",
                  "plant.max_state_norm=3", "--set", "simulation.T=10"])

@@ -180,3 +180,12 @@ def test_a_failed_run_is_never_stable():
     v = _norm_run(-1.0, status="diverged").stability()
     assert not v["stable"] and v["decay_ratio"] == math.inf
     assert _norm_run(-0.05).stability(threshold=0.9)["stable"]
+
+
+def test_a_horizon_of_a_few_steps_has_no_decay_ratio_and_no_stable_verdict():
+    """T = one step leaves [T/4, T/2] without a grid point: NaN, not a crash."""
+    v = _norm_run(-1.0, T=0.01).stability()
+    assert math.isnan(v["decay_ratio"]) and v["stable"] is False
+    for T, ratio in ((0.02, math.exp(-0.01)), (0.04, math.exp(-0.02))):
+        # 3 and 5 rows: each window holds a grid point, |x| = e^{-t}
+        assert _norm_run(-1.0, T=T).stability()["decay_ratio"] == pytest.approx(ratio)
