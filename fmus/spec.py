@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -91,8 +92,10 @@ class PlantSpec:
                 or not 2 <= cap <= MAX_BUFFER_LIMIT:
             problems.add(f"max_buffer_samples: {cap!r} is not an integer in "
                          f"[2, {MAX_BUFFER_LIMIT}]")
-        if x0 is not None and bound is not None and float(np.linalg.norm(x0)) > bound:
-            problems.add(f"x0: |x0| = {np.linalg.norm(x0):g} exceeds max_state_norm = {bound:g}")
+        # math.hypot scales its arguments: |x0| of huge entries does not overflow to inf
+        x0_norm = math.hypot(*np.asarray(x0, dtype=float).ravel()) if x0 is not None else 0.0
+        if x0 is not None and bound is not None and x0_norm > bound:
+            problems.add(f"x0: |x0| = {x0_norm:g} exceeds max_state_norm = {bound:g}")
         problems.raise_if_any()
         for name, value in (("A", _frozen(A)), ("B", _frozen(B)), ("D", D), ("x0", _frozen(x0)),
                             ("u_history", _frozen(uh)), ("max_state_norm", bound),

@@ -243,6 +243,15 @@ def test_spec_errors(kwargs, error, match):
         PlantSpec(**{**base, **kwargs})
 
 
+def test_the_norm_of_a_huge_x0_is_named_without_overflow(recwarn):
+    """|x0| of entries near the float range is its true value (1.41421e+200), not inf,
+    and no overflow warning escapes."""
+    with pytest.raises(ConfigurationError, match=r"\|x0\| = 1\.41421e\+200 exceeds"):
+        PlantSpec(A=[[[0.0, 0.0], [0.0, 0.0]]], B=[[[1.0], [1.0]]], D=1.0,
+                  x0=[1e200, -1e200])
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
 def test_spec_reports_all_problems_at_once():
     with pytest.raises(ConfigurationError) as info:
         PlantSpec(A=[[[0.0]]], B=[[[1.0]]], D=0, integrator="x", max_state_norm=-1)
