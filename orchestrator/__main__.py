@@ -19,6 +19,10 @@ import time
 #: Exit status after Ctrl-C (128 + SIGINT), as shells report it.
 RC_INTERRUPTED = 130
 
+#: Exit status when the reader of standard output went away (128 + SIGPIPE), as a
+#: command killed by SIGPIPE reports it: ``swdelay ... | head -1``.
+RC_BROKEN_PIPE = 141
+
 #: Seconds after which an interrupt that would have been lost is delivered again.
 RETRY_S = 0.01
 #: Seconds an interrupt waits at most for an import to end (an import that hangs must
@@ -192,14 +196,35 @@ def run_interruptible(command, argv: list[str] | None, sigint_after=None) -> int
     return status
 
 
+def _quiet_broken_pipe() -> int:
+    """The reader of stdout is gone: point fd 1 at /dev/null, so that Python's last
+    flush at exit cannot raise again, and exit quietly with :data:`RC_BROKEN_PIPE`."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+    except OSError:
+        pass
+    return RC_BROKEN_PIPE
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``swdelay`` command line; 130 on Ctrl-C, even while it is being imported.
 
     It owns the process (the ``swdelay`` script, ``python -m orchestrator``): closed
     standard streams are opened on /dev/null, and once the command has returned, Ctrl-C
     (while Python joins threads at exit, say) exits at once with 130. A process started
-    with SIGINT ignored (``swdelay ... &`` in a script) keeps ignoring it.
+    with SIGINT ignored (``swdelay ... &`` in a script) keeps ignoring it. Output into a
+    pipe whose reader has gone (``swdelay ... | head -1``) ends the command quietly with
+    141, as a command killed by SIGPIPE (what it wrote before is all the reader wanted).
     """
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
+
+
+def _main(argv: list[str] | None) -> int:
     _standard_streams()
     if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
         from orchestrator.cli import main as cli_main

@@ -397,3 +397,18 @@ def test_the_last_line_goes_out_whatever_flushing_the_streams_raises(error, capf
     finally:
         sys.stderr = saved
     assert capfd.readouterr().err == "swdelay: interrupted\n"
+
+
+@pytest.mark.parametrize("argv", [["simulate", "paper", "--set", "simulation.T=0.5"],
+                                  ["scenario", "list"]])
+def test_output_into_a_pipe_whose_reader_is_gone_ends_quietly_with_141(argv):
+    """``swdelay ... | head -1``: the reader closes the pipe before the command writes.
+    The command ends with 128 + SIGPIPE and nothing on stderr (it printed a
+    BrokenPipeError traceback)."""
+    read, write = os.pipe()
+    os.close(read)                       # the reader is gone before the first write
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", *argv], cwd=ROOT,
+                          stdout=write, stderr=subprocess.PIPE, text=True, timeout=120)
+    os.close(write)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr == ""
