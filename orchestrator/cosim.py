@@ -99,7 +99,7 @@ class CoSimulation:
         self.fmu_path = Path(fmu_path)
         if not self.fmu_path.is_file():
             raise ConfigurationError(f"fmu_path: {str(self.fmu_path)!r} does not exist")
-        self.timeout = timeout
+        self.timeout = _wall_limit(timeout, "timeout")
         self.debug_logging = debug_logging
         self.fmi_call_logger = fmi_call_logger
         try:
@@ -250,7 +250,10 @@ class CoSimulation:
             The constant input on [-D, 0) given to the controller (default: the FMU's
             ``u_history[i]`` start values, else zeros).
         timeout : float, optional
-            Wall-clock limit in seconds (default: the constructor's).
+            Wall-clock limit in seconds, finite and > 0 (default: the constructor's; None
+            there: no limit). The Python loop reads the clock at every step, the compiled
+            engine every 1024 steps (a fraction of a millisecond at the paper's sizes), so
+            a run that hits the limit stops a little later there.
         attrs : mapping, optional
             Extra metadata merged into the result's ``attrs`` (e.g. the scenario).
         engine : {"python", "compiled"}
@@ -271,6 +274,9 @@ class CoSimulation:
         from orchestrator.engine import check_compiled, check_engine, compiled_twin
 
         start_values = dict(start_values or {})
+        limit = self.timeout if timeout is None else _wall_limit(timeout, "timeout")
+        if not (isinstance(t0, (int, float)) and math.isfinite(t0)) or isinstance(t0, bool):
+            raise ConfigurationError(f"t0: {t0!r} is not a finite number")
         setup = self._start_setup(start_values)
         n_steps = _n_steps(h, T)
         sigmas = self._check_loop(controller, signal, h, n_steps, t0)
@@ -282,7 +288,6 @@ class CoSimulation:
         u_hist = self._u_history(u_history, merged)
         rec = Recording(n_steps, len(self.ports.states), len(self.ports.inputs),
                          len(self.ports.delayed_inputs), interleaved=engine != "compiled")
-        limit = self.timeout if timeout is None else timeout
         wall = time.perf_counter()
         with one_blas_thread():
             status, message = self._run_loop(stepper, sigmas, h, t0, n_steps, start_values,
@@ -584,6 +589,17 @@ def _takes_loop_entry(controller, sigmas: np.ndarray, h: float) -> bool:
             and type(controller).__call__ is Controller.__call__
             and type(controller).prediction is Controller.prediction
             and controller.h == h and int(sigmas.max()) <= controller.n_modes)
+
+
+def _wall_limit(value, name: str) -> float | None:
+    """A wall-clock limit in seconds: None (no limit) or a finite number > 0."""
+    if value is None:
+        return None
+    if (isinstance(value, bool) or not isinstance(value, (int, float, np.floating))
+            or not (math.isfinite(value) and value > 0)):
+        raise ConfigurationError(f"{name}: {value!r} is not a finite number of seconds > 0 "
+                                 f"(None for no limit)")
+    return float(value)
 
 
 def _n_steps(h: float, T: float) -> int:

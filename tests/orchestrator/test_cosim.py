@@ -145,11 +145,30 @@ def test_non_finite_controller_output_stops_the_run(paper, paper_sim, scripted, 
     assert len(res.df) == step + 1
 
 
-def test_wall_clock_limit(paper, paper_sim):
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_wall_clock_limit(paper, paper_sim, engine):
     res = paper_sim.run(paper.controller(), paper.signal(), H, 10.0,
-                        start_values=_values(paper), timeout=1e-6)
+                        start_values=_values(paper), timeout=1e-6, engine=engine)
     assert res.status == "timeout" and "wall-clock limit" in res.message
     assert len(res.df) < 10_001
+
+
+@pytest.mark.parametrize("bad", [0, -1.0, float("nan"), float("inf"), "1", True])
+def test_a_wall_clock_limit_that_is_not_positive_seconds_is_refused(paper, paper_sim,
+                                                                   paper_fmu, bad):
+    """0 and -1 stopped the Python loop at once and meant no limit to the compiled engine;
+    NaN was taken by both."""
+    with pytest.raises(ConfigurationError, match=r"timeout: .* is not a finite number of "
+                                                 r"seconds > 0"):
+        paper_sim.run(paper.controller(), paper.signal(), H, 1.0, timeout=bad)
+    with pytest.raises(ConfigurationError, match=r"timeout: "):
+        CoSimulation(paper_fmu, timeout=bad)
+
+
+@pytest.mark.parametrize("bad", ["0", float("nan"), None])
+def test_t0_that_is_not_a_finite_number_is_refused(paper, paper_sim, bad):
+    with pytest.raises(ConfigurationError, match=r"t0: .* is not a finite number"):
+        paper_sim.run(paper.controller(), paper.signal(), H, 1.0, t0=bad)
 
 
 def test_bad_ports_and_files(paper_fmu, tmp_path):
