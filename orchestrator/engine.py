@@ -37,6 +37,9 @@ _TWINNABLE = ("controllers.predictors", "controllers.exact")
 _vp = ctypes.c_void_p
 _OK, _NONFINITE, _FMU, _CONTROLLER, _TIMEOUT, _SIZE = range(6)
 _MSG = 1024
+#: How every refusal of the compiled engine ends, in the spelling of both the command line
+#: and the Python API.
+USE_PYTHON = "run it with the python engine (--engine python, engine='python')"
 
 
 def check_engine(engine) -> str:
@@ -92,7 +95,7 @@ def compiled_twin(controller, **options):
         raise ConfigurationError(
             f"engine='compiled': controller {cls.__module__}.{cls.__qualname__} has no "
             f"compiled twin (the C core runs {', '.join(KINDS)} of swdelay's controllers); "
-            "use engine='python'")
+            + USE_PYTHON)
     d = describe()
     # the Python controller's zero-order holds, so that both step the same coefficients;
     # the core's own direct/running choice of window sums (CTRL_DIRECT_SIZE, core.h)
@@ -118,10 +121,10 @@ def check_compiled(sim) -> None:
     """Raise ConfigurationError (one line) if ``sim`` cannot run on the compiled engine."""
     if sim.fmi_version != 2:
         raise ConfigurationError(f"engine='compiled' drives FMI 2 FMUs; {sim.fmu_path.name} "
-                                 f"is FMI {sim.fmi_version}: use engine='python'")
+                                 f"is FMI {sim.fmi_version}: {USE_PYTHON}")
     if sim.fmi_call_logger is not None:
         raise ConfigurationError("engine='compiled' cannot trace FMI calls "
-                                 "(fmi_call_logger); use engine='python'")
+                                 f"(fmi_call_logger): {USE_PYTHON}")
     n_ud, m = len(sim.ports.delayed_inputs), len(sim.ports.inputs)
     if n_ud not in (0, m):
         raise DimensionError(f"engine='compiled': {n_ud} delayed inputs for {m} inputs")

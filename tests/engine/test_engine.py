@@ -138,8 +138,9 @@ class _ThirdParty:
 
 def test_third_party_controller_is_refused_with_one_line(paper):
     scenario, spec, sim = paper
-    with pytest.raises(ConfigurationError, match=r"_ThirdParty has no compiled twin.*"
-                                                 r"use engine='python'"):
+    with pytest.raises(ConfigurationError, match=r"_ThirdParty has no compiled twin.*run it "
+                                                 r"with the python engine \(--engine python, "
+                                                 r"engine='python'\)"):
         sim.run(_ThirdParty(), scenario.signal(), 1e-3, 0.1, engine="compiled",
                 start_values=dict(spec.start_values()))
     # the Python loop runs it
