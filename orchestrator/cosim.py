@@ -241,7 +241,10 @@ class CoSimulation:
             the step before the run. Optional: ``n_modes`` (checked against the signal)
             and ``describe()`` (stored as ``attrs["controller"]``).
         signal : SwitchingSignal
-            sigma(t); its instants must lie on the grid (error naming them otherwise).
+            sigma(t); its instants must lie on the grid t0 + k h (error naming them
+            otherwise). Another object works if it has ``modes`` and
+            ``modes_on_grid(h, n_steps)`` (and ``t0`` as a third argument, passed for a
+            run from t0 != 0).
         h, T : float
             Communication step and horizon; T must be a multiple of h.
         start_values : mapping, optional
@@ -345,7 +348,10 @@ class CoSimulation:
             problems.append(f"controller.h = {ch!r} differs from the step h = {h!r}")
         if problems:
             raise DimensionError(problems)
-        return _integer_modes(signal.modes_on_grid(h, n_steps, t0), n_steps)
+        # t0 only when it is not 0: a duck-typed signal may take just (h, n_steps)
+        grid = (signal.modes_on_grid(h, n_steps) if t0 == 0
+                else signal.modes_on_grid(h, n_steps, t0))
+        return _integer_modes(grid, n_steps)
 
     def _u_history(self, u_history, merged) -> np.ndarray:
         m = len(self.ports.inputs)
