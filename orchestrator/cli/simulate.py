@@ -35,8 +35,8 @@ and a one-line summary. The verdict is orchestrator.results.is_stable: max |x| o
 enough for the loop's decay to show).
 
 exit status: 0 reached T and stable; 1 failed run (diverged, fmu_error, timeout) or
-verdict unstable (or none: T of a few steps); 2 configuration or output-path error (nothing is simulated);
-130 interrupted (Ctrl-C)."""
+verdict unstable (or none: T of a few steps); 2 configuration or output-path error
+(nothing is simulated); 130 interrupted (Ctrl-C); 141 the reader of stdout went away."""
 
 
 def register(subparsers) -> None:
