@@ -83,23 +83,37 @@ def compiled_twin(controller, **options):
         One line naming the controller when it has no C twin (e.g. a third-party Python
         controller): such controllers run with ``engine="python"``.
     """
-    from fmus.controller import KINDS, CompiledController
+    from fmus.controller import CompiledController
 
     if isinstance(controller, CompiledController):
         return controller
     cls = type(controller)
-    describe = getattr(controller, "describe", None)
-    name = describe().get("name") if callable(describe) and cls.__module__ in _TWINNABLE \
-        else None
-    if name not in KINDS:
-        raise ConfigurationError(
-            f"engine='compiled': controller {cls.__module__}.{cls.__qualname__} has no "
-            f"compiled twin (the C core runs {', '.join(KINDS)} of swdelay's controllers); "
-            + USE_PYTHON)
-    d = describe()
+    problem = twin_problem(cls)
+    if problem is not None:
+        raise ConfigurationError(problem)
+    d = controller.describe()
     # the Python controller's zero-order holds, so that both step the same coefficients;
     # the core's own direct/running choice of window sums (CTRL_DIRECT_SIZE, core.h)
     return CompiledController.like(d, zoh=_zoh_of(cls.__module__, d), **options)
+
+
+def twin_problem(cls: type, label: str | None = None) -> str | None:
+    """Why a controller of class ``cls`` has no compiled twin (one line), or None.
+
+    The C core mirrors the laws of swdelay's own predictor modules whose ``name`` is one
+    of its kinds (:data:`fmus.controller.KINDS`); any other class, a subclass or a
+    third-party law included, runs only in the Python loop. Decided from the class, so
+    that a batch can refuse such specs before building anything; ``label`` (a registered
+    name) is named in the message too.
+    """
+    from fmus.controller import KINDS
+
+    if cls.__module__ in _TWINNABLE and getattr(cls, "name", None) in KINDS:
+        return None
+    named = "" if label is None else f"{label!r} ("
+    return (f"engine='compiled': controller {named}{cls.__module__}.{cls.__qualname__}"
+            f"{'' if label is None else ')'} has no compiled twin (the C core runs "
+            f"{', '.join(KINDS)} of swdelay's controllers); {USE_PYTHON}")
 
 
 def _zoh_of(module: str, d: dict) -> dict:

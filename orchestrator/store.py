@@ -48,6 +48,7 @@ from orchestrator.durable import (  # noqa: F401 - atomic_write, sha256_file re-
     sha256_file,
 )
 from orchestrator.summary_table import (  # noqa: F401 - summary_frame re-exported
+    SPEC_COLUMNS,
     SUMMARY_COLUMNS,
     arrow_column,
     param_dtypes,
@@ -73,7 +74,7 @@ EXTRA_COLUMNS = {"params": "json", "attrs": "json", "scenario": "string",
 
 _SQL_TYPES = {"string": "TEXT", "json": "TEXT", "boolean": "INTEGER", "Int64": "INTEGER",
               "float64": "REAL"}
-_ALL = {**SUMMARY_COLUMNS, **EXTRA_COLUMNS}
+_ALL = {**SUMMARY_COLUMNS, **SPEC_COLUMNS, **EXTRA_COLUMNS}
 DB_NAME = "records.sqlite"
 _INSERT = "INSERT OR REPLACE INTO runs ({}) VALUES ({})".format(
     ", ".join(f'"{k}"' for k in _ALL), ", ".join("?" * len(_ALL)))
@@ -207,9 +208,37 @@ class RunStore:
             self.db.execute(f"CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, "
                             f"{cols})")
             self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value)")
+            self._add_missing_columns()
         except sqlite3.DatabaseError as exc:
             self.db.close()
             raise damaged_database(db, exc) from None
+
+    def _add_missing_columns(self) -> None:
+        """Add the columns a database written before them lacks (``engine``).
+
+        The engine of an old row is taken from its attrs (``attrs.engine``, recorded by
+        every run that reached the loop) and stays null otherwise; ``runs.parquet`` is
+        then rebuilt by the next :meth:`write_summary`. Nothing else changes.
+        """
+        have = {row[1] for row in self.db.execute("PRAGMA table_info(runs)")}
+        missing = [k for k in _ALL if k not in have]
+        if not missing:
+            return
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            have = {row[1] for row in self.db.execute("PRAGMA table_info(runs)")}
+            for name in [k for k in missing if k not in have]:   # another process may
+                self.db.execute(f"ALTER TABLE runs ADD COLUMN {_q(name)} "  # have added it
+                                f"{_SQL_TYPES[_ALL[name]]}")
+                if name == "engine":
+                    with contextlib.suppress(sqlite3.OperationalError):  # SQLite without JSON
+                        self.db.execute("UPDATE runs SET engine = json_extract(attrs, "
+                                        "'$.engine') WHERE engine IS NULL")
+            self.db.execute("DELETE FROM meta WHERE key = 'summary'")
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+        self.db.execute("COMMIT")
 
     def close(self) -> None:
         """Close the database connection."""
@@ -451,7 +480,9 @@ class RunStore:
         -------
         values : dict
             ``controller``, ``status`` and ``params`` (as dicts): the distinct values that
-            the codes below index.
+            the codes below index. A ``params`` dict is a run's overrides plus its
+            ``engine`` (:data:`SPEC_COLUMNS`; left out when null), so that the statistics
+            keep runs of different engines apart as they keep swept parameters apart.
         batches : iterator of (ints, J)
             ``ints`` has one int64 row per run with the columns :data:`CODED_COLUMNS`: the
             codes of controller, status and params (-1 for null), ``use_dwell_time`` (2
@@ -468,12 +499,13 @@ class RunStore:
                 self.db.execute(ddl)
             self.db.executemany("INSERT OR IGNORE INTO skip VALUES (?)",
                                 ((r,) for r in exclude))
-            self.db.execute("CREATE TEMP TABLE sets AS SELECT DISTINCT params FROM runs "
-                            "WHERE run_id NOT IN skip")
-            self.db.execute("CREATE INDEX temp.sets_params ON sets (params)")
+            self.db.execute("CREATE TEMP TABLE sets AS SELECT DISTINCT params, engine FROM "
+                            "runs WHERE run_id NOT IN skip")
+            self.db.execute("CREATE INDEX temp.sets_params ON sets (params, engine)")
             values = {
-                "params": [json.loads(t) if t else {} for (t,) in self.db.execute(
-                    "SELECT params FROM sets ORDER BY rowid")],
+                "params": [_with_spec(json.loads(t) if t else {}, engine)
+                           for t, engine in self.db.execute(
+                               "SELECT params, engine FROM sets ORDER BY rowid")],
                 "controller": [c for (c,) in self.db.execute(
                     "SELECT DISTINCT controller FROM runs WHERE controller IS NOT NULL AND "
                     "run_id NOT IN skip")],
@@ -490,6 +522,7 @@ class RunStore:
                 "CASE WHEN pair_key IS NULL THEN -1 "
                 "ELSE dense_rank() OVER (ORDER BY pair_key) END, J "
                 "FROM runs JOIN sets ON runs.params IS sets.params "
+                "AND runs.engine IS sets.engine "
                 "WHERE run_id NOT IN skip ORDER BY run_id",
                 values["controller"] + values["status"])
         except BaseException:
@@ -514,10 +547,11 @@ class RunStore:
     def write_summary(self, if_stale: bool = False) -> int:
         """Rebuild ``runs.parquet`` atomically from the rows, streaming; return the row count.
 
-        Two passes over the database: one for the parameter columns and their types, one
-        that writes row groups of :data:`SUMMARY_CHUNK` rows straight into Arrow arrays;
-        memory stays bounded by one chunk whatever the batch size. With ``if_stale`` the
-        file is kept when no run was committed since it was written.
+        Its columns: :data:`SUMMARY_COLUMNS`, :data:`SPEC_COLUMNS` (``engine``), then one
+        per swept parameter. Two passes over the database: one for the parameter columns
+        and their types, one that writes row groups of :data:`SUMMARY_CHUNK` rows straight
+        into Arrow arrays; memory stays bounded by one chunk whatever the batch size. With
+        ``if_stale`` the file is kept when no run was committed since it was written.
         """
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -527,11 +561,13 @@ class RunStore:
             row = self.db.execute("SELECT value FROM meta WHERE key = 'summary'").fetchone()
             if row is not None and row[0] == last:
                 return self.count()
-        dtypes = param_dtypes(json.loads(text) if text else {} for (text,) in
-                              self.db.execute("SELECT DISTINCT params FROM runs"))
+        leading = {**SUMMARY_COLUMNS, **SPEC_COLUMNS}
+        dtypes = {k: v for k, v in param_dtypes(
+            json.loads(text) if text else {} for (text,) in
+            self.db.execute("SELECT DISTINCT params FROM runs")).items() if k not in leading}
         keys = list(dtypes)
         schema = pa.Schema.from_pandas(summary_frame([], dtypes), preserve_index=False)
-        names = list(SUMMARY_COLUMNS)
+        names = list(leading)
         total = [0]
 
         def write(path):
@@ -541,7 +577,7 @@ class RunStore:
                 while rows := cur.fetchmany(SUMMARY_CHUNK):
                     columns = list(zip(*rows))
                     params = [json.loads(t) if t else {} for t in columns[-1]]
-                    arrays = [arrow_column(col, SUMMARY_COLUMNS[n]) for n, col in
+                    arrays = [arrow_column(col, leading[n]) for n, col in
                               zip(names, columns)]
                     arrays += [arrow_column([p.get(k) for p in params], dtypes[k]) for k in keys]
                     writer.write_table(pa.Table.from_arrays(arrays, schema=schema))
@@ -575,6 +611,11 @@ class RunStore:
         dataset = ds.dataset(self.summary_path, format="parquet")
         where = ~pc.field("run_id").isin(exclude) if exclude else None
         return dataset.to_table(columns=columns, filter=where).to_pandas()
+
+
+def _with_spec(params: dict, engine: str | None) -> dict:
+    """A run's params plus its engine (see :meth:`RunStore.summary_columns`)."""
+    return params if engine is None else {**params, "engine": engine}
 
 
 def _q(name: str) -> str:

@@ -1,7 +1,8 @@
 """The columns and types of ``runs.parquet``, the one-row-per-run summary table.
 
-:data:`SUMMARY_COLUMNS` fixes the leading columns and their pandas dtypes; one column per
-swept parameter follows, typed by :func:`param_dtypes`. :mod:`orchestrator.store` writes
+:data:`SUMMARY_COLUMNS` fixes the leading columns and their pandas dtypes; the columns of
+:data:`SPEC_COLUMNS` (the run's ``engine``) follow, then one column per swept parameter,
+typed by :func:`param_dtypes`. :mod:`orchestrator.store` writes
 the table from ``records.sqlite`` with :func:`arrow_column`; :func:`summary_frame` builds
 the same table from record dicts.
 """
@@ -25,6 +26,14 @@ SUMMARY_COLUMNS = {
     "host": "string", "pid": "Int64", "finished": "string",
     "J_trapezoid": "float64", "series": "string",
 }
+
+
+#: Columns of the run spec beyond its overrides, after :data:`SUMMARY_COLUMNS`: the loop
+#: engine (``python`` or ``compiled``; null for a record written before the column
+#: existed). Not a summary column but a property of the spec, like a swept parameter:
+#: :func:`orchestrator.analysis.summarize` groups by it when a directory holds runs of
+#: several engines (``--append``), so runs of different engines are never pooled.
+SPEC_COLUMNS = {"engine": "string"}
 
 
 def arrow_column(values, dtype: str):
@@ -58,7 +67,9 @@ def param_dtypes(param_sets: Iterable[dict]) -> dict[str, str]:
 
     ``boolean``, ``Int64`` or ``float64`` when every non-null value is of that kind (ints
     and floats mixed give ``float64``), else ``string``; keys that are also summary
-    columns are left out.
+    columns are left out. A key of :data:`SPEC_COLUMNS` is kept:
+    :meth:`orchestrator.store.RunStore.summary_columns` passes the run's engine with its
+    parameters, so that :mod:`orchestrator.analysis` treats it like a swept parameter.
     """
     kinds: dict[str, set] = {}
     for params in param_sets:
@@ -79,23 +90,27 @@ def _param_dtype(kinds: set) -> str:
 
 
 def summary_frame(rows: list[dict], dtypes: dict[str, str] | None = None) -> pd.DataFrame:
-    """The summary table of records: :data:`SUMMARY_COLUMNS`, then one column per param.
+    """The summary table of records: :data:`SUMMARY_COLUMNS`, :data:`SPEC_COLUMNS`, then
+    one column per param.
 
     Parameters
     ----------
     rows : list of dict
         Records; swept parameters are under ``params`` (override key -> value).
     dtypes : dict, optional
-        Parameter column -> dtype; inferred from ``rows`` when omitted.
+        Parameter column -> dtype; inferred from ``rows`` when omitted. Keys of
+        :data:`SUMMARY_COLUMNS` and :data:`SPEC_COLUMNS` are left out.
     """
-    base = {col: [r.get(col) for r in rows] for col in SUMMARY_COLUMNS}
-    frame = pd.DataFrame(base).astype(SUMMARY_COLUMNS)
+    leading = {**SUMMARY_COLUMNS, **SPEC_COLUMNS}
+    base = {col: [r.get(col) for r in rows] for col in leading}
+    frame = pd.DataFrame(base).astype(leading)
     if dtypes is None:
         kinds: dict[str, set] = {}
         for r in rows:
             for k, v in (r.get("params") or {}).items():
                 kinds.setdefault(k, set()).add(_kind_of(v))
         dtypes = {k: _param_dtype(kinds[k]) for k in sorted(set(kinds) - set(SUMMARY_COLUMNS))}
+    dtypes = {k: v for k, v in dtypes.items() if k not in leading}
     for key, dtype in dtypes.items():
         values = [(r.get("params") or {}).get(key) for r in rows]
         if dtype == "string":

@@ -68,6 +68,9 @@ class BatchReport:
     kept_below : int
         Runs already complete that were stored at a lower level than this call's
         ``store`` (kept as they are: a resume recomputes nothing that is complete).
+    store : str
+        The storage level this call asked for (``run_batch(..., store=...)``): the level
+        of every run it recorded.
     """
 
     out_dir: Path
@@ -138,9 +141,13 @@ def _progress(total: int, enabled: bool):
 
 
 def describe_batch(batch: dict) -> str:
-    """One line naming a batch description (for the mixing error)."""
+    """One line naming a batch description (for the mixing error).
+
+    Every key that tells two batches apart is named: command, scenario, engine, seed,
+    grid, overrides and the code identity.
+    """
     parts = [str(batch.get("command", "?"))]
-    for key in ("scenario", "seed", "grid", "overrides"):
+    for key in ("scenario", "engine", "seed", "grid", "overrides"):
         if batch.get(key) not in (None, {}, []):
             parts.append(f"{key} {batch[key]}")
     code = batch.get("code") or {}
@@ -157,7 +164,8 @@ def _check_manifest(manifest: dict | None, batch: dict, out_dir, append: bool) -
         raise ConfigurationError(
             f"--out {str(out_dir)!r} holds a different batch ({describe_batch(batches[0])}); "
             f"this one is {describe_batch(batch)}. Use another --out, or --append to add "
-            "this work to it (summaries then pool both)")
+            "this work to it (summaries then pool both, keeping runs of different engines "
+            "apart)")
     return {"format": MANIFEST_FORMAT, "batches": batches + [batch]}
 
 
@@ -248,19 +256,20 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
     tasks = prepare_tasks(specs, runner)
     ids = [t.run_id for t in tasks]
     described = dict(batch or {"command": "run_batch", "scenario": sorted(
-        {t.scenario_sha256[:16] for t in tasks})}, code=code_identity())
+        {t.scenario_sha256[:16] for t in tasks}), "engine": ",".join(sorted(
+            {t.spec.engine for t in tasks})) or None}, code=code_identity())
     options = dict(workers=workers, scheduler=scheduler, timeout=timeout, retries=retries,
                    connect_timeout=connect_timeout)
     refuse_old_layout(out_dir)
     if not (out_dir / DB_NAME).is_file():
         manifest = _check_manifest(None, described, out_dir, append)
         if not tasks:
-            return BatchReport(out_dir, 0, 0, 0, Counter(), 0.0, ids, {})
+            return BatchReport(out_dir, 0, 0, 0, Counter(), 0.0, ids, {}, store=store)
         with open_executor(executor, runner, **options) as run:   # may fail: nothing made
             with RunStore(out_dir) as db, db.lock():
                 db.write_manifest(manifest)
                 return _run(db, tasks, ids, run, _split(tasks, {}, rerun, store), progress,
-                            {})
+                            {}, store)
     with RunStore(out_dir, create=False) as db, db.lock():
         manifest = _check_manifest(db.manifest(), described, out_dir, append)
         db.clean_temp()
@@ -279,8 +288,8 @@ def run_batch(specs: Iterable[RunSpec], executor: str = "serial", workers: int |
                              and rank.get(levels.get(r), 0) < rank[store])
         with open_executor(executor, runner, **options) as run:
             db.write_manifest(manifest)
-            report = _run(db, tasks, ids, run, (todo, statuses), progress, damaged)
-            return replace(report, kept_below=kept_below, store=store)
+            report = _run(db, tasks, ids, run, (todo, statuses), progress, damaged, store)
+            return replace(report, kept_below=kept_below)
 
 
 def _split(tasks: list[Task], done: dict[str, str], rerun, store: str
@@ -297,12 +306,13 @@ def _split(tasks: list[Task], done: dict[str, str], rerun, store: str
 
 
 def _run(db: RunStore, tasks: list[Task], ids: list[str], run, split: tuple,
-         progress: bool, damaged: dict) -> BatchReport:
+         progress: bool, damaged: dict, store: str) -> BatchReport:
     todo, statuses = split
     skipped = sum(statuses.values())
     wall = _execute(db, todo, run, statuses, progress)
     db.write_summary(if_stale=True)
-    return BatchReport(db.root, len(tasks), skipped, len(todo), statuses, wall, ids, damaged)
+    return BatchReport(db.root, len(tasks), skipped, len(todo), statuses, wall, ids, damaged,
+                       store=store)
 
 
 def _execute(db: RunStore, todo: list[Task], run, statuses: Counter, progress: bool) -> float:

@@ -45,11 +45,42 @@ def scenario_content(source) -> dict:
     return raw
 
 
+def _drawn_signal_section(raw: dict) -> dict:
+    """``raw`` with its ``[signal]`` replaced by a random one of the same dwell bounds.
+
+    A Monte Carlo sample never runs the scenario's own switching signal (it draws one with
+    :func:`monte_carlo_signal`), so that signal is not checked against the sample's
+    horizon: a fixed signal shorter than ``simulation.T`` (the paper's ends its last
+    admissible interval at 17.17 s) would refuse every ``T`` beyond it. What is validated
+    instead is a signal drawn as the sample's is (``signal.random``, the same
+    ``signal.tau_d`` and ``signal.tau_bar_d`` on the grid h), so dwell bounds that admit
+    no signal on the grid are still refused. Without both bounds ``raw`` is returned as
+    it is (:func:`scenario_of` then names the missing bounds).
+    """
+    section = raw.get("signal")
+    if not isinstance(section, dict) or "tau_d" not in section or "tau_bar_d" not in section:
+        return raw
+    drawn = {"random": 0, "tau_d": section["tau_d"], "tau_bar_d": section["tau_bar_d"]}
+    return {**raw, "signal": drawn}
+
+
+def compiled_problem(controller_type: str) -> str | None:
+    """Why the compiled engine cannot run the registered law ``controller_type`` (one
+    line), or None: :func:`orchestrator.engine.twin_problem` of its class, decided
+    without building the law."""
+    from controllers import registry
+    from orchestrator.engine import twin_problem
+
+    return twin_problem(registry.get(controller_type).cls, controller_type)
+
+
 def scenario_of(content: dict, spec: RunSpec):
     """The validated :class:`~orchestrator.scenario.Scenario` of content plus overrides.
 
     The same function on driver and worker, so both build the same scenario. A Monte
-    Carlo sample also needs the dwell bounds ``signal.tau_d`` and ``signal.tau_bar_d``.
+    Carlo sample also needs the dwell bounds ``signal.tau_d`` and ``signal.tau_bar_d``;
+    its scenario's own switching signal is not validated (the sample draws its own, see
+    :func:`_drawn_signal_section`).
     """
     from orchestrator.scenario import Scenario, apply_overrides
 
@@ -58,7 +89,10 @@ def scenario_of(content: dict, spec: RunSpec):
         raise ConfigurationError(f"{bad[0]}: cannot be overridden in a batch (workers get "
                                  "the scenario's content, never a path); set it in the "
                                  "scenario file")
-    scenario = Scenario.from_dict(apply_overrides(content, spec.override_dict))
+    raw = apply_overrides(content, spec.override_dict)
+    if spec.sample is not None:
+        raw = _drawn_signal_section(raw)
+    scenario = Scenario.from_dict(raw)
     cfg = scenario.signal_config
     if spec.sample is not None and (cfg.tau_d is None or cfg.tau_bar_d is None):
         raise ConfigurationError("signal.tau_d, signal.tau_bar_d: a Monte Carlo sample "
@@ -77,6 +111,7 @@ class ScenarioRunner:
     def __init__(self):
         self._contents: dict[str, tuple[dict, str]] = {}
         self._checked: dict[tuple, dict | ConfigurationError] = {}
+        self._compiled: dict[str, str | None] = {}
 
     def __getstate__(self):
         return {}  # workers need none of the driver's caches
@@ -97,7 +132,8 @@ class ScenarioRunner:
         Raises
         ------
         ConfigurationError
-            If the scenario cannot be read or the overrides make it invalid.
+            If the scenario cannot be read, the overrides make it invalid, or the spec's
+            engine cannot run its controller (:func:`compiled_problem`).
         """
         content, sha = self.content(spec.scenario)
         key = (sha, _overrides_json(spec.overrides), spec.sample is None)
@@ -115,6 +151,12 @@ class ScenarioRunner:
         checked = self._checked[key]
         if isinstance(checked, ConfigurationError):
             raise checked
+        if spec.engine == "compiled":
+            kind = checked["controller"]
+            if kind not in self._compiled:
+                self._compiled[kind] = compiled_problem(kind)
+            if self._compiled[kind]:
+                raise ConfigurationError(self._compiled[kind])
         return Task.make(spec, content, checked["fmu"], checked, sha)  # info shared
 
     def __call__(self, task: Task):

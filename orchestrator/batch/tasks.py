@@ -191,11 +191,12 @@ def _now() -> str:
 
 
 def base_record(task: Task, status: str, error: str = "", attempts: int = 1) -> dict:
-    """A record without results: identity, status, provenance."""
+    """A record without results: identity (with the spec's ``engine``), status, provenance."""
     info = task.info
     return {"run_id": task.run_id, "controller": info.get("controller"),
             "use_dwell_time": info.get("use_dwell_time"), "seed": task.spec.seed,
-            "sample": task.spec.sample, "status": status, "J": None, "J_trapezoid": None,
+            "sample": task.spec.sample, "engine": task.spec.engine, "status": status,
+            "J": None, "J_trapezoid": None,
             "final_state_norm": None, "max_state_norm": None, "initial_state_norm": None,
             "decay_ratio": None, "stable": None if status == "ok" else False,
             "wall_s": None, "error": error, "attempts": attempts,

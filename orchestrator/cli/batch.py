@@ -9,8 +9,9 @@ Examples
         --executor processes --workers 2 --out mc/
     swdelay summarize mc/
 
-Bad input (unknown controller, invalid grid value, unusable scheduler, a directory that
-holds another batch) ends with one line on stderr and exit code 2 before anything runs;
+Bad input (unknown controller, a controller ``--engine compiled`` cannot run, invalid grid
+value, unusable scheduler, a directory that holds another batch) ends with one line on
+stderr and exit code 2 before anything runs;
 Ctrl-C ends with one line and exit code 130, leaving a directory that the same command
 resumes.
 """

@@ -183,7 +183,7 @@ def test_summary_table_columns_and_params(tmp_path, monkeypatch):
 
 
 def test_summary_of_no_records_has_the_columns():
-    assert list(summary_frame([]).columns) == list(SUMMARY_COLUMNS)
+    assert list(summary_frame([]).columns) == [*SUMMARY_COLUMNS, "engine"]
 
 
 def test_lock_is_exclusive_across_processes(tmp_path):
