@@ -1,7 +1,7 @@
 """A third-party controller through the entry-point group ``swdelay.controllers``.
 
 The controller is the worked example of ``docs/controllers.md``, extracted from the page
-and installed as a distribution (a ``*.dist-info`` with ``entry_points.txt`` on
+and plugin_installed as a distribution (a ``*.dist-info`` with ``entry_points.txt`` on
 ``sys.path``, or on PYTHONPATH for the subprocesses). It is run from a TOML file, the
 CLI and a batch. Oracle: before the first switch enters the horizon it is the exact
 predictor (18), and on a constant mode it is :class:`SingleModePredictor`.
@@ -10,7 +10,6 @@ predictor (18), and on a constant mode it is :class:`SingleModePredictor`.
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
 import types
@@ -19,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from support.plugin import DOC, example_code
 
 from controllers import ControllerInputs, SingleModePredictor, registry
 from orchestrator.scenario import Scenario, check
@@ -26,42 +26,9 @@ from orchestrator.simulate import simulate
 from swdelay.errors import ConfigurationError
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC = ROOT / "docs" / "controllers.md"
 PAPER_SIGNAL = ROOT / "orchestrator" / "data" / "paper_switching_signal.csv"
 #: The paper's first switch is at 1.826 s: T + D = 0.5 + 1 stays before it.
 SHORT = ["simulation.T=0.5"]
-
-
-def example_code() -> str:
-    """The ```python block after the ``<!-- example: mypkg/laws.py -->`` marker."""
-    text = DOC.read_text()
-    match = re.search(r"<!-- example: mypkg/laws.py -->\s*```python\n(.*?)```", text, re.S)
-    assert match, "docs/controllers.md lost its example block"
-    return match.group(1)
-
-
-@pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
-    """A directory holding the installed distribution ``mypkg`` with entry point ``mylaw``."""
-    root = tmp_path_factory.mktemp("site")
-    pkg = root / "mypkg"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("")
-    (pkg / "laws.py").write_text(example_code())
-    info = root / "mypkg-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: mypkg\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(
-        "[swdelay.controllers]\nmylaw = mypkg.laws:CurrentModePredictor\n")
-    return root
-
-
-@pytest.fixture
-def installed(site, monkeypatch):
-    monkeypatch.syspath_prepend(str(site))
-    yield site
-    for name in [m for m in sys.modules if m == "mypkg" or m.startswith("mypkg.")]:
-        del sys.modules[name]
 
 
 def _env(site: Path) -> dict:
@@ -95,7 +62,7 @@ def test_the_documented_example_is_short_and_is_the_single_mode_predictor_on_one
         np.testing.assert_allclose(ctrl.prediction, oracle.prediction, rtol=1e-10, atol=1e-12)
 
 
-def test_registry_lists_and_builds_the_entry_point(installed):
+def test_registry_lists_and_builds_the_entry_point(plugin_installed):
     assert "mylaw" in registry.names()
     entry = registry.get("mylaw")
     assert entry.cls.__module__ == "mypkg.laws" and entry.source == "mypkg"
@@ -106,7 +73,7 @@ def test_registry_lists_and_builds_the_entry_point(installed):
     assert ctrl.delay == pytest.approx(1.0) and ctrl.n_states == 2
 
 
-def test_unknown_names_give_one_line_with_a_suggestion(installed):
+def test_unknown_names_give_one_line_with_a_suggestion(plugin_installed):
     with pytest.raises(ConfigurationError) as info:
         Scenario.load("paper", ["controller.type=mylwa"])
     (msg,) = [m for m in info.value.problems if m.startswith("controller.type")]
@@ -124,7 +91,7 @@ def test_without_the_distribution_the_name_is_unknown():
         registry.get("mylaw")
 
 
-def test_from_toml(installed, tmp_path):
+def test_from_toml(plugin_installed, tmp_path):
     text = (ROOT / "orchestrator" / "scenarios" / "paper.toml").read_text()
     text = text.replace('type = "U1"', 'type = "mylaw"').replace(
         'file = "../data/paper_switching_signal.csv"', f'file = "{PAPER_SIGNAL.as_posix()}"')
@@ -137,12 +104,12 @@ def test_from_toml(installed, tmp_path):
     assert abs(result.df["u[1]"]).max() > 1.0          # a real control, not zeros
 
 
-def test_from_the_cli(site, tmp_path):
+def test_from_the_cli(plugin_site, tmp_path):
     out = tmp_path / "run.parquet"
     proc = subprocess.run(
         [sys.executable, "-m", "orchestrator", "simulate", "paper", "--controller", "mylaw",
          "--set", SHORT[0], "--out", str(out)],
-        cwd=ROOT, env=_env(site), capture_output=True, text=True, timeout=300)
+        cwd=ROOT, env=_env(plugin_site), capture_output=True, text=True, timeout=300)
     # T = 0.5 < D: the state has not felt the control yet, so the finite-horizon verdict is
     # "unstable" and simulate's exit code says so (1); the run itself reached T.
     assert "status: ok" in proc.stdout, proc.stderr
@@ -153,19 +120,19 @@ def test_from_the_cli(site, tmp_path):
                                rtol=1e-9, atol=1e-12)
     bad = subprocess.run(
         [sys.executable, "-m", "orchestrator", "simulate", "paper", "--controller", "mylwa"],
-        cwd=ROOT, env=_env(site), capture_output=True, text=True, timeout=300)
+        cwd=ROOT, env=_env(plugin_site), capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "(did you mean 'mylaw'?)" in bad.stderr
 
 
-def test_in_a_batch(site, tmp_path):
+def test_in_a_batch(plugin_site, tmp_path):
     out = tmp_path / "mc"
     # dwell times >= 1.2 s: no switch before T + D = 1.1, where mylaw is the exact predictor
     proc = subprocess.run(
         [sys.executable, "-m", "orchestrator", "montecarlo", "paper", "-n", "2",
          "--controllers", "mylaw,exact", "--set", "simulation.T=0.1", "--set",
          "signal.tau_d=1.2", "--executor", "serial", "--no-progress", "--out", str(out)],
-        cwd=ROOT, env=_env(site), capture_output=True, text=True, timeout=600)
+        cwd=ROOT, env=_env(plugin_site), capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     runs = pd.read_parquet(out / "runs.parquet")
     assert sorted(runs["controller"]) == ["exact", "exact", "mylaw", "mylaw"]

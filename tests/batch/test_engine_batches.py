@@ -9,15 +9,13 @@ the runs for the summary.
 from __future__ import annotations
 
 import os
-import re
 import sqlite3
 import subprocess
 import sys
-from pathlib import Path
 
 import pandas as pd
 import pytest
-from dask_cluster import ROOT, worker_env
+from dask_cluster import worker_env
 from fake_runner import FakeRunner
 
 from orchestrator.batch import ScenarioRunner, montecarlo_specs, run_batch
@@ -26,42 +24,12 @@ from orchestrator.batch.runner import compiled_problem
 from orchestrator.store import RunStore
 from swdelay.errors import ConfigurationError
 
-DOC = ROOT / "docs" / "controllers.md"
-
-
-@pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
-    """An installed distribution ``mypkg`` whose entry point ``mylaw`` is the worked
-    example of ``docs/controllers.md`` (a Python law without a compiled twin)."""
-    match = re.search(r"<!-- example: mypkg/laws.py -->\s*```python\n(.*?)```",
-                      DOC.read_text(), re.S)
-    assert match, "docs/controllers.md lost its example block"
-    root = tmp_path_factory.mktemp("site")
-    (root / "mypkg").mkdir()
-    (root / "mypkg" / "__init__.py").write_text("")
-    (root / "mypkg" / "laws.py").write_text(match.group(1))
-    info = root / "mypkg-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: mypkg\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(
-        "[swdelay.controllers]\nmylaw = mypkg.laws:CurrentModePredictor\n")
-    return root
-
-
-@pytest.fixture
-def installed(site, monkeypatch):
-    monkeypatch.syspath_prepend(str(site))
-    yield site
-    for name in [m for m in sys.modules if m == "mypkg" or m.startswith("mypkg.")]:
-        del sys.modules[name]
-
-
 SHORT = {"simulation.T": 0.1, "signal.tau_d": 1.2}
 
 
 # -- 1. a controller the compiled engine cannot run is refused before the batch ----------
 
-def test_the_up_front_check_agrees_with_the_engine(installed):
+def test_the_up_front_check_agrees_with_the_engine(plugin_installed):
     from orchestrator.engine import compiled_twin
     from orchestrator.scenario import Scenario
 
@@ -78,7 +46,7 @@ def test_the_up_front_check_agrees_with_the_engine(installed):
 
 
 def test_a_batch_the_compiled_engine_cannot_run_is_refused_and_nothing_is_written(
-        installed, tmp_path):
+        plugin_installed, tmp_path):
     out = tmp_path / "mc"
     specs = montecarlo_specs("paper", 2, controllers=("mylaw", "exact"), overrides=SHORT,
                              engine="compiled")
@@ -101,10 +69,11 @@ def test_a_batch_the_compiled_engine_cannot_run_is_refused_and_nothing_is_writte
     ["montecarlo", "paper", "-n", "2", "--controllers", "mylaw,U1"],
     ["sweep", "paper", "--grid", "controller.type=U1,mylaw"],
 ])
-def test_the_cli_refuses_it_with_one_line_rc_2_and_no_directory(site, tmp_path, argv):
+def test_the_cli_refuses_it_with_one_line_rc_2_and_no_directory(plugin_site, tmp_path,
+                                                                 argv):
     out = tmp_path / "out"
     env = worker_env()
-    env["PYTHONPATH"] = os.pathsep.join([str(site), env["PYTHONPATH"]])
+    env["PYTHONPATH"] = os.pathsep.join([str(plugin_site), env["PYTHONPATH"]])
     proc = subprocess.run([sys.executable, "-m", "orchestrator", *argv, "--engine",
                            "compiled", "--set", "simulation.T=0.1", "--executor", "serial",
                            "--no-progress", "--out", str(out)],
