@@ -255,8 +255,9 @@ class CoSimulation:
         timeout : float, optional
             Wall-clock limit in seconds, finite and > 0 (default: the constructor's; None
             there: no limit). The Python loop reads the clock at every step, the compiled
-            engine every 1024 steps (a fraction of a millisecond at the paper's sizes), so
-            a run that hits the limit stops a little later there.
+            engine after the first step and then every 1024 steps (a fraction of a
+            millisecond at the paper's sizes), so a run that hits the limit later than
+            that stops a little later there.
         attrs : mapping, optional
             Extra metadata merged into the result's ``attrs`` (e.g. the scenario).
         engine : {"python", "compiled"}

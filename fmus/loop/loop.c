@@ -147,7 +147,9 @@ int swd_loop_run(const swd_loop *L, double t0, double h, int64_t n_steps,
             snprintf(msg, msg_size, "fmi2DoStep failed with status %d", st);
             return SWD_LOOP_FMU;
         }
-        if ((k + 1) % SWD_LOOP_CLOCK_EVERY == 0 && now_s() > deadline) {
+        /* the clock after the first step (a limit already past stops the run there, as
+         * the Python loop does) and then every SWD_LOOP_CLOCK_EVERY steps */
+        if ((k == 0 || (k + 1) % SWD_LOOP_CLOCK_EVERY == 0) && now_s() > deadline) {
             *fail_k = k + 1;
             return SWD_LOOP_TIMEOUT;
         }

@@ -201,13 +201,14 @@ def test_cli_engine_option():
 
 
 def test_timeout_is_reported_by_the_compiled_engine(paper):
-    """The C loop checks the clock every 1024 steps (the Python loop at every step); the
-    run keeps the rows it made, up to the grid point whose doStep was the last."""
+    """The C loop checks the clock after the first step and then every 1024 steps (the
+    Python loop at every step): a limit already past then stops it where the Python loop
+    stops, keeping the rows it made up to the grid point whose doStep was the last."""
     scenario, spec, sim = paper
     signal = scenario.signal()
     ctrl = scenario.controller(signal=signal)
     result = sim.run(ctrl, signal, 1e-3, 10.0, engine="compiled", timeout=1e-9,
                      start_values=dict(spec.start_values()))
     assert result.status == "timeout"
-    assert "wall-clock limit 1e-09 s reached at t = 1.024" in result.message
-    assert len(result.df) == 1024 and np.isfinite(result.x).all()   # as the Python loop
+    assert "wall-clock limit 1e-09 s reached at t = 0.001" in result.message
+    assert len(result.df) == 1 and np.isfinite(result.x).all()      # as the Python loop

@@ -150,7 +150,8 @@ def test_wall_clock_limit(paper, paper_sim, engine):
     res = paper_sim.run(paper.controller(), paper.signal(), H, 10.0,
                         start_values=_values(paper), timeout=1e-6, engine=engine)
     assert res.status == "timeout" and "wall-clock limit" in res.message
-    assert len(res.df) < 10_001
+    # a limit already past when the first step ends stops both engines there
+    assert len(res.df) == 1 and "reached at t = 0.001" in res.message
 
 
 @pytest.mark.parametrize("bad", [0, -1.0, float("nan"), float("inf"), "1", True])
