@@ -46,22 +46,24 @@ def scenario_content(source) -> dict:
 
 
 def _drawn_signal_section(raw: dict) -> dict:
-    """``raw`` with its ``[signal]`` replaced by a random one of the same dwell bounds.
+    """``raw`` with the source of its ``[signal]`` replaced by a random draw.
 
     A Monte Carlo sample never runs the scenario's own switching signal (it draws one with
     :func:`monte_carlo_signal`), so that signal is not checked against the sample's
     horizon: a fixed signal shorter than ``simulation.T`` (the paper's ends its last
-    admissible interval at 17.17 s) would refuse every ``T`` beyond it. What is validated
-    instead is a signal drawn as the sample's is (``signal.random``, the same
-    ``signal.tau_d`` and ``signal.tau_bar_d`` on the grid h), so dwell bounds that admit
-    no signal on the grid are still refused. Without both bounds ``raw`` is returned as
-    it is (:func:`scenario_of` then names the missing bounds).
+    admissible interval at 17.17 s) would refuse every ``T`` beyond it. The source keys
+    (``file``, ``instants`` + ``modes``, ``random``) become ``random = 0``, a signal drawn
+    as the sample's is (the same ``signal.tau_d`` and ``signal.tau_bar_d`` on the grid h),
+    so dwell bounds that admit no signal on the grid are still refused; every other key
+    of the section stays, so that a typo there (``tau_dd``) or a bad ``first_mode`` is
+    still reported. Without both bounds ``raw`` is returned as it is (:func:`scenario_of`
+    then names the missing bounds).
     """
     section = raw.get("signal")
     if not isinstance(section, dict) or "tau_d" not in section or "tau_bar_d" not in section:
         return raw
-    drawn = {"random": 0, "tau_d": section["tau_d"], "tau_bar_d": section["tau_bar_d"]}
-    return {**raw, "signal": drawn}
+    kept = {k: v for k, v in section.items() if k not in ("file", "instants", "modes", "random")}
+    return {**raw, "signal": {**kept, "random": 0}}
 
 
 def compiled_problem(controller_type: str) -> str | None:

@@ -62,3 +62,23 @@ def test_the_dwell_bounds_of_a_monte_carlo_are_still_checked_up_front(tmp_path, 
     with pytest.raises(ConfigurationError, match=match):
         run_batch(specs, out_dir=tmp_path / "mc")
     assert not (tmp_path / "mc").exists()
+
+
+def test_a_typo_in_the_signal_section_of_a_monte_carlo_is_still_reported(tmp_path):
+    """Only the fixed signal's source is not read: its other keys are still validated."""
+    from pathlib import Path
+
+    import orchestrator
+
+    shipped = Path(orchestrator.__file__).parent / "scenarios" / "paper.toml"
+    data = (shipped.parent.parent / "data" / "paper_switching_signal.csv").resolve()
+    text = shipped.read_text().replace('file = "../data/paper_switching_signal.csv"',
+                                       f'file = "{data}"\ntau_dd = 0.5')
+    assert "tau_dd" in text
+    scenario = tmp_path / "typo.toml"
+    scenario.write_text(text)
+    specs = montecarlo_specs(str(scenario), 1, controllers=("U1",),
+                             overrides={"simulation.T": 0.1})
+    with pytest.raises(ConfigurationError, match=r"signal.tau_dd: unknown key"):
+        run_batch(specs, out_dir=tmp_path / "mc")
+    assert not (tmp_path / "mc").exists()
