@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -92,10 +93,17 @@ class PlantSpec:
                 or not 2 <= cap <= MAX_BUFFER_LIMIT:
             problems.add(f"max_buffer_samples: {cap!r} is not an integer in "
                          f"[2, {MAX_BUFFER_LIMIT}]")
-        # math.hypot scales its arguments: |x0| of huge entries does not overflow to inf
-        x0_norm = math.hypot(*np.asarray(x0, dtype=float).ravel()) if x0 is not None else 0.0
-        if x0 is not None and bound is not None and x0_norm > bound:
-            problems.add(f"x0: |x0| = {x0_norm:g} exceeds max_state_norm = {bound:g}")
+        if x0 is not None and bound is not None:
+            # math.hypot scales its arguments: |x0| of huge entries is named, not inf
+            flat = [float(v) for v in np.asarray(x0, dtype=float).ravel()]
+            x0_norm = math.hypot(*flat)
+            if x0_norm > bound:
+                problems.add(f"x0: |x0| = {x0_norm:g} exceeds max_state_norm = {bound:g}")
+            elif not math.isfinite(sum(v * v for v in flat)):
+                # the FMU's check and divergence guard take sqrt(sum x_i^2) in doubles
+                problems.add(f"x0: |x0| = {x0_norm:g}: the sum of its squares overflows a "
+                             f"double, which the plant's divergence guard computes (|x0| "
+                             f"must stay below {math.sqrt(sys.float_info.max):.3g})")
         problems.raise_if_any()
         for name, value in (("A", _frozen(A)), ("B", _frozen(B)), ("D", D), ("x0", _frozen(x0)),
                             ("u_history", _frozen(uh)), ("max_state_norm", bound),

@@ -252,6 +252,19 @@ def test_the_norm_of_a_huge_x0_is_named_without_overflow(recwarn):
     assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
 
 
+@pytest.mark.parametrize("entry", [1e200, 1e154])
+def test_an_x0_whose_squares_overflow_is_refused_as_the_fmu_would(entry):
+    """Below a huge max_state_norm, |x0| = 1.4e200 is no violation, but the FMU's check
+    (sqrt of the sum of squares in doubles) overflows and refuses it at initialisation:
+    the spec refuses it up front, naming the bound."""
+    with pytest.raises(ConfigurationError, match=r"the sum of its squares overflows a double"
+                                                 r".*below 1\.34e\+154"):
+        PlantSpec(A=[[[0.0, 0.0], [0.0, 0.0]]], B=[[[1.0], [1.0]]], D=1.0,
+                  x0=[entry, -entry], max_state_norm=1e300)
+    PlantSpec(A=[[[0.0, 0.0], [0.0, 0.0]]], B=[[[1.0], [1.0]]], D=1.0,
+              x0=[1e150, -1e150], max_state_norm=1e300)          # its squares are finite
+
+
 def test_spec_reports_all_problems_at_once():
     with pytest.raises(ConfigurationError) as info:
         PlantSpec(A=[[[0.0]]], B=[[[1.0]]], D=0, integrator="x", max_state_norm=-1)
