@@ -134,10 +134,11 @@ class SwitchingSignal:
     # -- grid -------------------------------------------------------------------------
 
     def off_grid(self, h: float, t0: float = 0.0) -> list[float]:
-        """Return the instants that are not on the grid t0 + k h (integer k, rtol 1e-9)."""
+        """Return the instants from t0 on that are not on the grid t0 + k h (integer k,
+        rtol 1e-9); an instant before t0 only decides the mode at t0, wherever it lies."""
         rel = self.instants - t0
-        steps = np.rint(rel / h)
-        bad = np.abs(steps * h - rel) > TIME_RTOL * np.maximum(np.abs(rel), h)
+        tol = TIME_RTOL * np.maximum(np.abs(rel), h)
+        bad = (np.abs(np.rint(rel / h) * h - rel) > tol) & (rel >= -tol)
         return [float(t) for t in self.instants[bad]]
 
     def on_grid(self, h: float, t0: float = 0.0) -> bool:
@@ -145,16 +146,24 @@ class SwitchingSignal:
         return not self.off_grid(h, t0)
 
     def grid_steps(self, h: float, t0: float = 0.0) -> np.ndarray:
-        """Return the step index k of each instant t0 + k h (negative before t0);
-        ConfigurationError if one is off the grid."""
+        """Return the step index k of each instant t0 + k h; an instant before t0 gets the
+        step before it (negative, rounded down: the order is kept); ConfigurationError if
+        one from t0 on is off the grid."""
         bad = self.off_grid(h, t0)
         if bad:
             listed = ", ".join(f"{t!r}" for t in bad[:5])
-            grid = f"h = {h!r}" if t0 == 0.0 else f"t0 + k h (t0 = {t0!r}, h = {h!r})"
-            raise ConfigurationError(
-                f"switching instant(s) {listed} not on the grid {grid} "
-                f"({len(bad)} off the grid); use SwitchingSignal.snap(h) or signal.snap = true")
-        return np.rint((self.instants - t0) / h).astype(np.int64)
+            if t0 == 0.0:
+                grid, fix = (f"h = {h!r}",
+                             "use SwitchingSignal.snap(h) or signal.snap = true")
+            else:           # snap rounds to multiples of h, which t0 + k h are not
+                grid, fix = (f"t0 + k h (t0 = {t0!r}, h = {h!r})",
+                             "the switching instants from t0 on must be t0 + k h")
+            raise ConfigurationError(f"switching instant(s) {listed} not on the grid {grid} "
+                                     f"({len(bad)} off the grid); {fix}")
+        rel = self.instants - t0
+        before = rel < -TIME_RTOL * np.maximum(np.abs(rel), h)
+        steps = np.where(before, np.minimum(np.floor(rel / h), -1.0), np.rint(rel / h))
+        return steps.astype(np.int64)
 
     def snap(self, h: float) -> SwitchingSignal:
         """Return the signal with every instant rounded to the nearest multiple of ``h``.

@@ -63,6 +63,24 @@ def test_t0_before_the_signal_or_off_its_grid_is_refused(paper, paper_sim, scrip
         paper_sim.run(scripted(np.zeros((1, 1))), sig, H, 1.0, t0=0.0005)
 
 
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_instants_before_t0_need_not_lie_on_its_grid(paper, paper_sim, engine):
+    """t0 = 0.0005 is no multiple of h: the signal's start 0.0 lies before it and only
+    decides the mode at t0; the later instants are on the grid t0 + k h (oracle:
+    ``mode_at``). The exact predictor, which places the signal on the grid of 0 when it is
+    built, refuses such a signal in one line."""
+    t0 = 0.0005
+    sig = SwitchingSignal([0.0, 0.2005, 0.5005, 1.4005], [1, 3, 2, 1])
+    want = [sig.mode_at(t0 + k * H) for k in range(1001)]
+    assert want[0] == want[199] == 1 and want[200] == want[499] == 3 and want[500] == 2
+    res = paper_sim.run(paper.controller(signal=sig), sig, H, 1.0,
+                        start_values=_values(paper), t0=t0, engine=engine)
+    assert res.status == "ok"
+    np.testing.assert_array_equal(res.df["sigma"].to_numpy(), want)
+    with pytest.raises(ConfigurationError, match=r"0.2005 is not on the grid t0 \+ k h"):
+        paper.controller(type="exact", signal=sig)
+
+
 def test_reuse_with_reset_gives_identical_runs(paper, paper_sim):
     sig = paper.signal()
     first = paper_sim.run(paper.controller(), sig, H, 2.0, start_values=_values(paper))
