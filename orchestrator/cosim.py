@@ -20,6 +20,7 @@ import ctypes
 import json
 import logging
 import math
+import numbers
 import shutil
 import time
 import weakref
@@ -279,7 +280,7 @@ class CoSimulation:
 
         start_values = dict(start_values or {})
         limit = self.timeout if timeout is None else _wall_limit(timeout, "timeout")
-        if not (isinstance(t0, (int, float)) and math.isfinite(t0)) or isinstance(t0, bool):
+        if not (isinstance(t0, numbers.Real) and math.isfinite(t0)) or isinstance(t0, bool):
             raise ConfigurationError(f"t0: {t0!r} is not a finite number")
         setup = self._start_setup(start_values)
         n_steps = _n_steps(h, T)
@@ -602,7 +603,7 @@ def _wall_limit(value, name: str) -> float | None:
     """A wall-clock limit in seconds: None (no limit) or a finite number > 0."""
     if value is None:
         return None
-    if (isinstance(value, bool) or not isinstance(value, (int, float, np.floating))
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
             or not (math.isfinite(value) and value > 0)):
         raise ConfigurationError(f"{name}: {value!r} is not a finite number of seconds > 0 "
                                  f"(None for no limit)")

@@ -450,9 +450,11 @@ def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None, *,
     Parameters
     ----------
     time : ndarray, shape (K+1,)
+        The grid from the run's t0 (the windows are measured from ``time[0]``).
     x : ndarray, shape (K+1, n)
     T : float, optional
-        The horizon the run was meant to reach (default: the last time).
+        The length of the horizon the run was meant to reach (default: the last time
+        minus the first).
     norms : ndarray, shape (K+1,), optional
         :func:`state_norms` of ``x`` when the caller has them already.
 
@@ -464,6 +466,7 @@ def decay_ratio(time: np.ndarray, x: np.ndarray, T: float | None = None, *,
     """
     if len(time) == 0:
         return math.inf
+    time = time - time[0]               # windows of the run's own horizon, from its t0
     T = float(time[-1]) if T is None else T
     if time[-1] < T * (1 - 1e-9):
         return math.inf

@@ -180,8 +180,8 @@ def _check_arguments(executor, scheduler, workers, retries, timeout, store, reru
         raise ConfigurationError(f"--workers: {workers!r} is not an integer >= 1")
     if not isinstance(retries, int) or retries < 0:
         raise ConfigurationError(f"retries: {retries!r} is not >= 0")
-    if timeout is not None and not timeout > 0:
-        raise ConfigurationError(f"--timeout: {timeout!r} is not > 0")
+    if timeout is not None and not (isinstance(timeout, (int, float)) and 0 < timeout < math.inf):
+        raise ConfigurationError(f"--timeout: {timeout!r} is not a finite number of seconds > 0")
     if not (isinstance(connect_timeout, (int, float)) and 0 < connect_timeout < math.inf):
         raise ConfigurationError(f"--connect-timeout: {connect_timeout!r} is not a finite "
                                  "number > 0")

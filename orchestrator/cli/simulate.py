@@ -145,13 +145,15 @@ def _simulate(args: argparse.Namespace) -> int:
     except FMUError as exc:
         _error("simulate", str(exc))
         return 1
-    verdict = _report(scenario, result)
-    try:
-        _write(result, args.out, args.plot)
+    try:        # the files first: a reader of stdout that goes away cannot lose them
+        written = _write(result, args.out, args.plot)
     except OSError as exc:
         _error("simulate", f"writing the result failed: {exc.strerror or exc} "
                            f"({exc.filename or args.out})")
         return 2
+    verdict = _report(scenario, result)
+    for path in written:
+        print(f"wrote {path}")
     return 0 if result.ok and verdict["stable"] else 1
 
 
@@ -186,20 +188,20 @@ def _verdict_line(v: dict, reached: bool) -> str:
             f"{norms}")
 
 
-def _write(result, out: Path | None, plot: Path | None) -> None:
+def _write(result, out: Path | None, plot: Path | None) -> list[Path]:
+    """Write ``--out`` and ``--plot`` (those given); return their paths."""
     if out is not None:
         if out.suffix.lower() == ".csv":
             result.to_csv(out)
         else:
             result.to_parquet(out)
-        print(f"wrote {out}")
     if plot is not None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
         fig = result.plot()
         FigureCanvasAgg(fig)
         fig.savefig(plot, dpi=120)
-        print(f"wrote {plot}")
+    return [p for p in (out, plot) if p is not None]
 
 
 def _print_problems(source: str, problems: list[str], stream=None) -> None:

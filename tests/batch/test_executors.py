@@ -139,7 +139,8 @@ def test_serial_watchdog_times_out_python_code(tmp_path):
     ({"scheduler": "tcp://x:1"}, "only valid with executor='dask'"),
     ({"retries": -1}, "retries: -1"),
     ({"workers": 0}, "--workers: 0 is not an integer >= 1"),
-    ({"timeout": 0.0}, "--timeout: 0.0 is not > 0"),
+    ({"timeout": 0.0}, "--timeout: 0.0 is not a finite number of seconds > 0"),
+    ({"timeout": float("inf")}, "--timeout: inf is not a finite number of seconds > 0"),
     ({"store": "all"}, "--store: 'all' is not one of summary, decimated, full"),
     ({"rerun": ("oops",)}, "unknown status.*oops"),
 ])

@@ -412,3 +412,16 @@ def test_output_into_a_pipe_whose_reader_is_gone_ends_quietly_with_141(argv):
     os.close(write)
     assert proc.returncode == 141, proc.stderr
     assert proc.stderr == ""
+
+
+def test_simulate_writes_its_files_even_when_the_reader_of_stdout_is_gone(tmp_path):
+    out, plot = tmp_path / "run.parquet", tmp_path / "run.png"
+    read, write = os.pipe()
+    os.close(read)
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "simulate", "paper", "--set",
+                           "simulation.T=0.5", "--out", str(out), "--plot", str(plot)],
+                          cwd=ROOT, stdout=write, stderr=subprocess.PIPE, text=True,
+                          timeout=120)
+    os.close(write)
+    assert proc.returncode == 141 and proc.stderr == ""
+    assert out.stat().st_size > 0 and plot.stat().st_size > 0

@@ -190,6 +190,12 @@ def test_t0_that_is_not_a_finite_number_is_refused(paper, paper_sim, bad):
         paper_sim.run(paper.controller(), paper.signal(), H, 1.0, t0=bad)
 
 
+def test_numpy_numbers_are_numbers_for_t0_and_the_limit(paper, paper_sim):
+    res = paper_sim.run(paper.controller(), paper.signal(), H, 0.1, t0=np.int64(2),
+                        timeout=np.int64(60), start_values=_values(paper))
+    assert res.status == "ok" and res.time[0] == 2.0
+
+
 def test_bad_ports_and_files(paper_fmu, tmp_path):
     with pytest.raises(ConfigurationError) as info:
         CoSimulation(paper_fmu, PortMap(states=["x[1]", "q"], inputs=["x[2]"], mode="mode"))

@@ -189,3 +189,18 @@ def test_a_horizon_of_a_few_steps_has_no_decay_ratio_and_no_stable_verdict():
     for T, ratio in ((0.02, math.exp(-0.01)), (0.04, math.exp(-0.02))):
         # 3 and 5 rows: each window holds a grid point, |x| = e^{-t}
         assert _norm_run(-1.0, T=T).stability()["decay_ratio"] == pytest.approx(ratio)
+
+
+def test_the_decay_ratio_of_a_run_from_t0_uses_its_own_horizon():
+    """The windows [T/4, T/2] and [3T/4, T] are measured from the run's t0: the same
+    trajectory recorded from t0 = 15 has the same ratio (it took absolute times: e^-3
+    against e^-4 here)."""
+    import pandas as pd
+
+    base = _norm_run(-0.2)
+    shifted = base.df.copy()
+    shifted["time"] = shifted["time"] + 15.0
+    moved = SimulationResult(pd.DataFrame(shifted), {"T": 40.0}, "ok")
+    assert moved.stability()["decay_ratio"] == pytest.approx(base.stability()["decay_ratio"],
+                                                             rel=1e-12)
+    assert moved.stability()["stable"]
