@@ -6,10 +6,12 @@ from __future__ import annotations
 import ast
 import inspect
 import re
+import subprocess
+import sys
 
 import pandas as pd
 import pytest
-from dask_cluster import ROOT
+from dask_cluster import ROOT, worker_env
 from fake_runner import FakeRunner
 
 from orchestrator.batch import RunSpec, montecarlo_specs, run_batch, sweep_specs
@@ -72,3 +74,15 @@ def test_the_engine_given_to_the_builders_is_every_spec_s_engine():
     assert {s.engine for s in sweep + mc} == {"compiled"}
     assert pd.Series([s.engine for s in sweep_specs("paper", {"plant.D": [1.0]})]).eq(
         "python").all()
+
+
+def test_the_api_example_runs_as_a_script(tmp_path):
+    """Saved as a file and run, the example completes: the processes executor spawns
+    workers that import the script, which its __main__ guard keeps from starting again."""
+    script = tmp_path / "example.py"
+    script.write_text(_api_example().replace('"simulation.T": 10.0', '"simulation.T": 0.2'))
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600, env=worker_env())
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "6 runs" in proc.stdout and "decimated" in proc.stdout
+    assert (tmp_path / "delay-sweep" / "summary.md").is_file()
