@@ -209,6 +209,7 @@ class RunStore:
                             f"{cols})")
             self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value)")
             self._add_missing_columns()
+            self._fill_engines()
         except sqlite3.DatabaseError as exc:
             self.db.close()
             raise damaged_database(db, exc) from None
@@ -234,6 +235,35 @@ class RunStore:
                     with contextlib.suppress(sqlite3.OperationalError):  # SQLite without JSON
                         self.db.execute("UPDATE runs SET engine = json_extract(attrs, "
                                         "'$.engine') WHERE engine IS NULL")
+            self.db.execute("DELETE FROM meta WHERE key = 'summary'")
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+        self.db.execute("COMMIT")
+
+    def _fill_engines(self) -> None:
+        """Give rows without an ``engine`` the one they ran on, where it is known.
+
+        Such rows come from code before the column: a run that failed before the loop has
+        no attrs to fill it from at the migration, and older code may still write into a
+        migrated directory. Each gets ``attrs.engine``, else the engine of ``batch.json``
+        when every batch described there names the same one; otherwise it stays null.
+        """
+        if self.db.execute("SELECT 1 FROM runs WHERE engine IS NULL LIMIT 1").fetchone() is None:
+            return
+        try:
+            batches = (self.manifest() or {}).get("batches", [])
+        except ConfigurationError:          # a damaged batch.json: named where it is read
+            batches = []
+        engines = {b.get("engine") for b in batches if isinstance(b, dict)}
+        only = engines.pop() if len(engines) == 1 else None
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            with contextlib.suppress(sqlite3.OperationalError):     # SQLite without JSON
+                self.db.execute("UPDATE runs SET engine = json_extract(attrs, '$.engine') "
+                                "WHERE engine IS NULL")
+            if only in ("python", "compiled"):
+                self.db.execute("UPDATE runs SET engine = ? WHERE engine IS NULL", (only,))
             self.db.execute("DELETE FROM meta WHERE key = 'summary'")
         except BaseException:
             self.db.execute("ROLLBACK")

@@ -163,3 +163,36 @@ def test_a_database_without_the_engine_column_gets_it(tmp_path):
     table = pd.read_parquet(out / "runs.parquet")
     engine = table["engine"].astype(object).where(table["engine"].notna(), None)
     assert dict(zip(table["run_id"], engine)) == {"a": "compiled", "b": None, "c": "python"}
+
+
+def test_rows_without_an_engine_get_the_one_batch_json_names(tmp_path):
+    """A failed run of an old directory (no attrs) and a row written later by older code
+    (no engine) take the engine of batch.json when every batch there names one; with two
+    engines there they stay null."""
+    out = tmp_path / "old"
+    with RunStore(out) as store:
+        store.write_manifest({"format": 1, "batches": [{"command": "montecarlo",
+                                                        "engine": "compiled"}]})
+        store.commit({"run_id": "a", "status": "ok", "J": 1.0, "attrs": {"engine": "compiled"}})
+        store.commit({"run_id": "b", "status": "config_invalid"})
+    db = sqlite3.connect(out / "records.sqlite")
+    db.execute("ALTER TABLE runs DROP COLUMN engine")       # the layout before the column
+    db.commit()
+    db.close()
+    with RunStore(out, create=False) as store:
+        assert {r: v["engine"] for r, v in store.records().items()} == {"a": "compiled",
+                                                                       "b": "compiled"}
+    db = sqlite3.connect(out / "records.sqlite")              # older code writes a row
+    db.execute("INSERT INTO runs (run_id, status) VALUES ('c', 'fmu_error')")
+    db.commit()
+    db.close()
+    with RunStore(out, create=False) as store:
+        assert store.records()["c"]["engine"] == "compiled"
+        store.write_manifest({"format": 1, "batches": [{"engine": "compiled"},
+                                                        {"engine": "python"}]})
+    db = sqlite3.connect(out / "records.sqlite")
+    db.execute("INSERT INTO runs (run_id, status) VALUES ('d', 'fmu_error')")
+    db.commit()
+    db.close()
+    with RunStore(out, create=False) as store:
+        assert store.records()["d"]["engine"] is None
