@@ -259,12 +259,15 @@ class RunStore:
         only = engines.pop() if len(engines) == 1 else None
         self.db.execute("BEGIN IMMEDIATE")
         try:
+            before = self.db.total_changes
             with contextlib.suppress(sqlite3.OperationalError):     # SQLite without JSON
                 self.db.execute("UPDATE runs SET engine = json_extract(attrs, '$.engine') "
-                                "WHERE engine IS NULL")
+                                "WHERE engine IS NULL AND json_extract(attrs, '$.engine') "
+                                "IS NOT NULL")
             if only in ("python", "compiled"):
                 self.db.execute("UPDATE runs SET engine = ? WHERE engine IS NULL", (only,))
-            self.db.execute("DELETE FROM meta WHERE key = 'summary'")
+            if self.db.total_changes != before:     # runs.parquet is rebuilt with them
+                self.db.execute("DELETE FROM meta WHERE key = 'summary'")
         except BaseException:
             self.db.execute("ROLLBACK")
             raise
