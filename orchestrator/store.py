@@ -214,40 +214,39 @@ class RunStore:
             self.db.close()
             raise damaged_database(db, exc) from None
 
-    def _add_missing_columns(self) -> None:
-        """Add the columns a database written before them lacks (``engine``).
-
-        The engine of an old row is taken from its attrs (``attrs.engine``, recorded by
-        every run that reached the loop) and stays null otherwise; ``runs.parquet`` is
-        then rebuilt by the next :meth:`write_summary`. Nothing else changes.
-        """
-        have = {row[1] for row in self.db.execute("PRAGMA table_info(runs)")}
-        missing = [k for k in _ALL if k not in have]
-        if not missing:
-            return
+    @contextlib.contextmanager
+    def _immediate(self):
+        """A write transaction taken at once (``BEGIN IMMEDIATE``), rolled back on error."""
         self.db.execute("BEGIN IMMEDIATE")
         try:
-            have = {row[1] for row in self.db.execute("PRAGMA table_info(runs)")}
-            for name in [k for k in missing if k not in have]:   # another process may
-                self.db.execute(f"ALTER TABLE runs ADD COLUMN {_q(name)} "  # have added it
-                                f"{_SQL_TYPES[_ALL[name]]}")
-                if name == "engine":
-                    with contextlib.suppress(sqlite3.OperationalError):  # SQLite without JSON
-                        self.db.execute("UPDATE runs SET engine = json_extract(attrs, "
-                                        "'$.engine') WHERE engine IS NULL")
-            self.db.execute("DELETE FROM meta WHERE key = 'summary'")
+            yield
         except BaseException:
             self.db.execute("ROLLBACK")
             raise
         self.db.execute("COMMIT")
 
+    def _add_missing_columns(self) -> None:
+        """Add the columns a database written before them lacks (``engine``; its values
+        are then filled by :meth:`_fill_engines`); ``runs.parquet`` is rebuilt by the next
+        :meth:`write_summary`. Nothing else changes."""
+        have = {row[1] for row in self.db.execute("PRAGMA table_info(runs)")}
+        if all(k in have for k in _ALL):
+            return
+        with self._immediate():
+            have = {row[1] for row in self.db.execute("PRAGMA table_info(runs)")}
+            for name in [k for k in _ALL if k not in have]:   # another process may have
+                self.db.execute(f"ALTER TABLE runs ADD COLUMN {_q(name)} "   # added it
+                                f"{_SQL_TYPES[_ALL[name]]}")
+            self.db.execute("DELETE FROM meta WHERE key = 'summary'")
+
     def _fill_engines(self) -> None:
         """Give rows without an ``engine`` the one they ran on, where it is known.
 
-        Such rows come from code before the column: a run that failed before the loop has
-        no attrs to fill it from at the migration, and older code may still write into a
-        migrated directory. Each gets ``attrs.engine``, else the engine of ``batch.json``
-        when every batch described there names the same one; otherwise it stays null.
+        Such rows come from code before the column: the rows of a database that gets the
+        column now, a run that failed before the loop (no attrs), and rows that older code
+        wrote into a migrated directory. Each gets ``attrs.engine``, else the engine of
+        ``batch.json`` when every batch described there names the same one; otherwise it
+        stays null.
         """
         if self.db.execute("SELECT 1 FROM runs WHERE engine IS NULL LIMIT 1").fetchone() is None:
             return
@@ -257,8 +256,7 @@ class RunStore:
             batches = []
         engines = {b.get("engine") for b in batches if isinstance(b, dict)}
         only = engines.pop() if len(engines) == 1 else None
-        self.db.execute("BEGIN IMMEDIATE")
-        try:
+        with self._immediate():
             before = self.db.total_changes
             with contextlib.suppress(sqlite3.OperationalError):     # SQLite without JSON
                 self.db.execute("UPDATE runs SET engine = json_extract(attrs, '$.engine') "
@@ -268,10 +266,6 @@ class RunStore:
                 self.db.execute("UPDATE runs SET engine = ? WHERE engine IS NULL", (only,))
             if self.db.total_changes != before:     # runs.parquet is rebuilt with them
                 self.db.execute("DELETE FROM meta WHERE key = 'summary'")
-        except BaseException:
-            self.db.execute("ROLLBACK")
-            raise
-        self.db.execute("COMMIT")
 
     def close(self) -> None:
         """Close the database connection."""
