@@ -193,11 +193,17 @@ void sums_value_all(ctrl_controller *c, Sliding *S, int count, int64_t k, int64_
 /* Allocate count zeroed objects for ptr from the controller c's allocator; true on failure. */
 #define NEW(ptr, count) (((ptr) = mem_alloc(&c->mem, (size_t)(count), sizeof *(ptr))) == NULL)
 
+/* j mod L in 0 .. L - 1, also for j < 0 (formula indices before t0). */
+static inline int64_t ctrl_imod(int64_t j, int64_t L)
+{
+    int64_t r = j % L;
+    return r < 0 ? r + L : r;
+}
+
 /* The input history's entry of formula index j (step.c writes it: slot j mod L). */
 static inline const double *ctrl_hist_at(const ctrl_controller *c, int64_t j)
 {
-    int64_t r = j % c->L;
-    return c->buf + (r < 0 ? r + c->L : r) * c->cfg.m;
+    return c->buf + ctrl_imod(j, c->L) * c->cfg.m;
 }
 
 /* predictor.c, step.c */

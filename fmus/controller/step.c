@@ -12,12 +12,6 @@
 
 #define FAIL(status, ...) return ctrl_fail(msg, msg_size, (status), __VA_ARGS__)
 
-static int64_t imod(int64_t j, int64_t L)
-{
-    int64_t r = j % L;
-    return r < 0 ? r + L : r;
-}
-
 /* ---------------------------------------------------------------- input history */
 /* Formula index j holds u_{j - shift} (history "published") or u_j ("own"); a value not yet
  * computed is 0; j < 0 reads u_history.  u_k is committed at the start of step k + 1 so
@@ -25,7 +19,7 @@ static int64_t imod(int64_t j, int64_t L)
 static void hist_write(ctrl_controller *c, int64_t j, const double *v)
 {
     int m = c->cfg.m;
-    int64_t i = imod(j, c->L);
+    int64_t i = ctrl_imod(j, c->L);
     for (int r = 0; r < m; ++r) {
         double x = v ? v[r] : 0.0;
         c->buf[i * m + r] = x;
