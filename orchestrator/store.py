@@ -48,7 +48,7 @@ from orchestrator.durable import (  # noqa: F401 - atomic_write, sha256_file re-
     sha256_file,
 )
 from orchestrator.summary_table import (  # noqa: F401 - summary_frame re-exported
-    SPEC_COLUMNS,
+    LEADING_COLUMNS,
     SUMMARY_COLUMNS,
     arrow_column,
     param_dtypes,
@@ -74,7 +74,7 @@ EXTRA_COLUMNS = {"params": "json", "attrs": "json", "scenario": "string",
 
 _SQL_TYPES = {"string": "TEXT", "json": "TEXT", "boolean": "INTEGER", "Int64": "INTEGER",
               "float64": "REAL"}
-_ALL = {**SUMMARY_COLUMNS, **SPEC_COLUMNS, **EXTRA_COLUMNS}
+_ALL = {**LEADING_COLUMNS, **EXTRA_COLUMNS}
 DB_NAME = "records.sqlite"
 _INSERT = "INSERT OR REPLACE INTO runs ({}) VALUES ({})".format(
     ", ".join(f'"{k}"' for k in _ALL), ", ".join("?" * len(_ALL)))
@@ -588,13 +588,13 @@ class RunStore:
             row = self.db.execute("SELECT value FROM meta WHERE key = 'summary'").fetchone()
             if row is not None and row[0] == last:
                 return self.count()
-        leading = {**SUMMARY_COLUMNS, **SPEC_COLUMNS}
         dtypes = {k: v for k, v in param_dtypes(
             json.loads(text) if text else {} for (text,) in
-            self.db.execute("SELECT DISTINCT params FROM runs")).items() if k not in leading}
+            self.db.execute("SELECT DISTINCT params FROM runs")).items()
+            if k not in LEADING_COLUMNS}
         keys = list(dtypes)
         schema = pa.Schema.from_pandas(summary_frame([], dtypes), preserve_index=False)
-        names = list(leading)
+        names = list(LEADING_COLUMNS)
         total = [0]
 
         def write(path):
@@ -604,7 +604,7 @@ class RunStore:
                 while rows := cur.fetchmany(SUMMARY_CHUNK):
                     columns = list(zip(*rows))
                     params = [json.loads(t) if t else {} for t in columns[-1]]
-                    arrays = [arrow_column(col, leading[n]) for n, col in
+                    arrays = [arrow_column(col, LEADING_COLUMNS[n]) for n, col in
                               zip(names, columns)]
                     arrays += [arrow_column([p.get(k) for p in params], dtypes[k]) for k in keys]
                     writer.write_table(pa.Table.from_arrays(arrays, schema=schema))

@@ -35,6 +35,10 @@ SUMMARY_COLUMNS = {
 #: several engines (``--append``), so runs of different engines are never pooled.
 SPEC_COLUMNS = {"engine": "string"}
 
+#: The columns before the swept parameters': :data:`SUMMARY_COLUMNS`, then
+#: :data:`SPEC_COLUMNS`.
+LEADING_COLUMNS = {**SUMMARY_COLUMNS, **SPEC_COLUMNS}
+
 
 def arrow_column(values, dtype: str):
     """An Arrow array of one summary column from SQLite values (or parameter values)."""
@@ -101,16 +105,15 @@ def summary_frame(rows: list[dict], dtypes: dict[str, str] | None = None) -> pd.
         Parameter column -> dtype; inferred from ``rows`` when omitted. Keys of
         :data:`SUMMARY_COLUMNS` and :data:`SPEC_COLUMNS` are left out.
     """
-    leading = {**SUMMARY_COLUMNS, **SPEC_COLUMNS}
-    base = {col: [r.get(col) for r in rows] for col in leading}
-    frame = pd.DataFrame(base).astype(leading)
+    base = {col: [r.get(col) for r in rows] for col in LEADING_COLUMNS}
+    frame = pd.DataFrame(base).astype(LEADING_COLUMNS)
     if dtypes is None:
         kinds: dict[str, set] = {}
         for r in rows:
             for k, v in (r.get("params") or {}).items():
                 kinds.setdefault(k, set()).add(_kind_of(v))
-        dtypes = {k: _param_dtype(kinds[k]) for k in sorted(set(kinds) - set(SUMMARY_COLUMNS))}
-    dtypes = {k: v for k, v in dtypes.items() if k not in leading}
+        dtypes = {k: _param_dtype(kinds[k]) for k in sorted(kinds)}
+    dtypes = {k: v for k, v in dtypes.items() if k not in LEADING_COLUMNS}
     for key, dtype in dtypes.items():
         values = [(r.get("params") or {}).get(key) for r in rows]
         if dtype == "string":
