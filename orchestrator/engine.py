@@ -110,9 +110,10 @@ def twin_problem(cls: type, label: str | None = None) -> str | None:
 
     if cls.__module__ in _TWINNABLE and getattr(cls, "name", None) in KINDS:
         return None
-    named = "" if label is None else f"{label!r} ("
-    return (f"engine='compiled': controller {named}{cls.__module__}.{cls.__qualname__}"
-            f"{'' if label is None else ')'} has no compiled twin (the C core runs "
+    who = f"{cls.__module__}.{cls.__qualname__}"
+    if label is not None:
+        who = f"{label!r} ({who})"
+    return (f"engine='compiled': controller {who} has no compiled twin (the C core runs "
             f"{', '.join(KINDS)} of swdelay's controllers); {USE_PYTHON}")
 
 

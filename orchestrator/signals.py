@@ -133,16 +133,21 @@ class SwitchingSignal:
 
     # -- grid -------------------------------------------------------------------------
 
+    def _from_t0(self, h: float, t0: float) -> tuple[np.ndarray, np.ndarray]:
+        """The instants relative to t0, and which lie before it (beyond rtol 1e-9)."""
+        rel = self.instants - t0
+        return rel, rel < -TIME_RTOL * np.maximum(np.abs(rel), h)
+
     def off_grid(self, h: float, t0: float = 0.0) -> list[float]:
         """Return the instants from t0 on that are not on the grid t0 + k h (integer k,
         rtol 1e-9); an instant before t0 only decides the mode at t0, wherever it lies."""
-        rel = self.instants - t0
+        rel, before = self._from_t0(h, t0)
         tol = TIME_RTOL * np.maximum(np.abs(rel), h)
-        bad = (np.abs(np.rint(rel / h) * h - rel) > tol) & (rel >= -tol)
+        bad = (np.abs(np.rint(rel / h) * h - rel) > tol) & ~before
         return [float(t) for t in self.instants[bad]]
 
     def on_grid(self, h: float, t0: float = 0.0) -> bool:
-        """True when every switching instant lies on the grid t0 + k h."""
+        """True when every switching instant from t0 on lies on the grid t0 + k h."""
         return not self.off_grid(h, t0)
 
     def grid_steps(self, h: float, t0: float = 0.0) -> np.ndarray:
@@ -160,8 +165,7 @@ class SwitchingSignal:
                              "the switching instants from t0 on must be t0 + k h")
             raise ConfigurationError(f"switching instant(s) {listed} not on the grid {grid} "
                                      f"({len(bad)} off the grid); {fix}")
-        rel = self.instants - t0
-        before = rel < -TIME_RTOL * np.maximum(np.abs(rel), h)
+        rel, before = self._from_t0(h, t0)
         steps = np.where(before, np.minimum(np.floor(rel / h), -1.0), np.rint(rel / h))
         return steps.astype(np.int64)
 
